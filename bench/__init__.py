@@ -1,0 +1,1 @@
+"""jailer-bench: the harness around :mod:`jailer` (suites, runner, evaluation, tables, CLI)."""

@@ -1,0 +1,329 @@
+"""``bench run``: train a suite with rsl-rl PPO through its curriculum, evaluate, write the run folder.
+
+Run folder (``--out`` or the suite's ``output``):
+  suite.yaml               the suite exactly as given
+  checkpoints/model_I.pt   rsl-rl checkpoints every ``checkpoint_interval`` iterations (+ last.pt)
+  best.pt                  the checkpoint that evaluated best on the final region
+  train_log.csv            one row per iteration: steps, region, end-of-rollout error, success, steps/s
+  curriculum_eval.csv      periodic evaluation on every region (the paper's Fig. 3) and curriculum.png
+  policy.pt / policy.onnx  TorchScript and ONNX exports of best.pt (input: the concatenated observation)
+  summary.json             final evaluation of best.pt on the final region, wall time, steps per region
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import shutil
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+os.environ.setdefault("GIT_PYTHON_REFRESH", "quiet")
+
+import numpy as np
+import pandas as pd
+import torch
+
+from rsl_rl.runners import OnPolicyRunner
+
+from bench.evaluate import rollout_errors, summarize
+from bench.suite import Suite, suite_hash
+from jailer.env import ReachingEnv
+from jailer.robots import get_robot
+
+
+@dataclass
+class TrainingState:
+    """What a checkpoint must carry, beyond the networks, for ``--resume`` to continue exactly."""
+
+    iteration: int = 0
+    env_steps: int = 0
+    region: int = 0
+    wall_time_s: float = 0.0
+    window: list[float] = field(default_factory=list)
+    region_switches: list[dict] = field(default_factory=list)
+    best_score: tuple[float, float] | None = None
+    best_iteration: int | None = None
+    final_region_passed: bool = False
+
+
+def ppo_train_cfg(suite: Suite) -> dict:
+    """The flat rsl-rl 5.5 runner configuration of a suite."""
+    ppo = suite.ppo
+    model = {
+        "class_name": "jailer.policy:LayerwiseMLPModel",
+        "hidden_dims": list(ppo.hidden_dims),
+        "activations": list(ppo.activations),
+        "obs_normalization": ppo.obs_normalization,
+    }
+    return {
+        "num_steps_per_env": ppo.num_steps_per_env,
+        "save_interval": suite.training.checkpoint_interval,
+        "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
+        "actor": {
+            **model,
+            "distribution_cfg": {
+                "class_name": "GaussianDistribution",
+                "init_std": ppo.init_std,
+                "std_range": (ppo.min_std, 10.0),
+            },
+        },
+        "critic": copy.deepcopy(model),
+        "algorithm": {
+            "class_name": "PPO",
+            "learning_rate": ppo.learning_rate,
+            "schedule": ppo.schedule,
+            "desired_kl": ppo.desired_kl,
+            "gamma": ppo.gamma,
+            "lam": ppo.lam,
+            "clip_param": ppo.clip_param,
+            "entropy_coef": ppo.entropy_coef,
+            "value_loss_coef": ppo.value_loss_coef,
+            "num_learning_epochs": ppo.num_learning_epochs,
+            "num_mini_batches": ppo.num_mini_batches,
+            "max_grad_norm": ppo.max_grad_norm,
+        },
+        "check_for_nan": True,
+    }
+
+
+def _fmt_time(seconds: float) -> str:
+    seconds = int(max(0, seconds))
+    return f"{seconds // 3600:d}:{seconds % 3600 // 60:02d}:{seconds % 60:02d}"
+
+
+class Run:
+    """Composes suite, environments, PPO runner and files; the numbers come from :mod:`jailer`
+    and :mod:`bench.evaluate`."""
+
+    def __init__(self, suite: Suite, suite_text: str, out: Path, echo=print) -> None:
+        self.suite = suite
+        self.suite_text = suite_text
+        self.out = out
+        self.echo = echo
+        self.robot = get_robot(suite.robot)
+        torch.manual_seed(suite.seed)
+        torch.set_num_threads(suite.training.torch_threads)
+        self.env = ReachingEnv(self.robot, suite.env, suite.reward, suite.regions[0], seed=suite.seed)
+        ev = suite.evaluation
+        eval_cfg = suite.env.model_copy(
+            update={"num_robots": ev.num_robots, "rollout_s": ev.rollout_s, "workers": min(suite.env.workers, ev.num_robots)}
+        )
+        self.eval_env = ReachingEnv(self.robot, eval_cfg, suite.reward, suite.regions[-1], seed=ev.seed)
+        self.runner = OnPolicyRunner(self.env, ppo_train_cfg(suite), log_dir=None, device="cpu")
+        self.state = TrainingState()
+        self.train_rows: list[dict] = []
+        self.eval_rows: list[dict] = []
+
+    # --- files ------------------------------------------------------------------------------
+    @property
+    def checkpoint_dir(self) -> Path:
+        return self.out / "checkpoints"
+
+    def _save(self, path: Path) -> None:
+        infos = {
+            "training_state": asdict(self.state),
+            "env_rng": self.env.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+            "suite_hash": suite_hash(self.suite_text),
+        }
+        tmp = path.with_suffix(".tmp")
+        self.runner.save(str(tmp), infos=infos)
+        tmp.replace(path)
+
+    def _write_tables(self) -> None:
+        pd.DataFrame(self.train_rows).to_csv(self.out / "train_log.csv", index=False)
+        pd.DataFrame(self.eval_rows).to_csv(self.out / "curriculum_eval.csv", index=False)
+
+    def _resume(self) -> None:
+        last = self.checkpoint_dir / "last.pt"
+        if not last.exists():
+            raise FileNotFoundError(f"--resume: no checkpoint at {last}")
+        infos = self.runner.load(str(last))
+        saved = infos["training_state"]
+        saved["best_score"] = tuple(saved["best_score"]) if saved["best_score"] is not None else None
+        self.state = TrainingState(**saved)
+        self.env.rng.bit_generator.state = infos["env_rng"]
+        torch.set_rng_state(infos["torch_rng"])
+        self.env.set_region(self.suite.regions[self.state.region])
+        self.env.restart()
+        for name, rows in (("train_log.csv", self.train_rows), ("curriculum_eval.csv", self.eval_rows)):
+            path = self.out / name
+            if path.exists() and path.stat().st_size > 1:
+                frame = pd.read_csv(path)
+                key = "iteration"
+                rows.extend(frame[frame[key] <= self.state.iteration].to_dict("records"))
+        self.echo(f"resumed from {last} at iteration {self.state.iteration + 1} (region R{self.state.region + 1})")
+
+    # --- the loop ---------------------------------------------------------------------------
+    def train(self, resume: bool = False) -> dict:
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.checkpoint_dir.mkdir(exist_ok=True)
+        (self.out / "suite.yaml").write_text(self.suite_text)
+        if resume:
+            self._resume()
+        suite, st = self.suite, self.state
+        budget = suite.training.max_env_steps
+        steps_per_iteration = self.env.num_envs * suite.ppo.num_steps_per_env
+        threshold = suite.curriculum.threshold_cm / 100
+        window = suite.curriculum.window_rollouts
+        last_region = len(suite.regions) - 1
+        started = time.time() - st.wall_time_s
+        recent = time.time()
+        recent_steps = 0
+        if st.iteration == 0 and not resume:
+            self._evaluate()
+        while st.env_steps < budget and not (st.final_region_passed and suite.training.stop_when_final_region_passes):
+            st.iteration += 1
+            self.runner.current_learning_iteration = st.iteration
+            self.runner.learn(num_learning_iterations=1)
+            st.env_steps += steps_per_iteration
+            recent_steps += steps_per_iteration
+            errors, resets = self.env.drain_finished()
+            st.window = (st.window + errors.tolist())[-window:]
+            mean_err = float(np.mean(st.window)) if st.window else float("nan")
+            st.wall_time_s = time.time() - started
+            self.train_rows.append(
+                {
+                    "iteration": st.iteration,
+                    "env_steps": st.env_steps,
+                    "wall_time_s": round(st.wall_time_s, 2),
+                    "region": st.region + 1,
+                    "rollouts_ended": len(errors),
+                    "resets_to_home": resets,
+                    "window_mean_error_cm": 100 * mean_err,
+                    "window_success_at_1cm": float(np.mean(np.asarray(st.window) < 0.01)) if st.window else 0.0,
+                    "learning_rate": self.runner.alg.learning_rate,
+                    "action_std": float(self.runner.alg.get_policy().output_std.detach().mean()),
+                    **{f"reward_{k}": float(v.mean()) for k, v in self.env.last_terms.items()},
+                }
+            )
+            if len(st.window) >= window and mean_err < threshold:
+                if st.region < last_region:
+                    st.region_switches.append(
+                        {"from_region": st.region + 1, "iteration": st.iteration, "env_steps": st.env_steps,
+                         "wall_time_s": round(st.wall_time_s, 1)}
+                    )
+                    self.echo(
+                        f"R{st.region + 1} passed at iteration {st.iteration}, {st.env_steps / 1e6:.2f} M steps, "
+                        f"{_fmt_time(st.wall_time_s)}: mean end-of-rollout error {100 * mean_err:.2f} cm"
+                    )
+                    st.region += 1
+                    st.window = []
+                    self.env.set_region(suite.regions[st.region])
+                elif not st.final_region_passed:
+                    st.final_region_passed = True
+                    st.region_switches.append(
+                        {"from_region": st.region + 1, "iteration": st.iteration, "env_steps": st.env_steps,
+                         "wall_time_s": round(st.wall_time_s, 1)}
+                    )
+                    self.echo(f"final region R{st.region + 1} passed at iteration {st.iteration}")
+            if st.iteration % suite.training.eval_interval == 0:
+                self._evaluate()
+            if st.iteration % suite.training.progress_interval == 0:
+                rate = recent_steps / max(time.time() - recent, 1e-9)
+                recent, recent_steps = time.time(), 0
+                eta = (budget - st.env_steps) / max(rate, 1e-9)
+                self.echo(
+                    f"it {st.iteration:6d} | R{st.region + 1} | end-of-rollout error {100 * mean_err:6.2f} cm | "
+                    f"success@1cm {self.train_rows[-1]['window_success_at_1cm']:5.1%} | {rate / 1e3:5.1f} k steps/s | "
+                    f"{st.env_steps / 1e6:6.2f}/{budget / 1e6:.1f} M steps | {_fmt_time(st.wall_time_s)} elapsed | "
+                    f"ETA ≤ {_fmt_time(eta)}"
+                )
+            if st.iteration % suite.training.checkpoint_interval == 0:
+                self._checkpoint()
+        if not self.eval_rows or self.eval_rows[-1]["iteration"] != st.iteration:
+            self._evaluate()
+        self._checkpoint()
+        return self._finish()
+
+    def _checkpoint(self) -> None:
+        self._save(self.checkpoint_dir / f"model_{self.state.iteration}.pt")
+        shutil.copyfile(self.checkpoint_dir / f"model_{self.state.iteration}.pt", self.checkpoint_dir / "last.pt")
+        self._write_tables()
+
+    def _evaluate(self) -> None:
+        """Evaluate the current policy on every region (Fig. 3); keep the best on the final one."""
+        st, ev = self.state, self.suite.evaluation
+        policy = self.runner.get_inference_policy()
+        final = None
+        for k, region in enumerate(self.suite.regions):
+            stats = summarize(rollout_errors(self.eval_env, policy, region, ev.rollouts_per_robot, ev.seed))
+            self.eval_rows.append(
+                {"iteration": st.iteration, "env_steps": st.env_steps, "training_region": st.region + 1,
+                 "eval_region": k + 1, **stats}
+            )
+            final = stats
+        self.runner.alg.train_mode()
+        score = (final["success_at_1cm"], -final["mean_error_cm"])
+        if st.iteration > 0 and (st.best_score is None or score > st.best_score):
+            st.best_score, st.best_iteration = score, st.iteration
+            self._save(self.out / "best.pt")
+        self.echo(
+            f"eval it {st.iteration}: "
+            + " | ".join(
+                f"R{r['eval_region']} {r['mean_error_cm']:.2f} cm ({r['success_at_1cm']:.0%})"
+                for r in self.eval_rows[-len(self.suite.regions):]
+            )
+        )
+
+    def _finish(self) -> dict:
+        from bench.plots import plot_curriculum
+
+        st, ev = self.state, self.suite.evaluation
+        self._write_tables()
+        best = self.out / "best.pt"
+        if best.exists():
+            self.runner.load(str(best))
+        self.runner.export_policy_to_jit(str(self.out), "policy.pt")
+        self.runner.export_policy_to_onnx(str(self.out), "policy.onnx")
+        policy = self.runner.get_inference_policy()
+        final = summarize(
+            rollout_errors(self.eval_env, policy, self.suite.regions[-1], ev.final_rollouts_per_robot, ev.seed + 1)
+        )
+        plot_curriculum(pd.DataFrame(self.eval_rows), st.region_switches, self.suite, self.out / "curriculum.png")
+        steps_per_region = {}
+        previous = 0
+        for switch in st.region_switches:
+            steps_per_region[f"R{switch['from_region']}"] = switch["env_steps"] - previous
+            previous = switch["env_steps"]
+        if st.region < len(self.suite.regions) and f"R{st.region + 1}" not in steps_per_region:
+            steps_per_region[f"R{st.region + 1}"] = st.env_steps - previous
+        summary = {
+            "suite": self.suite.name,
+            "suite_hash": suite_hash(self.suite_text),
+            "seed": self.suite.seed,
+            "reward": self.suite.reward.model_dump(),
+            "iterations": st.iteration,
+            "env_steps": st.env_steps,
+            "wall_time_s": round(st.wall_time_s, 1),
+            "mean_env_steps_per_s": round(st.env_steps / max(st.wall_time_s, 1e-9)),
+            "final_training_region": st.region + 1,
+            "regions_passed": len(st.region_switches),
+            "region_switches": st.region_switches,
+            "steps_per_region": steps_per_region,
+            "best_iteration": st.best_iteration,
+            "final_evaluation": {"checkpoint": "best.pt" if best.exists() else "last", "region": len(self.suite.regions), **final},
+        }
+        (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
+        self.echo(
+            f"done: {st.env_steps / 1e6:.2f} M steps in {_fmt_time(st.wall_time_s)}, passed {len(st.region_switches)}"
+            f"/{len(self.suite.regions)} regions. Final evaluation of {summary['final_evaluation']['checkpoint']} on "
+            f"R{len(self.suite.regions)} ({final['rollouts']} rollouts): mean {final['mean_error_cm']:.2f} cm, "
+            f"median {final['median_error_cm']:.2f} cm, success@1cm {final['success_at_1cm']:.1%}"
+        )
+        return summary
+
+    def close(self) -> None:
+        self.env.close()
+        self.eval_env.close()
+
+
+def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, echo=print) -> dict:
+    run = Run(suite, suite_text, out, echo)
+    try:
+        return run.train(resume=resume)
+    finally:
+        run.close()

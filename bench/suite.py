@@ -1,0 +1,174 @@
+"""Suite files: the declarative, validated description of one benchmark run.
+
+A suite is YAML whose only reader is :func:`load_suite`; the result is a frozen :class:`Suite`.
+Any problem (YAML syntax, a missing field, a wrong type, an unknown key, a curriculum that is not
+nested) raises :class:`SuiteError` with one message naming the file, the field and what is allowed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from jailer.env import EnvConfig, RewardConfig
+from jailer.robots import ROBOTS
+from jailer.workspaces import Region, check_nested
+
+
+class SuiteError(Exception):
+    """A suite file that cannot be used, with a message meant for the person who wrote it."""
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class Curriculum(_Frozen):
+    """Nested regions R_1 ⊂ … ⊂ R_k; move on when the mean end-of-rollout error of the last
+    ``window_rollouts`` training rollouts is below ``threshold_cm`` (paper, Sec. II-C)."""
+
+    threshold_cm: float = Field(1.0, gt=0)
+    window_rollouts: int = Field(128, ge=1)
+    regions: tuple[Region, ...] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _nested(self) -> "Curriculum":
+        check_nested(self.regions)
+        return self
+
+
+class PPOConfig(_Frozen):
+    """rsl-rl PPO and network settings."""
+
+    num_steps_per_env: int = Field(32, ge=1)
+    learning_rate: float = Field(1e-3, gt=0)
+    schedule: Literal["adaptive", "fixed"] = "adaptive"
+    desired_kl: float = Field(0.01, gt=0)
+    gamma: float = Field(0.99, gt=0, le=1)
+    lam: float = Field(0.95, gt=0, le=1)
+    clip_param: float = Field(0.2, gt=0)
+    entropy_coef: float = Field(0.005, ge=0)
+    value_loss_coef: float = Field(1.0, ge=0)
+    num_learning_epochs: int = Field(5, ge=1)
+    num_mini_batches: int = Field(4, ge=1)
+    max_grad_norm: float = Field(1.0, gt=0)
+    init_std: float = Field(0.5, gt=0)
+    min_std: float = Field(0.01, gt=0)
+    hidden_dims: tuple[int, ...] = (128, 128, 128)
+    activations: tuple[Literal["tanh", "elu", "relu", "selu", "identity"], ...] = ("tanh", "tanh", "elu")
+    obs_normalization: bool = True
+
+    @model_validator(mode="after")
+    def _layers(self) -> "PPOConfig":
+        if len(self.activations) != len(self.hidden_dims):
+            raise ValueError("activations needs one entry per hidden layer")
+        return self
+
+
+class TrainingConfig(_Frozen):
+    """Budget and bookkeeping of a training run."""
+
+    max_env_steps: int = Field(ge=1, description="robot-steps over all robots")
+    checkpoint_interval: int = Field(100, ge=1, description="iterations between checkpoints")
+    eval_interval: int = Field(100, ge=1, description="iterations between evaluations on every region")
+    progress_interval: int = Field(10, ge=1, description="iterations between progress lines")
+    stop_when_final_region_passes: bool = False
+    torch_threads: int = Field(1, ge=1)
+
+
+class EvaluationConfig(_Frozen):
+    """The evaluation used while training (Fig. 3) and at the end of a run.
+
+    Each evaluation robot starts at home and reaches ``rollouts_per_robot`` goals in sequence, each
+    for ``rollout_s`` with the deterministic policy; the error is ‖δx‖ at the end of each rollout.
+    """
+
+    num_robots: int = Field(64, ge=1)
+    rollouts_per_robot: int = Field(2, ge=1)
+    rollout_s: float = Field(10.0, gt=0)
+    seed: int = 12345
+    final_rollouts_per_robot: int = Field(4, ge=1)
+
+
+class Suite(_Frozen):
+    name: str
+    robot: str
+    seed: int
+    output: str = Field(description="run folder, relative to the working directory")
+    workspace: Region
+    curriculum: Curriculum
+    env: EnvConfig = EnvConfig()
+    reward: RewardConfig = RewardConfig()
+    ppo: PPOConfig = PPOConfig()
+    training: TrainingConfig
+    evaluation: EvaluationConfig = EvaluationConfig()
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Suite":
+        if self.robot not in ROBOTS:
+            raise ValueError(f"robot {self.robot!r} is not registered; allowed: {sorted(ROBOTS)}")
+        if not self.curriculum.regions[-1].within(self.workspace):
+            raise ValueError("the last curriculum region must lie inside the workspace")
+        if self.env.workers > self.env.num_robots:
+            raise ValueError("env.workers must not exceed env.num_robots")
+        return self
+
+    @property
+    def regions(self) -> tuple[Region, ...]:
+        return self.curriculum.regions
+
+
+def suite_hash(text: str) -> str:
+    """Short content hash of a suite's YAML text, for provenance."""
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def _describe(error: dict) -> str:
+    loc = ".".join(str(p) for p in error["loc"]) or "(top level)"
+    kind = error["type"]
+    if kind == "extra_forbidden":
+        return f"field '{loc}': unknown key (check the spelling; unknown keys are not allowed)"
+    if kind == "missing":
+        return f"field '{loc}': required but missing"
+    given = error.get("input")
+    shown = "" if isinstance(given, dict) else f" (got {given!r})"
+    msg = error["msg"].removeprefix("Value error, ")
+    return f"field '{loc}': {msg}{shown}"
+
+
+def _allowed_keys(model: type[BaseModel]) -> str:
+    return ", ".join(model.model_fields)
+
+
+def parse_suite(text: str, source: str = "<suite>") -> Suite:
+    """Validate YAML text as a suite; ``source`` names it in error messages."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise SuiteError(f"{source}: not valid YAML{where}: {problem}") from None
+    if not isinstance(data, dict):
+        raise SuiteError(f"{source}: a suite must be a mapping of keys ({_allowed_keys(Suite)})")
+    try:
+        return Suite.model_validate(data)
+    except ValidationError as exc:
+        errors = exc.errors()
+        first = _describe(errors[0])
+        more = f" (and {len(errors) - 1} more problem{'s' if len(errors) > 2 else ''})" if len(errors) > 1 else ""
+        raise SuiteError(f"{source}: {first}{more}") from None
+
+
+def load_suite(path: str | Path) -> tuple[Suite, str]:
+    """Read and validate a suite file; returns the suite and its exact text."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise SuiteError(f"{path}: cannot read the suite file ({exc.strerror})") from None
+    return parse_suite(text, str(path)), text

@@ -1,0 +1,41 @@
+"""Frozen configuration of the reaching environment and its reward (read once from a suite)."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class RewardConfig(_Frozen):
+    """Weights of the reward terms (the paper's eq. 2 plus optional named extras).
+
+    r = exp(−λ_err‖δx‖²) − λ_eff‖q̈‖                                   (paper, eq. 2)
+        + w_precision·exp(−λ_precision‖δx‖²)                         (sharp kernel for sub-cm precision)
+        − w_distance‖δx‖                                              (gradient far from the goal)
+        − w_velocity‖q̇‖²                                              (settling: no motion at the goal)
+        − w_action_excess‖a − clip(a)‖²                               (normalised actions beyond the velocity clip)
+
+    Defaults are the paper's as written: every extra term is off.
+    """
+
+    lambda_err: float = Field(20.0, ge=0)
+    lambda_eff: float = Field(0.005, ge=0)
+    precision_weight: float = Field(0.0, ge=0)
+    lambda_precision: float = Field(1000.0, ge=0)
+    distance_weight: float = Field(0.0, ge=0)
+    velocity_weight: float = Field(0.0, ge=0)
+    action_excess_weight: float = Field(0.0, ge=0)
+
+
+class EnvConfig(_Frozen):
+    """Rollout timing, reset rule and parallelism (paper, Sec. III-A)."""
+
+    num_robots: int = Field(64, ge=1)
+    workers: int = Field(2, ge=0, description="simulation processes, the learner's included; 0 or 1: all in the learner's")
+    dt: float = Field(0.01, gt=0)
+    substeps: int = Field(1, ge=1)
+    rollout_s: float = Field(8.0, gt=0)
+    reset_distance: float = Field(0.8, gt=0)

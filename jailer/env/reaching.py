@@ -1,0 +1,145 @@
+"""JAiLeR reaching (paper, Sec. II–III): s = [δx, q, q̇] → a = q̇_d, many robots in lockstep."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from rsl_rl.env import VecEnv
+
+from jailer.env.config import EnvConfig, RewardConfig
+from jailer.env.reward import reward_terms, total_reward
+from jailer.robots import Robot
+from jailer.sim import SimState, make_world
+from jailer.workspaces import Region
+
+
+def observation_size(robot: Robot) -> int:
+    """3 (δx) + one value per bounded joint + sin and cos per continuous joint + n (q̇)."""
+    return 3 + robot.num_joints + sum(robot.continuous) + robot.num_joints
+
+
+class ReachingEnv(VecEnv):
+    """Goal reaching with sequential goals and no resets between rollouts.
+
+    * Observation group ``policy``: [δx, q features, q̇]. Bounded joints enter as angles, continuous
+      joints (Jaco: 1, 4, 6) as sin and cos: their raw angle grows without bound and a policy that sees
+      it drifts late in training.
+    * Action: q̇_d in units of the joint velocity limits (a = ±1 is full speed); the simulator clips it.
+    * A rollout lasts ``rollout_s``; when it ends a new goal is drawn in the current curriculum region
+      and the robot carries on from where it stands (a time-out for PPO's bootstrapping). Only when
+      ‖δx‖ exceeds ``reset_distance`` is the robot put back at home (a termination).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        cfg: EnvConfig,
+        reward: RewardConfig,
+        region: Region,
+        seed: int,
+        device: str = "cpu",
+    ) -> None:
+        self.robot = robot
+        self.env_cfg = cfg
+        self.reward_cfg = reward
+        self.region = region
+        self.device = device
+        self.cfg = {"env": cfg.model_dump(), "reward": reward.model_dump()}
+        self.num_envs = cfg.num_robots
+        self.num_actions = robot.num_joints
+        self.max_episode_length = int(round(cfg.rollout_s / cfg.dt))
+        self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
+        self.velocity_limits = np.asarray(robot.velocity_limits)
+        self.home = np.asarray(robot.home, dtype=float)
+        self._continuous = np.asarray(robot.continuous)
+        self.rng = np.random.default_rng(seed)
+        self.world = make_world(robot, cfg.num_robots, cfg.workers, dt=cfg.dt, substeps=cfg.substeps)
+        self.state: SimState = self.world.read()
+        self.goal = self.region.sample(self.rng, self.num_envs)
+        self.q_dot_prev = self.state.q_dot.copy()
+        self.last_terms: dict[str, np.ndarray] = {}
+        self.last_action = np.zeros((self.num_envs, self.num_actions))
+        self._finished_errors: list[np.ndarray] = []
+        self._finished_resets = 0
+
+    # --- rsl-rl VecEnv contract -------------------------------------------------------------
+    def get_observations(self) -> TensorDict:
+        return TensorDict({"policy": torch.as_tensor(self._observe(), dtype=torch.float32)}, batch_size=[self.num_envs])
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        action = actions.detach().cpu().numpy().astype(np.float64)
+        q_dot_desired = action * self.velocity_limits
+        state = self.world.step(q_dot_desired)
+        q_ddot = (state.q_dot - self.q_dot_prev) / self.env_cfg.dt
+        delta_x = self.goal - state.end_effector
+        terms = reward_terms(self.reward_cfg, delta_x, state.q_dot, q_ddot, action)
+        reward = total_reward(terms)
+        error = np.linalg.norm(delta_x, axis=-1)
+
+        self.episode_length_buf += 1
+        far = error > self.env_cfg.reset_distance
+        time_out = (self.episode_length_buf.numpy() >= self.max_episode_length) & ~far
+        done = far | time_out
+        if done.any():
+            self._finished_errors.append(error[done])
+            self._finished_resets += int(far.sum())
+            if far.any():
+                ids = np.flatnonzero(far)
+                state = self.world.reset(ids, np.tile(self.home, (len(ids), 1)))
+            self.goal[done] = self.region.sample(self.rng, int(done.sum()))
+            self.episode_length_buf[torch.as_tensor(done)] = 0
+
+        self.state = state
+        self.q_dot_prev = state.q_dot.copy()
+        self.last_terms = terms
+        self.last_action = action
+        extras = {
+            "time_outs": torch.as_tensor(time_out, dtype=torch.float32),
+            "log": {f"/reward/{k}": float(v.mean()) for k, v in terms.items()},
+        }
+        return (
+            self.get_observations(),
+            torch.as_tensor(reward, dtype=torch.float32),
+            torch.as_tensor(done, dtype=torch.long),
+            extras,
+        )
+
+    # --- curriculum and bookkeeping ---------------------------------------------------------
+    def set_region(self, region: Region) -> None:
+        """Draw the following goals from ``region`` (the current goals finish their rollouts)."""
+        self.region = region
+
+    def restart(self, seed: int | None = None) -> None:
+        """All robots to home, fresh goals, rollout clocks at zero (for evaluation runs)."""
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        self.state = self.world.reset(np.arange(self.num_envs), np.tile(self.home, (self.num_envs, 1)))
+        self.q_dot_prev = self.state.q_dot.copy()
+        self.goal = self.region.sample(self.rng, self.num_envs)
+        self.episode_length_buf.zero_()
+        self._finished_errors.clear()
+        self._finished_resets = 0
+
+    def drain_finished(self) -> tuple[np.ndarray, int]:
+        """End-of-rollout errors ‖δx‖ (m) of the rollouts that ended since the last call, and how
+        many of them ended by a reset to home."""
+        errors = np.concatenate(self._finished_errors) if self._finished_errors else np.empty(0)
+        resets = self._finished_resets
+        self._finished_errors, self._finished_resets = [], 0
+        return errors, resets
+
+    def close(self) -> None:
+        self.world.close()
+
+    def _observe(self) -> np.ndarray:
+        q = self.state.q
+        features = [
+            self.goal - self.state.end_effector,
+            q[:, ~self._continuous],
+            np.sin(q[:, self._continuous]),
+            np.cos(q[:, self._continuous]),
+            self.state.q_dot,
+        ]
+        return np.concatenate(features, axis=-1)

@@ -1,0 +1,36 @@
+"""Reward terms as plain functions of batched arrays (one row per robot)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from jailer.env.config import RewardConfig
+
+
+def reward_terms(
+    cfg: RewardConfig,
+    delta_x: np.ndarray,
+    q_dot: np.ndarray,
+    q_ddot: np.ndarray,
+    action: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """Each term of the reward (signed as it enters the sum), per robot.
+
+    ``action`` is the policy output in units of the joint velocity limits, so ‖a − clip(a, −1, 1)‖
+    measures how far it asks beyond what the joints can do.
+    """
+    err2 = np.sum(delta_x**2, axis=-1)
+    excess = action - np.clip(action, -1.0, 1.0)
+    return {
+        "tracking": np.exp(-cfg.lambda_err * err2),
+        "effort": -cfg.lambda_eff * np.linalg.norm(q_ddot, axis=-1),
+        "precision": cfg.precision_weight * np.exp(-cfg.lambda_precision * err2),
+        "distance": -cfg.distance_weight * np.sqrt(err2),
+        "velocity": -cfg.velocity_weight * np.sum(q_dot**2, axis=-1),
+        "action_excess": -cfg.action_excess_weight * np.sum(excess**2, axis=-1),
+    }
+
+
+def total_reward(terms: dict[str, np.ndarray]) -> np.ndarray:
+    """The reward r of eq. 2 (plus whichever extra terms have non-zero weight)."""
+    return np.sum(np.stack(list(terms.values())), axis=0)

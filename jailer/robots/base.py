@@ -1,0 +1,75 @@
+"""The robot record shared by every registered arm."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class LinkSphere:
+    """A sphere rigidly attached to a link (the paper's per-link point set L_i, Sec. II-A)."""
+
+    link: str
+    center: tuple[float, float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
+class Robot:
+    """Everything the simulator and the environment need to know about one arm.
+
+    Joint tuples are ordered like ``joints``. Continuous joints have infinite limits here: the
+    simulator removes the URDF's ±2π bounds so that joint angles never wind into a stop.
+    """
+
+    name: str
+    urdf_package: str
+    urdf_path: str
+    joints: tuple[str, ...]
+    end_effector_link: str
+    continuous: tuple[bool, ...]
+    joint_lower: tuple[float, ...]
+    joint_upper: tuple[float, ...]
+    velocity_limits: tuple[float, ...]
+    efforts: tuple[float, ...]
+    home: tuple[float, ...]
+    position_gain: float
+    velocity_gain: float
+    link_spheres: tuple[LinkSphere, ...]
+
+    def __post_init__(self) -> None:
+        n = len(self.joints)
+        for field in ("continuous", "joint_lower", "joint_upper", "velocity_limits", "efforts", "home"):
+            if len(getattr(self, field)) != n:
+                raise ValueError(f"robot {self.name}: {field} has {len(getattr(self, field))} values, expected {n}")
+        for i, (lo, hi, q) in enumerate(zip(self.joint_lower, self.joint_upper, self.home)):
+            if not lo <= q <= hi:
+                raise ValueError(f"robot {self.name}: home angle {q} of joint {i} outside [{lo}, {hi}]")
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.joints)
+
+    @property
+    def urdf_file(self) -> Path:
+        """Absolute path of the URDF inside its installed package."""
+        return package_share_dir(self.urdf_package) / self.urdf_path
+
+    @property
+    def search_path(self) -> Path:
+        """Directory that resolves the URDF's ``package://`` mesh URIs."""
+        return package_share_dir(self.urdf_package)
+
+
+def package_share_dir(distribution: str) -> Path:
+    """The ``cmeel.prefix/share`` folder of an installed cmeel distribution such as example-robot-data."""
+    share = Path(str(metadata.distribution(distribution).locate_file("cmeel.prefix/share")))
+    if not share.is_dir():
+        raise FileNotFoundError(f"{distribution} is installed but has no {share}")
+    return share
+
+
+INF = math.inf

@@ -1,0 +1,124 @@
+"""The reaching VecEnv: rsl-rl contract, reward formula, rollouts without resets, reset to home."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from jailer.env import EnvConfig, ReachingEnv, RewardConfig, observation_size, reward_terms, total_reward
+from jailer.workspaces import PartialTorus
+
+REGION = PartialTorus(major_radius=0.45, minor_radius=0.15, angle_deg=90, center=(0, 0, 0.2755))
+
+
+@pytest.fixture
+def env(jaco):
+    environment = ReachingEnv(jaco, EnvConfig(num_robots=4, workers=0, rollout_s=0.2), RewardConfig(), REGION, seed=0)
+    yield environment
+    environment.close()
+
+
+def test_vecenv_contract(env, jaco):
+    obs = env.get_observations()
+    assert isinstance(obs, TensorDict)
+    assert obs["policy"].shape == (4, observation_size(jaco)) == (4, 18)
+    assert obs["policy"].dtype == torch.float32
+    for _ in range(30):
+        obs, reward, done, extras = env.step(torch.randn(4, 6))
+        assert reward.shape == (4,) and reward.dtype == torch.float32
+        assert done.shape == (4,)
+        assert extras["time_outs"].shape == (4,)
+        assert torch.isfinite(obs["policy"]).all() and torch.isfinite(reward).all()
+    assert env.num_actions == 6 and env.max_episode_length == 20
+
+
+def test_observation_is_delta_x_angles_and_velocities(env, jaco):
+    obs = env.get_observations()["policy"].numpy()
+    q = env.state.q
+    np.testing.assert_allclose(obs[:, :3], env.goal - env.state.end_effector, atol=1e-6)
+    cont = np.asarray(jaco.continuous)
+    np.testing.assert_allclose(obs[:, 3:6], q[:, ~cont], atol=1e-6)
+    np.testing.assert_allclose(obs[:, 6:9], np.sin(q[:, cont]), atol=1e-6)
+    np.testing.assert_allclose(obs[:, 9:12], np.cos(q[:, cont]), atol=1e-6)
+    np.testing.assert_allclose(obs[:, 12:], env.state.q_dot, atol=1e-6)
+
+
+def test_reward_equals_the_formula_on_hand_computed_states():
+    cfg = RewardConfig(lambda_err=20, lambda_eff=0.005, precision_weight=1.0, lambda_precision=1000,
+                       distance_weight=0.2, velocity_weight=0.01, action_excess_weight=0.1)
+    delta_x = np.array([[0.03, 0.04, 0.0], [0.0, 0.0, 0.0]])      # ‖δx‖ = 5 cm and 0
+    q_dot = np.array([[0.1] * 6, [0.0] * 6])
+    q_ddot = np.array([[3.0, 4.0, 0, 0, 0, 0], [0.0] * 6])           # ‖q̈‖ = 5
+    action = np.array([[1.5, -2.0, 0, 0, 0, 0], [0.5] * 6])           # excess 0.5 and 1.0
+    terms = reward_terms(cfg, delta_x, q_dot, q_ddot, action)
+    expected_0 = (
+        np.exp(-20 * 0.0025) - 0.005 * 5 + np.exp(-1000 * 0.0025) - 0.2 * 0.05 - 0.01 * 0.06 - 0.1 * (0.25 + 1.0)
+    )
+    assert total_reward(terms)[0] == pytest.approx(expected_0, rel=1e-12)
+    assert total_reward(terms)[1] == pytest.approx(2.0, rel=1e-12)
+    paper = reward_terms(RewardConfig(), delta_x, q_dot, q_ddot, action)
+    assert total_reward(paper)[0] == pytest.approx(np.exp(-20 * 0.0025) - 0.005 * 5, rel=1e-12)
+
+
+def test_reward_of_a_step_uses_the_simulated_acceleration(env, jaco):
+    env.step(torch.zeros(4, 6))
+    before = env.state
+    action = torch.full((4, 6), 0.5)
+    _, reward, _, _ = env.step(action)
+    q_ddot = (env.state.q_dot - before.q_dot) / 0.01
+    delta_x = env.goal - env.state.end_effector
+    expected = np.exp(-20 * np.sum(delta_x**2, axis=-1)) - 0.005 * np.linalg.norm(q_ddot, axis=-1)
+    np.testing.assert_allclose(reward.numpy(), expected, rtol=1e-5, atol=1e-6)
+
+
+def test_rollouts_end_with_a_new_goal_and_no_reset(env):
+    goals = env.goal.copy()
+    for _ in range(env.max_episode_length - 1):
+        _, _, done, extras = env.step(torch.full((4, 6), 0.2))
+        assert not done.any()
+    q_before = env.state.q.copy()
+    _, _, done, extras = env.step(torch.full((4, 6), 0.2))
+    assert done.all() and extras["time_outs"].bool().all()
+    assert not np.allclose(env.goal, goals)
+    assert np.all(np.abs(env.state.q - q_before) < 0.05), "a time-out must not move the robot home"
+    errors, resets = env.drain_finished()
+    assert len(errors) == 4 and resets == 0
+    assert (env.episode_length_buf == 0).all()
+
+
+def test_reset_to_home_when_the_error_exceeds_the_reset_distance(env, jaco):
+    for _ in range(5):
+        env.step(torch.full((4, 6), 0.5))
+    env.goal[2] = env.state.end_effector[2] + np.array([0.9, 0.0, 0.0])
+    _, _, done, extras = env.step(torch.zeros(4, 6))
+    assert done.tolist() == [0, 0, 1, 0]
+    assert extras["time_outs"].tolist() == [0, 0, 0, 0]
+    np.testing.assert_allclose(env.state.q[2], jaco.home, atol=1e-9)
+    assert not np.allclose(env.state.q[0], jaco.home, atol=1e-3)
+    assert REGION.contains(env.goal).all()
+    errors, resets = env.drain_finished()
+    assert resets == 1 and errors[0] > 0.8
+
+
+def test_goals_come_from_the_current_region(env):
+    bigger = PartialTorus(major_radius=0.45, minor_radius=0.3, angle_deg=180, center=(0, 0, 0.2755))
+    env.set_region(bigger)
+    for _ in range(3 * env.max_episode_length):
+        env.step(torch.zeros(4, 6))
+    assert bigger.contains(env.goal).all()
+    assert not REGION.contains(env.goal).all()
+
+
+def test_same_seed_same_rollout(jaco):
+    def run():
+        e = ReachingEnv(jaco, EnvConfig(num_robots=3, workers=0, rollout_s=0.1), RewardConfig(), REGION, seed=5)
+        g = torch.Generator().manual_seed(1)
+        rewards = [e.step(torch.randn(3, 6, generator=g))[1] for _ in range(25)]
+        e.close()
+        return torch.stack(rewards), e.goal
+
+    (r1, g1), (r2, g2) = run(), run()
+    assert torch.equal(r1, r2)
+    np.testing.assert_array_equal(g1, g2)

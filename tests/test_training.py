@@ -1,0 +1,89 @@
+"""A real (tiny) rsl-rl PPO run of suites/smoke.yaml: files, checkpoints, resume, determinism."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from bench.cli import main
+from bench.runner import Run
+from bench.suite import load_suite
+from conftest import ROOT
+
+SMOKE = ROOT / "suites" / "smoke.yaml"
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("smoke") / "run"
+    assert main(["run", str(SMOKE), "--out", str(out)]) == 0
+    return out
+
+
+def test_run_writes_the_run_folder(smoke_run):
+    names = {p.name for p in smoke_run.iterdir()}
+    assert {"suite.yaml", "best.pt", "train_log.csv", "curriculum_eval.csv", "curriculum.png", "policy.pt",
+            "policy.onnx", "summary.json", "checkpoints"} <= names
+    assert (smoke_run / "suite.yaml").read_text() == SMOKE.read_text()
+    log = pd.read_csv(smoke_run / "train_log.csv")
+    assert log["iteration"].tolist() == list(range(1, 11))
+    assert log["env_steps"].iloc[-1] == 10 * 8 * 16
+    curve = pd.read_csv(smoke_run / "curriculum_eval.csv")
+    assert set(curve["eval_region"]) == {1, 2}
+    summary = json.loads((smoke_run / "summary.json").read_text())
+    assert summary["env_steps"] == 1280 and summary["final_evaluation"]["rollouts"] >= 4
+
+
+def test_checkpoint_and_export_load_and_agree(smoke_run):
+    suite, text = load_suite(SMOKE)
+    run = Run(suite, text, smoke_run, echo=lambda _: None)
+    try:
+        run.runner.load(str(smoke_run / "checkpoints" / "model_10.pt"))
+        policy = run.runner.get_inference_policy()
+        obs = run.env.get_observations()
+        with torch.inference_mode():
+            actions = policy(obs)
+        assert actions.shape == (8, 6) and torch.isfinite(actions).all()
+        run.runner.load(str(smoke_run / "best.pt"))
+        with torch.inference_mode():
+            best_actions = run.runner.get_inference_policy()(obs)
+            exported = torch.jit.load(str(smoke_run / "policy.pt"))(obs["policy"])
+        torch.testing.assert_close(exported, best_actions)
+    finally:
+        run.close()
+
+
+def test_resume_continues_at_the_next_iteration(smoke_run, tmp_path, capsys):
+    """A run killed after its checkpoint at iteration 5 resumes at iteration 6 and finishes the budget."""
+    killed = tmp_path / "killed"
+    shutil.copytree(smoke_run, killed)
+    shutil.copyfile(killed / "checkpoints" / "model_5.pt", killed / "checkpoints" / "last.pt")
+    (killed / "checkpoints" / "model_10.pt").unlink()
+    capsys.readouterr()
+    assert main(["run", str(SMOKE), "--out", str(killed), "--resume"]) == 0
+    assert "at iteration 6" in capsys.readouterr().out
+    log = pd.read_csv(killed / "train_log.csv")
+    assert log["iteration"].tolist() == list(range(1, 11))
+    original = pd.read_csv(smoke_run / "train_log.csv")
+    pd.testing.assert_frame_equal(log.iloc[:5], original.iloc[:5])
+    assert (killed / "checkpoints" / "model_10.pt").exists()
+
+
+def test_same_seed_same_numbers(smoke_run, tmp_path):
+    assert main(["run", str(SMOKE), "--out", str(tmp_path / "again")]) == 0
+    a = pd.read_csv(smoke_run / "train_log.csv").drop(columns=["wall_time_s"])
+    b = pd.read_csv(tmp_path / "again" / "train_log.csv").drop(columns=["wall_time_s"])
+    pd.testing.assert_frame_equal(a, b)
+    ea = pd.read_csv(smoke_run / "curriculum_eval.csv")
+    eb = pd.read_csv(tmp_path / "again" / "curriculum_eval.csv")
+    pd.testing.assert_frame_equal(ea, eb)
+    wa = torch.load(smoke_run / "best.pt", weights_only=False)["actor_state_dict"]
+    wb = torch.load(tmp_path / "again" / "best.pt", weights_only=False)["actor_state_dict"]
+    for key in wa:
+        assert torch.equal(wa[key], wb[key]), key
+    assert not np.isnan(a["window_mean_error_cm"].iloc[-1])

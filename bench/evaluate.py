@@ -1,19 +1,35 @@
-"""Evaluation while training and at the end of a run.
+"""Evaluation: the quick one used while training, and the paper's protocol for the tables.
+
+While training (:func:`rollout_errors`):
 
 The deterministic policy (the Gaussian's mean) drives every evaluation robot from home through
 ``rollouts`` goals in sequence, each for the evaluation rollout length; the error of a rollout is
 ‖δx‖ at its end. Goals come from a generator re-seeded at every call, so every evaluation of a run
 sees the same goals and the curves of Fig. 3 are comparable over time.
+
+The paper's protocol (:func:`make_trials`, :func:`run_trials`): a trial is a start and a goal drawn
+uniformly in the final region; the arm is put at rest at an IK solution for the start; the
+controller runs until the arm settles (‖q̇‖ below ``settle_speed`` for ``settle_hold_s``) or
+``max_time_s`` passes. Recorded per trial: the error when it settled (or at the cap), success@1cm,
+whether it settled, and the completion time: the time after which the error stayed below 1 cm.
 """
 
 from __future__ import annotations
 
+import math
+import multiprocessing as mp
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 import torch
 
+from bench.suite import ProtocolConfig
+from jailer.controllers import make_controller
 from jailer.env import ReachingEnv
+from jailer.robots import Robot, get_robot
+from jailer.sim import BulletWorld, TorqueWorld, solve_inverse_kinematics
 from jailer.workspaces import Region
 
 SUCCESS_RADIUS_M = 0.01
@@ -42,4 +58,150 @@ def summarize(errors: np.ndarray) -> dict[str, float]:
         "mean_error_cm": float(100 * errors.mean()),
         "median_error_cm": float(100 * np.median(errors)),
         "success_at_1cm": float(np.mean(errors < SUCCESS_RADIUS_M)),
+    }
+
+
+# --- the paper's evaluation protocol (Table I) ---------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Trials:
+    """A shared, seeded set of reaching trials: start points and goals uniform in a region, and the
+    start configuration solved once by inverse kinematics, so every controller sees the same trials."""
+
+    start_points: np.ndarray
+    start_q: np.ndarray
+    goals: np.ndarray
+    ik_residual: np.ndarray
+    seed: int
+
+    def __len__(self) -> int:
+        return len(self.goals)
+
+    def subset(self, n: int) -> "Trials":
+        return Trials(self.start_points[:n], self.start_q[:n], self.goals[:n], self.ik_residual[:n], self.seed)
+
+
+def make_trials(robot: Robot, region: Region, n: int, seed: int) -> Trials:
+    """Draw ``n`` (start, goal) pairs uniformly in ``region`` and solve each start by damped least
+    squares IK (see :func:`jailer.sim.solve_inverse_kinematics`)."""
+    rng = np.random.default_rng(seed)
+    start_points = region.sample(rng, n)
+    goals = region.sample(rng, n)
+    world = BulletWorld(robot, n)
+    try:
+        start_q, residual = solve_inverse_kinematics(world, start_points, rng)
+    finally:
+        world.close()
+    return Trials(start_points, start_q, goals, residual, seed)
+
+
+def _run_batch(task: tuple) -> dict[str, np.ndarray]:
+    """One batch of trials in one world (runs in a worker process)."""
+    robot_name, kind, params, start_q, goals, protocol, dt, record_every = task
+    torch.set_num_threads(1)
+    robot = get_robot(robot_name)
+    controller = make_controller(kind, robot=robot, **params)
+    world_class = TorqueWorld if controller.control_mode == "torque" else BulletWorld
+    world = world_class(robot, len(goals), dt=dt)
+    try:
+        return _simulate(world, controller, start_q, goals, protocol, dt, record_every)
+    finally:
+        world.close()
+
+
+def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: float, record_every: int) -> dict:
+    n = len(goals)
+    state = world.reset(np.arange(n), start_q)
+    controller.reset(state, goals)
+    steps = int(round(protocol.max_time_s / dt))
+    hold = max(1, int(round(protocol.settle_hold_s / dt)))
+    still = np.zeros(n, dtype=int)
+    settled_step = np.full(n, -1)
+    final_error = np.full(n, np.nan)
+    last_above = np.zeros(n, dtype=int)
+    trajectory: list[np.ndarray] = []
+    for t in range(1, steps + 1):
+        state = world.step(controller.command(state, goals, world))
+        error = np.linalg.norm(goals - state.end_effector, axis=-1)
+        active = settled_step < 0
+        still = np.where(np.linalg.norm(state.q_dot, axis=-1) < protocol.settle_speed, still + 1, 0)
+        last_above[active & (error >= SUCCESS_RADIUS_M)] = t
+        newly = active & (still >= hold)
+        settled_step[newly] = t
+        final_error[newly] = error[newly]
+        if record_every and t % record_every == 0:
+            trajectory.append(np.concatenate([state.q, state.end_effector], axis=-1))
+        if not active.any():
+            break
+    unsettled = settled_step < 0
+    final_error[unsettled] = error[unsettled]
+    end_step = np.where(unsettled, t, settled_step)
+    success = final_error < SUCCESS_RADIUS_M
+    return {
+        "final_error_m": final_error,
+        "success": success,
+        "settled": ~unsettled,
+        "settle_time_s": end_step * dt,
+        "completion_time_s": np.where(success, last_above * dt, np.nan),
+        "trajectory": np.stack(trajectory, axis=1) if trajectory else np.empty((n, 0, 0)),
+    }
+
+
+def run_trials(
+    robot: Robot,
+    kind: str,
+    params: dict,
+    trials: Trials,
+    protocol: ProtocolConfig,
+    dt: float = 0.01,
+    record_every: int = 0,
+) -> pd.DataFrame:
+    """Run ``trials`` with one controller; one row per trial. Batches of ``protocol.batch`` trials
+    run concurrently in ``protocol.workers`` processes (0: in this process)."""
+    tasks = [
+        (robot.name, kind, params, trials.start_q[a : a + protocol.batch], trials.goals[a : a + protocol.batch],
+         protocol, dt, record_every)
+        for a in range(0, len(trials), protocol.batch)
+    ]
+    if protocol.workers <= 1:
+        parts = [_run_batch(task) for task in tasks]
+    else:
+        with mp.get_context("spawn").Pool(protocol.workers) as pool:
+            parts = pool.map(_run_batch, tasks, chunksize=1)
+    columns = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k != "trajectory"}
+    frame = pd.DataFrame(columns)
+    frame.insert(0, "trial", np.arange(len(frame)))
+    frame["final_error_cm"] = 100 * frame.pop("final_error_m")
+    if record_every:
+        frame.attrs["trajectory"] = np.concatenate([p["trajectory"] for p in parts])
+    return frame
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """95 % Wilson score interval of a binomial proportion."""
+    if n == 0:
+        return (float("nan"), float("nan"))
+    p = successes / n
+    centre = (p + z**2 / (2 * n)) / (1 + z**2 / n)
+    half = z * math.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / (1 + z**2 / n)
+    return (centre - half, centre + half)
+
+
+def table_row(frame: pd.DataFrame) -> dict[str, float]:
+    """The Table I figures of one controller's trials."""
+    n = len(frame)
+    wins = int(frame["success"].sum())
+    low, high = wilson_interval(wins, n)
+    done = frame.loc[frame["success"], "completion_time_s"]
+    return {
+        "trials": n,
+        "success_at_1cm": wins / n,
+        "success_ci95_low": low,
+        "success_ci95_high": high,
+        "avg_error_cm": float(frame["final_error_cm"].mean()),
+        "median_error_cm": float(frame["final_error_cm"].median()),
+        "completion_time_mean_s": float(done.mean()) if len(done) else float("nan"),
+        "completion_time_std_s": float(done.std(ddof=1)) if len(done) > 1 else float("nan"),
+        "settled_fraction": float(frame["settled"].mean()),
     }

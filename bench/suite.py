@@ -14,6 +14,7 @@ from typing import Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from jailer.controllers import OSCGains
 from jailer.env import EnvConfig, RewardConfig
 from jailer.robots import ROBOTS
 from jailer.workspaces import Region, check_nested
@@ -94,6 +95,25 @@ class EvaluationConfig(_Frozen):
     final_rollouts_per_robot: int = Field(4, ge=1)
 
 
+class ProtocolConfig(_Frozen):
+    """The paper's evaluation protocol (Table I): see :mod:`bench.evaluate`."""
+
+    trials: int = Field(1000, ge=1)
+    seed: int = 2024
+    max_time_s: float = Field(30.0, gt=0)
+    settle_speed: float = Field(0.02, gt=0, description="rad/s, on the norm of q̇")
+    settle_hold_s: float = Field(0.5, gt=0)
+    batch: int = Field(50, ge=1, description="trials simulated together in one world")
+    workers: int = Field(2, ge=0, description="processes running batches; 0 or 1: in this process")
+
+
+class Baselines(_Frozen):
+    """Gains of the Appendix's operational space controllers, tuned once (see the README)."""
+
+    osc_v: OSCGains = OSCGains(kappa_p=2.0, k_d=20.0, alpha=0.5)
+    osc_a: OSCGains = OSCGains(kappa_p=16.0, kappa_d=8.0, k_d=0.02, alpha=0.05)
+
+
 class Suite(_Frozen):
     name: str
     robot: str
@@ -106,6 +126,8 @@ class Suite(_Frozen):
     ppo: PPOConfig = PPOConfig()
     training: TrainingConfig
     evaluation: EvaluationConfig = EvaluationConfig()
+    protocol: ProtocolConfig = ProtocolConfig()
+    baselines: Baselines = Baselines()
 
     @model_validator(mode="after")
     def _consistent(self) -> "Suite":

@@ -46,3 +46,10 @@ training:
   progress_interval: 10
   stop_when_final_region_passes: false
 evaluation: {num_robots: 32, rollouts_per_robot: 2, rollout_s: 10.0, seed: 12345, final_rollouts_per_robot: 4}
+# The paper's evaluation protocol (Table I): trials uniform in R4, start by IK, run until the arm
+# settles (|q_dot| < 0.02 rad/s held 0.5 s) or 30 s pass.
+protocol: {trials: 1000, seed: 2024, max_time_s: 30.0, settle_speed: 0.02, settle_hold_s: 0.5, batch: 50, workers: 2}
+# OSC gains of the Appendix's controllers, tuned once on 50 trials of another seed (see the README).
+baselines:
+  osc_v: {kappa_p: 2.0, k_d: 20.0, alpha: 0.5}
+  osc_a: {kappa_p: 16.0, kappa_d: 8.0, k_d: 0.02, alpha: 0.05}

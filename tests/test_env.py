@@ -102,6 +102,18 @@ def test_reset_to_home_when_the_error_exceeds_the_reset_distance(env, jaco):
     assert resets == 1 and errors[0] > 0.8
 
 
+def test_a_goal_that_starts_far_away_does_not_reset(env, jaco):
+    """Only a distance that grows beyond 0.8 m resets: a new goal 1 m away is a rollout to do."""
+    env.goal[1] = env.state.end_effector[1] + np.array([0.0, 1.0, 0.0])
+    env.initial_error[1] = 1.0
+    _, _, done, _ = env.step(torch.zeros(4, 6))
+    assert not done[1]
+    env.goal[1] = env.state.end_effector[1] + np.array([0.0, 1.06, 0.0])
+    _, _, done, _ = env.step(torch.zeros(4, 6))
+    assert done[1] and env.drain_finished()[1] == 1
+    np.testing.assert_allclose(env.state.q[1], jaco.home, atol=1e-9)
+
+
 def test_goals_come_from_the_current_region(env):
     bigger = PartialTorus(major_radius=0.45, minor_radius=0.3, angle_deg=180, center=(0, 0, 0.2755))
     env.set_region(bigger)

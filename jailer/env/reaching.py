@@ -20,6 +20,16 @@ def observation_size(robot: Robot) -> int:
     return 3 + robot.num_joints + sum(robot.continuous) + robot.num_joints
 
 
+def observe(robot: Robot, goal: np.ndarray, state: SimState) -> np.ndarray:
+    """The policy input s = [δx, q, q̇] (paper, Sec. II-A), continuous joints as sin and cos."""
+    continuous = np.asarray(robot.continuous)
+    q = state.q
+    return np.concatenate(
+        [goal - state.end_effector, q[:, ~continuous], np.sin(q[:, continuous]), np.cos(q[:, continuous]), state.q_dot],
+        axis=-1,
+    )
+
+
 class ReachingEnv(VecEnv):
     """Goal reaching with sequential goals and no resets between rollouts.
 
@@ -29,8 +39,13 @@ class ReachingEnv(VecEnv):
     * Action: q̇_d in units of the joint velocity limits (a = ±1 is full speed); the simulator clips it.
     * A rollout lasts ``rollout_s``; when it ends a new goal is drawn in the current curriculum region
       and the robot carries on from where it stands (a time-out for PPO's bootstrapping). Only when
-      ‖δx‖ exceeds ``reset_distance`` is the robot put back at home (a termination).
+      the distance to the goal *grows* beyond ``reset_distance`` is the robot put back at home (a
+      termination): ‖δx‖ > max(reset_distance, ‖δx‖ at the rollout's start + 5 cm). The paper's
+      wording ("if the distance … increases greater than 80 cm"); a plain ‖δx‖ > 0.8 m would reset
+      every rollout whose goal starts more than 0.8 m away, which the 120° and 180° regions contain.
     """
+
+    RESET_GROWTH_MARGIN = 0.05
 
     def __init__(
         self,
@@ -53,11 +68,11 @@ class ReachingEnv(VecEnv):
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
         self.velocity_limits = np.asarray(robot.velocity_limits)
         self.home = np.asarray(robot.home, dtype=float)
-        self._continuous = np.asarray(robot.continuous)
         self.rng = np.random.default_rng(seed)
         self.world = make_world(robot, cfg.num_robots, cfg.workers, dt=cfg.dt, substeps=cfg.substeps)
         self.state: SimState = self.world.read()
         self.goal = self.region.sample(self.rng, self.num_envs)
+        self.initial_error = np.linalg.norm(self.goal - self.state.end_effector, axis=-1)
         self.q_dot_prev = self.state.q_dot.copy()
         self.last_terms: dict[str, np.ndarray] = {}
         self.last_action = np.zeros((self.num_envs, self.num_actions))
@@ -79,7 +94,7 @@ class ReachingEnv(VecEnv):
         error = np.linalg.norm(delta_x, axis=-1)
 
         self.episode_length_buf += 1
-        far = error > self.env_cfg.reset_distance
+        far = error > np.maximum(self.env_cfg.reset_distance, self.initial_error + self.RESET_GROWTH_MARGIN)
         time_out = (self.episode_length_buf.numpy() >= self.max_episode_length) & ~far
         done = far | time_out
         if done.any():
@@ -89,6 +104,7 @@ class ReachingEnv(VecEnv):
                 ids = np.flatnonzero(far)
                 state = self.world.reset(ids, np.tile(self.home, (len(ids), 1)))
             self.goal[done] = self.region.sample(self.rng, int(done.sum()))
+            self.initial_error[done] = np.linalg.norm(self.goal[done] - state.end_effector[done], axis=-1)
             self.episode_length_buf[torch.as_tensor(done)] = 0
 
         self.state = state
@@ -118,6 +134,7 @@ class ReachingEnv(VecEnv):
         self.state = self.world.reset(np.arange(self.num_envs), np.tile(self.home, (self.num_envs, 1)))
         self.q_dot_prev = self.state.q_dot.copy()
         self.goal = self.region.sample(self.rng, self.num_envs)
+        self.initial_error = np.linalg.norm(self.goal - self.state.end_effector, axis=-1)
         self.episode_length_buf.zero_()
         self._finished_errors.clear()
         self._finished_resets = 0
@@ -134,12 +151,4 @@ class ReachingEnv(VecEnv):
         self.world.close()
 
     def _observe(self) -> np.ndarray:
-        q = self.state.q
-        features = [
-            self.goal - self.state.end_effector,
-            q[:, ~self._continuous],
-            np.sin(q[:, self._continuous]),
-            np.cos(q[:, self._continuous]),
-            self.state.q_dot,
-        ]
-        return np.concatenate(features, axis=-1)
+        return observe(self.robot, self.goal, self.state)

@@ -12,7 +12,10 @@ pybullet's joint PD motor with the robot's gains and efforts.
 
 from __future__ import annotations
 
-from jailer.sim.world import BulletWorld, SimState, derived_urdf
+from jailer.sim.world import BulletWorld, SimState, TorqueWorld, derived_urdf, solve_inverse_kinematics
 from jailer.sim.parallel import ParallelWorld, make_world
 
-__all__ = ["BulletWorld", "ParallelWorld", "SimState", "derived_urdf", "make_world"]
+__all__ = [
+    "BulletWorld", "ParallelWorld", "SimState", "TorqueWorld", "derived_urdf", "make_world",
+    "solve_inverse_kinematics",
+]

@@ -151,7 +151,118 @@ class BulletWorld:
             ee[i] = self.client.getLinkState(body, self.end_effector_index, computeForwardKinematics=True)[4]
         return SimState(q=q, q_dot=q_dot, end_effector=ee - self.base_positions)
 
+    def end_effector_jacobian(self, i: int, q: np.ndarray) -> np.ndarray:
+        """Position Jacobian (3, n) of robot ``i``'s end-effector point at angles ``q``."""
+        zeros = [0.0] * len(q)
+        linear, _ = self.client.calculateJacobian(
+            self.bodies[i], self.end_effector_index, [0.0, 0.0, 0.0], list(map(float, q)), zeros, zeros
+        )
+        return np.asarray(linear)
+
     def close(self) -> None:
         if self.client is not None:
             self.client.disconnect()
             self.client = None
+
+
+class TorqueWorld(BulletWorld):
+    """A :class:`BulletWorld` under direct torque control, with the model terms OSC needs
+    (inverse dynamics M q̈ + C q̇ + g, the end-effector Jacobian J and J̇q̇).
+
+    pybullet's default velocity motors are switched off (zero force), so only the commanded torques
+    (clipped to the joint efforts) and gravity act. The joints keep the robot's velocity limits
+    (pybullet's maxJointVelocity), the same limits the learned policy's q̇_d is clipped to. J̇q̇ is taken by a forward difference of the
+    Jacobian along the motion, J̇q̇ ≈ (J(q + ε q̇) − J(q)) q̇ / ε with ε = 1e-4 s: exact to first
+    order and free of the noise of differentiating measured velocities.
+    """
+
+    JDOT_EPS = 1e-4
+
+    def __init__(self, robot: Robot, num_robots: int, **kwargs) -> None:
+        super().__init__(robot, num_robots, **kwargs)
+        n = robot.num_joints
+        for body in self.bodies:
+            self.client.setJointMotorControlArray(body, self.joint_indices, pybullet.VELOCITY_CONTROL, forces=[0.0] * n)
+            for j, limit in zip(self.joint_indices, robot.velocity_limits):
+                self.client.changeDynamics(body, j, maxJointVelocity=limit)
+        self.efforts = np.asarray(robot.efforts)
+
+    def step(self, torques: np.ndarray) -> SimState:  # type: ignore[override]
+        """Apply joint torques τ (N, n), clipped to the efforts, for one control period."""
+        torques = np.clip(torques, -self.efforts, self.efforts)
+        for i, body in enumerate(self.bodies):
+            self.client.setJointMotorControlArray(body, self.joint_indices, pybullet.TORQUE_CONTROL,
+                                                  forces=torques[i].tolist())
+        for _ in range(self.substeps):
+            self.client.stepSimulation()
+        return self.read()
+
+    def inverse_dynamics(self, q: np.ndarray, q_dot: np.ndarray, q_ddot: np.ndarray) -> np.ndarray:
+        """τ = M(q) q̈ + C(q, q̇) q̇ + g(q), (N, n); with q̈ = 0 this is C q̇ + g."""
+        return np.stack(
+            [
+                np.asarray(self.client.calculateInverseDynamics(b, q[i].tolist(), q_dot[i].tolist(), q_ddot[i].tolist()))
+                for i, b in enumerate(self.bodies)
+            ]
+        )
+
+    def jacobian_terms(self, state: SimState) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector position Jacobian J (N, 3, n) and drift J̇q̇ (N, 3)."""
+        jac = np.stack([self.end_effector_jacobian(i, state.q[i]) for i in range(self.num_robots)])
+        ahead = np.stack(
+            [self.end_effector_jacobian(i, state.q[i] + self.JDOT_EPS * state.q_dot[i]) for i in range(self.num_robots)]
+        )
+        return jac, np.einsum("nij,nj->ni", ahead - jac, state.q_dot) / self.JDOT_EPS
+
+
+def solve_inverse_kinematics(
+    world: BulletWorld,
+    targets: np.ndarray,
+    rng: np.random.Generator,
+    attempts: int = 8,
+    iterations: int = 150,
+    tolerance: float = 1e-3,
+    damping: float = 0.05,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joint angles that put each robot's end effector at ``targets`` (N, 3), by damped least
+    squares, Δq = Jᵀ(JJᵀ + λ²I)⁻¹ e, clamped to the joint limits.
+
+    The first attempt starts at home, later ones at uniformly random angles (within the limits, or
+    ±π for continuous joints) from ``rng``. pybullet's own IK placed the Jaco at only 59 % of R4
+    start points; this reached all of 300 in a prototype. Returns the angles and the residual
+    error (m). Leaves every robot at rest at its solution.
+    """
+    robot = world.robot
+    n = robot.num_joints
+    home = np.asarray(robot.home, dtype=float)
+    lower = np.where(np.isinf(world.lower), home - np.pi, world.lower)
+    upper = np.where(np.isinf(world.upper), home + np.pi, world.upper)
+    best_q = np.tile(home, (world.num_robots, 1))
+    best_err = np.full(world.num_robots, np.inf)
+    world_targets = targets + world.base_positions
+    client = world.client
+    for attempt in range(attempts):
+        todo = np.flatnonzero(best_err > tolerance)
+        if len(todo) == 0:
+            break
+        start = home if attempt == 0 else None
+        for i in todo:
+            body = world.bodies[i]
+            q = start.copy() if start is not None else rng.uniform(lower, upper)
+            err = np.inf
+            for _ in range(iterations):
+                for j, angle in zip(world.joint_indices, q):
+                    client.resetJointState(body, j, float(angle), 0.0)
+                ee = np.asarray(client.getLinkState(body, world.end_effector_index, computeForwardKinematics=True)[4])
+                e = world_targets[i] - ee
+                err = float(np.linalg.norm(e))
+                if err < tolerance * 0.2:
+                    break
+                jac = world.end_effector_jacobian(i, q)
+                dq = jac.T @ np.linalg.solve(jac @ jac.T + damping**2 * np.eye(3), e)
+                q = np.clip(q + dq, world.lower, world.upper)
+            if err < best_err[i]:
+                best_err[i], best_q[i] = err, q
+    world.reset(np.arange(world.num_robots), best_q)
+    return best_q, best_err
+

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+import time
 from pathlib import Path
 
 from bench.suite import SuiteError, load_suite
@@ -28,6 +30,67 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _eval(args: argparse.Namespace) -> int:
+    suite, text = load_suite(args.suite)
+    from bench.evaluate import make_trials, run_trials, table_row
+    from bench.tables import controller_params
+    from jailer.controllers import CONTROLLERS
+    from jailer.robots import get_robot
+
+    if args.controller not in CONTROLLERS:
+        raise SuiteError(f"--controller {args.controller!r}: allowed: {', '.join(sorted(CONTROLLERS))}")
+    policy = Path(args.policy) if args.policy else Path(suite.output) / "policy.pt"
+    if args.controller == "policy" and not policy.exists():
+        raise SuiteError(f"{policy}: no policy export; give --policy FILE (a run folder's policy.pt)")
+    robot = get_robot(suite.robot)
+    n = args.trials or suite.protocol.trials
+    start = time.time()
+    trials = make_trials(robot, suite.regions[-1], n, suite.protocol.seed)
+    frame = run_trials(robot, args.controller, controller_params(suite, args.controller, policy), trials,
+                       suite.protocol, suite.env.dt)
+    row = table_row(frame)
+    out = Path(args.out) if args.out else Path("results") / "eval"
+    out.mkdir(parents=True, exist_ok=True)
+    frame.to_csv(out / f"{suite.name}-{args.controller}.csv", index=False)
+    print(
+        f"{args.controller} on {n} trials of R{len(suite.regions)} ({time.time() - start:.0f} s): "
+        f"success@1cm {row['success_at_1cm']:.1%} [{row['success_ci95_low']:.1%}, {row['success_ci95_high']:.1%}], "
+        f"average error {row['avg_error_cm']:.2f} cm, completion {row['completion_time_mean_s']:.1f} ± "
+        f"{row['completion_time_std_s']:.1f} s, settled {row['settled_fraction']:.1%} -> {out}"
+    )
+    return 0
+
+
+def _tables(args: argparse.Namespace) -> int:
+    from bench import tables
+
+    if args.update_regression:
+        figures = tables.regression_figures()
+        tables.write_regression(figures)
+        print(f"wrote {tables.REGRESSION_FILE}: " + json.dumps(figures["figures"]))
+        return 0
+    suite, _, trials = tables.shared_trials(args.trials)
+    eval_dir = tables.RESULTS / "eval"
+    eval_dir.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for entry in tables.TABLE1:
+        try:
+            frame, row = tables.evaluate_entry(entry, trials, suite)
+        except FileNotFoundError as exc:
+            print(f"skipped: {exc}", flush=True)
+            continue
+        frame.to_csv(eval_dir / f"table1-{entry.controller}.csv", index=False)
+        rows.append(row)
+        print(f"{entry.controller}: success@1cm {row['success_at_1cm']:.1%}, average error {row['avg_error_cm']:.2f} cm, "
+              f"completion {row['completion_time_mean_s']:.1f} s ({row['eval_wall_time_s']:.0f} s for {row['trials']} trials)",
+              flush=True)
+    if not rows:
+        raise SuiteError("no controller could be evaluated")
+    tables.write_table1(rows, tables.RESULTS)
+    print((tables.RESULTS / "table1.md").read_text())
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m bench", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -39,6 +102,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="run folder (default: the suite's output)")
     p.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
     p.set_defaults(func=_run)
+    p = sub.add_parser("eval", help="run the paper's evaluation protocol for one controller")
+    p.add_argument("suite")
+    p.add_argument("--controller", required=True, help="policy, osc_v or osc_a")
+    p.add_argument("--trials", type=int, help="number of trials (default: the suite's protocol.trials)")
+    p.add_argument("--policy", help="TorchScript policy export (default: <suite output>/policy.pt)")
+    p.add_argument("--out", help="folder for the per-trial CSV (default: results/eval)")
+    p.set_defaults(func=_eval)
+    p = sub.add_parser("tables", help="regenerate Table I next to the paper's numbers")
+    p.add_argument("--trials", type=int, default=1000)
+    p.add_argument("--update-regression", action="store_true",
+                   help="rewrite results/regression/table1.json (the figures CI checks) on purpose")
+    p.set_defaults(func=_tables)
     return parser
 
 

@@ -88,7 +88,7 @@ def make_trials(robot: Robot, region: Region, n: int, seed: int) -> Trials:
     rng = np.random.default_rng(seed)
     start_points = region.sample(rng, n)
     goals = region.sample(rng, n)
-    world = BulletWorld(robot, n)
+    world = BulletWorld(robot, n, spacing=0.0)
     try:
         start_q, residual = solve_inverse_kinematics(world, start_points, rng)
     finally:
@@ -103,7 +103,9 @@ def _run_batch(task: tuple) -> dict[str, np.ndarray]:
     robot = get_robot(robot_name)
     controller = make_controller(kind, robot=robot, **params)
     world_class = TorqueWorld if controller.control_mode == "torque" else BulletWorld
-    world = world_class(robot, len(goals), dt=dt)
+    # All arms at the origin (they have no collision geometry): pybullet reports link positions in
+    # single precision in the world frame, so a trial's numbers would otherwise depend on its batch.
+    world = world_class(robot, len(goals), dt=dt, spacing=0.0)
     try:
         return _simulate(world, controller, start_q, goals, protocol, dt, record_every)
     finally:

@@ -111,7 +111,7 @@ class Baselines(_Frozen):
     """Gains of the Appendix's operational space controllers, tuned once (see the README)."""
 
     osc_v: OSCGains = OSCGains(kappa_p=2.0, k_d=20.0, alpha=0.5)
-    osc_a: OSCGains = OSCGains(kappa_p=16.0, kappa_d=8.0, k_d=0.02, alpha=0.05)
+    osc_a: OSCGains = OSCGains(kappa_p=16.0, kappa_d=8.0, k_d=4.0, alpha=1.0)
 
 
 class Suite(_Frozen):

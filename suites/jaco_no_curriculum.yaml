@@ -52,4 +52,4 @@ protocol: {trials: 1000, seed: 2024, max_time_s: 30.0, settle_speed: 0.02, settl
 # OSC gains of the Appendix's controllers, tuned once on 50 trials of another seed (see the README).
 baselines:
   osc_v: {kappa_p: 2.0, k_d: 20.0, alpha: 0.5}
-  osc_a: {kappa_p: 16.0, kappa_d: 8.0, k_d: 0.02, alpha: 0.05}
+  osc_a: {kappa_p: 16.0, kappa_d: 8.0, k_d: 4.0, alpha: 1.0}

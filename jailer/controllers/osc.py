@@ -12,10 +12,13 @@ null-space force pulling the arm toward its home posture. M q̈ + C q̇ + g come
 inverse dynamics in one call: OSC-V's M q̈_r + C q̇_r + g is evaluated at (q, q̇_r, q̈_r) (so C is
 taken at q̇_r, a second-order difference), OSC-A's M q̈_r + C q̇ + g at (q, q̇, q̈_r).
 
-OSC-V's damping k_d (q̇_r − q̇) is applied through the inertia, as M k_d (q̇_r − q̇) with k_d in 1/s,
-i.e. folded into the inverse dynamics' acceleration: a scalar gain in N·m·s/rad is either unstable
-at the 100 Hz control rate on the Jaco's light wrist (link inertias near 1e-3 kg·m²) or too weak at
-the shoulder. OSC-A keeps the Appendix's scalar null-space gains, which are stable at small values. J is the end-effector point's position
+The joint-space gains act through the inertia: OSC-V's k_d (q̇_r − q̇) enters as M k_d (q̇_r − q̇) and
+OSC-A's (I − J⁺J)(k_d q̇ + α f) as M (I − J⁺J)(k_d q̇ + α f), i.e. both are folded into the
+acceleration handed to the inverse dynamics (k_d in 1/s, α in 1/s² for OSC-A, 1/s for OSC-V). A
+scalar gain in N·m·s/rad is either unstable at the 100 Hz control rate on the Jaco's light wrist
+(link inertias near 1e-3 kg·m²) or too weak at the shoulder: with the largest stable scalar
+damping, OSC-A left the wrist spinning at its velocity limit in the null space (joints 4 and 6
+counter-rotating near the wrist singularity). J is the end-effector point's position
 Jacobian and J̇q̇ a forward difference of J along q̇ (see :class:`jailer.sim.TorqueWorld`).
 """
 
@@ -92,6 +95,6 @@ class OSCA(_OSC):
         x_dot = np.einsum("nij,nj->ni", jacobian, state.q_dot)
         x_ddot_r = g.kappa_p * (goal - state.end_effector) - g.kappa_d * x_dot
         q_ddot_r = np.einsum("nij,nj->ni", pinv, x_ddot_r - jacobian_dot_q_dot)
-        tau = world.inverse_dynamics(state.q, state.q_dot, q_ddot_r)
         f = _null_space_force(self.robot, state.q)
-        return tau - np.einsum("nij,nj->ni", projector, g.k_d * state.q_dot + g.alpha * f)
+        null_space = np.einsum("nij,nj->ni", projector, g.k_d * state.q_dot + g.alpha * f)
+        return world.inverse_dynamics(state.q, state.q_dot, q_ddot_r - null_space)

@@ -1,0 +1,108 @@
+"""The evaluation protocol and the OSC baselines (paper, Appendix)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from bench.evaluate import _simulate, make_trials, run_trials, table_row, wilson_interval
+from bench.suite import Baselines, ProtocolConfig
+from jailer.controllers import make_controller
+from jailer.sim import BulletWorld, TorqueWorld, solve_inverse_kinematics
+from jailer.workspaces import PartialTorus
+
+R4 = PartialTorus(major_radius=0.45, minor_radius=0.30, angle_deg=180, center=(0, 0, 0.2755))
+PROTOCOL = ProtocolConfig(trials=6, max_time_s=12.0, batch=3, workers=0)
+
+
+@pytest.mark.parametrize("kind", ["osc_v", "osc_a"])
+def test_osc_reaches_a_reachable_goal(jaco, kind):
+    world = TorqueWorld(jaco, 2)
+    try:
+        home = world.read()
+        goals = home.end_effector + np.array([[0.0, 0.15, 0.05], [-0.1, -0.1, -0.1]])
+        controller = make_controller(kind, robot=jaco, gains=getattr(Baselines(), kind))
+        result = _simulate(world, controller, np.asarray(home.q), goals, PROTOCOL, 0.01, 0)
+        assert result["settled"].all()
+        assert (result["final_error_m"] < 0.01).all(), result["final_error_m"]
+        assert (result["completion_time_s"] > 0.2).all()
+    finally:
+        world.close()
+
+
+class _Hold:
+    """Commands zero joint velocity: the arm is already at rest."""
+
+    control_mode = "velocity"
+
+    def reset(self, state, goal):
+        pass
+
+    def command(self, state, goal, world):
+        return np.zeros_like(state.q)
+
+
+class _Sway(_Hold):
+    """Swings joint 1 back and forth forever: never at rest."""
+
+    def reset(self, state, goal):
+        self.t = 0
+
+    def command(self, state, goal, world):
+        self.t += 1
+        command = np.zeros_like(state.q)
+        command[:, 0] = 0.3 * np.sign(np.sin(self.t * 0.01 * 2 * np.pi / 2.0))
+        return command
+
+
+def test_settling_detector_accepts_rest_and_rejects_a_moving_arm(jaco):
+    world = BulletWorld(jaco, 2)
+    try:
+        q = world.read().q
+        goals = world.read().end_effector
+        still = _simulate(world, _Hold(), q, goals, PROTOCOL, 0.01, 0)
+        assert still["settled"].all()
+        assert np.allclose(still["settle_time_s"], PROTOCOL.settle_hold_s, atol=0.02)
+        assert (still["final_error_m"] < 1e-3).all() and np.allclose(still["completion_time_s"], 0.0)
+        moving = _simulate(world, _Sway(), q, goals, PROTOCOL, 0.01, 0)
+        assert not moving["settled"].any()
+        assert np.allclose(moving["settle_time_s"], PROTOCOL.max_time_s)
+    finally:
+        world.close()
+
+
+def test_inverse_kinematics_places_r4_starts(jaco):
+    rng = np.random.default_rng(11)
+    targets = R4.sample(rng, 40)
+    world = BulletWorld(jaco, 40)
+    try:
+        q, residual = solve_inverse_kinematics(world, targets, rng)
+        assert (residual < 1e-3).all()
+        np.testing.assert_allclose(world.read().end_effector, targets, atol=1e-3)
+        lower, upper = np.asarray(jaco.joint_lower), np.asarray(jaco.joint_upper)
+        assert np.all((q >= lower - 1e-9) & (q <= upper + 1e-9))
+    finally:
+        world.close()
+
+
+def test_trials_are_paired_and_independent_of_batching(jaco):
+    a = make_trials(jaco, R4, 6, seed=3)
+    b = make_trials(jaco, R4, 6, seed=3)
+    np.testing.assert_array_equal(a.goals, b.goals)
+    np.testing.assert_array_equal(a.start_q, b.start_q)
+    assert not np.array_equal(a.goals, make_trials(jaco, R4, 6, seed=4).goals)
+    params = {"gains": Baselines().osc_a}
+    serial = run_trials(jaco, "osc_a", params, a, PROTOCOL)
+    parallel = run_trials(jaco, "osc_a", params, a, PROTOCOL.model_copy(update={"workers": 2, "batch": 2}))
+    pd.testing.assert_frame_equal(serial, parallel)
+
+
+def test_table_row_and_wilson_interval():
+    frame = pd.DataFrame({"success": [True, True, False, True], "final_error_cm": [0.2, 0.4, 3.0, 0.6],
+                          "completion_time_s": [10.0, 12.0, np.nan, 14.0], "settled": [True] * 4})
+    row = table_row(frame)
+    assert row["success_at_1cm"] == 0.75 and row["avg_error_cm"] == pytest.approx(1.05)
+    assert row["completion_time_mean_s"] == 12.0 and row["completion_time_std_s"] == pytest.approx(2.0)
+    low, high = wilson_interval(965, 1000)
+    assert low == pytest.approx(0.9520, abs=5e-4) and high == pytest.approx(0.9749, abs=5e-4)

@@ -38,6 +38,17 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
     return (angle + np.pi) % (2.0 * np.pi) - np.pi
 
 
+def _azimuth(rel: np.ndarray, heading_deg: float) -> np.ndarray:
+    """Azimuth of points (relative to the shape's centre) measured from the shape's heading."""
+    return _wrap(np.arctan2(rel[..., 1], rel[..., 0]) - math.radians(heading_deg))
+
+
+def _sector_within(angle_deg: float, heading_deg: float, other_angle_deg: float, other_heading_deg: float) -> bool:
+    """Whether an azimuth sector lies inside another (both centred on their headings)."""
+    gap = math.degrees(abs(float(_wrap(np.radians(heading_deg - other_heading_deg)))))
+    return other_angle_deg >= 360 or gap <= (other_angle_deg - angle_deg) / 2 + 1e-9
+
+
 class PartialTorus(_Shape):
     """Solid of revolution of a disc of radius ``minor_radius`` whose centre is ``major_radius``
     from the z axis through ``center``, swept over ``angle_deg`` of azimuth centred on ``heading_deg``.
@@ -58,9 +69,7 @@ class PartialTorus(_Shape):
 
     def _cylindrical(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         rel = np.asarray(points, dtype=float) - np.asarray(self.center)
-        rho = np.hypot(rel[..., 0], rel[..., 1])
-        phi = _wrap(np.arctan2(rel[..., 1], rel[..., 0]) - math.radians(self.heading_deg))
-        return rho, phi, rel[..., 2]
+        return np.hypot(rel[..., 0], rel[..., 1]), _azimuth(rel, self.heading_deg), rel[..., 2]
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         rho, phi, z = self._cylindrical(points)
@@ -91,12 +100,10 @@ class PartialTorus(_Shape):
         if not isinstance(other, PartialTorus):
             return False
         same_axis = np.allclose(self.center, other.center) and math.isclose(self.major_radius, other.major_radius)
-        half_gap = (other.angle_deg - self.angle_deg) / 2
-        heading_gap = abs(float(_wrap(np.radians(self.heading_deg - other.heading_deg))))
         return (
             same_axis
             and self.minor_radius <= other.minor_radius + 1e-12
-            and (other.angle_deg >= 360 or math.degrees(heading_gap) <= half_gap + 1e-9)
+            and _sector_within(self.angle_deg, self.heading_deg, other.angle_deg, other.heading_deg)
         )
 
 
@@ -158,7 +165,7 @@ class AnnularCylinder(_Shape):
     def contains(self, points: np.ndarray) -> np.ndarray:
         rel = np.asarray(points, dtype=float) - np.asarray(self.center)
         rho = np.hypot(rel[..., 0], rel[..., 1])
-        phi = _wrap(np.arctan2(rel[..., 1], rel[..., 0]) - math.radians(self.heading_deg))
+        phi = _azimuth(rel, self.heading_deg)
         return (
             (rho >= self.inner_radius - 1e-12)
             & (rho <= self.outer_radius + 1e-12)
@@ -180,15 +187,13 @@ class AnnularCylinder(_Shape):
     def within(self, other: "Region") -> bool:
         if not isinstance(other, AnnularCylinder):
             return False
-        half_gap = (other.angle_deg - self.angle_deg) / 2
-        heading_gap = math.degrees(abs(float(_wrap(np.radians(self.heading_deg - other.heading_deg)))))
         return (
             np.allclose(self.center[:2], other.center[:2])
             and self.inner_radius >= other.inner_radius - 1e-12
             and self.outer_radius <= other.outer_radius + 1e-12
             and self.center[2] - self.height / 2 >= other.center[2] - other.height / 2 - 1e-12
             and self.center[2] + self.height / 2 <= other.center[2] + other.height / 2 + 1e-12
-            and (other.angle_deg >= 360 or heading_gap <= half_gap + 1e-9)
+            and _sector_within(self.angle_deg, self.heading_deg, other.angle_deg, other.heading_deg)
         )
 
 

@@ -29,7 +29,7 @@ import torch
 from rsl_rl.runners import OnPolicyRunner
 
 from bench.evaluate import rollout_errors, summarize
-from bench.suite import Suite, suite_hash
+from bench.suite import Suite, SuiteError, suite_hash
 from jailer.env import ReachingEnv
 from jailer.robots import get_robot
 
@@ -141,7 +141,13 @@ class Run:
         last = self.checkpoint_dir / "last.pt"
         if not last.exists():
             raise FileNotFoundError(f"--resume: no checkpoint at {last}")
-        infos = self.runner.load(str(last))
+        infos = torch.load(last, weights_only=False)["infos"]
+        if infos["suite_hash"] != suite_hash(self.suite_text):
+            raise SuiteError(
+                f"{last}: the checkpoint was written by another version of the suite "
+                f"(hash {infos['suite_hash']}, now {suite_hash(self.suite_text)}); resume with the suite it was trained on"
+            )
+        self.runner.load(str(last))
         saved = infos["training_state"]
         saved["best_score"] = tuple(saved["best_score"]) if saved["best_score"] is not None else None
         self.state = TrainingState(**saved)
@@ -153,17 +159,15 @@ class Run:
             path = self.out / name
             if path.exists() and path.stat().st_size > 1:
                 frame = pd.read_csv(path)
-                key = "iteration"
-                rows.extend(frame[frame[key] <= self.state.iteration].to_dict("records"))
+                rows.extend(frame[frame["iteration"] <= self.state.iteration].to_dict("records"))
         self.echo(f"resumed from {last} at iteration {self.state.iteration + 1} (region R{self.state.region + 1})")
 
     # --- the loop ---------------------------------------------------------------------------
     def train(self, resume: bool = False) -> dict:
-        self.out.mkdir(parents=True, exist_ok=True)
-        self.checkpoint_dir.mkdir(exist_ok=True)
-        (self.out / "suite.yaml").write_text(self.suite_text)
         if resume:
             self._resume()
+        self.checkpoint_dir.mkdir(parents=True, exist_ok=True)
+        (self.out / "suite.yaml").write_text(self.suite_text)
         suite, st = self.suite, self.state
         budget = suite.training.max_env_steps
         steps_per_iteration = self.env.num_envs * suite.ppo.num_steps_per_env

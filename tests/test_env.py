@@ -134,3 +134,22 @@ def test_same_seed_same_rollout(jaco):
     (r1, g1), (r2, g2) = run(), run()
     assert torch.equal(r1, r2)
     np.testing.assert_array_equal(g1, g2)
+
+
+def test_listeners_see_every_step_before_the_reset(env, jaco):
+    seen = []
+    env.add_listener(seen.append)
+    for _ in range(3):
+        env.step(torch.full((4, 6), 0.3))
+    env.goal[0] = env.state.end_effector[0] + np.array([0.9, 0.0, 0.0])
+    env.initial_error[0] = 0.0
+    env.step(torch.full((4, 6), 2.0))
+    env.remove_listener(seen.append)
+    env.step(torch.zeros(4, 6))
+    assert [t.step for t in seen] == [1, 2, 3, 4]
+    last = seen[-1]
+    assert last.reset.tolist() == [True, False, False, False]
+    assert not np.allclose(last.q[0], jaco.home), "the transition holds the simulated state, not the reset one"
+    np.testing.assert_allclose(last.q_dot_desired, np.tile(jaco.velocity_limits, (4, 1)))
+    assert last.rollout.tolist() == [0, 0, 0, 0] and env.rollout.tolist() == [1, 0, 0, 0]
+    np.testing.assert_allclose(last.reward, sum(last.reward_terms.values()))

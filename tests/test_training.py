@@ -74,6 +74,16 @@ def test_resume_continues_at_the_next_iteration(smoke_run, tmp_path, capsys):
     assert (killed / "checkpoints" / "model_10.pt").exists()
 
 
+def test_resume_refuses_a_changed_suite(smoke_run, tmp_path, capsys):
+    changed = tmp_path / "smoke.yaml"
+    changed.write_text(SMOKE.read_text().replace("seed: 7", "seed: 8"))
+    folder = tmp_path / "run"
+    shutil.copytree(smoke_run, folder)
+    capsys.readouterr()
+    assert main(["run", str(changed), "--out", str(folder), "--resume"]) == 2
+    assert "another version of the suite" in capsys.readouterr().err
+
+
 def test_same_seed_same_numbers(smoke_run, tmp_path):
     assert main(["run", str(SMOKE), "--out", str(tmp_path / "again")]) == 0
     a = pd.read_csv(smoke_run / "train_log.csv").drop(columns=["wall_time_s"])

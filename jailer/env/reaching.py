@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 from tensordict import TensorDict
@@ -13,6 +16,25 @@ from jailer.env.reward import reward_terms, total_reward
 from jailer.robots import Robot
 from jailer.sim import SimState, make_world
 from jailer.workspaces import Region
+
+
+@dataclass(frozen=True)
+class Transition:
+    """One control step of every robot, as simulated (before any reset to home), for listeners
+    such as a dataset logger. Arrays have one row per robot."""
+
+    step: int
+    q: np.ndarray
+    q_dot: np.ndarray
+    q_dot_desired: np.ndarray
+    end_effector: np.ndarray
+    goal: np.ndarray
+    reward: np.ndarray
+    reward_terms: dict[str, np.ndarray]
+    done: np.ndarray
+    reset: np.ndarray
+    time_out: np.ndarray
+    rollout: np.ndarray
 
 
 def observation_size(robot: Robot) -> int:
@@ -78,6 +100,16 @@ class ReachingEnv(VecEnv):
         self.last_action = np.zeros((self.num_envs, self.num_actions))
         self._finished_errors: list[np.ndarray] = []
         self._finished_resets = 0
+        self.step_count = 0
+        self.rollout = np.zeros(self.num_envs, dtype=np.int64)
+        self._listeners: list[Callable[[Transition], None]] = []
+
+    def add_listener(self, listener: Callable[[Transition], None]) -> None:
+        """Call ``listener`` with the :class:`Transition` of every following step."""
+        self._listeners.append(listener)
+
+    def remove_listener(self, listener: Callable[[Transition], None]) -> None:
+        self._listeners.remove(listener)
 
     # --- rsl-rl VecEnv contract -------------------------------------------------------------
     def get_observations(self) -> TensorDict:
@@ -97,6 +129,15 @@ class ReachingEnv(VecEnv):
         far = error > np.maximum(self.env_cfg.reset_distance, self.initial_error + self.RESET_GROWTH_MARGIN)
         time_out = (self.episode_length_buf.numpy() >= self.max_episode_length) & ~far
         done = far | time_out
+        self.step_count += 1
+        if self._listeners:
+            transition = Transition(
+                self.step_count, state.q, state.q_dot, np.clip(q_dot_desired, -self.velocity_limits, self.velocity_limits),
+                state.end_effector, self.goal.copy(), reward, terms, done, far, time_out, self.rollout.copy(),
+            )
+            for listener in self._listeners:
+                listener(transition)
+        self.rollout += done
         if done.any():
             self._finished_errors.append(error[done])
             self._finished_resets += int(far.sum())

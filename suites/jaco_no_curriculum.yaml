@@ -1,5 +1,6 @@
 # Ablation of Table I ("without curriculum"): the same suite as jaco_reach.yaml, trained on R4 only
-# with the same step budget. Everything else is identical.
+# with the same step budget: 3 M robot-steps, the 2.90 M steps the committed jaco_reach run took to
+# pass all four regions, rounded up. Everything else is identical.
 # Torus: centred on the base axis at the shoulder height z = 0.2755 m (the paper says "centred at the
 # base"; the shoulder height puts the home pose's end effector on the centre circle), major radius
 # 45 cm; regions of minor radius 15/20/30/30 cm over 90/120/120/180 degrees of azimuth around +x.
@@ -40,7 +41,7 @@ ppo:
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
 training:
-  max_env_steps: 30000000
+  max_env_steps: 3000000
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10

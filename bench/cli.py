@@ -91,6 +91,30 @@ def _tables(args: argparse.Namespace) -> int:
     return 0
 
 
+def _logs_inspect(args: argparse.Namespace) -> int:
+    from bench.logging.reader import inspect_command
+
+    return inspect_command(args.file, args.json)
+
+
+def _logs_export(args: argparse.Namespace) -> int:
+    from bench.logging.reader import export_command
+
+    return export_command(args.file, args.parquet)
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from bench.replay import replay_command
+
+    return replay_command(args.file, args.robot, args.rollout, args.save)
+
+
+def _render(args: argparse.Namespace) -> int:
+    from bench.render import render_command
+
+    return render_command(args.file, args.out, args.robot if args.robot is not None else 0, args.rollout)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m bench", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -114,6 +138,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--update-regression", action="store_true",
                    help="rewrite results/regression/table1.json (the figures CI checks) on purpose")
     p.set_defaults(func=_tables)
+    logs = sub.add_parser("logs", help="read the MCAP rollout logs").add_subparsers(dest="logs_command", required=True)
+    p = logs.add_parser("inspect", help="summarise an MCAP log (rollouts, robots, steps, channels, time range)")
+    p.add_argument("file")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_logs_inspect)
+    p = logs.add_parser("export", help="one row per robot-step, for pandas")
+    p.add_argument("file")
+    p.add_argument("--parquet", required=True, help="output .parquet file")
+    p.set_defaults(func=_logs_export)
+    p = sub.add_parser("replay", help="replay logged rollouts in rerun (viewer, or a .rrd file with --save)")
+    p.add_argument("file")
+    p.add_argument("--robot", type=int)
+    p.add_argument("--rollout", type=int)
+    p.add_argument("--save", help="write OUT.rrd instead of spawning the viewer")
+    p.set_defaults(func=_replay)
+    p = sub.add_parser("render", help="draw a logged rollout with pybullet's CPU renderer")
+    p.add_argument("file")
+    p.add_argument("--robot", type=int)
+    p.add_argument("--rollout", type=int)
+    p.add_argument("--out", required=True, help="OUT.gif or OUT.png")
+    p.set_defaults(func=_render)
     return parser
 
 

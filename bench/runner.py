@@ -8,6 +8,8 @@ Run folder (``--out`` or the suite's ``output``):
   curriculum_eval.csv      periodic evaluation on every region (the paper's Fig. 3) and curriculum.png
   policy.pt / policy.onnx  TorchScript and ONNX exports of best.pt (input: the concatenated observation)
   summary.json             final evaluation of best.pt on the final region, wall time, steps per region
+  logs/train_R<k>.mcap     every training step of every robot while training on region k (MCAP)
+  logs/eval_final.mcap     the final evaluation's steps
 """
 
 from __future__ import annotations
@@ -29,8 +31,9 @@ import torch
 from rsl_rl.runners import OnPolicyRunner
 
 from bench.evaluate import rollout_errors, summarize
+from bench.logging import RolloutLogger, StepRecord
 from bench.suite import Suite, SuiteError, suite_hash
-from jailer.env import ReachingEnv
+from jailer.env import ReachingEnv, Transition
 from jailer.robots import get_robot
 
 
@@ -116,6 +119,39 @@ class Run:
         self.state = TrainingState()
         self.train_rows: list[dict] = []
         self.eval_rows: list[dict] = []
+        self._logger: RolloutLogger | None = None
+        self._log_region = 0
+
+    # --- dataset logging ---------------------------------------------------------------------
+    def _open_log(self, name: str, env: ReachingEnv, region: int) -> None:
+        """Start logging ``env``'s steps to ``logs/<name>.mcap`` (closing any open log)."""
+        self._close_log()
+        if not self.suite.logging.enabled:
+            return
+        folder = self.out / "logs"
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"{name}.mcap"
+        if path.exists():
+            path = folder / f"{name}-resumed-{self.state.iteration}.mcap"
+        metadata = {"suite": self.suite.name, "phase": name, "region": str(region), "iteration": str(self.state.iteration)}
+        self._logger = RolloutLogger(path, self.robot, self.suite_text, metadata,
+                                     transform_every=self.suite.logging.transform_every)
+        self._log_region = region
+        self._log_env = env
+        env.add_listener(self._log_step)
+
+    def _log_step(self, t: Transition) -> None:
+        self._logger.log(StepRecord(
+            step=t.step, time_s=t.step * self.suite.env.dt, region=self._log_region, q=t.q, q_dot=t.q_dot,
+            q_dot_desired=t.q_dot_desired, end_effector=t.end_effector, goal=t.goal, reward=t.reward,
+            reward_terms=t.reward_terms, done=t.done, reset=t.reset, time_out=t.time_out, rollout=t.rollout,
+        ))
+
+    def _close_log(self) -> None:
+        if self._logger is not None:
+            self._log_env.remove_listener(self._log_step)
+            self._logger.close()
+            self._logger = None
 
     # --- files ------------------------------------------------------------------------------
     @property
@@ -179,6 +215,7 @@ class Run:
         recent_steps = 0
         if st.iteration == 0 and not resume:
             self._evaluate()
+        self._open_log(f"train_R{st.region + 1}", self.env, st.region + 1)
         while st.env_steps < budget and not (st.final_region_passed and suite.training.stop_when_final_region_passes):
             st.iteration += 1
             self.runner.current_learning_iteration = st.iteration
@@ -217,6 +254,7 @@ class Run:
                     st.region += 1
                     st.window = []
                     self.env.set_region(suite.regions[st.region])
+                    self._open_log(f"train_R{st.region + 1}", self.env, st.region + 1)
                 elif not st.final_region_passed:
                     st.final_region_passed = True
                     st.region_switches.append(
@@ -238,6 +276,7 @@ class Run:
                 )
             if st.iteration % suite.training.checkpoint_interval == 0:
                 self._checkpoint()
+        self._close_log()
         if not self.eval_rows or self.eval_rows[-1]["iteration"] != st.iteration:
             self._evaluate()
         self._checkpoint()
@@ -284,9 +323,11 @@ class Run:
         self.runner.export_policy_to_jit(str(self.out), "policy.pt")
         self.runner.export_policy_to_onnx(str(self.out), "policy.onnx")
         policy = self.runner.get_inference_policy()
+        self._open_log("eval_final", self.eval_env, len(self.suite.regions))
         final = summarize(
             rollout_errors(self.eval_env, policy, self.suite.regions[-1], ev.final_rollouts_per_robot, ev.seed + 1)
         )
+        self._close_log()
         plot_curriculum(pd.DataFrame(self.eval_rows), st.region_switches, self.suite, self.out / "curriculum.png")
         steps_per_region = {}
         previous = 0
@@ -321,6 +362,7 @@ class Run:
         return summary
 
     def close(self) -> None:
+        self._close_log()
         self.env.close()
         self.eval_env.close()
 

@@ -114,6 +114,15 @@ class Baselines(_Frozen):
     osc_a: OSCGains = OSCGains(kappa_p=16.0, kappa_d=8.0, k_d=4.0, alpha=1.0)
 
 
+class LoggingConfig(_Frozen):
+    """Dataset logging (``bench/logging``): every training step of every robot, one MCAP file per
+    curriculum region, plus the final evaluation. ``transform_every``: steps between link-pose
+    (``/tf``) messages; the RL step records hold every step."""
+
+    enabled: bool = True
+    transform_every: int = Field(5, ge=1)
+
+
 class Suite(_Frozen):
     name: str
     robot: str
@@ -128,6 +137,7 @@ class Suite(_Frozen):
     evaluation: EvaluationConfig = EvaluationConfig()
     protocol: ProtocolConfig = ProtocolConfig()
     baselines: Baselines = Baselines()
+    logging: LoggingConfig = LoggingConfig()
 
     @model_validator(mode="after")
     def _consistent(self) -> "Suite":

@@ -39,6 +39,41 @@ def test_run_writes_the_run_folder(smoke_run):
     assert summary["env_steps"] == 1280 and summary["final_evaluation"]["rollouts"] >= 4
 
 
+def test_run_logs_every_training_step_to_mcap(smoke_run):
+    """Training logs hold robots × steps records, metadata reproduces the suite, files are complete."""
+    from bench.logging import inspect, scan, to_dataframe
+
+    files = sorted((smoke_run / "logs").glob("train_R*.mcap"))
+    assert files
+    robot_steps = 0
+    for path in files:
+        info = inspect(path)
+        assert info["status"] == "complete" and info["robots"] == 8
+        robot_steps += info["robots"] * info["steps"]
+        assert scan(path).metadata["jailer_bench.suite"]["yaml"] == SMOKE.read_text()
+    assert robot_steps == 10 * 8 * 16
+    frame = pd.concat([to_dataframe(path) for path in files])
+    assert len(frame) == robot_steps
+    goal = frame[["goal_x", "goal_y", "goal_z"]].to_numpy()
+    ee = frame[["end_effector_x", "end_effector_y", "end_effector_z"]].to_numpy()
+    np.testing.assert_allclose(frame["error"], np.linalg.norm(goal - ee, axis=1), atol=1e-6)
+    terms = frame[[c for c in frame.columns if c.startswith("reward/")]].sum(axis=1)
+    np.testing.assert_allclose(frame["reward"], terms, atol=1e-5)
+    log = pd.read_csv(smoke_run / "train_log.csv")
+    assert int(frame["done"].sum()) == int(log["rollouts_ended"].sum())
+    assert inspect(smoke_run / "logs" / "eval_final.mcap")["robots"] == 4
+
+
+def test_logging_does_not_change_the_training_numbers(smoke_run, tmp_path):
+    quiet = tmp_path / "smoke-nolog.yaml"
+    quiet.write_text(SMOKE.read_text() + "logging: {enabled: false}\n")
+    assert main(["run", str(quiet), "--out", str(tmp_path / "nolog")]) == 0
+    assert not (tmp_path / "nolog" / "logs").exists()
+    a = pd.read_csv(smoke_run / "train_log.csv").drop(columns=["wall_time_s"])
+    b = pd.read_csv(tmp_path / "nolog" / "train_log.csv").drop(columns=["wall_time_s"])
+    pd.testing.assert_frame_equal(a, b)
+
+
 def test_checkpoint_and_export_load_and_agree(smoke_run):
     suite, text = load_suite(SMOKE)
     run = Run(suite, text, smoke_run, echo=lambda _: None)

@@ -29,8 +29,8 @@ class SimState:
 def derived_urdf(robot: Robot, with_geometry: bool) -> Path:
     """Write (once, into the temp folder) the robot's URDF as the simulator loads it.
 
-    The continuous joints lose the URDF's ±2π bounds so that pybullet never stops them. Without
-    geometry the <visual> and <collision> elements are dropped: loading the Jaco's Collada
+    The continuous joints lose the URDF's ±2π bounds so that pybullet never stops them, and mesh
+    URIs become absolute paths. Without geometry the <visual> and <collision> elements are dropped: loading the Jaco's Collada
     collision meshes costs about 0.45 s per robot and the dynamics are unchanged.
     """
     source = robot.urdf_file
@@ -48,6 +48,13 @@ def derived_urdf(robot: Robot, with_geometry: bool) -> Path:
             for tag in ("visual", "collision"):
                 for element in link.findall(tag):
                     link.remove(element)
+    for mesh in root.iter("mesh"):
+        # The derived file lives in the temp folder, where pybullet cannot resolve package:// URIs.
+        uri = mesh.get("filename", "")
+        if uri.startswith("package://"):
+            mesh.set("filename", str(robot.search_path / uri[len("package://"):]))
+        elif uri and not Path(uri).is_absolute():
+            mesh.set("filename", str(source.parent / uri))
     text = ET.tostring(root, encoding="unicode")
     digest = hashlib.sha256(text.encode()).hexdigest()[:12]
     folder = Path(tempfile.gettempdir()) / "jailer-bench-urdf"
@@ -233,7 +240,6 @@ def solve_inverse_kinematics(
     error (m). Leaves every robot at rest at its solution.
     """
     robot = world.robot
-    n = robot.num_joints
     home = np.asarray(robot.home, dtype=float)
     lower = np.where(np.isinf(world.lower), home - np.pi, world.lower)
     upper = np.where(np.isinf(world.upper), home + np.pi, world.upper)

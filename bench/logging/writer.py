@@ -1,0 +1,840 @@
+"""The only code that writes MCAP: :class:`RolloutLogger`, off the caller's critical path.
+
+``log(record)`` encodes the step into the ``jailer_bench.StepRecord`` wire format (this is also the
+copy of the caller's arrays) and hands the bytes on; everything else (forward kinematics for the
+transforms, the scene, MCAP records, zstd, disk) happens elsewhere:
+
+* ``backend="process"`` (default): ``log()`` writes the bytes into a pipe to a writer process
+  (a plain ``python -c`` subprocess, so it never re-imports the caller's main module). The pipe
+  is the bounded queue; the writer reads it in batches (one wake-up per ``BATCH_WAIT_S``), and its
+  Python work never takes the caller's GIL. If the caller dies, the writer sees the pipe close and
+  still writes the summary, so a killed training run leaves a complete file holding every step
+  that reached the pipe. Ctrl-C does not stop the writer; the caller's ``close()`` does.
+* ``backend="thread"``: the writer runs in a thread of the caller. Measured (128 robots, a real
+  BulletWorld loop): both spend about 0.1 ms of the caller's CPU inside ``log()``, but the thread's
+  writing adds about 1 ms of the caller process's CPU per step under the GIL; the process backend
+  moves that (0.6 to 1.2 ms per step with ``/tf`` every 5 steps) to the writer process.
+
+When the writer falls behind by ``queue_size`` steps (process backend: as far as the kernel's pipe
+size limit allows, 1 MiB by default, about 30 steps of 128 robots), ``log()`` blocks: step records
+are never dropped.
+
+File layout (one file per run phase; the caller opens one logger per phase):
+
+=================  ============================  ==============================================
+topic              schema (protobuf)             content
+=================  ============================  ==============================================
+``/rl/step``       ``jailer_bench.StepRecord``   every control step, all robots (see records.py)
+``/tf``            ``foxglove.FrameTransforms``  moving joints, every ``transform_every`` steps
+``/tf_static``     ``foxglove.FrameTransforms``  once: ``world`` → ``robot_{i}/<root link>`` and
+                                                 the fixed joints
+``/scene``         ``foxglove.SceneUpdate``      goal (red) and obstacle (grey) spheres of the
+                                                 robots whose goal or obstacles changed
+=================  ============================  ==============================================
+
+Frames are the URDF's links prefixed ``robot_{i}/``; each robot's root sits in ``world`` at its
+``base_positions`` row (by default the grid of :class:`jailer.sim.BulletWorld`). Log times are the
+simulated ``time_s`` in nanoseconds. Metadata records ``jailer_bench.run`` (robot, seed, git commit,
+the caller's metadata), ``jailer_bench.suite`` (the suite's YAML text) and ``jailer_bench.versions``
+come first; the URDF is attached. Chunks are zstd-compressed and written to the OS as soon as they
+are full, so a file cut by a crash opens up to its last complete chunk.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import math
+import os
+import pickle
+import queue
+import signal
+import struct
+import subprocess
+import sys
+import threading
+import time
+import traceback
+import weakref
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.writer import CompressionType, Writer
+
+from bench.logging.records import (
+    STEP_SCHEMA_NAME,
+    STEP_TOPIC,
+    FrameTransformsEncoder,
+    StepEncoder,
+    StepRecord,
+    decode_step,
+    step_schema,
+)
+from jailer.robots import Robot
+
+TF_TOPIC = "/tf"
+TF_STATIC_TOPIC = "/tf_static"
+SCENE_TOPIC = "/scene"
+WORLD_FRAME = "world"
+GOAL_RADIUS = 0.02
+GOAL_COLOR = (1.0, 0.0, 0.0, 1.0)
+OBSTACLE_COLOR = (0.5, 0.5, 0.5, 0.6)
+FORMAT_VERSION = "1"
+BATCH_WAIT_S = 0.02
+VERSIONED_PACKAGES = ("torch", "rsl-rl-lib", "pybullet", "mcap", "numpy", "foxglove-sdk", "jailer-bench")
+
+
+class LogWriterError(RuntimeError):
+    """The background writer failed (the message carries its traceback)."""
+
+
+def robot_frame(i: int, link: str) -> str:
+    """Frame id of ``link`` of robot ``i``."""
+    return f"robot_{i}/{link}"
+
+
+def grid_base_positions(num_robots: int, spacing: float = 2.0) -> np.ndarray:
+    """Robot base positions on the square grid :class:`jailer.sim.BulletWorld` uses by default."""
+    side = max(1, math.ceil(math.sqrt(num_robots)))
+    return np.array(
+        [[(i % side) * spacing, (i // side) * spacing, 0.0] for i in range(num_robots)], dtype=float
+    )
+
+
+# --- kinematics -----------------------------------------------------------------------------------
+def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of quaternions (..., 4) in x y z w order."""
+    ax, ay, az, aw = np.moveaxis(a, -1, 0)
+    bx, by, bz, bw = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
+    )
+
+
+def quaternion_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """URDF fixed-axis roll-pitch-yaw, R = Rz(yaw) Ry(pitch) Rx(roll), as x y z w."""
+    qx = np.array([math.sin(roll / 2), 0.0, 0.0, math.cos(roll / 2)])
+    qy = np.array([0.0, math.sin(pitch / 2), 0.0, math.cos(pitch / 2)])
+    qz = np.array([0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
+    return quaternion_multiply(quaternion_multiply(qz, qy), qx)
+
+
+def rotation_matrix(quaternion: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) x y z w."""
+    x, y, z, w = np.moveaxis(quaternion, -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=-2,
+    )
+
+
+@dataclass(frozen=True)
+class UrdfJoint:
+    """A ``<joint>`` of the URDF: parent → child transform is origin ∘ motion about ``axis``."""
+
+    name: str
+    kind: str
+    parent: str
+    child: str
+    xyz: tuple[float, float, float]
+    quaternion: tuple[float, float, float, float]
+    axis: tuple[float, float, float]
+    q_index: int
+
+
+@dataclass(frozen=True)
+class UrdfVisual:
+    """A ``<visual>`` mesh of a link, with its origin in the link frame."""
+
+    link: str
+    mesh: str
+    xyz: tuple[float, float, float]
+    quaternion: tuple[float, float, float, float]
+    scale: tuple[float, float, float]
+
+
+def _floats(text: str | None, default: tuple[float, ...]) -> tuple[float, ...]:
+    return tuple(float(v) for v in text.split()) if text else default
+
+
+def _origin(element: ET.Element) -> tuple[tuple[float, float, float], tuple[float, ...]]:
+    origin = element.find("origin")
+    xyz = _floats(origin.get("xyz") if origin is not None else None, (0.0, 0.0, 0.0))
+    rpy = _floats(origin.get("rpy") if origin is not None else None, (0.0, 0.0, 0.0))
+    return xyz, tuple(quaternion_from_rpy(*rpy))
+
+
+class ArmKinematics:
+    """The URDF's kinematic tree with each joint's parent → child transform as a function of q.
+
+    Only the top-level ``<joint>`` elements are joints (those inside ``<transmission>`` are not).
+    Revolute and continuous joints rotate about their axis, prismatic ones slide along it; joints
+    that are not among the controlled ``joints`` stay at zero.
+    """
+
+    MOVING = ("revolute", "continuous", "prismatic")
+
+    def __init__(self, urdf_file: Path | str, joints: tuple[str, ...] | list[str]) -> None:
+        self.urdf_file = Path(urdf_file)
+        root = ET.parse(self.urdf_file).getroot()
+        index = {name: i for i, name in enumerate(joints)}
+        self.joints: list[UrdfJoint] = []
+        for element in root.findall("joint"):
+            xyz, quat = _origin(element)
+            name, kind = element.get("name"), element.get("type")
+            if kind not in self.MOVING + ("fixed",):
+                raise ValueError(f"{self.urdf_file}: joint {name} of type {kind} is not supported")
+            axis = element.find("axis")
+            self.joints.append(
+                UrdfJoint(
+                    name=name,
+                    kind=kind,
+                    parent=element.find("parent").get("link"),
+                    child=element.find("child").get("link"),
+                    xyz=xyz,
+                    quaternion=quat,
+                    axis=_floats(axis.get("xyz") if axis is not None else None, (1.0, 0.0, 0.0)),
+                    q_index=index.get(name, -1) if kind in self.MOVING else -1,
+                )
+            )
+        missing = set(joints) - {j.name for j in self.joints if j.q_index >= 0}
+        if missing:
+            raise ValueError(f"{self.urdf_file}: no moving joints named {sorted(missing)}")
+        children = {j.child for j in self.joints}
+        links = [link.get("name") for link in root.findall("link")]
+        roots = [link for link in links if link not in children]
+        if len(roots) != 1:
+            raise ValueError(f"{self.urdf_file}: expected one root link, found {roots}")
+        self.root_link = roots[0]
+        self.links = links
+        self.visuals = [
+            UrdfVisual(
+                link.get("name"),
+                mesh.get("filename"),
+                *_origin(visual),
+                scale=_floats(mesh.get("scale"), (1.0, 1.0, 1.0)),
+            )
+            for link in root.findall("link")
+            for visual in link.findall("visual")
+            if (mesh := visual.find("geometry/mesh")) is not None
+        ]
+        self.moving = np.array([j.q_index >= 0 for j in self.joints])
+        self._xyz = np.array([j.xyz for j in self.joints])
+        self._quat = np.array([j.quaternion for j in self.joints])
+        self._axis = np.array([j.axis for j in self.joints])
+        self._q_index = np.array([j.q_index for j in self.joints])
+        self._prismatic = np.array([j.kind == "prismatic" for j in self.joints])
+        self._slide = np.einsum("jab,jb->ja", rotation_matrix(self._quat), self._axis)
+
+    def joint_transforms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Parent → child translations (N, J, 3) and rotations (N, J, 4, x y z w) of every joint."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        angle = np.zeros((q.shape[0], len(self.joints)))
+        angle[:, self.moving] = q[:, self._q_index[self.moving]]
+        half = np.where(self._prismatic, 0.0, angle)[..., None] / 2
+        motion = np.concatenate([self._axis * np.sin(half), np.cos(half)], axis=-1)
+        rotations = quaternion_multiply(self._quat, motion)
+        translations = np.broadcast_to(self._xyz, (q.shape[0], len(self.joints), 3))
+        if self._prismatic.any():
+            translations = translations + np.where(self._prismatic, angle, 0.0)[..., None] * self._slide
+        return np.array(translations), rotations
+
+    def link_poses(self, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Every link's (position (N, 3), rotation (N, 4)) in the root link's frame."""
+        translations, rotations = self.joint_transforms(q)
+        n_rob = translations.shape[0]
+        poses = {self.root_link: (np.zeros((n_rob, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (n_rob, 1)))}
+        pending = list(enumerate(self.joints))
+        while pending:
+            rest = []
+            for k, joint in pending:
+                if joint.parent not in poses:
+                    rest.append((k, joint))
+                    continue
+                p, r = poses[joint.parent]
+                position = p + np.einsum("nab,nb->na", rotation_matrix(r), translations[:, k])
+                poses[joint.child] = (position, quaternion_multiply(r, rotations[:, k]))
+            if len(rest) == len(pending):
+                raise ValueError(
+                    f"{self.urdf_file}: joints {[j.name for _, j in rest]} are not connected to the root"
+                )
+            pending = rest
+        return poses
+
+
+# --- run metadata ---------------------------------------------------------------------------------
+def package_versions() -> dict[str, str]:
+    """Installed versions of the packages that shape a run (``missing`` when not installed)."""
+    versions = {"python": sys.version.split()[0]}
+    for name in VERSIONED_PACKAGES:
+        try:
+            versions[name] = importlib_metadata.version(name)
+        except importlib_metadata.PackageNotFoundError:
+            versions[name] = "missing"
+    return versions
+
+
+def git_commit(folder: Path | None = None) -> str:
+    """``git rev-parse HEAD`` of the project checkout, or ``unknown``."""
+    folder = folder or Path(__file__).resolve().parents[2]
+    if not (folder / "pyproject.toml").is_file():
+        return "unknown"
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=folder, capture_output=True, text=True, timeout=10
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else "unknown"
+
+
+def _seed_from_suite(suite_text: str) -> str:
+    import yaml
+
+    try:
+        data = yaml.safe_load(suite_text)
+    except yaml.YAMLError:
+        return "unknown"
+    return str(data.get("seed", "unknown")) if isinstance(data, dict) else "unknown"
+
+
+def _as_text(value: Any) -> str:
+    return value if isinstance(value, str) else json.dumps(value, default=str)
+
+
+# --- the writer proper ----------------------------------------------------------------------------
+class _FileSink:
+    """Unbuffered file for the MCAP writer: each chunk reaches the OS in one write."""
+
+    def __init__(self, path: Path) -> None:
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self._position = 0
+
+    def write(self, data: bytes) -> int:
+        view = memoryview(data)
+        while view:
+            written = os.write(self._fd, view)
+            view = view[written:]
+        self._position += len(data)
+        return len(data)
+
+    def tell(self) -> int:
+        return self._position
+
+    def flush(self) -> None:
+        """Nothing is buffered."""
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+
+
+@dataclass(frozen=True)
+class _WriterSpec:
+    """Everything the writer needs, picklable for the writer process."""
+
+    path: str
+    robot: Robot
+    suite_text: str
+    run_metadata: dict[str, str]
+    base_positions: np.ndarray | None
+    transform_every: int
+    chunk_size: int
+
+
+class _McapRecorder:
+    """Turns encoded step records into the file's channels; runs in the writer thread or process."""
+
+    def __init__(self, spec: _WriterSpec) -> None:
+        import foxglove.messages as fox
+
+        self._fox = fox
+        self.spec = spec
+        self.kinematics = ArmKinematics(spec.robot.urdf_file, spec.robot.joints)
+        self._sink = _FileSink(Path(spec.path))
+        self._mcap = Writer(self._sink, chunk_size=spec.chunk_size, compression=CompressionType.ZSTD)
+        self._mcap.start(
+            profile="", library=f"jailer-bench {spec.run_metadata.get('jailer_bench_version', '')}".strip()
+        )
+        self._mcap.add_metadata("jailer_bench.run", spec.run_metadata)
+        self._mcap.add_metadata("jailer_bench.suite", {"yaml": spec.suite_text})
+        self._mcap.add_metadata("jailer_bench.versions", package_versions())
+        urdf = spec.robot.urdf_file
+        now = time.time_ns()
+        self._mcap.add_attachment(
+            create_time=now, log_time=0, name=urdf.name, media_type="application/xml", data=urdf.read_bytes()
+        )
+        self._step_schema = self._mcap.register_schema(STEP_SCHEMA_NAME, "protobuf", step_schema())
+        self._tf_schema = self._register_foxglove(fox.FrameTransforms)
+        self._scene_schema = self._register_foxglove(fox.SceneUpdate)
+        self._channels: dict[str, int] = {}
+        self._count = 0
+        self._tf_encoder: FrameTransformsEncoder | None = None
+        self._last_goal: np.ndarray | None = None
+        self._last_obstacles: np.ndarray | None = None
+        self.messages = 0
+
+    def _register_foxglove(self, cls: Any) -> int:
+        schema = cls.get_schema()
+        return self._mcap.register_schema(schema.name, schema.encoding, schema.data)
+
+    def _open_channels(self, record: StepRecord) -> None:
+        layout = {
+            "layout": "one message per control step holding all robots (robot-major arrays)",
+            "num_robots": str(record.num_robots),
+            "joints": ",".join(self.spec.robot.joints),
+            "reward_terms": ",".join(record.reward_terms),
+            "frame_prefix": "robot_{i}/",
+        }
+        self._channels[STEP_TOPIC] = self._mcap.register_channel(
+            STEP_TOPIC, "protobuf", self._step_schema, layout
+        )
+        for topic in (TF_TOPIC, TF_STATIC_TOPIC):
+            self._channels[topic] = self._mcap.register_channel(topic, "protobuf", self._tf_schema)
+        self._channels[SCENE_TOPIC] = self._mcap.register_channel(SCENE_TOPIC, "protobuf", self._scene_schema)
+        n_rob = record.num_robots
+        base = self.spec.base_positions
+        self.base_positions = (
+            grid_base_positions(n_rob) if base is None else np.asarray(base, dtype=float).reshape(n_rob, 3)
+        )
+        kin = self.kinematics
+        moving = [j for j in kin.joints if j.q_index >= 0]
+        self._tf_encoder = FrameTransformsEncoder(
+            [(robot_frame(i, j.parent), robot_frame(i, j.child)) for i in range(n_rob) for j in moving]
+        )
+        fixed = [j for j in kin.joints if j.q_index < 0]
+        static_frames = [(WORLD_FRAME, robot_frame(i, kin.root_link)) for i in range(n_rob)]
+        static_frames += [
+            (robot_frame(i, j.parent), robot_frame(i, j.child)) for i in range(n_rob) for j in fixed
+        ]
+        translations, rotations = kin.joint_transforms(np.zeros((n_rob, len(self.spec.robot.joints))))
+        fixed_mask = ~kin.moving
+        self._static = (
+            FrameTransformsEncoder(static_frames),
+            np.concatenate([self.base_positions, translations[:, fixed_mask].reshape(-1, 3)]),
+            np.concatenate(
+                [np.tile([0.0, 0.0, 0.0, 1.0], (n_rob, 1)), rotations[:, fixed_mask].reshape(-1, 4)]
+            ),
+        )
+
+    def _add(self, topic: str, time_ns: int, data: bytes, sequence: int) -> None:
+        self._mcap.add_message(
+            self._channels[topic],
+            log_time=time_ns,
+            data=data,
+            publish_time=time_ns,
+            sequence=sequence & 0xFFFFFFFF,
+        )
+        self.messages += 1
+
+    def handle(self, payload: bytes) -> None:
+        """Write one encoded step record and whatever it implies on the other channels."""
+        record = decode_step(payload)
+        time_ns = max(0, int(round(record.time_s * 1e9)))
+        if self._count == 0:
+            self._open_channels(record)
+            encoder, translations, rotations = self._static
+            self._add(TF_STATIC_TOPIC, time_ns, encoder.encode(translations, rotations, time_ns), record.step)
+        self._add(STEP_TOPIC, time_ns, payload, record.step)
+        if self._count % self.spec.transform_every == 0:
+            translations, rotations = self.kinematics.joint_transforms(record.q)
+            moving = self.kinematics.moving
+            data = self._tf_encoder.encode(
+                translations[:, moving].reshape(-1, 3), rotations[:, moving].reshape(-1, 4), time_ns
+            )
+            self._add(TF_TOPIC, time_ns, data, record.step)
+        scene = self._scene_update(record, time_ns)
+        if scene is not None:
+            self._add(SCENE_TOPIC, time_ns, scene, record.step)
+        self._count += 1
+
+    def _scene_update(self, record: StepRecord, time_ns: int) -> bytes | None:
+        fox = self._fox
+        goal_changed = (
+            np.ones(record.num_robots, bool)
+            if self._last_goal is None
+            else np.any(record.goal != self._last_goal, axis=1)
+        )
+        obstacles = record.obstacles
+        if obstacles is None:
+            obstacle_changed = np.zeros(record.num_robots, bool)
+        elif self._last_obstacles is None or self._last_obstacles.shape != obstacles.shape:
+            obstacle_changed = np.ones(record.num_robots, bool)
+        else:
+            obstacle_changed = np.any(obstacles != self._last_obstacles, axis=(1, 2))
+        if not goal_changed.any() and not obstacle_changed.any():
+            return None
+        self._last_goal = record.goal.copy()
+        self._last_obstacles = None if obstacles is None else obstacles.copy()
+        seconds, nanos = divmod(time_ns, 1_000_000_000)
+        stamp = fox.Timestamp(sec=seconds, nsec=nanos)
+        identity = fox.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+
+        def sphere(centre: np.ndarray, radius: float, color: tuple[float, ...]) -> Any:
+            d = 2.0 * float(radius)
+            return fox.SpherePrimitive(
+                pose=fox.Pose(
+                    position=fox.Vector3(x=float(centre[0]), y=float(centre[1]), z=float(centre[2])),
+                    orientation=identity,
+                ),
+                size=fox.Vector3(x=d, y=d, z=d),
+                color=fox.Color(r=color[0], g=color[1], b=color[2], a=color[3]),
+            )
+
+        root = self.kinematics.root_link
+        entities = []
+        for i in np.flatnonzero(goal_changed):
+            entities.append(
+                fox.SceneEntity(
+                    timestamp=stamp,
+                    frame_id=robot_frame(i, root),
+                    id=robot_frame(i, "goal"),
+                    spheres=[sphere(record.goal[i], GOAL_RADIUS, GOAL_COLOR)],
+                )
+            )
+        for i in np.flatnonzero(obstacle_changed):
+            entities.append(
+                fox.SceneEntity(
+                    timestamp=stamp,
+                    frame_id=robot_frame(i, root),
+                    id=robot_frame(i, "obstacles"),
+                    spheres=[sphere(o[:3], o[3], OBSTACLE_COLOR) for o in obstacles[i]],
+                )
+            )
+        return fox.SceneUpdate(entities=entities).encode()
+
+    def close(self) -> None:
+        """Write the last chunk, the indexes and the summary, and close the file."""
+        try:
+            self._mcap.finish()
+        finally:
+            self._sink.close()
+
+    def abort(self) -> None:
+        self._sink.close()
+
+
+def _read_frame(stream: Any) -> bytes | None:
+    """One length-prefixed frame from a binary stream; None at a clean or cut end."""
+    header = stream.read(8)
+    if len(header) < 8:
+        return None
+    (length,) = struct.unpack("<Q", header)
+    data = stream.read(length)
+    return data if len(data) == length else None
+
+
+def _frame(data: bytes) -> bytes:
+    return struct.pack("<Q", len(data)) + data
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view) :]
+
+
+def _frames(fd: int) -> Iterator[bytes]:
+    """Frames from ``fd`` until it closes, read in batches: after each read the process sleeps
+    ``BATCH_WAIT_S`` so that the pipe collects several steps per wake-up (a wake-up per step
+    costs the caller more than the writing itself on a loaded machine). A cut last frame is dropped."""
+    buffer = bytearray()
+    while True:
+        data = os.read(fd, 1 << 22)
+        if not data:
+            return
+        buffer += data
+        start = 0
+        while len(buffer) - start >= 8:
+            (length,) = struct.unpack_from("<Q", buffer, start)
+            if len(buffer) - start - 8 < length:
+                break
+            yield bytes(buffer[start + 8 : start + 8 + length])
+            start += 8 + length
+        del buffer[:start]
+        time.sleep(BATCH_WAIT_S)
+
+
+def writer_process_main() -> None:
+    """Entry point of the writer process: a pickled spec, then step records, on stdin.
+
+    It records until stdin closes (the logger was closed, or the caller died) and then writes the
+    summary. Status frames go to stdout. Ctrl-C is ignored: the caller decides when to stop.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    stdin, stdout = sys.stdin.buffer, sys.stdout.buffer
+
+    def status(kind: str, detail: str) -> None:
+        try:
+            stdout.write(_frame(pickle.dumps((kind, detail))))
+            stdout.flush()
+        except OSError:
+            pass
+
+    spec_data = _read_frame(stdin)
+    if spec_data is None:
+        return
+    try:
+        recorder = _McapRecorder(pickle.loads(spec_data))
+    except BaseException:
+        status("error", traceback.format_exc())
+        return
+    status("ready", "")
+    try:
+        for payload in _frames(stdin.fileno()):
+            recorder.handle(payload)
+        recorder.close()
+    except BaseException:
+        recorder.abort()
+        status("error", traceback.format_exc())
+        return
+    status("closed", str(recorder.messages))
+
+
+class _ProcessBackend:
+    """Pipe → writer process (``python -c`` of this module); the pipe is the bounded queue.
+
+    ``put`` writes the encoded step straight into the pipe: a copy into the kernel, no thread
+    hand-off, and it blocks only when the pipe (sized to ``queue_size`` steps at the first step)
+    is full. A plain subprocess rather than multiprocessing: it never re-imports the caller's main
+    module and can be started from daemonic processes too.
+    """
+
+    def __init__(self, spec: _WriterSpec, queue_size: int) -> None:
+        root = str(Path(__file__).resolve().parents[2])
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+        self._process = subprocess.Popen(
+            [
+                sys.executable,
+                "-c",
+                "from bench.logging.writer import writer_process_main; writer_process_main()",
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            bufsize=0,
+            env=env,
+            close_fds=True,
+        )
+        self._stdin = self._process.stdin.fileno()
+        self._queue_size = queue_size
+        self._sized = False
+        self.pipe_size = 0
+        self.error: str | None = None
+        self._path = spec.path
+        _write_all(self._stdin, _frame(pickle.dumps(spec)))
+        kind, detail = self._receive_status()
+        if kind != "ready":
+            self._process.stdin.close()
+            self._process.wait(10)
+            raise LogWriterError(f"{spec.path}: the MCAP writer process did not start:\n{detail}")
+
+    def _receive_status(self) -> tuple[str, str]:
+        data = _read_frame(self._process.stdout)
+        if data is None:
+            return "error", f"the writer process ended (exit code {self._process.poll()})"
+        return pickle.loads(data)
+
+    def _size_pipe(self, payload_size: int) -> None:
+        """Make the pipe hold ``queue_size`` steps (as far as the kernel allows)."""
+        self._sized = True
+        wanted = max(1 << 16, self._queue_size * (payload_size + 8))
+        setsize = getattr(fcntl, "F_SETPIPE_SZ", 1031)
+        try:
+            limit = int(Path("/proc/sys/fs/pipe-max-size").read_text())
+        except (OSError, ValueError):
+            limit = 1 << 20
+        for size in (wanted, min(wanted, limit)):
+            try:
+                self.pipe_size = fcntl.fcntl(self._stdin, setsize, size)
+                return
+            except OSError:
+                continue
+
+    def check(self) -> None:
+        if self.error is None and self._process.poll() is not None:
+            self.error = (
+                f"{self._path}: the MCAP writer process ended early (exit code {self._process.returncode})"
+            )
+        if self.error is not None:
+            raise LogWriterError(self.error)
+
+    def put(self, payload: np.ndarray) -> None:
+        if not self._sized:
+            self._size_pipe(len(payload))
+        try:
+            header = struct.pack("<Q", len(payload))
+            written = os.writev(self._stdin, [header, payload])
+            if written < len(header) + len(payload):
+                _write_all(self._stdin, (header + payload)[written:])
+        except OSError as exc:
+            self.error = (
+                f"{self._path}: the MCAP writer process is gone ({exc}, exit code {self._process.poll()})"
+            )
+            raise LogWriterError(self.error) from exc
+
+    def close(self) -> None:
+        try:
+            self._process.stdin.close()
+        except OSError:
+            pass
+        kind, detail = self._receive_status()
+        self._process.stdout.close()
+        self._process.wait()
+        if kind != "closed":
+            raise LogWriterError(self.error or f"{self._path}: {detail}")
+
+
+class _ThreadBackend:
+    """Bounded queue → writer thread in the caller's process."""
+
+    def __init__(self, spec: _WriterSpec, queue_size: int) -> None:
+        self._recorder = _McapRecorder(spec)
+        self._queue: queue.Queue[bytes | None] = queue.Queue(maxsize=queue_size)
+        self.error: str | None = None
+        self._thread = threading.Thread(target=self._run, name="jailer-bench-mcap-writer", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            payload = self._queue.get()
+            if payload is None:
+                break
+            if self.error is None:
+                try:
+                    self._recorder.handle(payload)
+                except BaseException:
+                    self.error = traceback.format_exc()
+                    self._recorder.abort()
+        if self.error is None:
+            try:
+                self._recorder.close()
+            except BaseException:
+                self.error = traceback.format_exc()
+
+    def check(self) -> None:
+        if self.error is not None:
+            raise LogWriterError(self.error)
+
+    def put(self, payload: np.ndarray) -> None:
+        self._queue.put(payload.tobytes())
+
+    def close(self) -> None:
+        self._queue.put(None)
+        self._thread.join()
+        self.check()
+
+
+def _close_backend(backend: _ProcessBackend | _ThreadBackend) -> None:
+    try:
+        backend.close()
+    except LogWriterError:
+        pass
+
+
+class RolloutLogger:
+    """Logs :class:`StepRecord` s of one world to an MCAP file in the background.
+
+    ``metadata`` (e.g. ``{"seed": 0, "phase": "train"}``) goes into the ``jailer_bench.run``
+    metadata record, values as text (JSON for non-strings); ``seed`` defaults to the suite's.
+    ``queue_size`` is in steps. ``transform_every`` thins the ``/tf`` channel only (5: 20 Hz at
+    dt = 0.01 s); every step record is written. ``base_positions`` (N, 3) place the robots in the
+    ``world`` frame (default: BulletWorld's grid). All records of a file must have the layout of
+    the first (shapes, reward-term names, obstacles present or not).
+    """
+
+    def __init__(
+        self,
+        path: Path | str,
+        robot: Robot,
+        suite_text: str,
+        metadata: dict[str, Any],
+        queue_size: int = 256,
+        *,
+        transform_every: int = 5,
+        base_positions: np.ndarray | None = None,
+        backend: str = "process",
+        chunk_size: int = 1 << 20,
+    ) -> None:
+        if transform_every < 1:
+            raise ValueError(f"transform_every must be >= 1, got {transform_every}")
+        if queue_size < 1:
+            raise ValueError(f"queue_size must be >= 1, got {queue_size}")
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        run_metadata = {str(k): _as_text(v) for k, v in metadata.items()}
+        run_metadata.setdefault("seed", _seed_from_suite(suite_text))
+        run_metadata.update(
+            {
+                "robot": robot.name,
+                "joints": ",".join(robot.joints),
+                "git_commit": git_commit(),
+                "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                "format_version": FORMAT_VERSION,
+                "transform_every": str(transform_every),
+                "jailer_bench_version": package_versions()["jailer-bench"],
+            }
+        )
+        spec = _WriterSpec(
+            str(self.path),
+            robot,
+            suite_text,
+            run_metadata,
+            None if base_positions is None else np.asarray(base_positions, dtype=float),
+            transform_every,
+            chunk_size,
+        )
+        if backend == "process":
+            self._backend: _ProcessBackend | _ThreadBackend = _ProcessBackend(spec, queue_size)
+        elif backend == "thread":
+            self._backend = _ThreadBackend(spec, queue_size)
+        else:
+            raise ValueError(f"backend must be 'process' or 'thread', got {backend!r}")
+        self._encoder: StepEncoder | None = None
+        self._closed = False
+        self._finalizer = weakref.finalize(self, _close_backend, self._backend)
+
+    def log(self, record: StepRecord) -> None:
+        """Queue one step (the arrays are copied before this returns); blocks while the queue is full."""
+        if self._closed:
+            raise ValueError(f"{self.path}: log() on a closed RolloutLogger")
+        self._backend.check()
+        if self._encoder is None:
+            self._encoder = StepEncoder(record)
+        elif record.layout() != self._encoder.layout:
+            raise ValueError(
+                f"{self.path}: record layout {record.layout()} differs from the first record's "
+                f"{self._encoder.layout}"
+            )
+        self._backend.put(self._encoder.encode(record))
+
+    def close(self) -> None:
+        """Write everything still queued, the indexes and the summary; raises if the writer failed."""
+        if self._closed:
+            return
+        self._closed = True
+        self._finalizer.detach()
+        self._backend.close()
+
+    def __enter__(self) -> RolloutLogger:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()

@@ -1,0 +1,401 @@
+"""Dataset logging to MCAP, reading back, crash safety, Parquet export, rerun replay and rendering."""
+
+from __future__ import annotations
+
+import copy
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+from bench.logging import LogFileError, RolloutLogger, StepRecord, export_parquet, inspect, read_steps, scan
+from bench.logging.reader import inspect_command
+from bench.logging.records import StepLog, decode_step, encode_step
+from bench.logging.writer import ArmKinematics, rotation_matrix
+from conftest import ROOT
+
+ROBOTS, STEPS, ROLLOUT_STEPS, TRANSFORM_EVERY = 3, 40, 10, 2
+ARRAYS = (
+    "q",
+    "q_dot",
+    "q_dot_desired",
+    "end_effector",
+    "goal",
+    "reward",
+    "done",
+    "reset",
+    "time_out",
+    "rollout",
+    "obstacles",
+    "link_obstacle_vectors",
+)
+
+
+def bullet_records(robot, robots: int = ROBOTS, steps: int = STEPS, seed: int = 0) -> list[StepRecord]:
+    """Steps of real pybullet arms under random joint-velocity commands, with goals, rollouts,
+    flags, reward terms and (synthetic) obstacles."""
+    from jailer.sim import BulletWorld
+
+    world = BulletWorld(robot, robots)
+    rng = np.random.default_rng(seed)
+    limits = np.asarray(robot.velocity_limits)
+    goal = rng.uniform([0.3, -0.2, 0.1], [0.6, 0.2, 0.5], (robots, 3))
+    obstacles = np.concatenate(
+        [rng.uniform(-0.5, 0.5, (robots, 2, 3)), np.full((robots, 2, 1), 0.05)], axis=-1
+    )
+    rollout = np.zeros(robots, dtype=int)
+    records = []
+    for s in range(steps):
+        q_dot_desired = rng.uniform(-1, 1, (robots, robot.num_joints)) * limits
+        state = world.step(q_dot_desired)
+        error = np.linalg.norm(goal - state.end_effector, axis=-1)
+        done = np.full(robots, (s + 1) % ROLLOUT_STEPS == 0)
+        reset = done & (np.arange(robots) == 0) & (s < steps // 2)
+        records.append(
+            StepRecord(
+                step=1000 + s,
+                time_s=10.0 + s * world.dt,
+                region=1 + s // 20,
+                q=state.q,
+                q_dot=state.q_dot,
+                q_dot_desired=q_dot_desired,
+                end_effector=state.end_effector,
+                goal=goal.copy(),
+                reward=np.exp(-20 * error**2) - 0.2 * error,
+                reward_terms={"tracking": np.exp(-20 * error**2), "distance": -0.2 * error},
+                done=done,
+                reset=reset,
+                time_out=done & ~reset,
+                rollout=rollout.copy(),
+                obstacles=obstacles.copy(),
+                link_obstacle_vectors=rng.normal(size=(robots, 6, 3)),
+            )
+        )
+        rollout = rollout + done
+        if done.any():
+            goal[done] = rng.uniform([0.3, -0.2, 0.1], [0.6, 0.2, 0.5], (int(done.sum()), 3))
+            obstacles[done, :, :3] += 0.1
+        if reset.any():
+            world.reset(np.flatnonzero(reset), np.tile(robot.home, (int(reset.sum()), 1)))
+    world.close()
+    return records
+
+
+def log_and_scribble(logger: RolloutLogger, records: list[StepRecord]) -> list[StepRecord]:
+    """Log each record, then overwrite its arrays the way a simulation reuses buffers; returns the
+    untouched originals."""
+    originals = copy.deepcopy(records)
+    for record in records:
+        logger.log(record)
+        for name in ARRAYS:
+            value = getattr(record, name)
+            if value is not None:
+                value[...] = 0
+        for values in record.reward_terms.values():
+            values[...] = np.nan
+    return originals
+
+
+@pytest.fixture(scope="module")
+def logged_run(tmp_path_factory, jaco):
+    path = tmp_path_factory.mktemp("logs") / "train.mcap"
+    suite_text = (ROOT / "suites" / "smoke.yaml").read_text()
+    records = bullet_records(jaco)
+    with RolloutLogger(
+        path,
+        jaco,
+        suite_text,
+        {"phase": "train", "iteration": 3},
+        transform_every=TRANSFORM_EVERY,
+        chunk_size=16384,
+    ) as logger:
+        originals = log_and_scribble(logger, records)
+    return path, originals, suite_text
+
+
+def assert_same_steps(log, records: list[StepRecord]) -> None:
+    assert len(log) == len(records)
+    assert np.array_equal(log.step, [r.step for r in records])
+    assert np.array_equal(log.time_s, [r.time_s for r in records])
+    assert np.array_equal(log.region, [r.region for r in records])
+    for name in ARRAYS:
+        assert np.array_equal(getattr(log, name), np.stack([getattr(r, name) for r in records])), name
+    assert list(log.reward_terms) == list(records[0].reward_terms)
+    for term, values in log.reward_terms.items():
+        assert np.array_equal(values, np.stack([r.reward_terms[term] for r in records])), term
+
+
+def protobuf_class(schema):
+    """protobuf's own message class for an MCAP schema (a FileDescriptorSet)."""
+    pool = descriptor_pool.DescriptorPool()
+    for file in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
+        pool.Add(file)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+
+
+def test_round_trip_of_bullet_steps_is_exact(logged_run):
+    path, records, _ = logged_run
+    assert_same_steps(read_steps(path), records)
+
+
+def test_messages_parse_with_their_schemas_and_transforms_place_the_end_effector(logged_run, jaco):
+    """What Foxglove or rerun sees: protobuf's parser reads every channel, and chaining the
+    logged frame transforms puts each end effector where pybullet had it."""
+    path, records, _ = logged_run
+    messages = []
+    contents = scan(path, lambda channel, message: messages.append((channel.topic, message.data)))
+    classes = {c.topic: protobuf_class(contents.schemas[c.schema_id]) for c in contents.channels.values()}
+    steps = [classes["/rl/step"].FromString(data) for topic, data in messages if topic == "/rl/step"]
+    assert [m.step for m in steps] == [r.step for r in records]
+    assert np.array_equal(np.reshape(steps[5].q, (ROBOTS, -1)), records[5].q)
+    assert list(steps[9].done) == list(records[9].done)
+    assert [t.name for t in steps[0].reward_terms] == ["tracking", "distance"]
+
+    static = [classes["/tf_static"].FromString(d) for t, d in messages if t == "/tf_static"]
+    moving = [classes["/tf"].FromString(d) for t, d in messages if t == "/tf"]
+    assert len(static) == 1 and len(moving) == STEPS // TRANSFORM_EVERY
+    kinematics = ArmKinematics(jaco.urdf_file, jaco.joints)
+    for k, message in enumerate(moving[:3]):
+        record = records[k * TRANSFORM_EVERY]
+        assert message.transforms[0].timestamp.seconds == int(record.time_s)
+        edges = {t.child_frame_id: t for t in list(static[0].transforms) + list(message.transforms)}
+        for i in range(ROBOTS):
+            frame, position = f"robot_{i}/{jaco.end_effector_link}", np.zeros(3)
+            while frame != f"robot_{i}/{kinematics.root_link}":
+                t = edges[frame]
+                q = np.array([t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w])
+                position = rotation_matrix(q) @ position + [t.translation.x, t.translation.y, t.translation.z]
+                frame = t.parent_frame_id
+            assert np.allclose(position, record.end_effector[i], atol=1e-6)
+
+    scene = [classes["/scene"].FromString(d) for t, d in messages if t == "/scene"]
+    first = {e.id: e for e in scene[0].entities}
+    goal = first["robot_1/goal"].spheres[0].pose.position
+    assert np.allclose([goal.x, goal.y, goal.z], records[0].goal[1])
+    assert len(first["robot_2/obstacles"].spheres) == 2
+
+
+def test_metadata_holds_suite_text_seed_versions_commit_and_urdf(logged_run, jaco):
+    path, _, suite_text = logged_run
+    contents = scan(path)
+    assert contents.metadata["jailer_bench.suite"]["yaml"] == suite_text
+    run = contents.metadata["jailer_bench.run"]
+    assert (
+        run["seed"] == "7" and run["robot"] == "jaco" and run["phase"] == "train" and run["iteration"] == "3"
+    )
+    assert run["git_commit"]
+    versions = contents.metadata["jailer_bench.versions"]
+    for package in ("torch", "rsl-rl-lib", "pybullet", "mcap", "numpy"):
+        assert versions[package] not in ("", "missing"), package
+    (urdf,) = contents.attachments
+    assert urdf.name == jaco.urdf_file.name and urdf.data == jaco.urdf_file.read_bytes()
+
+
+def test_inspect_summarises_a_complete_file(logged_run):
+    path, records, _ = logged_run
+    info = inspect(path)
+    assert info["status"] == "complete" and not info["truncated"]
+    assert (info["robots"], info["joints"], info["steps"]) == (ROBOTS, 6, STEPS)
+    assert info["step_range"] == [1000, 1000 + STEPS - 1]
+    assert info["rollouts"] == ROBOTS * STEPS // ROLLOUT_STEPS
+    assert info["resets"] == sum(int(r.reset.sum()) for r in records)
+    assert info["channels"]["/rl/step"] == {
+        "schema": "jailer_bench.StepRecord",
+        "encoding": "protobuf",
+        "messages": STEPS,
+    }
+    assert info["channels"]["/tf"]["messages"] == STEPS // TRANSFORM_EVERY
+    assert info["time_range_s"] == pytest.approx([records[0].time_s, records[-1].time_s])
+    assert info["regions"] == [1, 2]
+
+
+def test_parquet_export_has_a_row_per_robot_step(logged_run, tmp_path):
+    path, records, _ = logged_run
+    frame = pd.read_parquet(export_parquet(path, tmp_path / "steps.parquet"))
+    assert len(frame) == ROBOTS * STEPS
+    row = frame[(frame.step == records[7].step) & (frame.robot == 2)].iloc[0]
+    assert row.q_3 == records[7].q[2, 3] and row["reward/tracking"] == records[7].reward_terms["tracking"][2]
+    assert row.error == pytest.approx(np.linalg.norm(records[7].goal[2] - records[7].end_effector[2]))
+    assert {
+        "goal_x",
+        "end_effector_z",
+        "obstacle_1_radius",
+        "link_obstacle_vector_5_z",
+        "rollout",
+        "done",
+    } <= set(frame.columns)
+
+
+WRITER_SCRIPT = textwrap.dedent("""
+    import sys, time
+    import numpy as np
+    from bench.logging import RolloutLogger, StepRecord
+    from jailer.robots import get_robot
+
+    N = 4
+    with RolloutLogger(sys.argv[1], get_robot("jaco"), "seed: 1\\n", {}, chunk_size=8192, transform_every=1) as log:
+        for s in range(100_000):
+            q = s + 0.1 * np.arange(N)[:, None] + 0.01 * np.arange(6)
+            zeros = np.zeros(N, bool)
+            log.log(StepRecord(step=s, time_s=0.01 * s, region=1, q=q, q_dot=q, q_dot_desired=q, end_effector=q[:, :3],
+                               goal=q[:, 3:], reward=q[:, 0], reward_terms={"tracking": q[:, 1]}, done=zeros,
+                               reset=zeros, time_out=zeros, rollout=np.full(N, s // 10)))
+            if s == 200:
+                print("logging", flush=True)
+            time.sleep(0.001)
+""")
+
+
+def start_writer_script(tmp_path: Path) -> tuple[subprocess.Popen, Path]:
+    script, path = tmp_path / "writer.py", tmp_path / "killed.mcap"
+    script.write_text(WRITER_SCRIPT)
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    process = subprocess.Popen(
+        [sys.executable, str(script), str(path)],
+        stdout=subprocess.PIPE,
+        text=True,
+        env=env,
+        start_new_session=True,
+    )
+    assert process.stdout.readline().strip() == "logging"
+    time.sleep(0.3)
+    return process, path
+
+
+def assert_prefix_of_script_steps(path: Path) -> int:
+    log = read_steps(path)
+    steps = len(log)
+    assert steps > 0
+    assert np.array_equal(log.step, np.arange(steps))
+    expected = np.arange(steps)[:, None, None] + 0.1 * np.arange(4)[:, None] + 0.01 * np.arange(6)
+    assert np.array_equal(log.q, expected)
+    return steps
+
+
+def test_sigkill_of_the_whole_run_leaves_a_truncated_prefix(tmp_path):
+    """Caller and writer killed together (as in a crash): the file opens up to its last complete
+    chunk, is reported truncated, and holds the first steps logged."""
+    process, path = start_writer_script(tmp_path)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    info = inspect(path)
+    assert info["truncated"] and info["status"].startswith("truncated")
+    assert info["metadata"] == ["jailer_bench.run", "jailer_bench.suite", "jailer_bench.versions"]
+    assert info["steps"] == assert_prefix_of_script_steps(path) > 50
+
+
+def test_sigkill_of_the_caller_alone_still_finishes_the_file(tmp_path):
+    """The writer process notices its caller is gone and writes the summary."""
+    process, path = start_writer_script(tmp_path)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    deadline = time.monotonic() + 10
+    while inspect(path)["truncated"] and time.monotonic() < deadline:
+        time.sleep(0.1)
+    info = inspect(path)
+    assert info["status"] == "complete"
+    assert info["steps"] == assert_prefix_of_script_steps(path) > 200
+
+
+def test_cut_files_and_foreign_files_are_reported_clearly(logged_run, tmp_path, capsys):
+    path, records, _ = logged_run
+    data = path.read_bytes()
+    for fraction in (0.5, 0.9):
+        cut = tmp_path / f"cut{fraction}.mcap"
+        cut.write_bytes(data[: int(len(data) * fraction)])
+        info = inspect(cut)
+        assert info["truncated"] and info["status"].startswith("truncated")
+        log = read_steps(cut)
+        assert 0 < len(log) < STEPS
+        assert_same_steps(log, records[: len(log)])
+    for name, content in (("notes.mcap", b"just some text, not a log\n" * 10), ("empty.mcap", b"")):
+        foreign = tmp_path / name
+        foreign.write_bytes(content)
+        with pytest.raises(LogFileError, match="not an MCAP file"):
+            inspect(foreign)
+    assert inspect_command(str(tmp_path / "notes.mcap")) == 2
+    assert "not an MCAP file" in capsys.readouterr().err
+    with pytest.raises(LogFileError, match="no such file"):
+        inspect(tmp_path / "missing.mcap")
+
+
+def test_thread_backend_layout_checks_and_encoding(tmp_path, jaco):
+    records = bullet_records(jaco, robots=2, steps=6, seed=1)
+    record = records[0]
+    assert_same_steps(StepLog.stack([decode_step(encode_step(r)) for r in records]), records)
+    path = tmp_path / "thread.mcap"
+    logger = RolloutLogger(path, jaco, "seed: 3\n", {}, backend="thread")
+    originals = log_and_scribble(logger, records)
+    with pytest.raises(ValueError, match="layout"):
+        logger.log(StepRecord(**{**record.__dict__, "reward_terms": {"other": record.reward}}))
+    logger.close()
+    with pytest.raises(ValueError, match="closed"):
+        logger.log(record)
+    assert_same_steps(read_steps(path), originals)
+    with RolloutLogger(tmp_path / "bad.mcap", jaco, "", {}, backend="thread") as bad:
+        with pytest.raises(ValueError, match="q_dot must have shape"):
+            bad.log(StepRecord(**{**record.__dict__, "q_dot": record.q_dot[:1]}))
+
+
+def test_replay_writes_an_rrd_with_meshes_goal_trail_and_plots(logged_run, tmp_path, monkeypatch, jaco):
+    from bench.replay import replay, rrd_entities
+
+    monkeypatch.setenv("JAILER_BENCH_CACHE", str(tmp_path / "cache"))
+    path, _, _ = logged_run
+    out = replay(path, robot_index=1, save=tmp_path / "replay.rrd")
+    entities = rrd_entities(out)
+    meshes = [e for e, columns in entities.items() if "Asset3D:blob" in columns]
+    assert len(meshes) >= 10 and all(e.startswith("/robot_1/base/") for e in meshes)
+    assert "Points3D:positions" in entities["/robot_1/goal"]
+    assert "LineStrips3D:strips" in entities["/robot_1/trail"]
+    assert "Ellipsoids3D:centers" in entities["/robot_1/obstacles"]
+    for plot in ("/plots/robot_1/error", "/plots/robot_1/reward", "/plots/robot_1/reward/tracking"):
+        assert "Scalars:scalars" in entities[plot], plot
+    moving = [
+        e for e, columns in entities.items() if "Transform3D:quaternion" in columns and "step" in columns
+    ]
+    assert len(moving) == 6
+    assert not any(e.startswith("/robot_0") for e in entities)
+    distinct_meshes = {v.mesh for v in ArmKinematics(jaco.urdf_file, jaco.joints).visuals}
+    assert len(list((tmp_path / "cache" / "meshes").glob("*.glb"))) == len(distinct_meshes)
+
+
+def test_render_shows_the_red_goal_and_writes_a_gif(logged_run, tmp_path, jaco):
+    from PIL import Image
+
+    from bench.render import render_rollout
+    from jailer.sim.render import render_frames
+
+    (frame,) = render_frames(
+        jaco, np.asarray([jaco.home]), np.array([0.45, 0.15, 0.45]), width=240, height=180
+    )
+    assert frame.shape == (180, 240, 3) and frame.dtype == np.uint8
+    red = (frame[..., 0] > 180) & (frame[..., 1] < 80) & (frame[..., 2] < 80)
+    assert red.sum() > 5
+    assert (frame.std(axis=-1) > 0).any() and (frame < 200).any()
+
+    path, _, _ = logged_run
+    gif = render_rollout(path, 2, 1, tmp_path / "rollout.gif", width=120, height=90)
+    with Image.open(gif) as image:
+        assert image.n_frames >= 2 and image.size == (120, 90)
+
+
+def test_rerun_decodes_the_mcap_frame_transforms_and_step_records(logged_run):
+    """``rerun file.mcap`` sees the arm's frames (foxglove.FrameTransforms → Transform3D)."""
+    from rerun.chunk import McapReader
+
+    path, _, _ = logged_run
+    columns: dict[str, set[str]] = {}
+    for chunk in McapReader(path, timeline_type="duration_ns").stream():
+        columns.setdefault(chunk.entity_path, set()).update(chunk.to_record_batch().schema.names)
+    for topic in ("/tf", "/tf_static"):
+        assert {"Transform3D:child_frame", "Transform3D:parent_frame", "Transform3D:quaternion"} <= columns[topic]
+    assert "jailer_bench.StepRecord:message" in columns["/rl/step"]

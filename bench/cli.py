@@ -47,7 +47,8 @@ def _eval(args: argparse.Namespace) -> int:
     start = time.time()
     trials = make_trials(robot, suite.regions[-1], n, suite.protocol.seed)
     frame = run_trials(robot, args.controller, controller_params(suite, args.controller, policy), trials,
-                       suite.protocol, suite.env.dt)
+                       suite.protocol, suite.env.dt, log_dir=Path(args.log) if args.log else None,
+                       suite_text=text, region=len(suite.regions))
     row = table_row(frame)
     out = Path(args.out) if args.out else Path("results") / "eval"
     out.mkdir(parents=True, exist_ok=True)
@@ -132,6 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, help="number of trials (default: the suite's protocol.trials)")
     p.add_argument("--policy", help="TorchScript policy export (default: <suite output>/policy.pt)")
     p.add_argument("--out", help="folder for the per-trial CSV (default: results/eval)")
+    p.add_argument("--log", help="folder for MCAP logs of every step of every trial")
     p.set_defaults(func=_eval)
     p = sub.add_parser("tables", help="regenerate Table I next to the paper's numbers")
     p.add_argument("--trials", type=int, default=1000)

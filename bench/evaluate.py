@@ -20,11 +20,13 @@ import math
 import multiprocessing as mp
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import torch
 
+from bench.logging import RolloutLogger, StepRecord
 from bench.suite import ProtocolConfig
 from jailer.controllers import make_controller
 from jailer.env import ReachingEnv
@@ -98,7 +100,7 @@ def make_trials(robot: Robot, region: Region, n: int, seed: int) -> Trials:
 
 def _run_batch(task: tuple) -> dict[str, np.ndarray]:
     """One batch of trials in one world (runs in a worker process)."""
-    robot_name, kind, params, start_q, goals, protocol, dt, record_every = task
+    robot_name, kind, params, start_q, goals, protocol, dt, record_every, log = task
     torch.set_num_threads(1)
     robot = get_robot(robot_name)
     controller = make_controller(kind, robot=robot, **params)
@@ -106,13 +108,33 @@ def _run_batch(task: tuple) -> dict[str, np.ndarray]:
     # All arms at the origin (they have no collision geometry): pybullet reports link positions in
     # single precision in the world frame, so a trial's numbers would otherwise depend on its batch.
     world = world_class(robot, len(goals), dt=dt, spacing=0.0)
+    logger = None
+    if log is not None:
+        path, suite_text, first_trial, region = log
+        logger = RolloutLogger(path, robot, suite_text, {"phase": "evaluation", "controller": kind,
+                                                         "first_trial": first_trial},
+                               base_positions=np.zeros((len(goals), 3)))
+        trial_ids = first_trial + np.arange(len(goals))
+        velocity_mode = controller.control_mode == "velocity"
+
+        def on_step(t, state, command, settled_now, capped):
+            logger.log(StepRecord(
+                step=t, time_s=t * dt, region=region, q=state.q, q_dot=state.q_dot,
+                q_dot_desired=command if velocity_mode else np.zeros_like(command), end_effector=state.end_effector,
+                goal=goals, reward=np.zeros(len(goals)), reward_terms={}, done=settled_now | capped,
+                reset=np.zeros(len(goals), dtype=bool), time_out=capped, rollout=trial_ids,
+            ))
     try:
-        return _simulate(world, controller, start_q, goals, protocol, dt, record_every)
+        return _simulate(world, controller, start_q, goals, protocol, dt, record_every,
+                         on_step if logger is not None else None)
     finally:
+        if logger is not None:
+            logger.close()
         world.close()
 
 
-def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: float, record_every: int) -> dict:
+def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: float, record_every: int,
+              on_step: Callable | None = None) -> dict:
     n = len(goals)
     state = world.reset(np.arange(n), start_q)
     controller.reset(state, goals)
@@ -124,7 +146,8 @@ def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: f
     last_above = np.zeros(n, dtype=int)
     trajectory: list[np.ndarray] = []
     for t in range(1, steps + 1):
-        state = world.step(controller.command(state, goals, world))
+        command = controller.command(state, goals, world)
+        state = world.step(command)
         error = np.linalg.norm(goals - state.end_effector, axis=-1)
         active = settled_step < 0
         still = np.where(np.linalg.norm(state.q_dot, axis=-1) < protocol.settle_speed, still + 1, 0)
@@ -132,6 +155,8 @@ def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: f
         newly = active & (still >= hold)
         settled_step[newly] = t
         final_error[newly] = error[newly]
+        if on_step is not None:
+            on_step(t, state, command, newly, active & ~newly & (t == steps))
         if record_every and t % record_every == 0:
             trajectory.append(np.concatenate([state.q, state.end_effector], axis=-1))
         if not active.any():
@@ -158,14 +183,19 @@ def run_trials(
     protocol: ProtocolConfig,
     dt: float = 0.01,
     record_every: int = 0,
+    log_dir: Path | None = None,
+    suite_text: str = "",
+    region: int = 0,
 ) -> pd.DataFrame:
     """Run ``trials`` with one controller; one row per trial. Batches of ``protocol.batch`` trials
-    run concurrently in ``protocol.workers`` processes (0: in this process)."""
-    tasks = [
-        (robot.name, kind, params, trials.start_q[a : a + protocol.batch], trials.goals[a : a + protocol.batch],
-         protocol, dt, record_every)
-        for a in range(0, len(trials), protocol.batch)
-    ]
+    run concurrently in ``protocol.workers`` processes (0: in this process). With ``log_dir`` every
+    step of every trial goes to ``<log_dir>/<kind>-trials-<first>-<last>.mcap``, the trial index
+    as the rollout number."""
+    tasks = []
+    for a in range(0, len(trials), protocol.batch):
+        b = min(a + protocol.batch, len(trials))
+        log = None if log_dir is None else (Path(log_dir) / f"{kind}-trials-{a:04d}-{b - 1:04d}.mcap", suite_text, a, region)
+        tasks.append((robot.name, kind, params, trials.start_q[a:b], trials.goals[a:b], protocol, dt, record_every, log))
     if protocol.workers <= 1:
         parts = [_run_batch(task) for task in tasks]
     else:

@@ -106,3 +106,23 @@ def test_table_row_and_wilson_interval():
     assert row["completion_time_mean_s"] == 12.0 and row["completion_time_std_s"] == pytest.approx(2.0)
     low, high = wilson_interval(965, 1000)
     assert low == pytest.approx(0.9520, abs=5e-4) and high == pytest.approx(0.9749, abs=5e-4)
+
+
+def test_evaluation_trials_are_logged_to_mcap(jaco, tmp_path):
+    from bench.logging import inspect, to_dataframe
+
+    trials = make_trials(jaco, R4, 4, seed=5)
+    protocol = PROTOCOL.model_copy(update={"batch": 2, "max_time_s": 3.0})
+    frame = run_trials(jaco, "osc_a", {"gains": Baselines().osc_a}, trials, protocol, log_dir=tmp_path,
+                       suite_text="name: test\n", region=4)
+    files = sorted(tmp_path.glob("osc_a-trials-*.mcap"))
+    assert [f.name for f in files] == ["osc_a-trials-0000-0001.mcap", "osc_a-trials-0002-0003.mcap"]
+    logged = to_dataframe(files[1])
+    assert sorted(logged["rollout"].unique()) == [2, 3]
+    assert inspect(files[1])["status"] == "complete"
+    for trial in (2, 3):
+        end_step = round(frame.loc[trial, "settle_time_s"] / 0.01)
+        row = logged[(logged["rollout"] == trial) & (logged["step"] == end_step)]
+        assert row["error"].iloc[0] * 100 == pytest.approx(frame.loc[trial, "final_error_cm"], abs=1e-4)
+        assert row["done"].iloc[0]
+    assert logged["done"].sum() == 2

@@ -35,6 +35,7 @@ from jailer.sim import BulletWorld, TorqueWorld, solve_inverse_kinematics
 from jailer.workspaces import Region
 
 SUCCESS_RADIUS_M = 0.01
+IK_CHUNK = 50
 
 
 def rollout_errors(
@@ -90,11 +91,16 @@ def make_trials(robot: Robot, region: Region, n: int, seed: int) -> Trials:
     rng = np.random.default_rng(seed)
     start_points = region.sample(rng, n)
     goals = region.sample(rng, n)
-    world = BulletWorld(robot, n, spacing=0.0)
-    try:
-        start_q, residual = solve_inverse_kinematics(world, start_points, rng)
-    finally:
-        world.close()
+    start_q = np.empty((n, robot.num_joints))
+    residual = np.empty(n)
+    # pybullet's per-body calls slow down with the number of bodies in a world: solve in chunks.
+    for a in range(0, n, IK_CHUNK):
+        b = min(a + IK_CHUNK, n)
+        world = BulletWorld(robot, b - a, spacing=0.0)
+        try:
+            start_q[a:b], residual[a:b] = solve_inverse_kinematics(world, start_points[a:b], rng)
+        finally:
+            world.close()
     return Trials(start_points, start_q, goals, residual, seed)
 
 

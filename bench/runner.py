@@ -213,6 +213,10 @@ class Run:
         started = time.time() - st.wall_time_s
         recent = time.time()
         recent_steps = 0
+        self.echo(
+            f"{suite.name}: {self.env.num_envs} {self.robot.name} arms in {max(1, suite.env.workers)} simulation "
+            f"process(es), {len(suite.regions)} curriculum regions, budget {budget / 1e6:g} M steps -> {self.out}"
+        )
         if st.iteration == 0 and not resume:
             self._evaluate()
         self._open_log(f"train_R{st.region + 1}", self.env, st.region + 1)
@@ -290,6 +294,8 @@ class Run:
     def _evaluate(self) -> None:
         """Evaluate the current policy on every region (Fig. 3); keep the best on the final one."""
         st, ev = self.state, self.suite.evaluation
+        self.echo(f"evaluating iteration {st.iteration} on R1–R{len(self.suite.regions)} "
+                  f"({ev.num_robots} arms × {ev.rollouts_per_robot} goals × {ev.rollout_s:g} s per region)…")
         policy = self.runner.get_inference_policy()
         final = None
         for k, region in enumerate(self.suite.regions):
@@ -323,6 +329,7 @@ class Run:
         self.runner.export_policy_to_jit(str(self.out), "policy.pt")
         self.runner.export_policy_to_onnx(str(self.out), "policy.onnx")
         policy = self.runner.get_inference_policy()
+        self.echo(f"final evaluation of {'best.pt' if best.exists() else 'the last policy'} on R{len(self.suite.regions)}…")
         self._open_log("eval_final", self.eval_env, len(self.suite.regions))
         final = summarize(
             rollout_errors(self.eval_env, policy, self.suite.regions[-1], ev.final_rollouts_per_robot, ev.seed + 1)

@@ -1,5 +1,6 @@
 # The paper's reward exactly as written (eq. 2: lambda_err = 20, lambda_eff = 0.005, no extra terms),
-# everything else as suites/jaco_reach.yaml: the comparison run for the reward choice there.
+# everything else as suites/jaco_reach.yaml: the comparison run for the reward choice there, with
+# the same 3 M-step budget as the no-curriculum ablation (what jaco_reach took to pass all regions).
 # Torus: centred on the base axis at the shoulder height z = 0.2755 m (the paper says "centred at the
 # base"; the shoulder height puts the home pose's end effector on the centre circle), major radius
 # 45 cm; regions of minor radius 15/20/30/30 cm over 90/120/120/180 degrees of azimuth around +x.
@@ -32,11 +33,11 @@ ppo:
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
 training:
-  max_env_steps: 30000000
+  max_env_steps: 3000000
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10
-  stop_when_final_region_passes: true
+  stop_when_final_region_passes: false
 evaluation: {num_robots: 32, rollouts_per_robot: 2, rollout_s: 10.0, seed: 12345, final_rollouts_per_robot: 4}
 # The paper's evaluation protocol (Table I): trials uniform in R4, start by IK, run until the arm
 # settles (|q_dot| < 0.02 rad/s held 0.5 s) or 30 s pass.

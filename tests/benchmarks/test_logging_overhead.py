@@ -126,3 +126,42 @@ def test_log_cost_per_step_for_128_robots(benchmark, tmp_path, backend, transfor
 def _children_cpu() -> float:
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     return usage.ru_utime + usage.ru_stime
+
+
+def test_training_throughput_with_logging_on_and_off(benchmark, tmp_path):
+    """PPO training (jaco_reach settings) with the MCAP logger attached and detached, alternating
+    in one process; reports both rates, the slowdown and bytes per robot-step on disk."""
+    from bench.runner import Run
+    from bench.suite import load_suite
+
+    suite, text = load_suite(ROOT / "suites" / "jaco_reach.yaml")
+    run = Run(suite, text, tmp_path / "run", echo=lambda _: None)
+    iterations = 4
+    steps = iterations * run.env.num_envs * suite.ppo.num_steps_per_env
+    try:
+        run.runner.learn(1)
+
+        def rate() -> float:
+            start = time.perf_counter()
+            run.runner.learn(iterations)
+            return steps / (time.perf_counter() - start)
+
+        off, on = [], []
+        for _ in range(2):
+            off.append(rate())
+            run._open_log("bench", run.env, 1)
+            on.append(rate())
+            run._close_log()
+        benchmark.pedantic(rate, rounds=1, iterations=1)
+    finally:
+        run.close()
+    logs = list((tmp_path / "run" / "logs").glob("*.mcap"))
+    logged_robot_steps = 2 * steps
+    size = sum(p.stat().st_size for p in logs)
+    slowdown = 1 - np.mean(on) / np.mean(off)
+    benchmark.extra_info.update({
+        "steps_per_s_logging_off": round(float(np.mean(off))), "steps_per_s_logging_on": round(float(np.mean(on))),
+        "slowdown": round(float(slowdown), 3), "bytes_per_robot_step": round(size / logged_robot_steps, 1),
+    })
+    print(f"\ntraining {np.mean(off):.0f} steps/s without logging, {np.mean(on):.0f} with "
+          f"({slowdown:.1%} slower); {size / logged_robot_steps:.0f} bytes per robot-step")

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,10 +16,13 @@ from pathlib import Path
 import pandas as pd
 
 from bench.evaluate import Trials, make_trials, run_trials, table_row
+from bench.logging.writer import git_commit
 from bench.suite import Suite, load_suite, suite_hash
 from jailer.robots import get_robot
 
-ROOT = Path(__file__).resolve().parents[1]
+# Tables are about the project's files (suites/, results/): paths are relative to the folder the
+# command runs in, the project's root, also when the package is installed rather than editable.
+ROOT = Path.cwd()
 RESULTS = ROOT / "results"
 REGRESSION_FILE = RESULTS / "regression" / "table1.json"
 REGRESSION_TRIALS = 100
@@ -66,16 +68,8 @@ def controller_params(suite: Suite, kind: str, policy_file: str | Path | None) -
 
 
 def shared_trials(n: int) -> tuple[Suite, str, Trials]:
-    suite, text = load_suite(ROOT / TRIAL_SUITE)
+    suite, text = load_suite(ROOT / TRIAL_SUITE)  # a missing file is a SuiteError naming the path
     return suite, text, make_trials(get_robot(suite.robot), suite.regions[-1], n, suite.protocol.seed)
-
-
-def git_commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                              check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def evaluate_entry(entry: Entry, trials: Trials, protocol_suite: Suite) -> tuple[pd.DataFrame, dict]:
@@ -97,7 +91,7 @@ def _fmt(value: float, spec: str) -> str:
 
 def write_table1(rows: list[dict], out: Path) -> pd.DataFrame:
     """table1.csv (one row per controller) and table1.md, with the paper's figures beside ours."""
-    commit = git_commit()
+    commit = git_commit(ROOT)[:12]
     records = []
     for row in rows:
         paper = PAPER_TABLE1[row["controller"]]

@@ -141,11 +141,7 @@ class Run:
         env.add_listener(self._log_step)
 
     def _log_step(self, t: Transition) -> None:
-        self._logger.log(StepRecord(
-            step=t.step, time_s=t.step * self.suite.env.dt, region=self._log_region, q=t.q, q_dot=t.q_dot,
-            q_dot_desired=t.q_dot_desired, end_effector=t.end_effector, goal=t.goal, reward=t.reward,
-            reward_terms=t.reward_terms, done=t.done, reset=t.reset, time_out=t.time_out, rollout=t.rollout,
-        ))
+        self._logger.log(StepRecord.from_transition(t, t.step * self.suite.env.dt, self._log_region))
 
     def _close_log(self) -> None:
         if self._logger is not None:

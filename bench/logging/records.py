@@ -39,8 +39,13 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field, fields
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from google.protobuf import descriptor_pb2
+
+if TYPE_CHECKING:  # the writer process imports this module and must start quickly (no torch)
+    from jailer.env.reaching import Transition
 
 STEP_SCHEMA_NAME = "jailer_bench.StepRecord"
 STEP_TOPIC = "/rl/step"
@@ -68,6 +73,16 @@ class StepRecord:
     rollout: np.ndarray
     obstacles: np.ndarray | None = None
     link_obstacle_vectors: np.ndarray | None = None
+
+    @classmethod
+    def from_transition(cls, transition: Transition, time_s: float, region: int) -> "StepRecord":
+        """The record of one :class:`jailer.env.Transition` of the training environment."""
+        t = transition
+        return cls(
+            step=t.step, time_s=time_s, region=region, q=t.q, q_dot=t.q_dot, q_dot_desired=t.q_dot_desired,
+            end_effector=t.end_effector, goal=t.goal, reward=t.reward, reward_terms=t.reward_terms, done=t.done,
+            reset=t.reset, time_out=t.time_out, rollout=t.rollout,
+        )
 
     @property
     def num_robots(self) -> int:

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from bench.logging.reader import EXIT_BAD_INPUT, LogFileError, read_records
+from bench.logging.reader import EXIT_BAD_INPUT, LogFileError, read_log
 from bench.logging.records import StepLog
-from jailer.robots import Robot, get_robot
+from jailer.robots import Robot
 from jailer.sim.render import render_frames
 
 
@@ -48,13 +48,7 @@ def render_rollout(
     out_path = Path(out_path)
     if out_path.suffix.lower() not in (".gif", ".png"):
         raise LogFileError(f"{out_path}: the output must be a .gif or .png")
-    records, contents = read_records(mcap_path)
-    if robot is None:
-        name = contents.metadata.get("jailer_bench.run", {}).get("robot")
-        if not name:
-            raise LogFileError(f"{mcap_path}: no robot named in the metadata")
-        robot = get_robot(name)
-    log = StepLog.stack(records)
+    log, robot, _ = read_log(mcap_path, robot)
     rows = rollout_rows(log, robot_index, rollout)
     if out_path.suffix.lower() == ".png":
         rows = rows[-1:]

@@ -31,10 +31,10 @@ import numpy as np
 import rerun as rr
 from rerun.chunk import RrdReader
 
-from bench.logging.reader import EXIT_BAD_INPUT, LogFileError, read_records
+from bench.logging.reader import EXIT_BAD_INPUT, LogFileError, read_log
 from bench.logging.records import StepLog
 from bench.logging.writer import GOAL_RADIUS, ArmKinematics, UrdfVisual, grid_base_positions
-from jailer.robots import Robot, get_robot
+from jailer.robots import Robot
 
 APPLICATION_ID = "jailer-bench"
 GOAL_COLOR = (230, 30, 30, 255)
@@ -239,13 +239,7 @@ def replay(
     robot of the world side by side (meshes for each: pick one robot for large worlds);
     ``rollout`` None shows every step, otherwise the steps of that per-robot rollout counter.
     """
-    records, contents = read_records(mcap_path)
-    if robot is None:
-        name = contents.metadata.get("jailer_bench.run", {}).get("robot")
-        if not name:
-            raise LogFileError(f"{mcap_path}: no robot named in the metadata; pass robot=")
-        robot = get_robot(name)
-    log = StepLog.stack(records)
+    log, robot, _ = read_log(mcap_path, robot)
     rec = rr.RecordingStream(
         APPLICATION_ID, recording_id=f"{Path(mcap_path).stem}-robot{robot_index}-rollout{rollout}"
     )

@@ -23,6 +23,7 @@ from mcap.records import Attachment, Channel, Chunk, Footer, Header, Message, Me
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from bench.logging.records import STEP_TOPIC, StepLog, StepRecord, decode_step
+from jailer.robots import Robot, get_robot
 
 EXIT_BAD_INPUT = 2
 
@@ -126,6 +127,17 @@ def read_records(path: Path | str) -> tuple[list[StepRecord], LogContents]:
 
     contents = scan(path, on_message)
     return records, contents
+
+
+def read_log(path: Path | str, robot: Robot | None = None) -> tuple[StepLog, Robot, LogContents]:
+    """The stacked steps of ``path`` and its robot (by default the one its metadata names)."""
+    records, contents = read_records(path)
+    if robot is None:
+        name = contents.metadata.get("jailer_bench.run", {}).get("robot")
+        if not name:
+            raise LogFileError(f"{path}: no robot named in the metadata")
+        robot = get_robot(name)
+    return StepLog.stack(records), robot, contents
 
 
 def read_steps(path: Path | str) -> StepLog:

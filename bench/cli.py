@@ -1,4 +1,4 @@
-"""``python -m bench``: validate and run suites."""
+"""``python -m bench``: validate, run, evaluate and tabulate suites; inspect, export, replay and render logs."""
 
 from __future__ import annotations
 

@@ -26,7 +26,7 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path(suite.output)
     if args.resume and not (out / "checkpoints" / "last.pt").exists():
         raise SuiteError(f"{out}: --resume needs a checkpoint at {out / 'checkpoints' / 'last.pt'}, none found")
-    run_suite(suite, text, out, resume=args.resume, echo=lambda line: print(line, flush=True))
+    run_suite(suite, text, out, resume=args.resume, echo=lambda line: print(line, flush=True), tables=not args.no_tables)
     return 0
 
 
@@ -65,18 +65,43 @@ def _eval(args: argparse.Namespace) -> int:
 def _tables(args: argparse.Namespace) -> int:
     from bench import tables
 
+    which = {"1", "2"} if args.table == "all" else {args.table}
     if args.update_regression:
-        figures = tables.regression_figures()
-        tables.write_regression(figures)
-        print(f"wrote {tables.REGRESSION_FILE}: " + json.dumps(figures["figures"]))
+        if "1" in which:
+            figures = tables.regression_figures()
+            tables.write_regression(figures)
+            print(f"wrote {tables.REGRESSION_FILE}: " + json.dumps(figures["figures"]))
+        if "2" in which:
+            figures = tables.regression2_figures()
+            tables.write_regression(figures, tables.REGRESSION2_FILE)
+            print(f"wrote {tables.REGRESSION2_FILE}: " + json.dumps(figures["figures"]))
         return 0
-    suite, _, trials = tables.shared_trials(args.trials)
     eval_dir = tables.RESULTS / "eval"
     eval_dir.mkdir(parents=True, exist_ok=True)
+    if "1" in which:
+        _table1(tables, args.trials or 1000, eval_dir)
+    if "2" in which:
+        suite, _ = load_suite(tables.ROOT / tables.TABLE2_SUITE)
+        n = args.trials or suite.protocol.obstacle_trials
+        entries = []
+        for entry in tables.TABLE2:
+            if entry.policy_file and not (tables.ROOT / entry.policy_file).exists():
+                print(f"skipped: {entry.controller}: no committed policy at {entry.policy_file}", flush=True)
+                continue
+            entries.append(entry)
+        rows = tables.table2_rows(suite, entries, n, suite.protocol.obstacle_counts, eval_dir,
+                                  echo=lambda line: print(line, flush=True))
+        tables.write_table2(rows, tables.RESULTS)
+        print((tables.RESULTS / "table2.md").read_text())
+    return 0
+
+
+def _table1(tables, trials: int, eval_dir: Path) -> None:
+    suite, _, shared = tables.shared_trials(trials)
     rows = []
     for entry in tables.TABLE1:
         try:
-            frame, row = tables.evaluate_entry(entry, trials, suite)
+            frame, row = tables.evaluate_entry(entry, shared, suite)
         except FileNotFoundError as exc:
             print(f"skipped: {exc}", flush=True)
             continue
@@ -89,7 +114,6 @@ def _tables(args: argparse.Namespace) -> int:
         raise SuiteError("no controller could be evaluated")
     tables.write_table1(rows, tables.RESULTS)
     print((tables.RESULTS / "table1.md").read_text())
-    return 0
 
 
 def _logs_inspect(args: argparse.Namespace) -> int:
@@ -126,6 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("suite")
     p.add_argument("--out", help="run folder (default: the suite's output)")
     p.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
+    p.add_argument("--no-tables", action="store_true", help="skip the Table II evaluation at the end (obstacle suites)")
     p.set_defaults(func=_run)
     p = sub.add_parser("eval", help="run the paper's evaluation protocol for one controller")
     p.add_argument("suite")
@@ -135,10 +160,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="folder for the per-trial CSV (default: results/eval)")
     p.add_argument("--log", help="folder for MCAP logs of every step of every trial")
     p.set_defaults(func=_eval)
-    p = sub.add_parser("tables", help="regenerate Table I next to the paper's numbers")
-    p.add_argument("--trials", type=int, default=1000)
+    p = sub.add_parser("tables", help="regenerate Tables I and II next to the paper's numbers")
+    p.add_argument("--table", choices=("1", "2", "all"), default="all")
+    p.add_argument("--trials", type=int, help="trials (default: 1000 for Table I, the protocol's obstacle_trials "
+                                                "per obstacle count for Table II)")
     p.add_argument("--update-regression", action="store_true",
-                   help="rewrite results/regression/table1.json (the figures CI checks) on purpose")
+                   help="rewrite results/regression/table1.json and table2.json (the figures CI checks) on purpose")
     p.set_defaults(func=_tables)
     logs = sub.add_parser("logs", help="read the MCAP rollout logs").add_subparsers(dest="logs_command", required=True)
     p = logs.add_parser("inspect", help="summarise an MCAP log (rollouts, robots, steps, channels, time range)")

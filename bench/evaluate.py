@@ -30,18 +30,22 @@ from bench.logging import RolloutLogger, StepRecord
 from bench.suite import ProtocolConfig
 from jailer.controllers import make_controller
 from jailer.env import ReachingEnv
+from jailer.obstacles import ObstacleConfig, link_obstacle_vectors, place_obstacles
 from jailer.robots import Robot, get_robot
-from jailer.sim import BulletWorld, TorqueWorld, solve_inverse_kinematics
+from jailer.sim import BulletWorld, ObstacleBodies, TorqueWorld, solve_inverse_kinematics
 from jailer.workspaces import Region
 
 SUCCESS_RADIUS_M = 0.01
 IK_CHUNK = 50
+OBSTACLE_SPACING_M = 3.0
+"""Robots of an obstacle world stand this far apart, so no arm reaches another's obstacles."""
 
 
-def rollout_errors(
+def rollout_outcomes(
     env: ReachingEnv, policy: Callable, region: Region, rollouts: int, seed: int
-) -> np.ndarray:
-    """End-of-rollout errors (m) of ``rollouts`` sequential goals per robot in ``region``."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """End-of-rollout errors (m) of ``rollouts`` sequential goals per robot in ``region``, and per
+    rollout whether a link sphere entered one of the environment's virtual obstacles."""
     env.set_region(region)
     env.restart(seed)
     obs = env.get_observations()
@@ -49,18 +53,29 @@ def rollout_errors(
         for _ in range(rollouts * env.max_episode_length):
             obs, _, _, _ = env.step(policy(obs))
     errors, _ = env.drain_finished()
-    return errors
+    return errors, env.drain_touched()
 
 
-def summarize(errors: np.ndarray) -> dict[str, float]:
-    """Mean and median error (cm) and success@1cm of a batch of rollouts."""
+def rollout_errors(
+    env: ReachingEnv, policy: Callable, region: Region, rollouts: int, seed: int
+) -> np.ndarray:
+    """End-of-rollout errors (m) of ``rollouts`` sequential goals per robot in ``region``."""
+    return rollout_outcomes(env, policy, region, rollouts, seed)[0]
+
+
+def summarize(errors: np.ndarray, touched: np.ndarray | None = None) -> dict[str, float]:
+    """Mean and median error (cm) and success@1cm of a batch of rollouts (and, given ``touched``,
+    the fraction of rollouts in which a link sphere entered an obstacle)."""
+    extra = {} if touched is None else {"sphere_collision_rate": float(np.mean(touched)) if len(touched) else 0.0}
     if len(errors) == 0:
-        return {"rollouts": 0, "mean_error_cm": float("nan"), "median_error_cm": float("nan"), "success_at_1cm": 0.0}
+        return {"rollouts": 0, "mean_error_cm": float("nan"), "median_error_cm": float("nan"), "success_at_1cm": 0.0,
+                **extra}
     return {
         "rollouts": int(len(errors)),
         "mean_error_cm": float(100 * errors.mean()),
         "median_error_cm": float(100 * np.median(errors)),
         "success_at_1cm": float(np.mean(errors < SUCCESS_RADIUS_M)),
+        **extra,
     }
 
 
@@ -77,43 +92,77 @@ class Trials:
     goals: np.ndarray
     ik_residual: np.ndarray
     seed: int
+    obstacles: np.ndarray | None = None
+    obstacle_active: np.ndarray | None = None
+    obstacle_cfg: ObstacleConfig | None = None
 
     def __len__(self) -> int:
         return len(self.goals)
 
     def subset(self, n: int) -> "Trials":
-        return Trials(self.start_points[:n], self.start_q[:n], self.goals[:n], self.ik_residual[:n], self.seed)
+        cut = (lambda a: None if a is None else a[:n])
+        return Trials(self.start_points[:n], self.start_q[:n], self.goals[:n], self.ik_residual[:n], self.seed,
+                      cut(self.obstacles), cut(self.obstacle_active), self.obstacle_cfg)
 
 
-def make_trials(robot: Robot, region: Region, n: int, seed: int) -> Trials:
+def make_trials(
+    robot: Robot,
+    region: Region,
+    n: int,
+    seed: int,
+    obstacles: ObstacleConfig | None = None,
+    obstacle_count: int = 0,
+    placement: Region | None = None,
+) -> Trials:
     """Draw ``n`` (start, goal) pairs uniformly in ``region`` and solve each start by damped least
-    squares IK (see :func:`jailer.sim.solve_inverse_kinematics`)."""
+    squares IK (see :func:`jailer.sim.solve_inverse_kinematics`).
+
+    With ``obstacles``, each trial also gets exactly ``obstacle_count`` spheres uniform in
+    ``placement``, clear of the start point, the goal and the start configuration's link spheres
+    by ``obstacles.clearance`` (the training rule, :func:`jailer.obstacles.place_obstacles`).
+    """
     rng = np.random.default_rng(seed)
     start_points = region.sample(rng, n)
     goals = region.sample(rng, n)
     start_q = np.empty((n, robot.num_joints))
     residual = np.empty(n)
+    spheres = np.empty((n, len(robot.link_spheres), 3))
     # pybullet's per-body calls slow down with the number of bodies in a world: solve in chunks.
     for a in range(0, n, IK_CHUNK):
         b = min(a + IK_CHUNK, n)
-        world = BulletWorld(robot, b - a, spacing=0.0)
+        world = BulletWorld(robot, b - a, spacing=0.0, link_spheres=True)
         try:
             start_q[a:b], residual[a:b] = solve_inverse_kinematics(world, start_points[a:b], rng)
+            spheres[a:b] = world.read().link_spheres
         finally:
             world.close()
-    return Trials(start_points, start_q, goals, residual, seed)
+    if obstacles is None:
+        return Trials(start_points, start_q, goals, residual, seed)
+    cfg = obstacles.model_copy(update={"count_max": obstacle_count, "count_min": obstacle_count})
+    radii = np.array([s.radius for s in robot.link_spheres])
+    centers, active = place_obstacles(rng, cfg, placement or region, np.full(n, obstacle_count), start_points, goals,
+                                      spheres, radii)
+    return Trials(start_points, start_q, goals, residual, seed, centers, active, cfg)
 
 
 def _run_batch(task: tuple) -> dict[str, np.ndarray]:
     """One batch of trials in one world (runs in a worker process)."""
-    robot_name, kind, params, start_q, goals, protocol, dt, record_every, log = task
+    robot_name, kind, params, start_q, goals, scene, protocol, dt, record_every, log = task
     torch.set_num_threads(1)
     robot = get_robot(robot_name)
     controller = make_controller(kind, robot=robot, **params)
     world_class = TorqueWorld if controller.control_mode == "torque" else BulletWorld
-    # All arms at the origin (they have no collision geometry): pybullet reports link positions in
-    # single precision in the world frame, so a trial's numbers would otherwise depend on its batch.
-    world = world_class(robot, len(goals), dt=dt, spacing=0.0)
+    if scene is None:
+        # All arms at the origin (they have no collision geometry): pybullet reports link positions in
+        # single precision in the world frame, so a trial's numbers would otherwise depend on its batch.
+        world = world_class(robot, len(goals), dt=dt, spacing=0.0)
+    else:
+        # Obstacles are static bodies and the arms have their collision geometry, so the arms stand
+        # apart; a trial's numbers then depend (at float32 rounding) on its place in the batch.
+        centers, active, cfg = scene
+        world = world_class(robot, len(goals), dt=dt, spacing=OBSTACLE_SPACING_M, geometry="collision",
+                            link_spheres=True, obstacles=ObstacleBodies(centers.shape[1], cfg.radius, cfg.friction))
+        world.set_obstacles(np.arange(len(goals)), centers, active)
     logger = None
     if log is not None:
         path, suite_text, first_trial, region = log
@@ -122,13 +171,17 @@ def _run_batch(task: tuple) -> dict[str, np.ndarray]:
                                base_positions=np.zeros((len(goals), 3)))
         trial_ids = first_trial + np.arange(len(goals))
         velocity_mode = controller.control_mode == "velocity"
+        spheres = None
+        if scene is not None:
+            spheres = np.concatenate([scene[0], np.where(scene[1], scene[2].radius, 0.0)[..., None]], axis=-1)
 
         def on_step(t, state, command, settled_now, capped):
             logger.log(StepRecord(
                 step=t, time_s=t * dt, region=region, q=state.q, q_dot=state.q_dot,
                 q_dot_desired=command if velocity_mode else np.zeros_like(command), end_effector=state.end_effector,
                 goal=goals, reward=np.zeros(len(goals)), reward_terms={}, done=settled_now | capped,
-                reset=np.zeros(len(goals), dtype=bool), time_out=capped, rollout=trial_ids,
+                reset=np.zeros(len(goals), dtype=bool), time_out=capped, rollout=trial_ids, obstacles=spheres,
+                link_obstacle_vectors=None if scene is None else _link_vectors(world, state, scene[2]),
             ))
     try:
         return _simulate(world, controller, start_q, goals, protocol, dt, record_every,
@@ -137,6 +190,56 @@ def _run_batch(task: tuple) -> dict[str, np.ndarray]:
         if logger is not None:
             logger.close()
         world.close()
+
+
+def _link_vectors(world: BulletWorld, state, cfg: ObstacleConfig) -> np.ndarray:
+    return link_obstacle_vectors(state.link_spheres, world.sphere_radii, world.obstacle_centers, cfg.radius,
+                                 world.obstacle_active)[0]
+
+
+class ContactEvents:
+    """Contact events of a batch of trials, from :attr:`jailer.sim.BulletWorld.contact`.
+
+    An event is a maximal run of consecutive control periods in which a robot touches one of its
+    obstacles (a contact point at distance ≤ 0). Its force ratio is F_n / F_t, with F_n the sum of
+    the normal forces and F_t the sum of the friction-force magnitudes, both over every contact
+    point of every physics substep of the event. Only contact while a trial runs (before it
+    settles) counts.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.normal = np.zeros(n)
+        self.tangential = np.zeros(n)
+        self.length = np.zeros(n, dtype=int)
+        self.start = np.zeros(n, dtype=int)
+        self.contact_steps = np.zeros(n, dtype=int)
+        self.first_contact_step = np.full(n, -1)
+        self.events: list[tuple[int, int, int, float, float]] = []
+
+    def update(self, t: int, touching: np.ndarray, normal: np.ndarray, tangential: np.ndarray) -> None:
+        ended = (self.length > 0) & ~touching
+        self._close(np.flatnonzero(ended))
+        begun = touching & (self.length == 0)
+        self.start[begun] = t
+        self.first_contact_step[begun & (self.first_contact_step < 0)] = t
+        self.normal[touching] += normal[touching]
+        self.tangential[touching] += tangential[touching]
+        self.length[touching] += 1
+        self.contact_steps[touching] += 1
+
+    def finish(self) -> None:
+        self._close(np.flatnonzero(self.length > 0))
+
+    def _close(self, ids: np.ndarray) -> None:
+        for i in ids:
+            self.events.append((int(i), int(self.start[i]), int(self.length[i]), float(self.normal[i]),
+                                float(self.tangential[i])))
+        self.normal[ids] = self.tangential[ids] = 0.0
+        self.length[ids] = 0
+
+    def table(self) -> np.ndarray:
+        """(events, 5): trial, first step, control periods, F_n, F_t."""
+        return np.asarray(self.events, dtype=float).reshape(-1, 5)
 
 
 def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: float, record_every: int,
@@ -150,12 +253,15 @@ def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: f
     settled_step = np.full(n, -1)
     final_error = np.full(n, np.nan)
     last_above = np.zeros(n, dtype=int)
+    contacts = ContactEvents(n)
     trajectory: list[np.ndarray] = []
     for t in range(1, steps + 1):
         command = controller.command(state, goals, world)
         state = world.step(command)
         error = np.linalg.norm(goals - state.end_effector, axis=-1)
         active = settled_step < 0
+        contact = world.contact
+        contacts.update(t, contact.touching & active, contact.normal, contact.tangential)
         still = np.where(np.linalg.norm(state.q_dot, axis=-1) < protocol.settle_speed, still + 1, 0)
         last_above[active & (error >= SUCCESS_RADIUS_M)] = t
         newly = active & (still >= hold)
@@ -167,6 +273,7 @@ def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: f
             trajectory.append(np.concatenate([state.q, state.end_effector], axis=-1))
         if not active.any():
             break
+    contacts.finish()
     unsettled = settled_step < 0
     final_error[unsettled] = error[unsettled]
     end_step = np.where(unsettled, t, settled_step)
@@ -177,6 +284,10 @@ def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: f
         "settled": ~unsettled,
         "settle_time_s": end_step * dt,
         "completion_time_s": np.where(success, last_above * dt, np.nan),
+        "collided": contacts.contact_steps > 0,
+        "contact_steps": contacts.contact_steps,
+        "first_contact_s": np.where(contacts.first_contact_step >= 0, contacts.first_contact_step * dt, np.nan),
+        "events": contacts.table(),
         "trajectory": np.stack(trajectory, axis=1) if trajectory else np.empty((n, 0, 0)),
     }
 
@@ -201,18 +312,38 @@ def run_trials(
     for a in range(0, len(trials), protocol.batch):
         b = min(a + protocol.batch, len(trials))
         log = None if log_dir is None else (Path(log_dir) / f"{kind}-trials-{a:04d}-{b - 1:04d}.mcap", suite_text, a, region)
-        tasks.append((robot.name, kind, params, trials.start_q[a:b], trials.goals[a:b], protocol, dt, record_every, log))
+        scene = None
+        if trials.obstacles is not None:
+            scene = (trials.obstacles[a:b], trials.obstacle_active[a:b], trials.obstacle_cfg)
+        tasks.append((robot.name, kind, params, trials.start_q[a:b], trials.goals[a:b], scene, protocol, dt,
+                      record_every, log))
     if protocol.workers <= 1:
         parts = [_run_batch(task) for task in tasks]
     else:
         with mp.get_context("spawn").Pool(protocol.workers) as pool:
             parts = pool.map(_run_batch, tasks, chunksize=1)
-    columns = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k != "trajectory"}
+    columns = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k not in ("trajectory", "events")}
     frame = pd.DataFrame(columns)
     frame.insert(0, "trial", np.arange(len(frame)))
     frame["final_error_cm"] = 100 * frame.pop("final_error_m")
+    offsets = np.cumsum([0] + [len(p["final_error_m"]) for p in parts[:-1]])
+    events = np.concatenate([p["events"] + [off, 0, 0, 0, 0] for p, off in zip(parts, offsets)])
+    frame.attrs["contact_events"] = contact_event_frame(events, dt)
     if record_every:
         frame.attrs["trajectory"] = np.concatenate([p["trajectory"] for p in parts])
+    return frame
+
+
+def contact_event_frame(events: np.ndarray, dt: float) -> pd.DataFrame:
+    """One row per contact event (see :class:`ContactEvents`) with its force ratio F_n / F_t (NaN
+    when no friction force acted: the ratio is then undefined)."""
+    frame = pd.DataFrame(events, columns=["trial", "start_step", "periods", "normal_force_sum_n", "tangential_force_sum_n"])
+    frame = frame.astype({"trial": int, "start_step": int, "periods": int})
+    frame["start_s"] = frame.pop("start_step") * dt
+    frame["duration_s"] = frame["periods"] * dt
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = frame["normal_force_sum_n"] / frame["tangential_force_sum_n"]
+    frame["force_ratio"] = ratio.where(frame["tangential_force_sum_n"] > 0)
     return frame
 
 
@@ -224,6 +355,30 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     centre = (p + z**2 / (2 * n)) / (1 + z**2 / n)
     half = z * math.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / (1 + z**2 / n)
     return (centre - half, centre + half)
+
+
+def table2_row(frame: pd.DataFrame) -> dict[str, float]:
+    """The Table II figures of one controller's obstacle trials: collision-free fraction, force
+    ratio mean ± std over contact events, final error and success@1cm."""
+    events = frame.attrs.get("contact_events", pd.DataFrame(columns=["force_ratio"]))
+    ratio = events["force_ratio"].dropna()
+    n = len(frame)
+    free = int((~frame["collided"]).sum())
+    low, high = wilson_interval(free, n)
+    return {
+        "trials": n,
+        "collision_free": free / n,
+        "collision_free_ci95_low": low,
+        "collision_free_ci95_high": high,
+        "contact_events": int(len(events)),
+        "force_ratio_mean": float(ratio.mean()) if len(ratio) else float("nan"),
+        "force_ratio_std": float(ratio.std(ddof=1)) if len(ratio) > 1 else float("nan"),
+        "force_ratio_median": float(ratio.median()) if len(ratio) else float("nan"),
+        "avg_error_cm": float(frame["final_error_cm"].mean()),
+        "median_error_cm": float(frame["final_error_cm"].median()),
+        "success_at_1cm": float(frame["success"].mean()),
+        "settled_fraction": float(frame["settled"].mean()),
+    }
 
 
 def table_row(frame: pd.DataFrame) -> dict[str, float]:

@@ -8,6 +8,8 @@ Run folder (``--out`` or the suite's ``output``):
   curriculum_eval.csv      periodic evaluation on every region (the paper's Fig. 3) and curriculum.png
   policy.pt / policy.onnx  TorchScript and ONNX exports of best.pt (input: the concatenated observation)
   summary.json             final evaluation of best.pt on the final region, wall time, steps per region
+  table2.csv / table2.md   with obstacles: Table II of this run's policy beside the reference controllers
+  eval/                    per-trial and per-contact-event CSVs of those Table II trials
   logs/train_R<k>.mcap     every training step of every robot while training on region k (MCAP)
   logs/eval_final.mcap     the final evaluation's steps
 """
@@ -30,10 +32,11 @@ import torch
 
 from rsl_rl.runners import OnPolicyRunner
 
-from bench.evaluate import rollout_errors, summarize
+from bench.evaluate import rollout_outcomes, summarize
 from bench.logging import RolloutLogger, StepRecord
 from bench.suite import Suite, SuiteError, suite_hash
-from jailer.env import ReachingEnv, Transition
+from jailer.env import ReachingEnv, Transition, observation_size
+from jailer.policy import widen_inputs
 from jailer.robots import get_robot
 
 
@@ -101,26 +104,54 @@ class Run:
     """Composes suite, environments, PPO runner and files; the numbers come from :mod:`jailer`
     and :mod:`bench.evaluate`."""
 
-    def __init__(self, suite: Suite, suite_text: str, out: Path, echo=print) -> None:
+    def __init__(self, suite: Suite, suite_text: str, out: Path, echo=print, tables: bool = True) -> None:
         self.suite = suite
+        self.tables = tables
         self.suite_text = suite_text
         self.out = out
         self.echo = echo
         self.robot = get_robot(suite.robot)
         torch.manual_seed(suite.seed)
         torch.set_num_threads(suite.training.torch_threads)
-        self.env = ReachingEnv(self.robot, suite.env, suite.reward, suite.regions[0], seed=suite.seed)
+        placement = suite.obstacle_region if suite.obstacles is not None else None
+        self.env = ReachingEnv(self.robot, suite.env, suite.reward, suite.regions[0], seed=suite.seed,
+                               obstacles=suite.obstacles, obstacle_region=placement)
         ev = suite.evaluation
         eval_cfg = suite.env.model_copy(
             update={"num_robots": ev.num_robots, "rollout_s": ev.rollout_s, "workers": min(suite.env.workers, ev.num_robots)}
         )
-        self.eval_env = ReachingEnv(self.robot, eval_cfg, suite.reward, suite.regions[-1], seed=ev.seed)
+        self.eval_env = ReachingEnv(self.robot, eval_cfg, suite.reward, suite.regions[-1], seed=ev.seed,
+                                    obstacles=suite.obstacles, obstacle_region=placement)
         self.runner = OnPolicyRunner(self.env, ppo_train_cfg(suite), log_dir=None, device="cpu")
+        if suite.training.init_from is not None:
+            self._transfer(Path(suite.training.init_from))
         self.state = TrainingState()
         self.train_rows: list[dict] = []
         self.eval_rows: list[dict] = []
         self._logger: RolloutLogger | None = None
         self._log_region = 0
+
+    def _transfer(self, path: Path) -> None:
+        """Start from a trained policy's actor and critic (not its optimiser or iteration); with
+        obstacles, widen their first layers for the d_i inputs (:func:`jailer.policy.widen_inputs`)."""
+        if not path.is_file():
+            raise SuiteError(f"training.init_from: no checkpoint at {path}")
+        loaded = torch.load(path, weights_only=False, map_location="cpu")
+        wanted = observation_size(self.robot, self.suite.obstacles is not None)
+        for key in ("actor_state_dict", "critic_state_dict"):
+            state = loaded[key]
+            have = state["mlp.0.weight"].shape[1]
+            if have != wanted:
+                if self.suite.obstacles is None or have != observation_size(self.robot):
+                    raise SuiteError(f"training.init_from: {path} takes {have} inputs, this suite's policy {wanted}")
+                state = widen_inputs(state, wanted - have, self.suite.obstacles.observe_clip / 3)
+            loaded[key] = state
+        self.runner.alg.load(loaded, {"actor": True, "critic": True}, strict=True)
+        if self.suite.training.transfer_std is not None:
+            with torch.no_grad():
+                self.runner.alg.get_policy().distribution.std_param.fill_(self.suite.training.transfer_std)
+        self.echo(f"initialised from {path}" + (" (first layer widened for the obstacle inputs)"
+                                                 if self.suite.obstacles is not None else ""))
 
     # --- dataset logging ---------------------------------------------------------------------
     def _open_log(self, name: str, env: ReachingEnv, region: int) -> None:
@@ -295,14 +326,15 @@ class Run:
         policy = self.runner.get_inference_policy()
         final = None
         for k, region in enumerate(self.suite.regions):
-            stats = summarize(rollout_errors(self.eval_env, policy, region, ev.rollouts_per_robot, ev.seed))
+            stats = summarize(*self._outcomes(policy, region, ev.rollouts_per_robot, ev.seed))
             self.eval_rows.append(
                 {"iteration": st.iteration, "env_steps": st.env_steps, "training_region": st.region + 1,
                  "eval_region": k + 1, **stats}
             )
             final = stats
         self.runner.alg.train_mode()
-        score = (final["success_at_1cm"], -final["mean_error_cm"])
+        # With obstacles a rollout whose link spheres entered an obstacle does not count as a success.
+        score = (final["success_at_1cm"] - final.get("sphere_collision_rate", 0.0), -final["mean_error_cm"])
         if st.iteration > 0 and (st.best_score is None or score > st.best_score):
             st.best_score, st.best_iteration = score, st.iteration
             self._save(self.out / "best.pt")
@@ -313,6 +345,27 @@ class Run:
                 for r in self.eval_rows[-len(self.suite.regions):]
             )
         )
+
+    def _table2(self) -> list[dict]:
+        """Table II for this run's policy beside the committed reference rows' controllers, on the
+        suite's obstacle trials: ``table2.csv``/``.md`` and per-trial CSVs under ``eval/``."""
+        from bench.tables import TABLE2, Entry, table2_rows, write_table2
+
+        protocol = self.suite.protocol
+        own = Entry("policy_obstacles", str((self.out / "suite.yaml").resolve()), "policy",
+                    str((self.out / "policy.pt").resolve()))
+        entries = [own, *(e for e in TABLE2 if e.controller != own.controller and
+                          (e.policy_file is None or Path(e.policy_file).exists()))]
+        self.echo(f"Table II: {', '.join(e.controller for e in entries)} on {protocol.obstacle_trials} trials for each "
+                  f"of {list(protocol.obstacle_counts)} obstacles…")
+        rows = table2_rows(self.suite, entries, protocol.obstacle_trials, protocol.obstacle_counts,
+                           self.out / "eval", echo=self.echo)
+        write_table2(rows, self.out)
+        return rows
+
+    def _outcomes(self, policy, region, rollouts: int, seed: int) -> tuple:
+        errors, touched = rollout_outcomes(self.eval_env, policy, region, rollouts, seed)
+        return (errors, touched) if self.suite.obstacles is not None else (errors,)
 
     def _finish(self) -> dict:
         from bench.plots import plot_curriculum
@@ -327,9 +380,7 @@ class Run:
         policy = self.runner.get_inference_policy()
         self.echo(f"final evaluation of {'best.pt' if best.exists() else 'the last policy'} on R{len(self.suite.regions)}…")
         self._open_log("eval_final", self.eval_env, len(self.suite.regions))
-        final = summarize(
-            rollout_errors(self.eval_env, policy, self.suite.regions[-1], ev.final_rollouts_per_robot, ev.seed + 1)
-        )
+        final = summarize(*self._outcomes(policy, self.suite.regions[-1], ev.final_rollouts_per_robot, ev.seed + 1))
         self._close_log()
         plot_curriculum(pd.DataFrame(self.eval_rows), st.region_switches, self.suite, self.out / "curriculum.png")
         steps_per_region = {}
@@ -355,6 +406,8 @@ class Run:
             "best_iteration": st.best_iteration,
             "final_evaluation": {"checkpoint": "best.pt" if best.exists() else "last", "region": len(self.suite.regions), **final},
         }
+        if self.suite.obstacles is not None and self.suite.protocol.obstacle_trials > 0 and self.tables:
+            summary["table2"] = self._table2()
         (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
         self.echo(
             f"done: {st.env_steps / 1e6:.2f} M steps in {_fmt_time(st.wall_time_s)}, passed {len(st.region_switches)}"
@@ -370,8 +423,8 @@ class Run:
         self.eval_env.close()
 
 
-def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, echo=print) -> dict:
-    run = Run(suite, suite_text, out, echo)
+def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, echo=print, tables: bool = True) -> dict:
+    run = Run(suite, suite_text, out, echo, tables)
     try:
         return run.train(resume=resume)
     finally:

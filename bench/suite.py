@@ -11,11 +11,13 @@ import hashlib
 from pathlib import Path
 from typing import Literal
 
+import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from jailer.controllers import OSCGains
 from jailer.env import EnvConfig, RewardConfig
+from jailer.obstacles import ObstacleConfig, ObstaclePlacementError, place_obstacles
 from jailer.robots import ROBOTS
 from jailer.workspaces import Region, check_nested
 
@@ -79,6 +81,9 @@ class TrainingConfig(_Frozen):
     progress_interval: int = Field(10, ge=1, description="iterations between progress lines")
     stop_when_final_region_passes: bool = False
     torch_threads: int = Field(1, ge=1)
+    init_from: str | None = Field(None, description="checkpoint (.pt) of a trained policy to start from; with "
+                                                    "obstacles, its first layer is widened (transfer learning)")
+    transfer_std: float | None = Field(None, gt=0, description="action std to restart exploration at after init_from")
 
 
 class EvaluationConfig(_Frozen):
@@ -105,6 +110,8 @@ class ProtocolConfig(_Frozen):
     settle_hold_s: float = Field(0.5, gt=0)
     batch: int = Field(50, ge=1, description="trials simulated together in one world")
     workers: int = Field(2, ge=0, description="processes running batches; 0 or 1: in this process")
+    obstacle_trials: int = Field(350, ge=0, description="Table II: trials per obstacle count (suites with obstacles)")
+    obstacle_counts: tuple[int, ...] = Field((1, 2, 3), min_length=1)
 
 
 class Baselines(_Frozen):
@@ -138,6 +145,7 @@ class Suite(_Frozen):
     protocol: ProtocolConfig = ProtocolConfig()
     baselines: Baselines = Baselines()
     logging: LoggingConfig = LoggingConfig()
+    obstacles: ObstacleConfig | None = None
 
     @model_validator(mode="after")
     def _consistent(self) -> "Suite":
@@ -147,7 +155,26 @@ class Suite(_Frozen):
             raise ValueError("the last curriculum region must lie inside the workspace")
         if self.env.workers > self.env.num_robots:
             raise ValueError("env.workers must not exceed env.num_robots")
+        if self.obstacles is not None:
+            self._check_obstacle_placement()
         return self
+
+    def _check_obstacle_placement(self) -> None:
+        """Place the most obstacles for 256 start/goal pairs of every region once, so a suite whose
+        clearances cannot be met fails when it is loaded, not during training."""
+        cfg = self.obstacles
+        rng = np.random.default_rng(self.seed)
+        for region in self.curriculum.regions:
+            starts, goals = region.sample(rng, 256), region.sample(rng, 256)
+            try:
+                place_obstacles(rng, cfg, self.obstacle_region, np.full(256, cfg.count_max), starts, goals)
+            except ObstaclePlacementError as exc:
+                raise ValueError(f"obstacles: {exc}") from None
+
+    @property
+    def obstacle_region(self) -> Region:
+        """Where obstacle centres are drawn: ``obstacles.placement``, else the workspace."""
+        return self.obstacles.placement or self.workspace
 
     @property
     def regions(self) -> tuple[Region, ...]:

@@ -1,8 +1,10 @@
-"""``bench eval`` and ``bench tables``: the paper's Table I, regenerated next to the paper's numbers.
+"""``bench eval`` and ``bench tables``: the paper's Tables I and II, regenerated next to the paper's numbers.
 
-Every controller runs the same seeded trials (the protocol and final region of
-``suites/jaco_reach.yaml``), so the rows are paired. The learned policies are the committed exports
-under ``results/policies/``.
+Table I: every controller runs the same seeded trials (the protocol and final region of
+``suites/jaco_reach.yaml``), so the rows are paired. Table II: for 1, 2 and 3 obstacles, the
+obstacle-aware policy, the plain reaching policy and OSC-A run the same seeded obstacle trials of
+``suites/jaco_obstacles.yaml`` (obstacles are static bodies; contact is measured by pybullet). The
+learned policies are the committed exports under ``results/policies/``.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from bench.evaluate import Trials, make_trials, run_trials, table_row
+from bench.evaluate import Trials, make_trials, run_trials, table2_row, table_row
 from bench.logging.writer import git_commit
 from bench.suite import Suite, load_suite, suite_hash
 from jailer.robots import get_robot
@@ -59,11 +61,15 @@ TRIAL_SUITE = "suites/jaco_reach.yaml"
 
 
 def controller_params(suite: Suite, kind: str, policy_file: str | Path | None) -> dict:
-    """Constructor parameters of a registered controller, taken from the suite."""
+    """Constructor parameters of a registered controller, taken from the suite (a policy of a
+    suite with obstacles is given the obstacle inputs)."""
     if kind == "policy":
         if policy_file is None:
             raise ValueError("the policy controller needs a policy file")
-        return {"policy_file": str(policy_file)}
+        params = {"policy_file": str(policy_file)}
+        if suite.obstacles is not None:
+            params["obstacles"] = suite.obstacles.model_dump()
+        return params
     return {"gains": getattr(suite.baselines, kind).model_dump(), "dt": suite.env.dt}
 
 
@@ -148,3 +154,110 @@ def regression_drift(committed: dict, measured: dict) -> list[str]:
 def write_regression(figures: dict, path: Path = REGRESSION_FILE) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(figures, indent=2) + "\n")
+
+
+# --- Table II: obstacle avoidance ----------------------------------------------------------------
+
+TABLE2_SUITE = "suites/jaco_obstacles.yaml"
+TABLE2 = (
+    Entry("policy_obstacles", "suites/jaco_obstacles.yaml", "policy", "results/policies/jaco_obstacles/policy.pt"),
+    Entry("policy", "suites/jaco_reach.yaml", "policy", "results/policies/jaco_reach/policy.pt"),
+    Entry("osc_a", "suites/jaco_reach.yaml", "osc_a"),
+)
+PAPER_TABLE2 = {
+    1: {"collision_free": 0.954, "force_ratio_mean": 0.27, "force_ratio_std": 0.08},
+    2: {"collision_free": 0.917, "force_ratio_mean": 0.41, "force_ratio_std": 0.14},
+    3: {"collision_free": 0.866, "force_ratio_mean": 0.63, "force_ratio_std": 0.12},
+}
+REGRESSION2_FILE = RESULTS / "regression" / "table2.json"
+REGRESSION2_TRIALS = 50
+REGRESSION2_CONTROLLERS = ("policy_obstacles",)
+# Allowed drift: 3 trials in 50 collision-free, 0.15 in the mean force ratio, 0.3 cm of average error.
+REGRESSION2_TOLERANCES = {"collision_free": 0.06, "force_ratio_mean": 0.15, "avg_error_cm": 0.3}
+
+
+def obstacle_trials(suite: Suite, count: int, n: int) -> Trials:
+    """The seeded Table II trials with ``count`` obstacles (seed: the protocol's seed + count)."""
+    return make_trials(get_robot(suite.robot), suite.regions[-1], n, suite.protocol.seed + count, suite.obstacles,
+                       count, suite.obstacle_region)
+
+
+def table2_rows(
+    suite: Suite,
+    entries: tuple[Entry, ...] | list[Entry],
+    n: int,
+    counts: tuple[int, ...],
+    eval_dir: Path | None = None,
+    echo=print,
+) -> list[dict]:
+    """Evaluate every entry on the Table II trials of ``suite`` for each obstacle count; one row
+    per (controller, count). Per-trial and per-contact-event CSVs go to ``eval_dir``."""
+    rows = []
+    for count in counts:
+        trials = obstacle_trials(suite, count, n)
+        for entry in entries:
+            entry_suite, text = load_suite(ROOT / entry.suite_file)
+            policy = ROOT / entry.policy_file if entry.policy_file else None
+            if policy is not None and not policy.exists():
+                raise FileNotFoundError(f"{entry.controller}: no policy at {policy}")
+            params = controller_params(entry_suite, entry.kind, policy)
+            start = time.time()
+            frame = run_trials(get_robot(entry_suite.robot), entry.kind, params, trials, suite.protocol,
+                               entry_suite.env.dt)
+            row = {"controller": entry.controller, "obstacles": count, **table2_row(frame),
+                   "eval_wall_time_s": round(time.time() - start, 1), "suite": entry.suite_file,
+                   "suite_hash": suite_hash(text)}
+            rows.append(row)
+            if eval_dir is not None:
+                eval_dir.mkdir(parents=True, exist_ok=True)
+                frame.to_csv(eval_dir / f"table2-{entry.controller}-{count}.csv", index=False)
+                frame.attrs["contact_events"].to_csv(eval_dir / f"table2-{entry.controller}-{count}-contacts.csv",
+                                                     index=False)
+            echo(f"{entry.controller}, {count} obstacle(s): collision-free {row['collision_free']:.1%}, force ratio "
+                 f"{_fmt(row['force_ratio_mean'], '.2f')} ± {_fmt(row['force_ratio_std'], '.2f')}, average error "
+                 f"{row['avg_error_cm']:.2f} cm, success@1cm {row['success_at_1cm']:.1%} "
+                 f"({row['eval_wall_time_s']:.0f} s for {row['trials']} trials)")
+    return rows
+
+
+def write_table2(rows: list[dict], out: Path) -> pd.DataFrame:
+    """table2.csv (one row per controller and obstacle count) and table2.md, the paper's figures beside ours."""
+    commit = git_commit(ROOT)[:12]
+    records = [{**row, **{f"paper_{k}": v for k, v in PAPER_TABLE2.get(row["obstacles"], {}).items()},
+                "git_commit": commit} for row in rows]
+    frame = pd.DataFrame(records)
+    out.mkdir(parents=True, exist_ok=True)
+    frame.to_csv(out / "table2.csv", index=False)
+    lines = [
+        "# Table II: Jaco obstacle avoidance in simulation, region R4 (ours beside the paper's)",
+        "",
+        f"Trials: {rows[0]['trials']} per obstacle count, shared by the controllers (seed of `{TABLE2_SUITE}` "
+        f"protocol + count); obstacles are static spheres of 8 cm; git commit {commit}. Force ratio: F_n / F_t "
+        "per contact event (see the README); with friction μ = 1 a sliding contact gives exactly 1.",
+        "",
+        "| controller | obstacles | collision-free (95 % CI) | paper | force ratio | paper | contact events "
+        "| avg error (cm) | success@1cm |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in records:
+        # The paper's figures belong to its obstacle-aware policy; the reference rows have none.
+        paper = PAPER_TABLE2.get(r["obstacles"], {}) if r["controller"] == "policy_obstacles" else {}
+        lines.append(
+            f"| {r['controller']} | {r['obstacles']} | {r['collision_free']:.1%} ({r['collision_free_ci95_low']:.1%}–"
+            f"{r['collision_free_ci95_high']:.1%}) | {_fmt(paper.get('collision_free', NAN), '.1%')} "
+            f"| {_fmt(r['force_ratio_mean'], '.2f')} ± {_fmt(r['force_ratio_std'], '.2f')} "
+            f"| {_fmt(paper.get('force_ratio_mean', NAN), '.2f')} ± {_fmt(paper.get('force_ratio_std', NAN), '.2f')} "
+            f"| {r['contact_events']} | {r['avg_error_cm']:.2f} | {r['success_at_1cm']:.1%} |"
+        )
+    lines += ["", "The paper reports only the obstacle-aware policy's rows; its average error stayed below 1 cm.", ""]
+    (out / "table2.md").write_text("\n".join(lines))
+    return frame
+
+
+def regression2_figures(trials: int = REGRESSION2_TRIALS) -> dict:
+    """The fixed-seed Table II figures CI compares with ``results/regression/table2.json``."""
+    suite, _ = load_suite(ROOT / TABLE2_SUITE)
+    entries = [e for e in TABLE2 if e.controller in REGRESSION2_CONTROLLERS]
+    rows = table2_rows(suite, entries, trials, suite.protocol.obstacle_counts, echo=lambda line: None)
+    figures = {f"{r['controller']}/{r['obstacles']}": {k: r[k] for k in REGRESSION2_TOLERANCES} for r in rows}
+    return {"trials": trials, "seed": suite.protocol.seed, "tolerances": REGRESSION2_TOLERANCES, "figures": figures}

@@ -6,6 +6,7 @@ layer. The paper names no activation for the third layer; we use ELU, rsl-rl's d
 
 from __future__ import annotations
 
+import torch
 from tensordict import TensorDict
 
 from rsl_rl.models import MLPModel
@@ -34,3 +35,26 @@ class LayerwiseMLPModel(MLPModel):
         # rsl-rl's MLP is [Linear, act, Linear, act, …, Linear]: hidden layer i's activation sits at 2i + 1.
         for i, activation in enumerate(activations):
             self.mlp[2 * i + 1] = resolve_nn_activation(activation)
+
+
+def widen_inputs(state_dict: dict, extra_inputs: int, extra_std: float) -> dict:
+    """Transfer learning (paper, Sec. III-C): the state dict of a trained actor or critic, widened
+    by ``extra_inputs`` observation entries appended at the end (the obstacle vectors d_i).
+
+    The first layer's new weight columns are zero, so the widened network computes exactly what the
+    original did whatever the new inputs are; its observation normaliser sees the new entries with
+    mean 0 and standard deviation ``extra_std`` (their scale, so that training can move the new
+    weights at the same rate as the others). The normaliser's sample count is kept: the old
+    entries' statistics stay as trained.
+    """
+    widened = dict(state_dict)
+    weight = state_dict["mlp.0.weight"]
+    widened["mlp.0.weight"] = torch.cat([weight, weight.new_zeros(weight.shape[0], extra_inputs)], dim=1)
+    if "obs_normalizer._mean" in state_dict:
+        mean = state_dict["obs_normalizer._mean"]
+        widened["obs_normalizer._mean"] = torch.cat([mean, mean.new_zeros(1, extra_inputs)], dim=1)
+        widened["obs_normalizer._var"] = torch.cat(
+            [state_dict["obs_normalizer._var"], mean.new_full((1, extra_inputs), extra_std**2)], dim=1)
+        widened["obs_normalizer._std"] = torch.cat(
+            [state_dict["obs_normalizer._std"], mean.new_full((1, extra_inputs), extra_std)], dim=1)
+    return widened

@@ -81,7 +81,8 @@ class StepRecord:
         return cls(
             step=t.step, time_s=time_s, region=region, q=t.q, q_dot=t.q_dot, q_dot_desired=t.q_dot_desired,
             end_effector=t.end_effector, goal=t.goal, reward=t.reward, reward_terms=t.reward_terms, done=t.done,
-            reset=t.reset, time_out=t.time_out, rollout=t.rollout,
+            reset=t.reset, time_out=t.time_out, rollout=t.rollout, obstacles=t.obstacles,
+            link_obstacle_vectors=t.link_obstacle_vectors,
         )
 
     @property

@@ -13,6 +13,9 @@ from rsl_rl.env import VecEnv
 
 from jailer.env.config import EnvConfig, RewardConfig
 from jailer.env.reward import reward_terms, total_reward
+from jailer.obstacles import (
+    ObstacleConfig, link_obstacle_vectors, obstacle_penalty, observed_vectors, place_obstacles, sample_counts,
+)
 from jailer.robots import Robot
 from jailer.sim import SimState, make_world
 from jailer.workspaces import Region
@@ -35,21 +38,52 @@ class Transition:
     reset: np.ndarray
     time_out: np.ndarray
     rollout: np.ndarray
+    obstacles: np.ndarray | None = None
+    link_obstacle_vectors: np.ndarray | None = None
 
 
-def observation_size(robot: Robot) -> int:
-    """3 (δx) + one value per bounded joint + sin and cos per continuous joint + n (q̇)."""
-    return 3 + robot.num_joints + sum(robot.continuous) + robot.num_joints
+def observation_size(robot: Robot, with_obstacles: bool = False) -> int:
+    """3 (δx) + one value per bounded joint + sin and cos per continuous joint + n (q̇), plus
+    3 per link sphere (d_i) with obstacles."""
+    base = 3 + robot.num_joints + sum(robot.continuous) + robot.num_joints
+    return base + 3 * len(robot.link_spheres) if with_obstacles else base
 
 
-def observe(robot: Robot, goal: np.ndarray, state: SimState) -> np.ndarray:
-    """The policy input s = [δx, q, q̇] (paper, Sec. II-A), continuous joints as sin and cos."""
+def observe(robot: Robot, goal: np.ndarray, state: SimState, link_vectors: np.ndarray | None = None) -> np.ndarray:
+    """The policy input s = [δx, q, q̇] (paper, Sec. II-A), continuous joints as sin and cos; with
+    obstacles s = [δx, q, q̇, d_1 … d_n], ``link_vectors`` (N, n, 3) as the policy sees them
+    (:func:`jailer.obstacles.observed_vectors`)."""
     continuous = np.asarray(robot.continuous)
     q = state.q
-    return np.concatenate(
-        [goal - state.end_effector, q[:, ~continuous], np.sin(q[:, continuous]), np.cos(q[:, continuous]), state.q_dot],
-        axis=-1,
-    )
+    parts = [goal - state.end_effector, q[:, ~continuous], np.sin(q[:, continuous]), np.cos(q[:, continuous]),
+             state.q_dot]
+    if link_vectors is not None:
+        parts.append(link_vectors.reshape(len(q), -1))
+    return np.concatenate(parts, axis=-1)
+
+
+@dataclass
+class ObstacleScene:
+    """The obstacles of every robot (centres (N, K, 3), active slots (N, K)) and what the links see
+    of them: d_i (N, L, 3) and the signed gaps (N, L); see :mod:`jailer.obstacles`."""
+
+    cfg: ObstacleConfig
+    centers: np.ndarray
+    active: np.ndarray
+    d: np.ndarray
+    gap: np.ndarray
+
+    def update(self, state: SimState, sphere_radii: np.ndarray) -> None:
+        self.d, self.gap = link_obstacle_vectors(state.link_spheres, sphere_radii, self.centers, self.cfg.radius,
+                                                 self.active)
+
+    def observed(self) -> np.ndarray:
+        return observed_vectors(self.d, self.gap, self.cfg.observe_clip)
+
+    def as_spheres(self) -> np.ndarray:
+        """(N, K, 4) centre and radius, radius 0 for unused slots (the logging layout)."""
+        radius = np.where(self.active, self.cfg.radius, 0.0)[..., None]
+        return np.concatenate([self.centers, radius], axis=-1)
 
 
 class ReachingEnv(VecEnv):
@@ -77,6 +111,8 @@ class ReachingEnv(VecEnv):
         region: Region,
         seed: int,
         device: str = "cpu",
+        obstacles: ObstacleConfig | None = None,
+        obstacle_region: Region | None = None,
     ) -> None:
         self.robot = robot
         self.env_cfg = cfg
@@ -91,15 +127,28 @@ class ReachingEnv(VecEnv):
         self.velocity_limits = np.asarray(robot.velocity_limits)
         self.home = np.asarray(robot.home, dtype=float)
         self.rng = np.random.default_rng(seed)
-        self.world = make_world(robot, cfg.num_robots, cfg.workers, dt=cfg.dt, substeps=cfg.substeps)
+        self.world = make_world(robot, cfg.num_robots, cfg.workers, dt=cfg.dt, substeps=cfg.substeps,
+                                link_spheres=obstacles is not None)
         self.state: SimState = self.world.read()
         self.goal = self.region.sample(self.rng, self.num_envs)
         self.initial_error = np.linalg.norm(self.goal - self.state.end_effector, axis=-1)
+        self.sphere_radii = np.array([s.radius for s in robot.link_spheres])
+        self.obstacle_region = obstacle_region
+        self.scene: ObstacleScene | None = None
+        if obstacles is not None:
+            if obstacle_region is None:
+                raise ValueError("obstacles need a placement region")
+            k, links = obstacles.count_max, len(robot.link_spheres)
+            self.scene = ObstacleScene(obstacles, np.zeros((self.num_envs, k, 3)), np.zeros((self.num_envs, k), bool),
+                                       np.zeros((self.num_envs, links, 3)), np.zeros((self.num_envs, links)))
+            self._place_obstacles(np.arange(self.num_envs))
         self.q_dot_prev = self.state.q_dot.copy()
         self.last_terms: dict[str, np.ndarray] = {}
         self.last_action = np.zeros((self.num_envs, self.num_actions))
         self._finished_errors: list[np.ndarray] = []
+        self._finished_touched: list[np.ndarray] = []
         self._finished_resets = 0
+        self.touched = np.zeros(self.num_envs, dtype=bool)
         self.step_count = 0
         self.rollout = np.zeros(self.num_envs, dtype=np.int64)
         self._listeners: list[Callable[[Transition], None]] = []
@@ -122,6 +171,11 @@ class ReachingEnv(VecEnv):
         q_ddot = (state.q_dot - self.q_dot_prev) / self.env_cfg.dt
         delta_x = self.goal - state.end_effector
         terms = reward_terms(self.reward_cfg, delta_x, state.q_dot, q_ddot, action)
+        if self.scene is not None:
+            self.scene.update(state, self.sphere_radii)
+            psi = obstacle_penalty(self.scene.gap, self.scene.cfg.d_max)
+            terms["obstacle"] = -self.scene.cfg.lambda_obs * psi.sum(axis=-1)
+            self.touched |= (self.scene.gap < 0).any(axis=-1)
         reward = total_reward(terms)
         error = np.linalg.norm(delta_x, axis=-1)
 
@@ -134,12 +188,16 @@ class ReachingEnv(VecEnv):
             transition = Transition(
                 self.step_count, state.q, state.q_dot, np.clip(q_dot_desired, -self.velocity_limits, self.velocity_limits),
                 state.end_effector, self.goal.copy(), reward, terms, done, far, time_out, self.rollout.copy(),
+                None if self.scene is None else self.scene.as_spheres(),
+                None if self.scene is None else self.scene.d.copy(),
             )
             for listener in self._listeners:
                 listener(transition)
         self.rollout += done
         if done.any():
             self._finished_errors.append(error[done])
+            self._finished_touched.append(self.touched[done])
+            self.touched[done] = False
             self._finished_resets += int(far.sum())
             if far.any():
                 ids = np.flatnonzero(far)
@@ -147,6 +205,9 @@ class ReachingEnv(VecEnv):
             self.goal[done] = self.region.sample(self.rng, int(done.sum()))
             self.initial_error[done] = np.linalg.norm(self.goal[done] - state.end_effector[done], axis=-1)
             self.episode_length_buf[torch.as_tensor(done)] = 0
+            self.state = state
+            if self.scene is not None:
+                self._place_obstacles(np.flatnonzero(done))
 
         self.state = state
         self.q_dot_prev = state.q_dot.copy()
@@ -176,8 +237,12 @@ class ReachingEnv(VecEnv):
         self.q_dot_prev = self.state.q_dot.copy()
         self.goal = self.region.sample(self.rng, self.num_envs)
         self.initial_error = np.linalg.norm(self.goal - self.state.end_effector, axis=-1)
+        if self.scene is not None:
+            self._place_obstacles(np.arange(self.num_envs))
         self.episode_length_buf.zero_()
         self._finished_errors.clear()
+        self._finished_touched.clear()
+        self.touched[:] = False
         self._finished_resets = 0
 
     def drain_finished(self) -> tuple[np.ndarray, int]:
@@ -188,8 +253,27 @@ class ReachingEnv(VecEnv):
         self._finished_errors, self._finished_resets = [], 0
         return errors, resets
 
+    def drain_touched(self) -> np.ndarray:
+        """Per rollout ended since the last call (same order as :meth:`drain_finished`), whether a
+        link sphere entered a (virtual) obstacle during it; all False without obstacles."""
+        touched = np.concatenate(self._finished_touched) if self._finished_touched else np.empty(0, dtype=bool)
+        self._finished_touched = []
+        return touched
+
     def close(self) -> None:
         self.world.close()
 
+    def _place_obstacles(self, ids: np.ndarray) -> None:
+        """New obstacles for robots ``ids`` at the start of their rollouts (paper, Sec. III-C), clear
+        of the start point, the goal and the arm's link spheres as it stands."""
+        scene = self.scene
+        counts = sample_counts(self.rng, scene.cfg, len(ids))
+        centers, active = place_obstacles(
+            self.rng, scene.cfg, self.obstacle_region, counts, self.state.end_effector[ids], self.goal[ids],
+            self.state.link_spheres[ids], self.sphere_radii,
+        )
+        scene.centers[ids], scene.active[ids] = centers, active
+        scene.update(self.state, self.sphere_radii)
+
     def _observe(self) -> np.ndarray:
-        return observe(self.robot, self.goal, self.state)
+        return observe(self.robot, self.goal, self.state, None if self.scene is None else self.scene.observed())

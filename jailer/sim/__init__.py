@@ -12,10 +12,12 @@ pybullet's joint PD motor with the robot's gains and efforts.
 
 from __future__ import annotations
 
-from jailer.sim.world import BulletWorld, SimState, TorqueWorld, derived_urdf, solve_inverse_kinematics
+from jailer.sim.world import (
+    BulletWorld, ContactSample, ObstacleBodies, SimState, TorqueWorld, derived_urdf, solve_inverse_kinematics,
+)
 from jailer.sim.parallel import ParallelWorld, make_world
 
 __all__ = [
-    "BulletWorld", "ParallelWorld", "SimState", "TorqueWorld", "derived_urdf", "make_world",
+    "BulletWorld", "ContactSample", "ObstacleBodies", "ParallelWorld", "SimState", "TorqueWorld", "derived_urdf", "make_world",
     "solve_inverse_kinematics",
 ]

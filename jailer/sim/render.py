@@ -39,7 +39,7 @@ def render_frames(
     client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
     try:
         client.setAdditionalSearchPath(str(robot.search_path))
-        body = client.loadURDF(str(derived_urdf(robot, with_geometry=True)), useFixedBase=True)
+        body = client.loadURDF(str(derived_urdf(robot, geometry="full")), useFixedBase=True)
         names = {client.getJointInfo(body, j)[1].decode(): j for j in range(client.getNumJoints(body))}
         joints = [names[j] for j in robot.joints]
         goal_shape = client.createVisualShape(

@@ -19,20 +19,77 @@ from jailer.robots import Robot
 
 @dataclass
 class SimState:
-    """Joint angles q, velocities q̇ (N, n) and end-effector positions (N, 3) in each robot's base frame."""
+    """Joint angles q, velocities q̇ (N, n) and end-effector positions (N, 3) in each robot's base
+    frame; with link-sphere tracking also the centres of the robot's link spheres (N, L, 3)."""
 
     q: np.ndarray
     q_dot: np.ndarray
     end_effector: np.ndarray
+    link_spheres: np.ndarray | None = None
 
 
-def derived_urdf(robot: Robot, with_geometry: bool) -> Path:
+@dataclass
+class ContactSample:
+    """Robot-obstacle contact during the last control period, per robot (N,): the normal force and
+    the tangential (friction) force magnitude, each summed over contact points and summed over the
+    period's physics substeps, whether any point touched (distance ≤ 0), and the deepest point of
+    the last substep in the robot's base frame (NaN without contact)."""
+
+    normal: np.ndarray
+    tangential: np.ndarray
+    touching: np.ndarray
+    point: np.ndarray
+
+
+def rotate(quaternions: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """Rotate ``vectors`` (..., 3) by unit quaternions (..., 4) in pybullet's (x, y, z, w) order."""
+    xyz, w = quaternions[..., :3], quaternions[..., 3:]
+    t = 2.0 * np.cross(xyz, vectors)
+    return vectors + w * t + np.cross(xyz, t)
+
+
+GEOMETRY = ("none", "collision", "full")
+
+
+HULL_GRID_M = 0.003
+
+
+def _hull_points_obj(source: Path, folder: Path) -> Path:
+    """An OBJ of a mesh's vertices thinned to one per 3 mm grid cell, written once into ``folder``.
+
+    pybullet collides with the convex hull of a mesh's vertices, and building that hull from the
+    Jaco's full meshes (up to 26 k vertices a link) costs about 0.45 s per robot. The kept points
+    are real vertices, so the hull shrinks by less than a grid cell (the link AABBs agree within
+    0.1 mm); the triangles only group the points, as the OBJ reader needs faces.
+    """
+    import trimesh
+
+    digest = hashlib.sha256(f"{source}:{HULL_GRID_M}".encode()).hexdigest()[:8]
+    target = folder / f"{source.stem}-hull-{digest}.obj"
+    if not target.exists():
+        vertices = np.asarray(trimesh.load(str(source), force="mesh").vertices)
+        _, keep = np.unique(np.round(vertices / HULL_GRID_M).astype(np.int64), axis=0, return_index=True)
+        points = vertices[np.sort(keep)]
+        points = np.concatenate([points, points[: (-len(points)) % 3]])
+        lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in points]
+        lines += [f"f {i + 1} {i + 2} {i + 3}" for i in range(0, len(points), 3)]
+        tmp = target.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text("\n".join(lines) + "\n")
+        tmp.replace(target)
+    return target
+
+
+def derived_urdf(robot: Robot, geometry: str = "none") -> Path:
     """Write (once, into the temp folder) the robot's URDF as the simulator loads it.
 
     The continuous joints lose the URDF's ±2π bounds so that pybullet never stops them, and mesh
-    URIs become absolute paths. Without geometry the <visual> and <collision> elements are dropped: loading the Jaco's Collada
-    collision meshes costs about 0.45 s per robot and the dynamics are unchanged.
+    URIs become absolute paths. ``geometry``: "none" drops <visual> and <collision> (the dynamics
+    are unchanged and loading is instant); "collision" keeps only <collision>, with Collada meshes
+    replaced by thinned OBJ point sets of the same convex hull (see :func:`_hull_points_obj`;
+    loading drops from about 0.9 s to a few tens of ms per robot); "full" keeps both as they are.
     """
+    if geometry not in GEOMETRY:
+        raise ValueError(f"geometry must be one of {GEOMETRY}, got {geometry!r}")
     source = robot.urdf_file
     tree = ET.parse(source)
     root = tree.getroot()
@@ -43,11 +100,13 @@ def derived_urdf(robot: Robot, with_geometry: bool) -> Path:
             if limit is not None:
                 limit.attrib.pop("lower", None)
                 limit.attrib.pop("upper", None)
-    if not with_geometry:
-        for link in root.iter("link"):
-            for tag in ("visual", "collision"):
-                for element in link.findall(tag):
-                    link.remove(element)
+    dropped = {"none": ("visual", "collision"), "collision": ("visual",), "full": ()}[geometry]
+    for link in root.iter("link"):
+        for tag in dropped:
+            for element in link.findall(tag):
+                link.remove(element)
+    folder = Path(tempfile.gettempdir()) / "jailer-bench-urdf"
+    folder.mkdir(parents=True, exist_ok=True)
     for mesh in root.iter("mesh"):
         # The derived file lives in the temp folder, where pybullet cannot resolve package:// URIs.
         uri = mesh.get("filename", "")
@@ -55,11 +114,11 @@ def derived_urdf(robot: Robot, with_geometry: bool) -> Path:
             mesh.set("filename", str(robot.search_path / uri[len("package://"):]))
         elif uri and not Path(uri).is_absolute():
             mesh.set("filename", str(source.parent / uri))
+        if geometry == "collision" and mesh.get("filename", "").lower().endswith(".dae"):
+            mesh.set("filename", str(_hull_points_obj(Path(mesh.get("filename")), folder)))
     text = ET.tostring(root, encoding="unicode")
     digest = hashlib.sha256(text.encode()).hexdigest()[:12]
-    folder = Path(tempfile.gettempdir()) / "jailer-bench-urdf"
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{robot.name}-{'geom' if with_geometry else 'bare'}-{digest}.urdf"
+    path = folder / f"{robot.name}-{geometry}-{digest}.urdf"
     if not path.exists():
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(text)
@@ -67,8 +126,28 @@ def derived_urdf(robot: Robot, with_geometry: bool) -> Path:
     return path
 
 
+@dataclass(frozen=True)
+class ObstacleBodies:
+    """Static sphere bodies per robot for evaluation: ``slots`` per robot, of ``radius`` (m) and
+    lateral friction ``friction`` (the robot's links get 1.0, and Bullet multiplies the two)."""
+
+    slots: int
+    radius: float
+    friction: float = 1.0
+
+
+PARKING_DEPTH = 5.0
+"""Unused obstacle slots wait this far (m) below their robot's base, out of reach."""
+
+
 class BulletWorld:
-    """N robots in one DIRECT world, stepped together at the control period ``dt``."""
+    """N robots in one DIRECT world, stepped together at the control period ``dt``.
+
+    ``geometry``: see :func:`derived_urdf`. ``link_spheres``: also report the centres of the
+    robot's link spheres in :meth:`read`. ``obstacles``: create that many static sphere bodies per
+    robot (placed by :meth:`set_obstacles`) and record robot-obstacle contact at every physics
+    substep (:attr:`contact`); it needs collision geometry and robots far enough apart.
+    """
 
     def __init__(
         self,
@@ -76,8 +155,10 @@ class BulletWorld:
         num_robots: int,
         dt: float = 0.01,
         substeps: int = 1,
-        with_geometry: bool = False,
+        geometry: str = "none",
         spacing: float = 2.0,
+        link_spheres: bool = False,
+        obstacles: ObstacleBodies | None = None,
     ) -> None:
         self.robot = robot
         self.num_robots = num_robots
@@ -87,7 +168,9 @@ class BulletWorld:
         self.client.setAdditionalSearchPath(str(robot.search_path))
         self.client.setGravity(0, 0, -9.81)
         self.client.setTimeStep(dt / substeps)
-        urdf = str(derived_urdf(robot, with_geometry))
+        if obstacles is not None and geometry == "none":
+            raise ValueError("obstacle bodies need the robot's collision geometry (geometry='collision')")
+        urdf = str(derived_urdf(robot, geometry))
         side = max(1, math.ceil(math.sqrt(num_robots)))
         self.base_positions = np.array(
             [[(i % side) * spacing, (i // side) * spacing, 0.0] for i in range(num_robots)], dtype=float
@@ -107,6 +190,10 @@ class BulletWorld:
         }
         self.joint_indices = [names[j] for j in robot.joints]
         self.end_effector_index = link_names[robot.end_effector_link]
+        self.track_link_spheres = link_spheres
+        self.sphere_links = [link_names[s.link] for s in robot.link_spheres]
+        self.sphere_offsets = np.array([s.center for s in robot.link_spheres], dtype=float).reshape(-1, 3)
+        self.sphere_radii = np.array([s.radius for s in robot.link_spheres], dtype=float)
         self.lower = np.array(robot.joint_lower)
         self.upper = np.array(robot.joint_upper)
         self.velocity_limits = np.array(robot.velocity_limits)
@@ -114,8 +201,75 @@ class BulletWorld:
         self._kp = [robot.position_gain] * n
         self._kd = [robot.velocity_gain] * n
         self._efforts = list(robot.efforts)
+        self.obstacle_spec = obstacles
+        self.obstacle_bodies = np.empty((num_robots, 0), dtype=int)
+        self.obstacle_centers = np.empty((num_robots, 0, 3))
+        self.obstacle_active = np.empty((num_robots, 0), dtype=bool)
+        self.contact = self._no_contact()
+        if obstacles is not None:
+            self._create_obstacles(obstacles)
         self.q_desired = np.tile(np.asarray(robot.home, dtype=float), (num_robots, 1))
         self.reset(np.arange(num_robots), self.q_desired.copy())
+
+    def _create_obstacles(self, spec: ObstacleBodies) -> None:
+        shape = self.client.createCollisionShape(pybullet.GEOM_SPHERE, radius=spec.radius)
+        for body in self.bodies:
+            for link in range(-1, self.client.getNumJoints(body)):
+                self.client.changeDynamics(body, link, lateralFriction=1.0)
+        bodies = np.empty((self.num_robots, spec.slots), dtype=int)
+        for i, base in enumerate(self.base_positions):
+            for k in range(spec.slots):
+                bodies[i, k] = self.client.createMultiBody(
+                    baseMass=0.0, baseCollisionShapeIndex=shape, basePosition=self._parking(base, k).tolist()
+                )
+                self.client.changeDynamics(int(bodies[i, k]), -1, lateralFriction=spec.friction)
+        self.obstacle_bodies = bodies
+        self.obstacle_centers = np.zeros((self.num_robots, spec.slots, 3))
+        self.obstacle_active = np.zeros((self.num_robots, spec.slots), dtype=bool)
+        self._obstacle_owner = {int(b): i for i, row in enumerate(bodies) for b in row}
+
+    @staticmethod
+    def _parking(base: np.ndarray, slot: int) -> np.ndarray:
+        return base + np.array([0.0, 0.0, -PARKING_DEPTH - slot])
+
+    def set_obstacles(self, ids: np.ndarray, centers: np.ndarray, active: np.ndarray) -> None:
+        """Move the obstacle bodies of robots ``ids`` to ``centers`` (len(ids), slots, 3; base
+        frame); slots not ``active`` are parked out of reach."""
+        for row, i in enumerate(np.asarray(ids, dtype=int)):
+            for k, body in enumerate(self.obstacle_bodies[i]):
+                where = self.base_positions[i] + centers[row, k] if active[row, k] else self._parking(
+                    self.base_positions[i], k)
+                self.client.resetBasePositionAndOrientation(int(body), where.tolist(), [0.0, 0.0, 0.0, 1.0])
+            self.obstacle_centers[i] = centers[row]
+            self.obstacle_active[i] = active[row]
+
+    def _no_contact(self) -> ContactSample:
+        n = self.num_robots
+        return ContactSample(np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool), np.full((n, 3), np.nan))
+
+    def _simulate_period(self) -> None:
+        """Run the period's physics substeps, accumulating robot-obstacle contact forces."""
+        sample = self._no_contact()
+        for _ in range(self.substeps):
+            self.client.stepSimulation()
+            if self.obstacle_spec is not None:
+                self._accumulate_contacts(sample)
+        self.contact = sample
+
+    def _accumulate_contacts(self, sample: ContactSample) -> None:
+        deepest = np.zeros(self.num_robots)
+        for i, body in enumerate(self.bodies):
+            for point in self.client.getContactPoints(bodyA=body):
+                other, distance = point[2], point[8]
+                if self._obstacle_owner.get(other) != i or distance > 0.0:
+                    continue
+                friction = point[10] * np.asarray(point[11]) + point[12] * np.asarray(point[13])
+                sample.normal[i] += point[9]
+                sample.tangential[i] += float(np.linalg.norm(friction))
+                sample.touching[i] = True
+                if distance <= deepest[i]:
+                    deepest[i] = distance
+                    sample.point[i] = np.asarray(point[5]) - self.base_positions[i]
 
     def reset(self, ids: np.ndarray, q: np.ndarray) -> SimState:
         """Place robots ``ids`` at angles ``q`` (len(ids), n) at rest, with q_d = q."""
@@ -141,22 +295,36 @@ class BulletWorld:
                 velocityGains=self._kd,
                 forces=self._efforts,
             )
-        for _ in range(self.substeps):
-            self.client.stepSimulation()
+        self._simulate_period()
         return self.read()
 
     def read(self) -> SimState:
-        """Batch read of q, q̇ and the end-effector position of every robot."""
+        """Batch read of q, q̇ and the end-effector position of every robot (and, when tracked,
+        of the link-sphere centres: link frame position + R · the sphere's offset)."""
         n = len(self.joint_indices)
         q = np.empty((self.num_robots, n))
         q_dot = np.empty((self.num_robots, n))
         ee = np.empty((self.num_robots, 3))
+        if not self.track_link_spheres:
+            for i, body in enumerate(self.bodies):
+                states = self.client.getJointStates(body, self.joint_indices)
+                q[i] = [s[0] for s in states]
+                q_dot[i] = [s[1] for s in states]
+                ee[i] = self.client.getLinkState(body, self.end_effector_index, computeForwardKinematics=True)[4]
+            return SimState(q=q, q_dot=q_dot, end_effector=ee - self.base_positions)
+        links = [self.end_effector_index, *self.sphere_links]
+        positions = np.empty((self.num_robots, len(links), 3))
+        orientations = np.empty((self.num_robots, len(links), 4))
         for i, body in enumerate(self.bodies):
             states = self.client.getJointStates(body, self.joint_indices)
             q[i] = [s[0] for s in states]
             q_dot[i] = [s[1] for s in states]
-            ee[i] = self.client.getLinkState(body, self.end_effector_index, computeForwardKinematics=True)[4]
-        return SimState(q=q, q_dot=q_dot, end_effector=ee - self.base_positions)
+            for k, link in enumerate(self.client.getLinkStates(body, links, computeForwardKinematics=True)):
+                positions[i, k] = link[4]
+                orientations[i, k] = link[5]
+        positions -= self.base_positions[:, None]
+        spheres = positions[:, 1:] + rotate(orientations[:, 1:], np.broadcast_to(self.sphere_offsets, positions[:, 1:].shape))
+        return SimState(q=q, q_dot=q_dot, end_effector=positions[:, 0], link_spheres=spheres)
 
     def end_effector_jacobian(self, i: int, q: np.ndarray) -> np.ndarray:
         """Position Jacobian (3, n) of robot ``i``'s end-effector point at angles ``q``."""
@@ -200,8 +368,7 @@ class TorqueWorld(BulletWorld):
         for i, body in enumerate(self.bodies):
             self.client.setJointMotorControlArray(body, self.joint_indices, pybullet.TORQUE_CONTROL,
                                                   forces=torques[i].tolist())
-        for _ in range(self.substeps):
-            self.client.stepSimulation()
+        self._simulate_period()
         return self.read()
 
     def inverse_dynamics(self, q: np.ndarray, q_dot: np.ndarray, q_ddot: np.ndarray) -> np.ndarray:

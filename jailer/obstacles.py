@@ -1,0 +1,158 @@
+"""Spherical obstacles (paper, Sec. II-A and III-C): placement, the link-obstacle vectors d_i and
+the obstacle penalty ψ_i of eq. 2.
+
+Everything here is a pure function of batched arrays: one row per robot, ``K`` obstacle slots per
+robot (``active`` marks the slots in use, so robots of one batch can have 1, 2 or 3 obstacles) and
+``L`` link spheres per robot. Coordinates are metres in each robot's base frame.
+
+Closest points of two spheres (link sphere: centre c, radius r_l; obstacle: centre o, radius r_o),
+with u = (o − c)/‖o − c‖ and the signed gap g = ‖o − c‖ − r_l − r_o:
+
+    l_i = c + r_l u,   p_i = o − r_o u,   d_i = p_i − l_i = g u.
+
+For g > 0 this is eq. 3 exactly. When the spheres overlap (g < 0), d_i = g u points away from the
+obstacle and its length is the penetration depth; the penalty uses the signed gap, so it keeps
+growing inside an obstacle instead of falling back to zero (see :func:`obstacle_penalty`). Of a
+robot's obstacles, each link sees the one with the smallest gap.
+
+Clamping for the policy input: the network sees d_i with its length clamped to ``observe_clip``
+(direction kept), so an obstacle across the workspace does not dominate the input; a robot with no
+active obstacle at all sees every d_i as (0, 0, ``observe_clip``), the same as "far above".
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from jailer.workspaces import Region
+
+FAR_DIRECTION = np.array([0.0, 0.0, 1.0])
+
+
+class ObstaclePlacementError(RuntimeError):
+    """The clearance constraints could not be met within the allowed attempts."""
+
+
+class ObstacleConfig(BaseModel):
+    """Obstacle settings of a suite (paper, Sec. III-C: 1–3 spheres of 8 cm, ≥ 5 cm from start and
+    goal; eq. 2: λ_obs = 0.1, d_max = 5 cm)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    count_min: int = Field(1, ge=0)
+    count_max: int = Field(3, ge=1, description="obstacle slots per robot")
+    radius: float = Field(0.08, gt=0, description="m")
+    clearance: float = Field(0.05, ge=0, description="m, from the obstacle surface to the start and goal points "
+                                                     "and to every link sphere of the start configuration")
+    lambda_obs: float = Field(0.1, ge=0)
+    d_max: float = Field(0.05, gt=0, description="m, the distance below which the penalty ψ_i starts")
+    observe_clip: float = Field(0.3, gt=0, description="m, longest d_i the policy sees")
+    friction: float = Field(1.0, ge=0, description="lateral friction of the obstacle bodies in evaluation")
+    max_attempts: int = Field(200, ge=1, description="placement rounds before giving up")
+    placement: Region | None = Field(None, description="where obstacle centres are drawn; default: the workspace")
+
+    @model_validator(mode="after")
+    def _counts(self) -> "ObstacleConfig":
+        if self.count_min > self.count_max:
+            raise ValueError(f"count_min ({self.count_min}) must not exceed count_max ({self.count_max})")
+        return self
+
+
+def sample_counts(rng: np.random.Generator, cfg: ObstacleConfig, n: int) -> np.ndarray:
+    """Obstacles per robot, uniform in [count_min, count_max]."""
+    return rng.integers(cfg.count_min, cfg.count_max + 1, size=n)
+
+
+def clearance_ok(
+    centers: np.ndarray,
+    radius: float,
+    clearance: float,
+    start_points: np.ndarray,
+    goals: np.ndarray,
+    start_spheres: np.ndarray | None = None,
+    sphere_radii: np.ndarray | None = None,
+) -> np.ndarray:
+    """Whether each candidate centre (N, K, 3) keeps ``clearance`` from its robot's start point and
+    goal (N, 3) and from the link spheres of its start configuration (N, L, 3); (N, K) bool."""
+    reach = radius + clearance
+    ok = np.linalg.norm(centers - start_points[:, None], axis=-1) >= reach
+    ok &= np.linalg.norm(centers - goals[:, None], axis=-1) >= reach
+    if start_spheres is not None and start_spheres.shape[1]:
+        gap = np.linalg.norm(centers[:, :, None] - start_spheres[:, None], axis=-1) - np.asarray(sphere_radii)
+        ok &= np.all(gap >= reach, axis=-1)
+    return ok
+
+
+def place_obstacles(
+    rng: np.random.Generator,
+    cfg: ObstacleConfig,
+    region: Region,
+    counts: np.ndarray,
+    start_points: np.ndarray,
+    goals: np.ndarray,
+    start_spheres: np.ndarray | None = None,
+    sphere_radii: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Obstacle centres (N, count_max, 3) uniform in ``region``, each slot resampled until it keeps
+    the clearance (see :func:`clearance_ok`); returns the centres and the active mask (N, count_max).
+
+    Inactive slots hold the centre of the region's first sample (they are never used). Raises
+    :class:`ObstaclePlacementError` when some slot still fails after ``cfg.max_attempts`` rounds.
+    """
+    n, k = len(goals), cfg.count_max
+    active = np.arange(k)[None, :] < np.asarray(counts)[:, None]
+    centers = region.sample(rng, n * k).reshape(n, k, 3)
+    for _ in range(cfg.max_attempts):
+        bad = active & ~clearance_ok(centers, cfg.radius, cfg.clearance, start_points, goals, start_spheres,
+                                     sphere_radii)
+        if not bad.any():
+            return centers, active
+        centers[bad] = region.sample(rng, int(bad.sum()))
+    raise ObstaclePlacementError(
+        f"could not place {int(bad.sum())} obstacle(s) of radius {cfg.radius} m with clearance {cfg.clearance} m "
+        f"from start, goal and arm in {cfg.max_attempts} rounds; lower obstacles.radius or obstacles.clearance, "
+        f"or enlarge obstacles.placement"
+    )
+
+
+def link_obstacle_vectors(
+    sphere_centers: np.ndarray,
+    sphere_radii: np.ndarray,
+    obstacle_centers: np.ndarray,
+    obstacle_radius: float,
+    active: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """d_i = p_i − l_i (eq. 3, sphere form) from each link sphere (N, L, 3) to the nearest active
+    obstacle (N, K, 3); returns d (N, L, 3) and the signed gap (N, L), +inf without obstacles."""
+    n, links = sphere_centers.shape[:2]
+    if obstacle_centers.shape[1] == 0:
+        return np.zeros((n, links, 3)), np.full((n, links), np.inf)
+    offset = obstacle_centers[:, None, :, :] - sphere_centers[:, :, None, :]
+    distance = np.linalg.norm(offset, axis=-1)
+    gap = distance - np.asarray(sphere_radii)[None, :, None] - obstacle_radius
+    gap = np.where(active[:, None, :], gap, np.inf)
+    nearest = np.argmin(gap, axis=-1)
+    pick = np.take_along_axis
+    gap_min = pick(gap, nearest[..., None], axis=-1)[..., 0]
+    offset_min = pick(offset, nearest[..., None, None], axis=2)[:, :, 0]
+    distance_min = pick(distance, nearest[..., None], axis=-1)[..., 0]
+    safe = np.where(distance_min > 1e-9, distance_min, 1.0)
+    direction = np.where((distance_min > 1e-9)[..., None], offset_min / safe[..., None], FAR_DIRECTION)
+    d = np.where(np.isfinite(gap_min)[..., None], gap_min[..., None] * direction, 0.0)
+    return d, gap_min
+
+
+def observed_vectors(d: np.ndarray, gap: np.ndarray, clip: float) -> np.ndarray:
+    """The policy's view of d_i (N, L, 3): length clamped to ``clip`` with its direction kept, and
+    (0, 0, clip) where a robot has no obstacle (see the module docstring)."""
+    length = np.linalg.norm(d, axis=-1, keepdims=True)
+    scale = np.where(length > clip, clip / np.maximum(length, 1e-12), 1.0)
+    clamped = d * scale
+    return np.where(np.isfinite(gap)[..., None], clamped, clip * FAR_DIRECTION)
+
+
+def obstacle_penalty(gap: np.ndarray, d_max: float) -> np.ndarray:
+    """ψ_i = max(0, 1 − g_i / d_max) per link (eq. 2); with the signed gap g_i it equals the paper's
+    max(0, 1 − ‖d_i‖/d_max) outside the obstacle and exceeds 1 inside it."""
+    return np.maximum(0.0, 1.0 - gap / d_max)

@@ -30,7 +30,7 @@ from bench.logging import RolloutLogger, StepRecord
 from bench.suite import ProtocolConfig
 from jailer.controllers import make_controller
 from jailer.env import ReachingEnv
-from jailer.obstacles import ObstacleConfig, link_obstacle_vectors, place_obstacles
+from jailer.obstacles import ObstacleConfig, link_obstacle_vectors, place_obstacles, with_radii
 from jailer.robots import Robot, get_robot
 from jailer.sim import BulletWorld, ObstacleBodies, TorqueWorld, solve_inverse_kinematics
 from jailer.workspaces import Region
@@ -171,9 +171,7 @@ def _run_batch(task: tuple) -> dict[str, np.ndarray]:
                                base_positions=np.zeros((len(goals), 3)))
         trial_ids = first_trial + np.arange(len(goals))
         velocity_mode = controller.control_mode == "velocity"
-        spheres = None
-        if scene is not None:
-            spheres = np.concatenate([scene[0], np.where(scene[1], scene[2].radius, 0.0)[..., None]], axis=-1)
+        spheres = None if scene is None else with_radii(scene[0], np.where(scene[1], scene[2].radius, 0.0))
 
         def on_step(t, state, command, settled_now, capped):
             logger.log(StepRecord(
@@ -182,6 +180,8 @@ def _run_batch(task: tuple) -> dict[str, np.ndarray]:
                 goal=goals, reward=np.zeros(len(goals)), reward_terms={}, done=settled_now | capped,
                 reset=np.zeros(len(goals), dtype=bool), time_out=capped, rollout=trial_ids, obstacles=spheres,
                 link_obstacle_vectors=None if scene is None else _link_vectors(world, state, scene[2]),
+                link_spheres=None if scene is None else with_radii(state.link_spheres, world.sphere_radii),
+                contact_points=None if scene is None else world.contact.point,
             ))
     try:
         return _simulate(world, controller, start_q, goals, protocol, dt, record_every,

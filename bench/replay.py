@@ -11,6 +11,9 @@ Entity layout, per robot ``i``::
     robot_{i}/<root link>/<link>/.../<link>    one entity per link (joint transforms), following
         .../visual_{k}                         the URDF tree; meshes as Asset3D (glTF)
     robot_{i}/goal, robot_{i}/obstacles        Points3D, Ellipsoids3D
+    robot_{i}/link_spheres                     Points3D (green), the spheres of the inputs d_i
+    robot_{i}/link_obstacle_vectors            Arrows3D d_i = p_i − l_i from each link sphere's surface
+    robot_{i}/contacts                         Points3D (yellow), robot-obstacle contact (evaluation)
     robot_{i}/end_effector, robot_{i}/trail    Points3D, LineStrips3D (one strip per rollout)
     plots/robot_{i}/error                      Scalars (m)
     plots/robot_{i}/reward[/<term>]            Scalars
@@ -41,6 +44,9 @@ GOAL_COLOR = (230, 30, 30, 255)
 OBSTACLE_COLOR = (128, 128, 128, 160)
 END_EFFECTOR_COLOR = (30, 120, 230, 255)
 TRAIL_COLOR = (30, 120, 230, 200)
+LINK_SPHERE_COLOR = (40, 200, 60, 200)
+VECTOR_COLOR = (250, 160, 20, 255)
+CONTACT_COLOR = (255, 230, 0, 255)
 
 
 def cache_dir() -> Path:
@@ -201,6 +207,7 @@ def build_recording(
                     colors=np.tile(OBSTACLE_COLOR, (count * k, 1)),
                 ).partition(np.full(count, k)),
             )
+        _log_obstacle_inputs(rec, log, rows, i, prefix, times)
         _log_trails(rec, log, rows, i, prefix)
         error = np.linalg.norm(log.goal[rows, i] - log.end_effector[rows, i], axis=-1)
         rec.send_columns(f"plots/{prefix}/error", times, rr.Scalars.columns(scalars=error))
@@ -209,6 +216,46 @@ def build_recording(
             rec.send_columns(
                 f"plots/{prefix}/reward/{name}", times, rr.Scalars.columns(scalars=values[rows, i])
             )
+
+
+def _log_obstacle_inputs(rec: rr.RecordingStream, log: StepLog, rows: np.ndarray, i: int, prefix: str,
+                         times: list) -> None:
+    """Link spheres, the vectors d_i from their surfaces and contact points, where logged."""
+    count = len(rows)
+    if log.link_spheres is not None:
+        spheres = log.link_spheres[rows, i]
+        links = spheres.shape[1]
+        rec.send_columns(
+            f"{prefix}/link_spheres",
+            times,
+            rr.Points3D.columns(
+                positions=spheres[..., :3].reshape(-1, 3), radii=spheres[..., 3].reshape(-1),
+                colors=np.tile(LINK_SPHERE_COLOR, (count * links, 1)),
+            ).partition(np.full(count, links)),
+        )
+        if log.link_obstacle_vectors is not None:
+            d = log.link_obstacle_vectors[rows, i]
+            length = np.linalg.norm(d, axis=-1, keepdims=True)
+            surface = spheres[..., :3] + spheres[..., 3:] * np.where(length > 0, d / np.maximum(length, 1e-12), 0.0)
+            rec.send_columns(
+                f"{prefix}/link_obstacle_vectors",
+                times,
+                rr.Arrows3D.columns(
+                    origins=surface.reshape(-1, 3), vectors=d.reshape(-1, 3),
+                    colors=np.tile(VECTOR_COLOR, (count * links, 1)),
+                ).partition(np.full(count, links)),
+            )
+    if log.contact_points is not None:
+        points = log.contact_points[rows, i]
+        touching = np.isfinite(points).all(axis=-1)
+        rec.send_columns(
+            f"{prefix}/contacts",
+            times,
+            rr.Points3D.columns(
+                positions=points[touching], radii=np.full(int(touching.sum()), 0.015),
+                colors=np.tile(CONTACT_COLOR, (int(touching.sum()), 1)),
+            ).partition(touching.astype(int)),
+        )
 
 
 def _log_trails(rec: rr.RecordingStream, log: StepLog, rows: np.ndarray, i: int, prefix: str) -> None:

@@ -139,7 +139,7 @@ def link_obstacle_vectors(
     distance_min = pick(distance, nearest[..., None], axis=-1)[..., 0]
     safe = np.where(distance_min > 1e-9, distance_min, 1.0)
     direction = np.where((distance_min > 1e-9)[..., None], offset_min / safe[..., None], FAR_DIRECTION)
-    d = np.where(np.isfinite(gap_min)[..., None], gap_min[..., None] * direction, 0.0)
+    d = np.where(np.isfinite(gap_min), gap_min, 0.0)[..., None] * direction
     return d, gap_min
 
 
@@ -150,6 +150,12 @@ def observed_vectors(d: np.ndarray, gap: np.ndarray, clip: float) -> np.ndarray:
     scale = np.where(length > clip, clip / np.maximum(length, 1e-12), 1.0)
     clamped = d * scale
     return np.where(np.isfinite(gap)[..., None], clamped, clip * FAR_DIRECTION)
+
+
+def with_radii(centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Spheres as (N, K, 4): centre xyz and radius, from centres (N, K, 3) and radii (K,) or (N, K)."""
+    radii = np.broadcast_to(np.asarray(radii, dtype=float), centers.shape[:2])
+    return np.concatenate([centers, radii[..., None]], axis=-1)
 
 
 def obstacle_penalty(gap: np.ndarray, d_max: float) -> np.ndarray:

@@ -153,3 +153,33 @@ def test_listeners_see_every_step_before_the_reset(env, jaco):
     np.testing.assert_allclose(last.q_dot_desired, np.tile(jaco.velocity_limits, (4, 1)))
     assert last.rollout.tolist() == [0, 0, 0, 0] and env.rollout.tolist() == [1, 0, 0, 0]
     np.testing.assert_allclose(last.reward, sum(last.reward_terms.values()))
+
+
+def test_obstacle_env_observes_d_i_and_pays_the_obstacle_penalty(jaco):
+    from jailer.obstacles import ObstacleConfig, link_obstacle_vectors, obstacle_penalty, observed_vectors
+
+    cfg = ObstacleConfig()
+    workspace = PartialTorus(major_radius=0.45, minor_radius=0.30, angle_deg=180, center=(0, 0, 0.2755))
+    env = ReachingEnv(jaco, EnvConfig(num_robots=4, workers=0, rollout_s=0.1), RewardConfig(), REGION, seed=0,
+                      obstacles=cfg, obstacle_region=workspace)
+    try:
+        radii = np.array([s.radius for s in jaco.link_spheres])
+        obs = env.get_observations()["policy"].numpy()
+        assert obs.shape == (4, observation_size(jaco, with_obstacles=True)) == (4, 36)
+        d, gap = link_obstacle_vectors(env.state.link_spheres, radii, env.scene.centers, cfg.radius, env.scene.active)
+        np.testing.assert_allclose(obs[:, 18:], observed_vectors(d, gap, cfg.observe_clip).reshape(4, -1), atol=1e-6)
+        assert (gap > cfg.clearance - 1e-9).all()  # placed clear of the arm as it stood
+        first = env.scene.centers.copy()
+        changed = False
+        for _ in range(12):
+            _, reward, done, _ = env.step(torch.zeros(4, 6))
+            d, gap = link_obstacle_vectors(env.state.link_spheres, radii, env.scene.centers, cfg.radius,
+                                           env.scene.active)
+            if not done.any():
+                expected = -cfg.lambda_obs * obstacle_penalty(gap, cfg.d_max).sum(axis=-1)
+                np.testing.assert_allclose(env.last_terms["obstacle"], expected)
+            changed |= not np.allclose(env.scene.centers, first)
+        assert changed  # new obstacles with every new rollout (10 steps each)
+        assert 1 <= env.scene.active.sum(axis=1).min() and env.scene.active.sum(axis=1).max() <= 3
+    finally:
+        env.close()

@@ -132,3 +132,38 @@ def test_same_seed_same_numbers(smoke_run, tmp_path):
     for key in wa:
         assert torch.equal(wa[key], wb[key]), key
     assert not np.isnan(a["window_mean_error_cm"].iloc[-1])
+
+
+SMOKE_OBSTACLES = ROOT / "suites" / "smoke_obstacles.yaml"
+
+
+@pytest.fixture(scope="module")
+def obstacle_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("smoke_obstacles") / "run"
+    assert main(["run", str(SMOKE_OBSTACLES), "--out", str(out)]) == 0
+    return out
+
+
+def test_obstacle_run_starts_from_the_reaching_policy(obstacle_run):
+    start = torch.load(ROOT / "results" / "policies" / "jaco_reach" / "best.pt", weights_only=False)["actor_state_dict"]
+    first = torch.load(obstacle_run / "checkpoints" / "model_5.pt", weights_only=False)["actor_state_dict"]
+    assert first["mlp.0.weight"].shape == (128, 36)
+    # Five PPO updates moved the weights a little, from the reaching policy's, not from a fresh init.
+    drift = (first["mlp.2.weight"] - start["mlp.2.weight"]).abs().max()
+    assert 0 < drift < 0.1
+
+
+def test_obstacle_run_writes_table2(obstacle_run):
+    table = pd.read_csv(obstacle_run / "table2.csv")
+    required = {"controller", "obstacles", "trials", "collision_free", "force_ratio_mean", "force_ratio_std",
+                "avg_error_cm", "success_at_1cm", "paper_collision_free", "paper_force_ratio_mean",
+                "paper_force_ratio_std"}
+    assert required <= set(table.columns)
+    assert set(table["controller"]) == {"policy_obstacles", "policy", "osc_a"}
+    assert sorted(set(table["obstacles"])) == [1, 3]
+    assert (table["trials"] == 4).all() and table["collision_free"].between(0, 1).all()
+    paper = table.set_index(["controller", "obstacles"]).loc[("policy_obstacles", 3)]
+    assert paper["paper_collision_free"] == pytest.approx(0.866)
+    trials = pd.read_csv(obstacle_run / "eval" / "table2-policy_obstacles-1.csv")
+    assert {"collided", "contact_steps", "final_error_cm"} <= set(trials.columns) and len(trials) == 4
+    assert (obstacle_run / "table2.md").read_text().startswith("# Table II")

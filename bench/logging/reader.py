@@ -205,6 +205,15 @@ def _frame(log: StepLog) -> pd.DataFrame:
         for k in range(flat.shape[1]):
             for j, axis in enumerate("xyz"):
                 columns[f"link_obstacle_vector_{k}_{axis}"] = flat[:, k, j]
+    if log.link_spheres is not None:
+        flat = log.link_spheres.reshape(steps * n_rob, -1, 4)
+        for k in range(flat.shape[1]):
+            for j, part in enumerate(("x", "y", "z", "radius")):
+                columns[f"link_sphere_{k}_{part}"] = flat[:, k, j]
+    if log.contact_points is not None:
+        flat = log.contact_points.reshape(-1, 3)
+        for j, axis in enumerate("xyz"):
+            columns[f"contact_point_{axis}"] = flat[:, j]
     return pd.DataFrame(columns)
 
 

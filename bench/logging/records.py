@@ -28,6 +28,10 @@ call, an index entry, a 31-byte record header) is then paid once per step, not 1
     repeated double obstacles = 18;        (N, k, 4) centre xyz + radius (m)
     uint32  num_links = 19;                links (absent: no link-obstacle vectors)
     repeated double link_obstacle_vectors = 20;  (N, links, 3)
+    uint32  num_link_spheres = 21;         L (absent: no link spheres)
+    repeated double link_spheres = 22;     (N, L, 4) link-sphere centre xyz + radius (m)
+    repeated double contact_points = 23;   (N, 3) deepest robot-obstacle contact, NaN without contact
+                                           (absent: no obstacle bodies in the world)
 
 The encoder writes the wire format directly from numpy buffers (a protobuf message object per
 step would cost more than the copy itself); :func:`decode_step` reads it back the same way, and the
@@ -73,6 +77,8 @@ class StepRecord:
     rollout: np.ndarray
     obstacles: np.ndarray | None = None
     link_obstacle_vectors: np.ndarray | None = None
+    link_spheres: np.ndarray | None = None
+    contact_points: np.ndarray | None = None
 
     @classmethod
     def from_transition(cls, transition: Transition, time_s: float, region: int) -> "StepRecord":
@@ -82,7 +88,7 @@ class StepRecord:
             step=t.step, time_s=time_s, region=region, q=t.q, q_dot=t.q_dot, q_dot_desired=t.q_dot_desired,
             end_effector=t.end_effector, goal=t.goal, reward=t.reward, reward_terms=t.reward_terms, done=t.done,
             reset=t.reset, time_out=t.time_out, rollout=t.rollout, obstacles=t.obstacles,
-            link_obstacle_vectors=t.link_obstacle_vectors,
+            link_obstacle_vectors=t.link_obstacle_vectors, link_spheres=t.link_spheres,
         )
 
     @property
@@ -100,6 +106,8 @@ class StepRecord:
             tuple(self.reward_terms),
             None if self.obstacles is None else np.shape(self.obstacles),
             None if self.link_obstacle_vectors is None else np.shape(self.link_obstacle_vectors),
+            None if self.link_spheres is None else np.shape(self.link_spheres),
+            None if self.contact_points is None else np.shape(self.contact_points),
         )
 
     def validate(self) -> None:
@@ -139,6 +147,12 @@ class StepRecord:
             raise ValueError(
                 f"StepRecord.link_obstacle_vectors must be (N, links, 3), got {np.shape(self.link_obstacle_vectors)}"
             )
+        if self.link_spheres is not None and (
+            np.ndim(self.link_spheres) != 3 or np.shape(self.link_spheres)[::2] != (n_rob, 4)
+        ):
+            raise ValueError(f"StepRecord.link_spheres must be (N, L, 4), got {np.shape(self.link_spheres)}")
+        if self.contact_points is not None and np.shape(self.contact_points) != (n_rob, 3):
+            raise ValueError(f"StepRecord.contact_points must be (N, 3), got {np.shape(self.contact_points)}")
 
 
 @dataclass
@@ -161,6 +175,8 @@ class StepLog:
     rollout: np.ndarray | None = None
     obstacles: np.ndarray | None = None
     link_obstacle_vectors: np.ndarray | None = None
+    link_spheres: np.ndarray | None = None
+    contact_points: np.ndarray | None = None
 
     @staticmethod
     def stack(records: list[StepRecord]) -> StepLog:
@@ -274,6 +290,9 @@ _STEP_FIELDS = (
     (18, "obstacles", _F.TYPE_DOUBLE, True),
     (19, "num_links", _F.TYPE_UINT32, False),
     (20, "link_obstacle_vectors", _F.TYPE_DOUBLE, True),
+    (21, "num_link_spheres", _F.TYPE_UINT32, False),
+    (22, "link_spheres", _F.TYPE_DOUBLE, True),
+    (23, "contact_points", _F.TYPE_DOUBLE, True),
 )
 _FIELD_NUMBER = {name: number for number, name, _, _ in _STEP_FIELDS}
 _FIELD_NAME = {number: name for number, name, _, _ in _STEP_FIELDS}
@@ -286,6 +305,8 @@ _DOUBLE_ARRAYS = (
     "reward",
     "obstacles",
     "link_obstacle_vectors",
+    "link_spheres",
+    "contact_points",
 )
 _BOOL_ARRAYS = ("done", "reset", "time_out")
 _LEN_TAG = {name: tag(number, _WIRE_LEN) for name, number in _FIELD_NUMBER.items()}
@@ -343,11 +364,13 @@ class StepEncoder:
         for name in _BOOL_ARRAYS:
             slot(name, None, "|b1", n_rob, _LEN_TAG[name])
         slot("rollout", None, "<u4", n_rob, _LEN_TAG["rollout"])
-        for name, count_field in (("obstacles", 17), ("link_obstacle_vectors", 19)):
+        for name, count_field in (("obstacles", 17), ("link_obstacle_vectors", 19), ("link_spheres", 21)):
             value = getattr(record, name)
             if value is not None and np.shape(value)[1] > 0:
                 blob.extend(tag(count_field, _WIRE_VARINT) + varint(np.shape(value)[1]))
                 slot(name, None, "<f8", int(np.size(value)), _LEN_TAG[name])
+        if record.contact_points is not None:
+            slot("contact_points", None, "<f8", 3 * n_rob, _LEN_TAG["contact_points"])
         self._fixed = len(blob)
         self._buffer = np.zeros(self._fixed + 32, dtype=np.uint8)
         self._buffer[: self._fixed] = np.frombuffer(bytes(blob), dtype=np.uint8)
@@ -434,7 +457,8 @@ def decode_step(data: bytes | memoryview) -> StepRecord:
         _, sub = _split_fields(memoryview(body))
         name = b"".join(bytes(p) for p in sub.get(1, [])).decode()
         terms[name] = np.frombuffer(b"".join(bytes(p) for p in sub.get(2, [])), dtype="<f8")
-    k, links = int(scalars.get(17, 0)), int(scalars.get(19, 0))
+    k, links, spheres = int(scalars.get(17, 0)), int(scalars.get(19, 0)), int(scalars.get(21, 0))
+    has_contacts = _FIELD_NUMBER["contact_points"] in chunks
     return StepRecord(
         step=int(scalars.get(1, 0)),
         time_s=struct.unpack("<d", time_raw)[0],
@@ -452,6 +476,8 @@ def decode_step(data: bytes | memoryview) -> StepRecord:
         rollout=np.frombuffer(_joined(chunks, "rollout"), dtype="<u4").astype(np.int64),
         obstacles=doubles("obstacles", (n_rob, k, 4)) if k else None,
         link_obstacle_vectors=doubles("link_obstacle_vectors", (n_rob, links, 3)) if links else None,
+        link_spheres=doubles("link_spheres", (n_rob, spheres, 4)) if spheres else None,
+        contact_points=doubles("contact_points", (n_rob, 3)) if has_contacts else None,
     )
 
 

@@ -15,6 +15,7 @@ from jailer.env.config import EnvConfig, RewardConfig
 from jailer.env.reward import reward_terms, total_reward
 from jailer.obstacles import (
     ObstacleConfig, link_obstacle_vectors, obstacle_penalty, observed_vectors, place_obstacles, sample_counts,
+    with_radii,
 )
 from jailer.robots import Robot
 from jailer.sim import SimState, make_world
@@ -40,6 +41,7 @@ class Transition:
     rollout: np.ndarray
     obstacles: np.ndarray | None = None
     link_obstacle_vectors: np.ndarray | None = None
+    link_spheres: np.ndarray | None = None
 
 
 def observation_size(robot: Robot, with_obstacles: bool = False) -> int:
@@ -82,8 +84,7 @@ class ObstacleScene:
 
     def as_spheres(self) -> np.ndarray:
         """(N, K, 4) centre and radius, radius 0 for unused slots (the logging layout)."""
-        radius = np.where(self.active, self.cfg.radius, 0.0)[..., None]
-        return np.concatenate([self.centers, radius], axis=-1)
+        return with_radii(self.centers, np.where(self.active, self.cfg.radius, 0.0))
 
 
 class ReachingEnv(VecEnv):
@@ -190,6 +191,7 @@ class ReachingEnv(VecEnv):
                 state.end_effector, self.goal.copy(), reward, terms, done, far, time_out, self.rollout.copy(),
                 None if self.scene is None else self.scene.as_spheres(),
                 None if self.scene is None else self.scene.d.copy(),
+                None if self.scene is None else with_radii(state.link_spheres, self.sphere_radii),
             )
             for listener in self._listeners:
                 listener(transition)

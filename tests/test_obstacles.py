@@ -1,0 +1,181 @@
+"""Obstacles: the vectors d_i against hand-computed geometry, the penalty, placement, transfer by
+widening, and contact measured in pybullet."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from bench.cli import main
+from bench.evaluate import ContactEvents, contact_event_frame
+from conftest import ROOT
+from jailer.obstacles import (
+    ObstacleConfig,
+    ObstaclePlacementError,
+    link_obstacle_vectors,
+    obstacle_penalty,
+    observed_vectors,
+    place_obstacles,
+)
+from jailer.policy import LayerwiseMLPModel, widen_inputs
+from jailer.sim import BulletWorld, ObstacleBodies
+from jailer.workspaces import PartialTorus
+
+R4 = PartialTorus(major_radius=0.45, minor_radius=0.30, angle_deg=180, center=(0, 0, 0.2755))
+
+
+def _vectors(link_center, link_radius, obstacle_centers, obstacle_radius=0.08, active=None):
+    centers = np.asarray(obstacle_centers, dtype=float).reshape(1, -1, 3)
+    active = np.ones(centers.shape[:2], bool) if active is None else np.asarray(active).reshape(1, -1)
+    d, gap = link_obstacle_vectors(np.asarray(link_center, float).reshape(1, 1, 3), np.array([link_radius]),
+                                   centers, obstacle_radius, active)
+    return d[0, 0], gap[0, 0]
+
+
+def test_link_obstacle_vector_far_touching_and_inside():
+    # Link sphere r = 5 cm at the origin, obstacle r = 8 cm on +x: surfaces at x = 0.05 and x = c − 0.08.
+    d, gap = _vectors((0, 0, 0), 0.05, [(0.20, 0, 0)])
+    np.testing.assert_allclose(d, [0.07, 0, 0], atol=1e-12)
+    assert gap == pytest.approx(0.07)
+    d, gap = _vectors((0, 0, 0), 0.05, [(0.13, 0, 0)])
+    np.testing.assert_allclose(d, [0, 0, 0], atol=1e-12)
+    assert gap == pytest.approx(0.0, abs=1e-12)
+    d, gap = _vectors((0, 0, 0), 0.05, [(0.10, 0, 0)])  # 3 cm of overlap: d points away, length = depth
+    np.testing.assert_allclose(d, [-0.03, 0, 0], atol=1e-12)
+    assert gap == pytest.approx(-0.03)
+    # Off-axis: obstacle at (0.3, 0.4, 0) is 0.5 m away; gap 0.37 along (0.6, 0.8, 0).
+    d, gap = _vectors((0, 0, 0), 0.05, [(0.3, 0.4, 0)])
+    np.testing.assert_allclose(d, [0.37 * 0.6, 0.37 * 0.8, 0], atol=1e-12)
+
+
+def test_nearest_active_obstacle_is_chosen_and_inactive_ones_ignored():
+    d, gap = _vectors((0, 0, 0), 0.05, [(0.5, 0, 0), (0, 0.2, 0)])
+    np.testing.assert_allclose(d, [0, 0.07, 0], atol=1e-12)
+    d, gap = _vectors((0, 0, 0), 0.05, [(0.5, 0, 0), (0, 0.2, 0)], active=[True, False])
+    np.testing.assert_allclose(d, [0.37, 0, 0], atol=1e-12)
+    d, gap = _vectors((0, 0, 0), 0.05, [(0.5, 0, 0)], active=[False])
+    assert np.isinf(gap)
+
+
+def test_observed_vectors_are_clamped_with_their_direction_and_padded_without_obstacles():
+    d = np.array([[[0.6, 0.8, 0.0], [0.01, 0.0, 0.0], [0.0, 0.0, 0.0]]])
+    gap = np.array([[1.0, 0.01, np.inf]])
+    seen = observed_vectors(d, gap, 0.3)
+    np.testing.assert_allclose(seen[0, 0], [0.18, 0.24, 0.0])
+    np.testing.assert_allclose(seen[0, 1], [0.01, 0.0, 0.0])
+    np.testing.assert_allclose(seen[0, 2], [0.0, 0.0, 0.3])
+
+
+def test_penalty_is_the_papers_outside_and_grows_inside():
+    gap = np.array([0.10, 0.05, 0.025, 0.0, -0.02])
+    np.testing.assert_allclose(obstacle_penalty(gap, 0.05), [0.0, 0.0, 0.5, 1.0, 1.4])
+
+
+def test_placement_keeps_the_clearance_from_start_goal_and_arm():
+    cfg = ObstacleConfig()
+    rng = np.random.default_rng(0)
+    n = 2000
+    starts, goals = R4.sample(rng, n), R4.sample(rng, n)
+    spheres = R4.sample(rng, n * 2).reshape(n, 2, 3)
+    radii = np.array([0.05, 0.04])
+    counts = rng.integers(1, 4, size=n)
+    centers, active = place_obstacles(rng, cfg, R4, counts, starts, goals, spheres, radii)
+    assert active.sum(axis=1).tolist() == counts.tolist()
+    c = centers[active]
+    owner = np.repeat(np.arange(n), counts)
+    reach = cfg.radius + cfg.clearance
+    assert (np.linalg.norm(c - starts[owner], axis=-1) >= reach).all()
+    assert (np.linalg.norm(c - goals[owner], axis=-1) >= reach).all()
+    gaps = np.linalg.norm(c[:, None] - spheres[owner], axis=-1) - radii
+    assert (gaps >= reach).all()
+    assert R4.contains(c).all()
+    # Without the rule some draws would have been too close: the rule did something.
+    unchecked = R4.sample(np.random.default_rng(1), n)
+    assert (np.linalg.norm(unchecked - goals, axis=-1) < reach).any()
+
+
+def test_impossible_placement_raises_instead_of_looping():
+    cfg = ObstacleConfig(clearance=2.0, max_attempts=20)
+    rng = np.random.default_rng(0)
+    with pytest.raises(ObstaclePlacementError, match="clearance"):
+        place_obstacles(rng, cfg, R4, np.full(4, 1), R4.sample(rng, 4), R4.sample(rng, 4))
+
+
+def test_suite_with_unmeetable_clearance_is_rejected(tmp_path, capsys):
+    text = (ROOT / "suites" / "jaco_obstacles.yaml").read_text().replace("clearance: 0.05", "clearance: 1.5")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text)
+    assert main(["validate", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "obstacles" in err and str(bad) in err
+
+
+def _actor(obs_dim: int) -> LayerwiseMLPModel:
+    obs = TensorDict({"policy": torch.zeros(1, obs_dim)}, batch_size=[1])
+    return LayerwiseMLPModel(obs, {"actor": ["policy"]}, "actor", 6, obs_normalization=True,
+                             distribution_cfg={"class_name": "GaussianDistribution", "init_std": 0.5})
+
+
+def test_widened_policy_acts_like_the_reaching_policy():
+    state = torch.load(ROOT / "results" / "policies" / "jaco_reach" / "best.pt", weights_only=False)["actor_state_dict"]
+    original, widened = _actor(18), _actor(36)
+    original.load_state_dict(state)
+    widened.load_state_dict(widen_inputs(state, 18, 0.1))
+    original.eval(), widened.eval()
+    base = torch.randn(64, 18)
+    for extra in (torch.full((64, 18), 0.3), torch.randn(64, 18) * 0.1):
+        with torch.no_grad():
+            a = original(TensorDict({"policy": base}, batch_size=[64]))
+            b = widened(TensorDict({"policy": torch.cat([base, extra], dim=1)}, batch_size=[64]))
+        torch.testing.assert_close(a, b)
+    # The widened layer is not frozen at zero: a gradient reaches the new weights.
+    out = widened(TensorDict({"policy": torch.cat([base, torch.randn(64, 18)], dim=1)}, batch_size=[64]))
+    out.sum().backward()
+    assert widened.mlp[0].weight.grad[:, 18:].abs().sum() > 0
+
+
+def test_contact_events_aggregate_known_forces():
+    events = ContactEvents(2)
+    touching = [[False, True], [True, True], [True, False], [False, False], [True, False]]
+    normal = [[0, 4.0], [2.0, 6.0], [3.0, 0], [0, 0], [1.0, 0]]
+    tangential = [[0, 1.0], [1.0, 2.0], [4.0, 0], [0, 0], [1.0, 0]]
+    for t, (on, fn, ft) in enumerate(zip(touching, normal, tangential), start=1):
+        events.update(t, np.array(on), np.array(fn), np.array(ft))
+    events.finish()
+    frame = contact_event_frame(events.table(), dt=0.01).sort_values(["trial", "start_s"]).reset_index(drop=True)
+    assert frame["trial"].tolist() == [0, 0, 1]
+    assert frame["periods"].tolist() == [2, 1, 2]
+    np.testing.assert_allclose(frame["normal_force_sum_n"], [5.0, 1.0, 10.0])
+    np.testing.assert_allclose(frame["force_ratio"], [5.0 / 5.0, 1.0, 10.0 / 3.0])
+    np.testing.assert_allclose(frame["start_s"], [0.02, 0.05, 0.01])
+    assert events.contact_steps.tolist() == [3, 2]
+
+
+def test_contact_with_a_static_obstacle_is_measured_and_obeys_coulomb(jaco):
+    ratios = {}
+    for friction in (1.0, 0.5):
+        world = BulletWorld(jaco, 2, geometry="collision", spacing=3.0, link_spheres=True,
+                            obstacles=ObstacleBodies(slots=1, radius=0.08, friction=friction))
+        try:
+            spheres = world.read().link_spheres
+            centers = np.zeros((2, 1, 3))
+            centers[0, 0] = spheres[0, 2] + [0.0, 0.0, 0.11]   # overlapping the forearm of robot 0
+            world.set_obstacles(np.arange(2), centers, np.array([[True], [False]]))
+            normal = tangential = 0.0
+            touched = np.zeros(2, bool)
+            for _ in range(100):
+                world.step(np.tile([0.0, 0.0, 0.3, 0.0, 0.0, 0.0], (2, 1)))
+                touched |= world.contact.touching
+                normal += world.contact.normal[0]
+                tangential += world.contact.tangential[0]
+                assert world.contact.normal[1] == 0.0
+        finally:
+            world.close()
+        assert touched.tolist() == [True, False]
+        assert normal > 0 and tangential > 0
+        ratios[friction] = normal / tangential
+    # |F_t| ≤ μ F_n at every contact point, and Bullet's μ is the product of the two bodies' (1 · friction).
+    assert ratios[1.0] >= 1.0 - 1e-6
+    assert ratios[0.5] >= 2.0 - 1e-6

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from importlib import metadata
+from importlib import metadata, resources
 from pathlib import Path
+
+BUNDLED = "jailer"
+"""The ``urdf_package`` of a robot whose URDF ships with this package, in ``jailer/robots/urdf``."""
 
 
 @dataclass(frozen=True)
@@ -23,6 +26,8 @@ class Robot:
 
     Joint tuples are ordered like ``joints``. Continuous joints have infinite limits here: the
     simulator removes the URDF's ±2π bounds so that joint angles never wind into a stop.
+    ``urdf_package`` names a cmeel distribution (``urdf_path`` is then relative to its share folder)
+    or is :data:`BUNDLED` (relative to ``jailer/robots/urdf``).
     """
 
     name: str
@@ -56,11 +61,13 @@ class Robot:
     @property
     def urdf_file(self) -> Path:
         """Absolute path of the URDF inside its installed package."""
-        return package_share_dir(self.urdf_package) / self.urdf_path
+        return self.search_path / self.urdf_path
 
     @property
     def search_path(self) -> Path:
-        """Directory that resolves the URDF's ``package://`` mesh URIs."""
+        """Directory that ``urdf_path`` is relative to and that resolves the URDF's ``package://`` URIs."""
+        if self.urdf_package == BUNDLED:
+            return bundled_urdf_dir()
         return package_share_dir(self.urdf_package)
 
 
@@ -70,6 +77,14 @@ def package_share_dir(distribution: str) -> Path:
     if not share.is_dir():
         raise FileNotFoundError(f"{distribution} is installed but has no {share}")
     return share
+
+
+def bundled_urdf_dir() -> Path:
+    """The installed ``jailer/robots/urdf`` folder, home of the URDFs this package writes itself."""
+    folder = Path(str(resources.files("jailer.robots") / "urdf"))
+    if not folder.is_dir():
+        raise FileNotFoundError(f"jailer is installed without its URDF folder {folder}")
+    return folder
 
 
 INF = math.inf

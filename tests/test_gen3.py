@@ -198,15 +198,16 @@ def test_home_pose_in_limits_and_end_effector_in_front(body, gen3):
     np.testing.assert_allclose(end_effector_at(*body, gen3, list(home)), HOME_END_EFFECTOR, atol=1e-3)
 
 
-@pytest.mark.parametrize("with_geometry", [False, True])
-def test_bullet_world_loads_steps_and_holds_home(gen3, with_geometry):
-    assert derived_urdf(gen3, with_geometry).is_file()
-    world = BulletWorld(gen3, 2, with_geometry=with_geometry)
+@pytest.mark.parametrize("geometry", ["none", "collision", "full"])
+def test_bullet_world_loads_steps_and_holds_home(gen3, geometry):
+    assert derived_urdf(gen3, geometry).is_file()
+    world = BulletWorld(gen3, 2, geometry=geometry, link_spheres=True)
     try:
         np.testing.assert_allclose(world.read().end_effector, [HOME_END_EFFECTOR] * 2, atol=1e-3)
         for _ in range(50):
             state = world.step(np.zeros((2, gen3.num_joints)))
         np.testing.assert_allclose(state.q, np.tile(gen3.home, (2, 1)), atol=1e-3)
         np.testing.assert_allclose(state.end_effector, [HOME_END_EFFECTOR] * 2, atol=1e-3)
+        assert state.link_spheres.shape == (2, 7, 3)
     finally:
         world.close()

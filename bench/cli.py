@@ -116,6 +116,25 @@ def _table1(tables, trials: int, eval_dir: Path) -> None:
     print((tables.RESULTS / "table1.md").read_text())
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        raise SuiteError("bench sweep needs Ray: pip install -e .[sweep]") from None
+    from bench.sweep import run_sweep
+
+    for path in args.suites:
+        load_suite(path)
+    sweep = run_sweep(Path(args.out), args.suites, args.seeds, address=args.address, trials=args.trials,
+                      echo=lambda line: print(line, flush=True))
+    counts = sweep.counts()
+    print(f"sweep finished: {counts['done']} done, {counts['failed']} failed -> {sweep.manifest_path}")
+    for task in sweep.tasks.values():
+        if task.status == "failed":
+            print(f"  failed: {task.kind} {task.suite} seed {task.seed}: {task.error} (log: {task.log})")
+    return 1 if counts["failed"] else 0
+
+
 def _logs_inspect(args: argparse.Namespace) -> int:
     from bench.logging.reader import inspect_command
 
@@ -167,6 +186,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--update-regression", action="store_true",
                    help="rewrite results/regression/table1.json and table2.json (the figures CI checks) on purpose")
     p.set_defaults(func=_tables)
+    p = sub.add_parser("sweep", help="train and evaluate suites x seeds as Ray tasks; seed-level tables")
+    p.add_argument("suites", nargs="+")
+    p.add_argument("--seeds", type=int, required=True, help="seeds 0..N-1 of every suite")
+    p.add_argument("--address", help="join this Ray cluster (default: start a local instance)")
+    p.add_argument("--out", default="runs/sweep", help="sweep folder (default: runs/sweep)")
+    p.add_argument("--trials", type=int, help="evaluation trials per run (default: the suite's protocol)")
+    p.set_defaults(func=_sweep)
     logs = sub.add_parser("logs", help="read the MCAP rollout logs").add_subparsers(dest="logs_command", required=True)
     p = logs.add_parser("inspect", help="summarise an MCAP log (rollouts, robots, steps, channels, time range)")
     p.add_argument("file")

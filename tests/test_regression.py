@@ -1,5 +1,5 @@
-"""CI regression of Table I: fixed-seed trials of the committed policy and both OSC baselines
-against the committed figures in results/regression/table1.json.
+"""CI regression of Tables I and II: fixed-seed trials of the committed policies and baselines
+against the committed figures in results/regression/table1.json and table2.json.
 
 Rewrite the committed figures on purpose with ``python -m bench tables --update-regression``.
 """
@@ -11,34 +11,51 @@ import json
 
 import pytest
 
-from bench.tables import REGRESSION_CONTROLLERS, REGRESSION_FILE, regression_drift, regression_figures
+from bench.tables import (
+    REGRESSION2_CONTROLLERS,
+    REGRESSION2_FILE,
+    REGRESSION_CONTROLLERS,
+    REGRESSION_FILE,
+    regression2_figures,
+    regression_drift,
+    regression_figures,
+)
+
+TABLES = {
+    "table1": (REGRESSION_FILE, regression_figures, REGRESSION_CONTROLLERS, 100),
+    "table2": (REGRESSION2_FILE, regression2_figures, REGRESSION2_CONTROLLERS, 50),
+}
 
 
-@pytest.fixture(scope="module")
-def committed() -> dict:
-    return json.loads(REGRESSION_FILE.read_text())
+@pytest.fixture(scope="module", params=sorted(TABLES))
+def table(request) -> tuple[dict, dict, tuple, int]:
+    path, measure, controllers, min_trials = TABLES[request.param]
+    committed = json.loads(path.read_text())
+    return committed, measure(committed["trials"]), controllers, min_trials
 
 
-@pytest.fixture(scope="module")
-def measured(committed) -> dict:
-    return regression_figures(committed["trials"])
+def test_committed_figures_cover_the_regression_controllers(table):
+    committed, _, controllers, min_trials = table
+    assert {key.split("/")[0] for key in committed["figures"]} == set(controllers)
+    assert committed["trials"] >= min_trials
 
 
-def test_committed_figures_cover_the_regression_controllers(committed):
-    assert set(committed["figures"]) == set(REGRESSION_CONTROLLERS)
-    assert committed["trials"] >= 100
-
-
-def test_table1_figures_have_not_drifted(committed, measured):
+def test_figures_have_not_drifted(table):
+    committed, measured, _, _ = table
     assert regression_drift(committed, measured) == []
 
 
-def test_a_figure_changed_beyond_its_tolerance_is_caught(committed, measured):
+def test_a_figure_changed_beyond_its_tolerance_is_caught(table):
+    committed, measured, _, _ = table
+    key0 = sorted(committed["figures"])[0]
     for key, tolerance in committed["tolerances"].items():
+        value = measured["figures"][key0][key]
+        if value != value:  # NaN (no contact event in these trials): nothing to perturb
+            continue
         changed = copy.deepcopy(committed)
-        changed["figures"]["osc_a"][key] = measured["figures"]["osc_a"][key] + 2 * tolerance
+        changed["figures"][key0][key] = value + 2 * tolerance
         problems = regression_drift(changed, measured)
-        assert len(problems) == 1 and problems[0].startswith(f"osc_a.{key}:")
+        assert len(problems) == 1 and problems[0].startswith(f"{key0}.{key}:")
         nudged = copy.deepcopy(committed)
-        nudged["figures"]["osc_a"][key] = measured["figures"]["osc_a"][key] + 0.5 * tolerance
+        nudged["figures"][key0][key] = value + 0.5 * tolerance
         assert regression_drift(nudged, measured) == []

@@ -3,7 +3,10 @@
 # vectors d_1..d_6 (new first-layer weights zero, so it starts as the reaching policy) and trained on the
 # same curriculum with 1-3 virtual spheres of 8 cm per robot, redrawn at every rollout at least 5 cm from
 # the start point, the goal and the arm's link spheres, uniform in the workspace.
-# Reward: the reaching suite's plus the paper's obstacle term -0.1 * sum_i max(0, 1 - g_i / 5 cm).
+# Reward: the reaching suite's plus the paper's obstacle term -lambda_obs * sum_i max(0, 1 - g_i / 5 cm),
+# with lambda_obs raised from the paper's 0.1 to 1.0: at 0.1 the term was about 1 % of the reward per step
+# (our reward adds a precision kernel, so near the goal it is about 2, not 1), and 2 M steps of training
+# left the evaluation's link-sphere collision rate where the reaching policy had it (11 % of R4 rollouts).
 name: jaco_obstacles
 robot: jaco
 seed: 0
@@ -48,7 +51,7 @@ ppo:
 # highest success@1cm minus the fraction of rollouts in which a link sphere entered an obstacle.
 # The exploration noise is raised back to 0.25 (the reaching policy ended near 0.14).
 training:
-  max_env_steps: 12000000
+  max_env_steps: 10000000
   checkpoint_interval: 50
   eval_interval: 100
   progress_interval: 10
@@ -68,7 +71,7 @@ obstacles:
   count_max: 3
   radius: 0.08
   clearance: 0.05
-  lambda_obs: 0.1
+  lambda_obs: 1.0
   d_max: 0.05
   observe_clip: 0.3
   friction: 1.0

@@ -32,33 +32,46 @@ def _run(args: argparse.Namespace) -> int:
 
 def _eval(args: argparse.Namespace) -> int:
     suite, text = load_suite(args.suite)
-    from bench.evaluate import make_trials, run_trials, table_row
-    from bench.tables import controller_params
+    from bench.evaluate import make_trials, run_trials, table2_row, table_row
+    from bench.tables import controller_params, obstacle_trials
     from jailer.controllers import CONTROLLERS
     from jailer.robots import get_robot
 
     if args.controller not in CONTROLLERS:
         raise SuiteError(f"--controller {args.controller!r}: allowed: {', '.join(sorted(CONTROLLERS))}")
+    if args.obstacles is not None and suite.obstacles is None:
+        raise SuiteError(f"{args.suite}: --obstacles needs a suite with an 'obstacles' section")
     policy = Path(args.policy) if args.policy else Path(suite.output) / "policy.pt"
     if args.controller == "policy" and not policy.exists():
         raise SuiteError(f"{policy}: no policy export; give --policy FILE (a run folder's policy.pt)")
     robot = get_robot(suite.robot)
-    n = args.trials or suite.protocol.trials
     start = time.time()
-    trials = make_trials(robot, suite.regions[-1], n, suite.protocol.seed)
+    if args.obstacles is None:
+        n = args.trials or suite.protocol.trials
+        trials = make_trials(robot, suite.regions[-1], n, suite.protocol.seed)
+    else:
+        n = args.trials or suite.protocol.obstacle_trials
+        trials = obstacle_trials(suite, args.obstacles, n)
     frame = run_trials(robot, args.controller, controller_params(suite, args.controller, policy), trials,
                        suite.protocol, suite.env.dt, log_dir=Path(args.log) if args.log else None,
                        suite_text=text, region=len(suite.regions))
-    row = table_row(frame)
     out = Path(args.out) if args.out else Path("results") / "eval"
     out.mkdir(parents=True, exist_ok=True)
-    frame.to_csv(out / f"{suite.name}-{args.controller}.csv", index=False)
-    print(
+    stem = f"{suite.name}-{args.controller}" + ("" if args.obstacles is None else f"-{args.obstacles}obstacles")
+    frame.to_csv(out / f"{stem}.csv", index=False)
+    row = table_row(frame)
+    line = (
         f"{args.controller} on {n} trials of R{len(suite.regions)} ({time.time() - start:.0f} s): "
         f"success@1cm {row['success_at_1cm']:.1%} [{row['success_ci95_low']:.1%}, {row['success_ci95_high']:.1%}], "
         f"average error {row['avg_error_cm']:.2f} cm, completion {row['completion_time_mean_s']:.1f} ± "
-        f"{row['completion_time_std_s']:.1f} s, settled {row['settled_fraction']:.1%} -> {out}"
+        f"{row['completion_time_std_s']:.1f} s, settled {row['settled_fraction']:.1%}"
     )
+    if args.obstacles is not None:
+        frame.attrs["contact_events"].to_csv(out / f"{stem}-contacts.csv", index=False)
+        obstacle_row = table2_row(frame)
+        line += (f", {args.obstacles} obstacle(s): collision-free {obstacle_row['collision_free']:.1%}, force ratio "
+                 f"{obstacle_row['force_ratio_mean']:.2f} ± {obstacle_row['force_ratio_std']:.2f}")
+    print(line + f" -> {out}")
     return 0
 
 
@@ -78,6 +91,13 @@ def _tables(args: argparse.Namespace) -> int:
         return 0
     eval_dir = tables.RESULTS / "eval"
     eval_dir.mkdir(parents=True, exist_ok=True)
+    if args.seed_runs:
+        stats = tables.table1_seed_rows([Path(p) for p in args.seed_runs], args.trials or 1000, eval_dir,
+                                        echo=lambda line: print(line, flush=True))
+        out = tables.write_seed_table(stats, tables.RESULTS / "table1_seeds", tables.SEED_FIGURES,
+                                      f"Table I across training seeds ({len(args.seed_runs)} runs, shared trials)")
+        print(out.with_suffix(".md").read_text())
+        return 0
     if "1" in which:
         _table1(tables, args.trials or 1000, eval_dir)
     if "2" in which:
@@ -178,11 +198,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--policy", help="TorchScript policy export (default: <suite output>/policy.pt)")
     p.add_argument("--out", help="folder for the per-trial CSV (default: results/eval)")
     p.add_argument("--log", help="folder for MCAP logs of every step of every trial")
+    p.add_argument("--obstacles", type=int, help="Table II trials with this many static obstacles (obstacle suites)")
     p.set_defaults(func=_eval)
     p = sub.add_parser("tables", help="regenerate Tables I and II next to the paper's numbers")
     p.add_argument("--table", choices=("1", "2", "all"), default="all")
     p.add_argument("--trials", type=int, help="trials (default: 1000 for Table I, the protocol's obstacle_trials "
                                                 "per obstacle count for Table II)")
+    p.add_argument("--seed-runs", nargs="+", metavar="RUN",
+                   help="run folders of one suite trained with different seeds: Table I of each policy.pt, "
+                        "with mean, std and 95 %% CI across seeds (results/table1_seeds.*)")
     p.add_argument("--update-regression", action="store_true",
                    help="rewrite results/regression/table1.json and table2.json (the figures CI checks) on purpose")
     p.set_defaults(func=_tables)

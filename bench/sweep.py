@@ -22,7 +22,6 @@ raises is marked ``failed`` with its log path; the others carry on.
 from __future__ import annotations
 
 import json
-import math
 import os
 import re
 import time
@@ -36,7 +35,6 @@ import pandas as pd
 from bench.suite import load_suite, parse_suite, suite_hash
 
 SEED_LINE = re.compile(r"^seed:\s*[-+]?\d+\s*(#.*)?$", re.MULTILINE)
-FIGURES = ("success_at_1cm", "avg_error_cm", "median_error_cm", "completion_time_mean_s", "settled_fraction")
 FIGURES2 = ("collision_free", "force_ratio_mean", "avg_error_cm", "success_at_1cm")
 
 
@@ -281,41 +279,11 @@ def _progress(sweep: Sweep, durations: list[float], running: int, elapsed: float
             f"| {int(elapsed)} s elapsed | ETA {eta}")
 
 
-# --- seed-level statistics -----------------------------------------------------------------------
-
-_T_975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228,
-          15: 2.131, 20: 2.086, 30: 2.042}
-
-
-def t_quantile(dof: int) -> float:
-    """Two-sided 95 % Student t quantile (table values; 1.96 beyond 30 degrees of freedom)."""
-    if dof in _T_975:
-        return _T_975[dof]
-    larger = [k for k in _T_975 if k > dof]
-    return _T_975[min(larger)] if larger else 1.96
-
-
-def seed_statistics(per_seed: pd.DataFrame, figures: tuple[str, ...], by: list[str]) -> pd.DataFrame:
-    """Per group ``by``: the per-seed rows, then rows ``mean``, ``std`` and ``ci95_low``/``ci95_high``
-    (mean ± t·std/√n across seeds) of each figure."""
-    rows = []
-    for keys, group in per_seed.groupby(by, sort=True):
-        keys = keys if isinstance(keys, tuple) else (keys,)
-        base = dict(zip(by, keys))
-        for _, row in group.sort_values("seed").iterrows():
-            rows.append({**base, "row": f"seed {int(row['seed'])}", **{f: row[f] for f in figures}})
-        n = len(group)
-        mean = group[list(figures)].mean()
-        std = group[list(figures)].std(ddof=1) if n > 1 else mean * math.nan
-        half = t_quantile(n - 1) * std / math.sqrt(n) if n > 1 else std
-        for name, values in (("mean", mean), ("std", std), ("ci95_low", mean - half), ("ci95_high", mean + half)):
-            rows.append({**base, "row": name, "seeds": n, **values.to_dict()})
-    return pd.DataFrame(rows)
-
+# --- seed-level tables ---------------------------------------------------------------------------
 
 def write_seed_tables(sweep: Sweep) -> dict[str, Path]:
     """table1_seeds.csv/.md (and table2_seeds for obstacle suites) from the finished evaluations."""
-    from bench.tables import PAPER_TABLE1, PAPER_TABLE2
+    from bench.tables import PAPER_TABLE1, PAPER_TABLE2, SEED_FIGURES, seed_statistics, write_seed_table
 
     table1, table2 = [], []
     for task in sweep.tasks.values():
@@ -325,10 +293,10 @@ def write_seed_tables(sweep: Sweep) -> dict[str, Path]:
             table2.extend(result.get("table2", []))
     written = {}
     if table1:
-        stats = seed_statistics(pd.DataFrame(table1), FIGURES, ["suite"])
+        stats = seed_statistics(pd.DataFrame(table1), SEED_FIGURES, ["suite"])
         paper = PAPER_TABLE1["policy"]
         stats["paper_success_at_1cm"], stats["paper_avg_error_cm"] = paper["success_at_1cm"], paper["avg_error_cm"]
-        written["table1"] = _write(stats, sweep.folder / "table1_seeds", FIGURES,
+        written["table1"] = write_seed_table(stats, sweep.folder / "table1_seeds", SEED_FIGURES,
                                    "Table I across seeds (the policy of each suite; paper: one run, "
                                    f"{paper['success_at_1cm']:.1%} success@1cm, {paper['avg_error_cm']} cm)")
     if table2:
@@ -336,19 +304,6 @@ def write_seed_tables(sweep: Sweep) -> dict[str, Path]:
         for count, figures in PAPER_TABLE2.items():
             for key, value in figures.items():
                 stats.loc[stats["obstacles"] == count, f"paper_{key}"] = value
-        written["table2"] = _write(stats, sweep.folder / "table2_seeds", FIGURES2,
+        written["table2"] = write_seed_table(stats, sweep.folder / "table2_seeds", FIGURES2,
                                    "Table II across seeds (obstacle-aware policy of each suite)")
     return written
-
-
-def _write(stats: pd.DataFrame, stem: Path, figures: tuple[str, ...], title: str) -> Path:
-    stats.to_csv(stem.with_suffix(".csv"), index=False)
-    keys = [c for c in stats.columns if c not in figures and c not in ("row", "seeds") and not c.startswith("paper_")]
-    header = keys + ["row", *figures]
-    lines = [f"# {title}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for _, r in stats.iterrows():
-        cells = [str(r[k]) for k in keys] + [r["row"]] + [
-            "–" if pd.isna(r[f]) else f"{r[f]:.4g}" for f in figures]
-        lines.append("| " + " | ".join(cells) + " |")
-    stem.with_suffix(".md").write_text("\n".join(lines) + "\n")
-    return stem.with_suffix(".csv")

@@ -156,6 +156,85 @@ def write_regression(figures: dict, path: Path = REGRESSION_FILE) -> None:
     path.write_text(json.dumps(figures, indent=2) + "\n")
 
 
+# --- seed-level statistics -----------------------------------------------------------------------
+
+_T_975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228,
+          15: 2.131, 20: 2.086, 30: 2.042}
+
+
+def t_quantile(dof: int) -> float:
+    """Two-sided 95 % Student t quantile (table values; 1.96 beyond 30 degrees of freedom)."""
+    if dof in _T_975:
+        return _T_975[dof]
+    larger = [k for k in _T_975 if k > dof]
+    return _T_975[min(larger)] if larger else 1.96
+
+
+def seed_statistics(per_seed: pd.DataFrame, figures: tuple[str, ...], by: list[str]) -> pd.DataFrame:
+    """Per group ``by``: the per-seed rows, then rows ``mean``, ``std`` and ``ci95_low``/``ci95_high``
+    (mean ± t·std/√n across seeds) of each figure."""
+    rows = []
+    for keys, group in per_seed.groupby(by, sort=True):
+        keys = keys if isinstance(keys, tuple) else (keys,)
+        base = dict(zip(by, keys))
+        for _, row in group.sort_values("seed").iterrows():
+            rows.append({**base, "row": f"seed {int(row['seed'])}", **{f: row[f] for f in figures}})
+        n = len(group)
+        mean = group[list(figures)].mean()
+        std = group[list(figures)].std(ddof=1) if n > 1 else mean * math.nan
+        half = t_quantile(n - 1) * std / math.sqrt(n) if n > 1 else std
+        for name, values in (("mean", mean), ("std", std), ("ci95_low", mean - half), ("ci95_high", mean + half)):
+            rows.append({**base, "row": name, "seeds": n, **values.to_dict()})
+    return pd.DataFrame(rows)
+
+
+def table1_seed_rows(run_dirs: list[Path], trials: int, eval_dir: Path | None = None, echo=print) -> pd.DataFrame:
+    """Table I figures of each run folder's ``policy.pt`` (one training seed each) on the shared
+    Table I trials, then their mean, std and 95 % t interval across seeds beside the paper's."""
+    suite, _, shared = shared_trials(trials)
+    rows = []
+    for run in run_dirs:
+        run = Path(run)
+        run_suite, _ = load_suite(run / "suite.yaml")
+        policy = run / "policy.pt"
+        if not policy.exists():
+            raise FileNotFoundError(f"{run}: no policy.pt")
+        frame = run_trials(get_robot(run_suite.robot), "policy", controller_params(run_suite, "policy", policy),
+                           shared, suite.protocol, run_suite.env.dt)
+        if eval_dir is not None:
+            eval_dir.mkdir(parents=True, exist_ok=True)
+            frame.to_csv(eval_dir / f"table1-seed-{run_suite.seed}.csv", index=False)
+        row = {"suite": run_suite.name, "seed": run_suite.seed, "run": str(run), **table_row(frame)}
+        echo(f"seed {run_suite.seed} ({run}): success@1cm {row['success_at_1cm']:.1%}, average error "
+             f"{row['avg_error_cm']:.2f} cm")
+        rows.append(row)
+    stats = seed_statistics(pd.DataFrame(rows), SEED_FIGURES, ["suite"])
+    for key in ("success_at_1cm", "avg_error_cm", "completion_time_mean_s"):
+        stats[f"paper_{key}"] = PAPER_TABLE1["policy"][key]
+    return stats
+
+
+SEED_FIGURES = ("success_at_1cm", "avg_error_cm", "median_error_cm", "completion_time_mean_s", "settled_fraction")
+
+
+def write_seed_table(stats: pd.DataFrame, stem: Path, figures: tuple[str, ...], title: str) -> Path:
+    """``stem``.csv and a Markdown ``stem``.md of :func:`seed_statistics` output."""
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    stats.to_csv(stem.with_suffix(".csv"), index=False)
+    keys = [c for c in stats.columns if c not in figures and c not in ("row", "seeds") and not c.startswith("paper_")]
+    header = keys + ["row", *figures]
+    lines = [f"# {title}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for _, r in stats.iterrows():
+        cells = [str(r[k]) for k in keys] + [r["row"]] + ["–" if pd.isna(r[f]) else f"{r[f]:.4g}" for f in figures]
+        lines.append("| " + " | ".join(cells) + " |")
+    paper = {c.removeprefix("paper_"): stats[c].iloc[0] for c in stats.columns if c.startswith("paper_")}
+    if paper:
+        lines += ["", "Paper (one training run): " + ", ".join(f"{k} {v:.4g}" for k, v in paper.items()
+                                                              if not pd.isna(v))]
+    stem.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    return stem.with_suffix(".csv")
+
+
 # --- Table II: obstacle avoidance ----------------------------------------------------------------
 
 TABLE2_SUITE = "suites/jaco_obstacles.yaml"

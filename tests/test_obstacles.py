@@ -179,3 +179,33 @@ def test_contact_with_a_static_obstacle_is_measured_and_obeys_coulomb(jaco):
     # |F_t| ≤ μ F_n at every contact point, and Bullet's μ is the product of the two bodies' (1 · friction).
     assert ratios[1.0] >= 1.0 - 1e-6
     assert ratios[0.5] >= 2.0 - 1e-6
+
+
+def test_eval_with_obstacles_needs_an_obstacle_suite(capsys):
+    assert main(["eval", str(ROOT / "suites" / "jaco_reach.yaml"), "--controller", "osc_a", "--obstacles", "1"]) == 2
+    assert "obstacles" in capsys.readouterr().err
+
+
+def test_logged_obstacle_trials_replay_with_spheres_vectors_and_contacts(tmp_path):
+    from bench.evaluate import run_trials
+    from bench.logging.reader import read_log
+    from bench.replay import replay, rrd_entities
+    from bench.suite import load_suite
+    from bench.tables import obstacle_trials
+    from jailer.robots import get_robot
+
+    suite, text = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
+    trials = obstacle_trials(suite, 3, 4)
+    protocol = suite.protocol.model_copy(update={"workers": 0, "batch": 4, "max_time_s": 2.0})
+    frame = run_trials(get_robot("jaco"), "policy", {"policy_file": str(ROOT / "results/policies/jaco_reach/policy.pt")},
+                       trials, protocol, log_dir=tmp_path, suite_text=text, region=4)
+    path = next(tmp_path.glob("*.mcap"))
+    log = read_log(path)[0]
+    assert log.obstacles.shape[1:] == (4, 3, 4) and np.allclose(log.obstacles[0, :, :, :3], trials.obstacles)
+    assert log.link_spheres.shape[1:] == (4, 6, 4) and log.link_obstacle_vectors.shape[1:] == (4, 6, 3)
+    touching = np.isfinite(log.contact_points).all(axis=-1)
+    assert touching.any(axis=0).tolist() == frame["collided"].tolist()
+    robot = int(np.argmax(frame["collided"])) if frame["collided"].any() else 0
+    entities = rrd_entities(replay(path, robot_index=robot, save=tmp_path / "out.rrd"))
+    for name in ("obstacles", "link_spheres", "link_obstacle_vectors", "contacts"):
+        assert f"/robot_{robot}/{name}" in entities

@@ -9,7 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench.sweep import seed_statistics, seeded_text, t_quantile
+from bench.sweep import seeded_text
+from bench.tables import seed_statistics, t_quantile
 from conftest import ROOT
 
 SMOKE = ROOT / "suites" / "smoke.yaml"

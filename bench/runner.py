@@ -341,7 +341,8 @@ class Run:
         self.echo(
             f"eval it {st.iteration}: "
             + " | ".join(
-                f"R{r['eval_region']} {r['mean_error_cm']:.2f} cm ({r['success_at_1cm']:.0%})"
+                f"R{r['eval_region']} {r['mean_error_cm']:.2f} cm ({r['success_at_1cm']:.0%}"
+                + (f", {r['sphere_collision_rate']:.0%} into obstacles)" if "sphere_collision_rate" in r else ")")
                 for r in self.eval_rows[-len(self.suite.regions):]
             )
         )

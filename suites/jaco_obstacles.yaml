@@ -3,10 +3,9 @@
 # vectors d_1..d_6 (new first-layer weights zero, so it starts as the reaching policy) and trained on the
 # same curriculum with 1-3 virtual spheres of 8 cm per robot, redrawn at every rollout at least 5 cm from
 # the start point, the goal and the arm's link spheres, uniform in the workspace.
-# Reward: the reaching suite's plus the paper's obstacle term -lambda_obs * sum_i max(0, 1 - g_i / 5 cm),
-# with lambda_obs raised from the paper's 0.1 to 1.0: at 0.1 the term was about 1 % of the reward per step
-# (our reward adds a precision kernel, so near the goal it is about 2, not 1), and 2 M steps of training
-# left the evaluation's link-sphere collision rate where the reaching policy had it (11 % of R4 rollouts).
+# Reward: the reaching suite's plus the paper's obstacle term -lambda_obs * sum_i max(0, 1 - g_i / 5 cm)
+# with the paper's lambda_obs = 0.1. A run with 1.0 lost precision fast (training success@1cm 90 % -> 50 %
+# within 1.2 M steps, R4 evaluation 89 % -> 75 %) without entering obstacles any less.
 name: jaco_obstacles
 robot: jaco
 seed: 0
@@ -51,7 +50,7 @@ ppo:
 # highest success@1cm minus the fraction of rollouts in which a link sphere entered an obstacle.
 # The exploration noise is raised back to 0.25 (the reaching policy ended near 0.14).
 training:
-  max_env_steps: 10000000
+  max_env_steps: 8000000
   checkpoint_interval: 50
   eval_interval: 100
   progress_interval: 10
@@ -71,7 +70,7 @@ obstacles:
   count_max: 3
   radius: 0.08
   clearance: 0.05
-  lambda_obs: 1.0
+  lambda_obs: 0.1
   d_max: 0.05
   observe_clip: 0.3
   friction: 1.0

@@ -7,6 +7,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from conftest import SUITES
 from jailer.env import EnvConfig, ReachingEnv, RewardConfig, observation_size, reward_terms, total_reward
 from jailer.workspaces import PartialTorus
 
@@ -181,5 +182,26 @@ def test_obstacle_env_observes_d_i_and_pays_the_obstacle_penalty(jaco):
             changed |= not np.allclose(env.scene.centers, first)
         assert changed  # new obstacles with every new rollout (10 steps each)
         assert 1 <= env.scene.active.sum(axis=1).min() and env.scene.active.sum(axis=1).max() <= 3
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("path", SUITES, ids=[p.stem for p in SUITES])
+def test_every_shipped_suite_steps(path):
+    """Each suite's robot, first region, reward and obstacles build an environment that steps."""
+    from bench.suite import load_suite
+    from jailer.robots import get_robot
+
+    suite, _ = load_suite(path)
+    robot = get_robot(suite.robot)
+    cfg = suite.env.model_copy(update={"num_robots": 2, "workers": 0})
+    env = ReachingEnv(robot, cfg, suite.reward, suite.regions[0], seed=suite.seed, obstacles=suite.obstacles,
+                      obstacle_region=suite.obstacle_region if suite.obstacles is not None else None)
+    try:
+        assert suite.regions[0].contains(env.goal).all()
+        for _ in range(10):
+            obs, reward, _, _ = env.step(torch.zeros(2, robot.num_joints))
+        assert obs["policy"].shape == (2, observation_size(robot, suite.obstacles is not None))
+        assert torch.isfinite(obs["policy"]).all() and torch.isfinite(reward).all()
     finally:
         env.close()

@@ -30,6 +30,18 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _finetune(args: argparse.Namespace) -> int:
+    suite, text = load_suite(args.suite)
+    from bench.runner import finetune_suite
+
+    checkpoint = Path(args.checkpoint)
+    if not checkpoint.is_file():
+        raise SuiteError(f"--from {checkpoint}: no such checkpoint")
+    out = Path(args.out) if args.out else Path(suite.output + "_finetune")
+    finetune_suite(suite, text, out, checkpoint, args.updates, args.trials, echo=lambda line: print(line, flush=True))
+    return 0
+
+
 def _eval(args: argparse.Namespace) -> int:
     suite, text = load_suite(args.suite)
     from bench.evaluate import make_trials, run_trials, table2_row, table_row
@@ -191,6 +203,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
     p.add_argument("--no-tables", action="store_true", help="skip the Table II evaluation at the end (obstacle suites)")
     p.set_defaults(func=_run)
+    p = sub.add_parser("finetune", help="continue PPO from a checkpoint (lambda_eff halved, sequential goals, "
+                                        "final region) in the suite's setting; protocol error before and after")
+    p.add_argument("suite")
+    p.add_argument("--from", dest="checkpoint", required=True, help="rsl-rl checkpoint (.pt) to start from")
+    p.add_argument("--updates", type=int, default=4000, help="PPO iterations (paper: up to 4000)")
+    p.add_argument("--out", help="run folder (default: the suite's output + '_finetune')")
+    p.add_argument("--trials", type=int, help="protocol trials before and after (default: the suite's)")
+    p.set_defaults(func=_finetune)
     p = sub.add_parser("eval", help="run the paper's evaluation protocol for one controller")
     p.add_argument("suite")
     p.add_argument("--controller", required=True, help="policy, osc_v or osc_a")

@@ -16,6 +16,7 @@ whether it settled, and the completion time: the time after which the error stay
 
 from __future__ import annotations
 
+import hashlib
 import math
 import multiprocessing as mp
 from collections.abc import Callable
@@ -32,7 +33,7 @@ from jailer.controllers import make_controller
 from jailer.env import ReachingEnv
 from jailer.obstacles import ObstacleConfig, link_obstacle_vectors, place_obstacles, with_radii
 from jailer.robots import Robot, get_robot
-from jailer.sim import BulletWorld, ObstacleBodies, TorqueWorld, solve_inverse_kinematics
+from jailer.sim import BulletWorld, InterfaceConfig, ObstacleBodies, RobotInterface, TorqueWorld, solve_inverse_kinematics
 from jailer.workspaces import Region
 
 SUCCESS_RADIUS_M = 0.01
@@ -152,16 +153,22 @@ def _run_batch(task: tuple) -> dict[str, np.ndarray]:
     robot = get_robot(robot_name)
     controller = make_controller(kind, robot=robot, **params)
     world_class = TorqueWorld if controller.control_mode == "torque" else BulletWorld
+    interface_cfg = getattr(protocol, "interface", None) or InterfaceConfig()
+    # The sensor-noise stream of a batch is keyed by the protocol seed and the batch's start angles.
+    digest = int.from_bytes(hashlib.sha256(np.ascontiguousarray(start_q).tobytes()).digest()[:4], "little")
+    interface = RobotInterface(interface_cfg, np.random.default_rng([protocol.seed, 2, digest]))
+    gains = {"position_gain_scale": interface_cfg.position_gain_scale}
     if scene is None:
         # All arms at the origin (they have no collision geometry): pybullet reports link positions in
         # single precision in the world frame, so a trial's numbers would otherwise depend on its batch.
-        world = world_class(robot, len(goals), dt=dt, spacing=0.0)
+        world = world_class(robot, len(goals), dt=dt, spacing=0.0, **gains)
     else:
         # Obstacles are static bodies and the arms have their collision geometry, so the arms stand
         # apart; a trial's numbers then depend (at float32 rounding) on its place in the batch.
         centers, active, cfg = scene
         world = world_class(robot, len(goals), dt=dt, spacing=OBSTACLE_SPACING_M, geometry="collision",
-                            link_spheres=True, obstacles=ObstacleBodies(centers.shape[1], cfg.radius, cfg.friction))
+                            link_spheres=True, obstacles=ObstacleBodies(centers.shape[1], cfg.radius, cfg.friction),
+                            **gains)
         world.set_obstacles(np.arange(len(goals)), centers, active)
     logger = None
     if log is not None:
@@ -185,7 +192,7 @@ def _run_batch(task: tuple) -> dict[str, np.ndarray]:
             ))
     try:
         return _simulate(world, controller, start_q, goals, protocol, dt, record_every,
-                         on_step if logger is not None else None)
+                         on_step if logger is not None else None, interface)
     finally:
         if logger is not None:
             logger.close()
@@ -243,10 +250,16 @@ class ContactEvents:
 
 
 def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: float, record_every: int,
-              on_step: Callable | None = None) -> dict:
+              on_step: Callable | None = None, interface: RobotInterface | None = None) -> dict:
+    """Run one batch of trials; the controller acts on the interface's measurements (the ideal
+    interface passes the true state through) and a velocity controller's q̇_d becomes the
+    interface's joint reference. Settling, errors and contacts use the true state."""
     n = len(goals)
     state = world.reset(np.arange(n), start_q)
-    controller.reset(state, goals)
+    interface = interface or RobotInterface(InterfaceConfig(), np.random.default_rng(0))
+    measured = interface.reset(state)
+    velocity_mode = controller.control_mode == "velocity"
+    controller.reset(measured, goals)
     steps = int(round(protocol.max_time_s / dt))
     hold = max(1, int(round(protocol.settle_hold_s / dt)))
     still = np.zeros(n, dtype=int)
@@ -256,8 +269,13 @@ def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: f
     contacts = ContactEvents(n)
     trajectory: list[np.ndarray] = []
     for t in range(1, steps + 1):
-        command = controller.command(state, goals, world)
-        state = world.step(command)
+        command = controller.command(measured, goals, world)
+        if velocity_mode:
+            limits = world.velocity_limits
+            state = world.step(command, interface.reference(np.clip(command, -limits, limits), dt))
+        else:
+            state = world.step(command)
+        measured = interface.measure(state)
         error = np.linalg.norm(goals - state.end_effector, axis=-1)
         active = settled_step < 0
         contact = world.contact

@@ -430,3 +430,58 @@ def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, ec
         return run.train(resume=resume)
     finally:
         run.close()
+
+
+def finetune_suite(
+    suite: Suite,
+    suite_text: str,
+    out: Path,
+    checkpoint: Path,
+    updates: int,
+    trials: int | None = None,
+    echo=print,
+) -> dict:
+    """Fine-tuning as the paper did on the real Baxter (Sec. III-D): PPO continues from
+    ``checkpoint`` with sequential goals in the final region only, λ_eff halved, for ``updates``
+    iterations, in the suite's environment (its ``env.interface`` is the mismatched setting).
+    The protocol (the suite's, with its ``protocol.interface``) is run on the policy before and
+    after; ``finetune.json`` holds both rows and the settings."""
+    from bench.evaluate import make_trials, run_trials, table_row
+    from bench.tables import controller_params
+
+    steps = updates * suite.env.num_robots * suite.ppo.num_steps_per_env
+    tuned = suite.model_copy(update={
+        "reward": suite.reward.model_copy(update={"lambda_eff": suite.reward.lambda_eff / 2}),
+        "curriculum": suite.curriculum.model_copy(update={"regions": (suite.regions[-1],)}),
+        "training": suite.training.model_copy(update={
+            "max_env_steps": steps, "init_from": str(checkpoint), "stop_when_final_region_passes": False,
+            "eval_interval": max(1, updates // 4), "checkpoint_interval": max(1, min(suite.training.checkpoint_interval,
+                                                                                    updates))}),
+        "obstacles": suite.obstacles,
+    })
+    out.mkdir(parents=True, exist_ok=True)
+    run = Run(tuned, suite_text, out, echo, tables=False)
+    try:
+        run.runner.export_policy_to_jit(str(out), "policy_before.pt")
+        summary = run.train()
+    finally:
+        run.close()
+    robot = get_robot(suite.robot)
+    n = trials or suite.protocol.trials
+    shared = make_trials(robot, suite.regions[-1], n, suite.protocol.seed)
+    rows = {}
+    for name in ("before", "after"):
+        policy = out / ("policy_before.pt" if name == "before" else "policy.pt")
+        frame = run_trials(robot, "policy", controller_params(tuned, "policy", policy), shared, suite.protocol,
+                           suite.env.dt)
+        frame.to_csv(out / f"finetune_{name}.csv", index=False)
+        rows[name] = {**table_row(frame), "std_error_cm": float(frame["final_error_cm"].std(ddof=1))}
+        echo(f"{name} fine-tuning: average error {rows[name]['avg_error_cm']:.2f} ± {rows[name]['std_error_cm']:.2f} "
+             f"cm, success@1cm {rows[name]['success_at_1cm']:.1%} ({n} protocol trials)")
+    result = {"suite": suite.name, "suite_hash": suite_hash(suite_text), "from": str(checkpoint), "updates": updates,
+              "env_steps": summary["env_steps"], "wall_time_s": summary["wall_time_s"],
+              "lambda_eff": tuned.reward.lambda_eff, "interface": suite.env.interface.model_dump(),
+              "protocol_interface": None if suite.protocol.interface is None else suite.protocol.interface.model_dump(),
+              **rows}
+    (out / "finetune.json").write_text(json.dumps(result, indent=2))
+    return result

@@ -19,6 +19,7 @@ from jailer.controllers import OSCGains
 from jailer.env import EnvConfig, RewardConfig
 from jailer.obstacles import ObstacleConfig, ObstaclePlacementError, place_obstacles
 from jailer.robots import ROBOTS
+from jailer.sim import InterfaceConfig
 from jailer.workspaces import Region, check_nested
 
 
@@ -112,6 +113,8 @@ class ProtocolConfig(_Frozen):
     workers: int = Field(2, ge=0, description="processes running batches; 0 or 1: in this process")
     obstacle_trials: int = Field(350, ge=0, description="Table II: trials per obstacle count (suites with obstacles)")
     obstacle_counts: tuple[int, ...] = Field((1, 2, 3), min_length=1)
+    interface: InterfaceConfig | None = Field(None, description="robot interface of the trials (reference mode, "
+                                                                "filter, gains, noise, latency); default: ideal")
 
 
 class Baselines(_Frozen):

@@ -9,11 +9,13 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from tensordict import TensorDict
 
 from bench.cli import main
 from bench.runner import Run
 from bench.suite import load_suite
 from conftest import ROOT
+from jailer.policy import LayerwiseMLPModel
 
 SMOKE = ROOT / "suites" / "smoke.yaml"
 
@@ -167,3 +169,29 @@ def test_obstacle_run_writes_table2(obstacle_run):
     trials = pd.read_csv(obstacle_run / "eval" / "table2-policy_obstacles-1.csv")
     assert {"collided", "contact_steps", "final_error_cm"} <= set(trials.columns) and len(trials) == 4
     assert (obstacle_run / "table2.md").read_text().startswith("# Table II")
+
+
+def test_finetune_continues_from_a_checkpoint_in_the_deployment_setting(tmp_path):
+    text = SMOKE.read_text().replace(
+        "env: {num_robots: 8, workers: 0, dt: 0.01, substeps: 1, rollout_s: 0.5, reset_distance: 0.8}",
+        "env: {num_robots: 8, workers: 0, dt: 0.01, substeps: 1, rollout_s: 0.5, reset_distance: 0.8,\n"
+        "      interface: {reference: measured, position_gain_scale: 0.5, filter_beta: 0.5, latency_steps: 1}}",
+    ) + "protocol: {trials: 3, max_time_s: 1.0, batch: 3, workers: 0, interface: {reference: measured}}\n"
+    suite_file = tmp_path / "deploy.yaml"
+    suite_file.write_text(text)
+    out = tmp_path / "ft"
+    best = ROOT / "results" / "policies" / "jaco_reach" / "best.pt"
+    assert main(["finetune", str(suite_file), "--from", str(best), "--updates", "2", "--out", str(out)]) == 0
+    result = json.loads((out / "finetune.json").read_text())
+    assert result["updates"] == 2 and result["env_steps"] == 2 * 8 * 16
+    assert result["lambda_eff"] == pytest.approx(0.0005 / 2)
+    assert set(result) >= {"before", "after"} and result["before"]["trials"] == 3
+    before = torch.jit.load(str(out / "policy_before.pt"))
+    start = torch.load(best, weights_only=False)["actor_state_dict"]
+    obs = torch.randn(5, 18)
+    # "before" is the checkpoint itself: its actor, rebuilt, acts like the export.
+    actor = LayerwiseMLPModel(TensorDict({"policy": obs}, batch_size=[5]), {"actor": ["policy"]}, "actor", 6,
+                              distribution_cfg={"class_name": "GaussianDistribution", "init_std": 0.5})
+    actor.load_state_dict(start)
+    actor.eval()
+    torch.testing.assert_close(before(obs), actor(TensorDict({"policy": obs}, batch_size=[5])))

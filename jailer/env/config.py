@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from jailer.sim.interface import InterfaceConfig
+
 
 class _Frozen(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -39,3 +41,5 @@ class EnvConfig(_Frozen):
     substeps: int = Field(1, ge=1)
     rollout_s: float = Field(8.0, gt=0)
     reset_distance: float = Field(0.8, gt=0)
+    interface: InterfaceConfig = Field(InterfaceConfig(), description="reference mode, filter, gains, noise and "
+                                                                      "latency between policy and arm")

@@ -18,7 +18,7 @@ from jailer.obstacles import (
     with_radii,
 )
 from jailer.robots import Robot
-from jailer.sim import SimState, make_world
+from jailer.sim import RobotInterface, SimState, make_world
 from jailer.workspaces import Region
 
 
@@ -129,8 +129,12 @@ class ReachingEnv(VecEnv):
         self.home = np.asarray(robot.home, dtype=float)
         self.rng = np.random.default_rng(seed)
         self.world = make_world(robot, cfg.num_robots, cfg.workers, dt=cfg.dt, substeps=cfg.substeps,
-                                link_spheres=obstacles is not None)
+                                link_spheres=obstacles is not None,
+                                position_gain_scale=cfg.interface.position_gain_scale)
         self.state: SimState = self.world.read()
+        # Sensor noise has its own stream, so an ideal interface leaves the goal draws unchanged.
+        self.interface = RobotInterface(cfg.interface, np.random.default_rng([seed, 1]))
+        self.measured: SimState = self.interface.reset(self.state)
         self.goal = self.region.sample(self.rng, self.num_envs)
         self.initial_error = np.linalg.norm(self.goal - self.state.end_effector, axis=-1)
         self.sphere_radii = np.array([s.radius for s in robot.link_spheres])
@@ -168,7 +172,9 @@ class ReachingEnv(VecEnv):
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         action = actions.detach().cpu().numpy().astype(np.float64)
         q_dot_desired = action * self.velocity_limits
-        state = self.world.step(q_dot_desired)
+        q_reference = self.interface.reference(np.clip(q_dot_desired, -self.velocity_limits, self.velocity_limits),
+                                               self.env_cfg.dt)
+        state = self.world.step(q_dot_desired, q_reference)
         q_ddot = (state.q_dot - self.q_dot_prev) / self.env_cfg.dt
         delta_x = self.goal - state.end_effector
         terms = reward_terms(self.reward_cfg, delta_x, state.q_dot, q_ddot, action)
@@ -204,6 +210,7 @@ class ReachingEnv(VecEnv):
             if far.any():
                 ids = np.flatnonzero(far)
                 state = self.world.reset(ids, np.tile(self.home, (len(ids), 1)))
+                self.interface.reset(state, ids)
             self.goal[done] = self.region.sample(self.rng, int(done.sum()))
             self.initial_error[done] = np.linalg.norm(self.goal[done] - state.end_effector[done], axis=-1)
             self.episode_length_buf[torch.as_tensor(done)] = 0
@@ -212,6 +219,7 @@ class ReachingEnv(VecEnv):
                 self._place_obstacles(np.flatnonzero(done))
 
         self.state = state
+        self.measured = self.interface.measure(state)
         self.q_dot_prev = state.q_dot.copy()
         self.last_terms = terms
         self.last_action = action
@@ -236,6 +244,7 @@ class ReachingEnv(VecEnv):
         if seed is not None:
             self.rng = np.random.default_rng(seed)
         self.state = self.world.reset(np.arange(self.num_envs), np.tile(self.home, (self.num_envs, 1)))
+        self.measured = self.interface.reset(self.state)
         self.q_dot_prev = self.state.q_dot.copy()
         self.goal = self.region.sample(self.rng, self.num_envs)
         self.initial_error = np.linalg.norm(self.goal - self.state.end_effector, axis=-1)
@@ -278,4 +287,4 @@ class ReachingEnv(VecEnv):
         scene.update(self.state, self.sphere_radii)
 
     def _observe(self) -> np.ndarray:
-        return observe(self.robot, self.goal, self.state, None if self.scene is None else self.scene.observed())
+        return observe(self.robot, self.goal, self.measured, None if self.scene is None else self.scene.observed())

@@ -15,9 +15,10 @@ from __future__ import annotations
 from jailer.sim.world import (
     BulletWorld, ContactSample, ObstacleBodies, SimState, TorqueWorld, derived_urdf, solve_inverse_kinematics,
 )
+from jailer.sim.interface import InterfaceConfig, RobotInterface
 from jailer.sim.parallel import ParallelWorld, make_world
 
 __all__ = [
-    "BulletWorld", "ContactSample", "ObstacleBodies", "ParallelWorld", "SimState", "TorqueWorld", "derived_urdf", "make_world",
+    "BulletWorld", "ContactSample", "InterfaceConfig", "ObstacleBodies", "ParallelWorld", "RobotInterface", "SimState", "TorqueWorld", "derived_urdf", "make_world",
     "solve_inverse_kinematics",
 ]

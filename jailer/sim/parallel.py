@@ -27,7 +27,7 @@ def _serve(conn: Connection, robot: Robot, num_robots: int, kwargs: dict) -> Non
                 pass
             command, *args = conn.recv()
             if command == "step":
-                conn.send(("ok", world.step(args[0])))
+                conn.send(("ok", world.step(args[0], args[1])))
             elif command == "reset":
                 conn.send(("ok", world.reset(args[0], args[1])))
             elif command == "read":
@@ -87,11 +87,14 @@ class ParallelWorld:
             link_spheres=None if local.link_spheres is None else np.concatenate([p.link_spheres for p in parts]),
         )
 
-    def step(self, q_dot_desired: np.ndarray) -> SimState:
+    def step(self, q_dot_desired: np.ndarray, q_reference: np.ndarray | None = None) -> SimState:
+        def part(a: int, b: int) -> np.ndarray | None:
+            return None if q_reference is None else q_reference[a:b]
+
         for conn, (a, b) in zip(self._conns, self.blocks[1:]):
-            conn.send(("step", q_dot_desired[a:b]))
+            conn.send(("step", q_dot_desired[a:b], part(a, b)))
         a, b = self.blocks[0]
-        return self._gather(self._local.step(q_dot_desired[a:b]))
+        return self._gather(self._local.step(q_dot_desired[a:b], part(a, b)))
 
     def reset(self, ids: np.ndarray, q: np.ndarray) -> SimState:
         ids = np.asarray(ids, dtype=int)

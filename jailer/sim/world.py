@@ -159,6 +159,7 @@ class BulletWorld:
         spacing: float = 2.0,
         link_spheres: bool = False,
         obstacles: ObstacleBodies | None = None,
+        position_gain_scale: float = 1.0,
     ) -> None:
         self.robot = robot
         self.num_robots = num_robots
@@ -198,7 +199,7 @@ class BulletWorld:
         self.upper = np.array(robot.joint_upper)
         self.velocity_limits = np.array(robot.velocity_limits)
         n = robot.num_joints
-        self._kp = [robot.position_gain] * n
+        self._kp = [robot.position_gain * position_gain_scale] * n
         self._kd = [robot.velocity_gain] * n
         self._efforts = list(robot.efforts)
         self.obstacle_spec = obstacles
@@ -280,10 +281,14 @@ class BulletWorld:
             self.q_desired[i] = q[k]
         return self.read()
 
-    def step(self, q_dot_desired: np.ndarray) -> SimState:
-        """Apply one control period of the joint PD law (eq. 1) and return the new state."""
+    def step(self, q_dot_desired: np.ndarray, q_reference: np.ndarray | None = None) -> SimState:
+        """Apply one control period of the joint PD law (eq. 1) and return the new state.
+
+        The position target is q_d = ∫ q̇_d dt, or ``q_reference`` when given (the deployment
+        reference of :mod:`jailer.sim.interface`); either is kept inside the joint limits."""
         q_dot_desired = np.clip(q_dot_desired, -self.velocity_limits, self.velocity_limits)
-        self.q_desired = np.clip(self.q_desired + q_dot_desired * self.dt, self.lower, self.upper)
+        target = self.q_desired + q_dot_desired * self.dt if q_reference is None else q_reference
+        self.q_desired = np.clip(target, self.lower, self.upper)
         for i, body in enumerate(self.bodies):
             self.client.setJointMotorControlArray(
                 body,

@@ -29,7 +29,6 @@ os.environ.setdefault("GIT_PYTHON_REFRESH", "quiet")
 import numpy as np
 import pandas as pd
 import torch
-
 from rsl_rl.runners import OnPolicyRunner
 
 from bench.evaluate import rollout_outcomes, summarize

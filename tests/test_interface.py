@@ -59,7 +59,7 @@ def test_world_tracks_a_given_reference_with_the_scaled_gain(jaco):
         target = np.asarray(jaco.home)[None] + 0.1
         for world in (stiff, soft):
             for _ in range(5):
-                state = world.step(np.zeros((1, 6)), target)
+                world.step(np.zeros((1, 6)), target)
             np.testing.assert_allclose(world.q_desired, target)
         # The lower proportional gain closes less of the gap in the same time.
         lag = {k: np.abs(w.read().q - target).sum() for k, w in (("stiff", stiff), ("soft", soft))}

@@ -9,12 +9,12 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from conftest import ROOT
 from tensordict import TensorDict
 
 from bench.cli import main
 from bench.runner import Run
 from bench.suite import load_suite
-from conftest import ROOT
 from jailer.policy import LayerwiseMLPModel
 
 SMOKE = ROOT / "suites" / "smoke.yaml"

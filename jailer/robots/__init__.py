@@ -9,12 +9,14 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from jailer.robots.base import LinkSphere, Robot, package_share_dir
+from jailer.robots.baxter import baxter_right_arm
 from jailer.robots.gen3 import kinova_gen3
 from jailer.robots.jaco import jaco_j2s6s200
 
 ROBOTS: dict[str, Callable[[], Robot]] = {
     "jaco": jaco_j2s6s200,
     "gen3": kinova_gen3,
+    "baxter": baxter_right_arm,
 }
 
 

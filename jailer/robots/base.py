@@ -27,7 +27,9 @@ class Robot:
     Joint tuples are ordered like ``joints``. Continuous joints have infinite limits here: the
     simulator removes the URDF's ±2π bounds so that joint angles never wind into a stop.
     ``urdf_package`` names a cmeel distribution (``urdf_path`` is then relative to its share folder)
-    or is :data:`BUNDLED` (relative to ``jailer/robots/urdf``).
+    or is :data:`BUNDLED` (relative to ``jailer/robots/urdf``). ``held_joints`` are other movable
+    joints of the URDF (joint name, angle) that the simulator keeps rigidly at those angles, such as
+    the second arm of a two-armed robot; they are not part of the state or the action.
     """
 
     name: str
@@ -44,9 +46,13 @@ class Robot:
     position_gain: float
     velocity_gain: float
     link_spheres: tuple[LinkSphere, ...]
+    held_joints: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         n = len(self.joints)
+        held = [name for name, _ in self.held_joints]
+        if len(set(held)) != len(held) or set(held) & set(self.joints):
+            raise ValueError(f"robot {self.name}: held_joints must be distinct and not controlled joints")
         for field in ("continuous", "joint_lower", "joint_upper", "velocity_limits", "efforts", "home"):
             if len(getattr(self, field)) != n:
                 raise ValueError(f"robot {self.name}: {field} has {len(getattr(self, field))} values, expected {n}")

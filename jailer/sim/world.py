@@ -9,6 +9,7 @@ import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import pybullet
@@ -136,6 +137,11 @@ class ObstacleBodies:
     friction: float = 1.0
 
 
+HOLD_FORCE = 1e4
+"""Force limit (N·m, or N for a prismatic joint) of the motors that keep a robot's held joints at
+their angles: far above any gravity load, so a held joint is rigid rather than a model of a drive."""
+
+
 PARKING_DEPTH = 5.0
 """Unused obstacle slots wait this far (m) below their robot's base, out of reach."""
 
@@ -147,6 +153,8 @@ class BulletWorld:
     robot's link spheres in :meth:`read`. ``obstacles``: create that many static sphere bodies per
     robot (placed by :meth:`set_obstacles`) and record robot-obstacle contact at every physics
     substep (:attr:`contact`); it needs collision geometry and robots far enough apart.
+    The robot's ``held_joints`` are put at their angles on every reset and kept there by a stiff
+    position motor (limit :data:`HOLD_FORCE`) that persists across steps.
     """
 
     def __init__(
@@ -189,6 +197,14 @@ class BulletWorld:
             for j in range(self.client.getNumJoints(self.bodies[0]))
         }
         self.joint_indices = [names[j] for j in robot.joints]
+        self.held_indices = [names[j] for j, _ in robot.held_joints]
+        self.held_angles = [float(a) for _, a in robot.held_joints]
+        self._movable = [
+            j for j in range(self.client.getNumJoints(self.bodies[0]))
+            if self.client.getJointInfo(self.bodies[0], j)[2] != pybullet.JOINT_FIXED
+        ]
+        self._columns = [self._movable.index(j) for j in self.joint_indices]
+        self._controls_all = self._movable == self.joint_indices
         self.end_effector_index = link_names[robot.end_effector_link]
         self.track_link_spheres = link_spheres
         self.sphere_links = [link_names[s.link] for s in robot.link_spheres]
@@ -277,8 +293,27 @@ class BulletWorld:
             body = self.bodies[i]
             for j, angle in zip(self.joint_indices, q[k]):
                 self.client.resetJointState(body, j, float(angle), 0.0)
+            self._hold(body)
             self.q_desired[i] = q[k]
         return self.read()
+
+    def _hold(self, body: int) -> None:
+        """Put the held joints of ``body`` at rest at their angles and (re)set their motors."""
+        if not self.held_indices:
+            return
+        for j, angle in zip(self.held_indices, self.held_angles):
+            self.client.resetJointState(body, j, angle, 0.0)
+        h = len(self.held_indices)
+        self.client.setJointMotorControlArray(
+            body,
+            self.held_indices,
+            pybullet.POSITION_CONTROL,
+            targetPositions=self.held_angles,
+            targetVelocities=[0.0] * h,
+            positionGains=[1.0] * h,
+            velocityGains=[1.0] * h,
+            forces=[HOLD_FORCE] * h,
+        )
 
     def step(self, q_dot_desired: np.ndarray) -> SimState:
         """Apply one control period of the joint PD law (eq. 1) and return the new state."""
@@ -326,13 +361,30 @@ class BulletWorld:
         spheres = positions[:, 1:] + rotate(orientations[:, 1:], np.broadcast_to(self.sphere_offsets, positions[:, 1:].shape))
         return SimState(q=q, q_dot=q_dot, end_effector=positions[:, 0], link_spheres=spheres)
 
+    def _all_joint_values(
+        self, i: int, values: np.ndarray, others: Literal["current", "zero"] = "current"
+    ) -> list[float]:
+        """One value per movable joint of robot ``i``, as pybullet's Jacobian and dynamics calls take
+        them: ``values`` (n,) for the controlled joints, and for the others (the held joints) their
+        current angle (``others="current"``) or zero (``others="zero"``, for rates)."""
+        if self._controls_all:
+            return list(map(float, values))
+        if others == "current":
+            full = np.array([s[0] for s in self.client.getJointStates(self.bodies[i], self._movable)])
+        else:
+            full = np.zeros(len(self._movable))
+        full[self._columns] = values
+        return full.tolist()
+
     def end_effector_jacobian(self, i: int, q: np.ndarray) -> np.ndarray:
-        """Position Jacobian (3, n) of robot ``i``'s end-effector point at angles ``q``."""
-        zeros = [0.0] * len(q)
+        """Position Jacobian (3, n) of robot ``i``'s end-effector point at angles ``q`` (the held
+        joints where they are), columns of the controlled joints."""
+        zeros = [0.0] * len(self._movable)
+        q_all = self._all_joint_values(i, q)
         linear, _ = self.client.calculateJacobian(
-            self.bodies[i], self.end_effector_index, [0.0, 0.0, 0.0], list(map(float, q)), zeros, zeros
+            self.bodies[i], self.end_effector_index, [0.0, 0.0, 0.0], q_all, zeros, zeros
         )
-        return np.asarray(linear)
+        return np.asarray(linear)[:, self._columns]
 
     def close(self) -> None:
         if self.client is not None:
@@ -372,10 +424,14 @@ class TorqueWorld(BulletWorld):
         return self.read()
 
     def inverse_dynamics(self, q: np.ndarray, q_dot: np.ndarray, q_ddot: np.ndarray) -> np.ndarray:
-        """τ = M(q) q̈ + C(q, q̇) q̇ + g(q), (N, n); with q̈ = 0 this is C q̇ + g."""
+        """τ = M(q) q̈ + C(q, q̇) q̇ + g(q), (N, n); with q̈ = 0 this is C q̇ + g. Held joints enter
+        at their current angles and at rest."""
         return np.stack(
             [
-                np.asarray(self.client.calculateInverseDynamics(b, q[i].tolist(), q_dot[i].tolist(), q_ddot[i].tolist()))
+                np.asarray(self.client.calculateInverseDynamics(
+                    b, self._all_joint_values(i, q[i]), self._all_joint_values(i, q_dot[i], "zero"),
+                    self._all_joint_values(i, q_ddot[i], "zero"),
+                ))[self._columns]
                 for i, b in enumerate(self.bodies)
             ]
         )

@@ -44,7 +44,7 @@ BROKEN = {
         _broken(lambda d: d["workspace"].update(shape="sphere")),
         "field 'workspace': Input tag 'sphere' found using 'shape' does not match any of the expected tags",
     ),
-    "unknown-robot": (_broken(lambda d: d.update(robot="ur5")), "robot 'ur5' is not registered; allowed: ['jaco']"),
+    "unknown-robot": (_broken(lambda d: d.update(robot="ur5")), "robot 'ur5' is not registered; allowed: ['baxter', 'gen3', 'jaco']"),
     "yaml-syntax": ("name: smoke\nrobot: [jaco\n", "not valid YAML at line"),
 }
 

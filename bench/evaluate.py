@@ -65,7 +65,7 @@ def rollout_errors(
 
 
 def summarize(errors: np.ndarray, touched: np.ndarray | None = None) -> dict[str, float]:
-    """Mean and median error (cm) and success@1cm of a batch of rollouts (and, given ``touched``,
+    """Mean ± std and median error (cm) and success@1cm of a batch of rollouts (and, given ``touched``,
     the fraction of rollouts in which a link sphere entered an obstacle)."""
     extra = {} if touched is None else {"sphere_collision_rate": float(np.mean(touched)) if len(touched) else 0.0}
     if len(errors) == 0:
@@ -74,6 +74,7 @@ def summarize(errors: np.ndarray, touched: np.ndarray | None = None) -> dict[str
     return {
         "rollouts": int(len(errors)),
         "mean_error_cm": float(100 * errors.mean()),
+        "std_error_cm": float(100 * errors.std(ddof=1)) if len(errors) > 1 else float("nan"),
         "median_error_cm": float(100 * np.median(errors)),
         "success_at_1cm": float(np.mean(errors < SUCCESS_RADIUS_M)),
         **extra,

@@ -195,21 +195,18 @@ def _frame(log: StepLog) -> pd.DataFrame:
         flat = getattr(log, name).reshape(-1, 3)
         for j, axis in enumerate("xyz"):
             columns[f"{name}_{axis}"] = flat[:, j]
-    if log.obstacles is not None:
-        flat = log.obstacles.reshape(steps * n_rob, -1, 4)
+    per_slot = (
+        ("obstacle", log.obstacles, ("x", "y", "z", "radius")),
+        ("link_obstacle_vector", log.link_obstacle_vectors, tuple("xyz")),
+        ("link_sphere", log.link_spheres, ("x", "y", "z", "radius")),
+    )
+    for prefix, values, parts in per_slot:
+        if values is None:
+            continue
+        flat = values.reshape(steps * n_rob, -1, len(parts))
         for k in range(flat.shape[1]):
-            for j, part in enumerate(("x", "y", "z", "radius")):
-                columns[f"obstacle_{k}_{part}"] = flat[:, k, j]
-    if log.link_obstacle_vectors is not None:
-        flat = log.link_obstacle_vectors.reshape(steps * n_rob, -1, 3)
-        for k in range(flat.shape[1]):
-            for j, axis in enumerate("xyz"):
-                columns[f"link_obstacle_vector_{k}_{axis}"] = flat[:, k, j]
-    if log.link_spheres is not None:
-        flat = log.link_spheres.reshape(steps * n_rob, -1, 4)
-        for k in range(flat.shape[1]):
-            for j, part in enumerate(("x", "y", "z", "radius")):
-                columns[f"link_sphere_{k}_{part}"] = flat[:, k, j]
+            for j, part in enumerate(parts):
+                columns[f"{prefix}_{k}_{part}"] = flat[:, k, j]
     if log.contact_points is not None:
         flat = log.contact_points.reshape(-1, 3)
         for j, axis in enumerate("xyz"):

@@ -47,10 +47,10 @@ ppo:
   init_std: 0.5
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
-# 20 M robot-steps: the box holds a tenth of the volume of the Jaco's R4 (0.036 against 0.40 m^3)
+# 12 M robot-steps (about 45 min here): the box holds a tenth of the volume of the Jaco's R4 (0.036 against 0.40 m^3)
 # for one more joint; training stops as soon as the full box passes the 1 cm threshold.
 training:
-  max_env_steps: 20000000
+  max_env_steps: 12000000
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10

@@ -47,7 +47,7 @@ ppo:
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
 training:
-  max_env_steps: 30000000
+  max_env_steps: 12000000
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10

@@ -13,6 +13,13 @@ from bench.suite import SuiteError, load_suite
 EXIT_BAD_INPUT = 2
 
 
+def _position_only(suite, source: str, what: str) -> None:
+    """The Table I protocol (and so ``eval``, ``finetune`` and ``sweep``) scores position goals."""
+    if suite.pose is not None:
+        raise SuiteError(f"{source}: {what} needs a position suite; the Table I protocol does not score orientations, "
+                         "so a pose suite's figures are its run's final evaluation (summary.json)")
+
+
 def _validate(args: argparse.Namespace) -> int:
     suite, _ = load_suite(args.suite)
     print(f"{args.suite}: valid suite '{suite.name}' (robot {suite.robot}, {len(suite.regions)} curriculum regions)")
@@ -32,6 +39,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _finetune(args: argparse.Namespace) -> int:
     suite, text = load_suite(args.suite)
+    _position_only(suite, args.suite, "bench finetune")
     from bench.runner import finetune_suite
 
     checkpoint = Path(args.checkpoint)
@@ -44,6 +52,7 @@ def _finetune(args: argparse.Namespace) -> int:
 
 def _eval(args: argparse.Namespace) -> int:
     suite, text = load_suite(args.suite)
+    _position_only(suite, args.suite, "bench eval")
     from bench.evaluate import make_trials, run_trials, table2_row, table_row
     from bench.tables import controller_params, obstacle_trials
     from jailer.controllers import CONTROLLERS
@@ -156,7 +165,7 @@ def _sweep(args: argparse.Namespace) -> int:
     from bench.sweep import run_sweep
 
     for path in args.suites:
-        load_suite(path)
+        _position_only(load_suite(path)[0], path, "bench sweep")
     sweep = run_sweep(Path(args.out), args.suites, args.seeds, address=args.address, trials=args.trials,
                       echo=lambda line: print(line, flush=True))
     counts = sweep.counts()

@@ -81,6 +81,23 @@ def summarize(errors: np.ndarray, touched: np.ndarray | None = None) -> dict[str
     }
 
 
+def pose_summary(position_errors: np.ndarray, orientation_errors_deg: np.ndarray) -> dict[str, float]:
+    """The position (cm) and orientation (degrees) errors of pose rollouts: mean, std and median, and
+    success@1cm of the position alone."""
+    if len(position_errors) == 0:
+        return {}
+    cm = 100 * position_errors
+    return {
+        "position_mean_error_cm": float(cm.mean()),
+        "position_std_error_cm": float(cm.std(ddof=1)) if len(cm) > 1 else float("nan"),
+        "position_median_error_cm": float(np.median(cm)),
+        "position_success_at_1cm": float(np.mean(position_errors < SUCCESS_RADIUS_M)),
+        "orientation_mean_error_deg": float(orientation_errors_deg.mean()),
+        "orientation_std_error_deg": float(orientation_errors_deg.std(ddof=1)) if len(cm) > 1 else float("nan"),
+        "orientation_median_error_deg": float(np.median(orientation_errors_deg)),
+    }
+
+
 # --- the paper's evaluation protocol (Table I) ---------------------------------------------------
 
 

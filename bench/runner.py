@@ -31,7 +31,7 @@ import pandas as pd
 import torch
 from rsl_rl.runners import OnPolicyRunner
 
-from bench.evaluate import rollout_outcomes, summarize
+from bench.evaluate import pose_summary, rollout_outcomes, summarize
 from bench.logging import RolloutLogger, StepRecord
 from bench.suite import Suite, SuiteError, suite_hash
 from jailer.env import ReachingEnv, Transition, observation_size
@@ -114,13 +114,13 @@ class Run:
         torch.set_num_threads(suite.training.torch_threads)
         placement = suite.obstacle_region if suite.obstacles is not None else None
         self.env = ReachingEnv(self.robot, suite.env, suite.reward, suite.regions[0], seed=suite.seed,
-                               obstacles=suite.obstacles, obstacle_region=placement)
+                               obstacles=suite.obstacles, obstacle_region=placement, pose=suite.pose)
         ev = suite.evaluation
         eval_cfg = suite.env.model_copy(
             update={"num_robots": ev.num_robots, "rollout_s": ev.rollout_s, "workers": min(suite.env.workers, ev.num_robots)}
         )
         self.eval_env = ReachingEnv(self.robot, eval_cfg, suite.reward, suite.regions[-1], seed=ev.seed,
-                                    obstacles=suite.obstacles, obstacle_region=placement)
+                                    obstacles=suite.obstacles, obstacle_region=placement, pose=suite.pose)
         self.runner = OnPolicyRunner(self.env, ppo_train_cfg(suite), log_dir=None, device="cpu")
         if suite.training.init_from is not None:
             self._transfer(Path(suite.training.init_from))
@@ -131,26 +131,35 @@ class Run:
         self._log_region = 0
 
     def _transfer(self, path: Path) -> None:
-        """Start from a trained policy's actor and critic (not its optimiser or iteration); with
-        obstacles, widen their first layers for the d_i inputs (:func:`jailer.policy.widen_inputs`)."""
+        """Start from a trained policy's actor and critic (not its optimiser or iteration). A
+        reaching policy's first layer is widened (:func:`jailer.policy.widen_inputs`) for the d_i
+        inputs of an obstacle suite, or for the δp_k inputs of a pose suite; these start with the
+        normaliser spread of the clipped d_i (clip/3), or of the policy's own δx entries."""
         if not path.is_file():
             raise SuiteError(f"training.init_from: no checkpoint at {path}")
         loaded = torch.load(path, weights_only=False, map_location="cpu")
-        wanted = observation_size(self.robot, self.suite.obstacles is not None)
+        obstacles, pose = self.suite.obstacles is not None, self.suite.pose is not None
+        wanted = observation_size(self.robot, obstacles, pose)
+        widened = False
         for key in ("actor_state_dict", "critic_state_dict"):
             state = loaded[key]
             have = state["mlp.0.weight"].shape[1]
             if have != wanted:
-                if self.suite.obstacles is None or have != observation_size(self.robot):
+                if not (obstacles or pose) or have != observation_size(self.robot):
                     raise SuiteError(f"training.init_from: {path} takes {have} inputs, this suite's policy {wanted}")
-                state = widen_inputs(state, wanted - have, self.suite.obstacles.observe_clip / 3)
+                if obstacles:
+                    extra_std = self.suite.obstacles.observe_clip / 3
+                else:
+                    extra_std = float(state["obs_normalizer._std"][0, :3].mean()) if "obs_normalizer._std" in state else 1.0
+                state = widen_inputs(state, wanted - have, extra_std)
+                widened = True
             loaded[key] = state
         self.runner.alg.load(loaded, {"actor": True, "critic": True}, strict=True)
         if self.suite.training.transfer_std is not None:
             with torch.no_grad():
                 self.runner.alg.get_policy().distribution.std_param.fill_(self.suite.training.transfer_std)
-        self.echo(f"initialised from {path}" + (" (first layer widened for the obstacle inputs)"
-                                                 if self.suite.obstacles is not None else ""))
+        inputs = "obstacle" if obstacles else "pose"
+        self.echo(f"initialised from {path}" + (f" (first layer widened for the {inputs} inputs)" if widened else ""))
 
     # --- dataset logging ---------------------------------------------------------------------
     def _open_log(self, name: str, env: ReachingEnv, region: int) -> None:
@@ -325,7 +334,7 @@ class Run:
         policy = self.runner.get_inference_policy()
         final = None
         for k, region in enumerate(self.suite.regions):
-            stats = summarize(*self._outcomes(policy, region, ev.rollouts_per_robot, ev.seed))
+            stats = self._outcomes(policy, region, ev.rollouts_per_robot, ev.seed)
             self.eval_rows.append(
                 {"iteration": st.iteration, "env_steps": st.env_steps, "training_region": st.region + 1,
                  "eval_region": k + 1, **stats}
@@ -342,6 +351,8 @@ class Run:
             + " | ".join(
                 f"R{r['eval_region']} {r['mean_error_cm']:.2f} cm ({r['success_at_1cm']:.0%}"
                 + (f", {r['sphere_collision_rate']:.0%} into obstacles)" if "sphere_collision_rate" in r else ")")
+                + (f" {r['position_mean_error_cm']:.2f} cm {r['orientation_mean_error_deg']:.1f}°"
+                   if "orientation_mean_error_deg" in r else "")
                 for r in self.eval_rows[-len(self.suite.regions):]
             )
         )
@@ -363,9 +374,14 @@ class Run:
         write_table2(rows, self.out)
         return rows
 
-    def _outcomes(self, policy, region, rollouts: int, seed: int) -> tuple:
+    def _outcomes(self, policy, region, rollouts: int, seed: int) -> dict:
+        """:func:`bench.evaluate.summarize` of sequential evaluation rollouts, with the obstacle
+        entry rate for obstacle suites and the position and orientation errors for pose suites."""
         errors, touched = rollout_outcomes(self.eval_env, policy, region, rollouts, seed)
-        return (errors, touched) if self.suite.obstacles is not None else (errors,)
+        stats = summarize(errors, touched if self.suite.obstacles is not None else None)
+        if self.suite.pose is not None:
+            stats.update(pose_summary(*self.eval_env.drain_pose()))
+        return stats
 
     def _finish(self) -> dict:
         from bench.plots import plot_curriculum
@@ -380,7 +396,7 @@ class Run:
         policy = self.runner.get_inference_policy()
         self.echo(f"final evaluation of {'best.pt' if best.exists() else 'the last policy'} on R{len(self.suite.regions)}…")
         self._open_log("eval_final", self.eval_env, len(self.suite.regions))
-        final = summarize(*self._outcomes(policy, self.suite.regions[-1], ev.final_rollouts_per_robot, ev.seed + 1))
+        final = self._outcomes(policy, self.suite.regions[-1], ev.final_rollouts_per_robot, ev.seed + 1)
         self._close_log()
         plot_curriculum(pd.DataFrame(self.eval_rows), st.region_switches, self.suite, self.out / "curriculum.png")
         steps_per_region = {}
@@ -414,6 +430,9 @@ class Run:
             f"/{len(self.suite.regions)} regions. Final evaluation of {summary['final_evaluation']['checkpoint']} on "
             f"R{len(self.suite.regions)} ({final['rollouts']} rollouts): mean {final['mean_error_cm']:.2f} cm, "
             f"median {final['median_error_cm']:.2f} cm, success@1cm {final['success_at_1cm']:.1%}"
+            + (f"; position {final['position_mean_error_cm']:.2f} ± {final['position_std_error_cm']:.2f} cm, "
+               f"orientation {final['orientation_mean_error_deg']:.1f} ± {final['orientation_std_error_deg']:.1f}°"
+               if "orientation_mean_error_deg" in final else "")
         )
         return summary
 

@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from jailer.controllers import OSCGains
 from jailer.env import EnvConfig, RewardConfig
 from jailer.obstacles import ObstacleConfig, ObstaclePlacementError, place_obstacles
+from jailer.pose import PoseConfig
 from jailer.robots import ROBOTS
 from jailer.sim import InterfaceConfig
 from jailer.workspaces import Region, check_nested
@@ -149,6 +150,7 @@ class Suite(_Frozen):
     baselines: Baselines = Baselines()
     logging: LoggingConfig = LoggingConfig()
     obstacles: ObstacleConfig | None = None
+    pose: PoseConfig | None = Field(None, description="reach a position and an orientation (jailer.pose)")
 
     @model_validator(mode="after")
     def _consistent(self) -> "Suite":
@@ -159,6 +161,8 @@ class Suite(_Frozen):
         if self.env.workers > self.env.num_robots:
             raise ValueError("env.workers must not exceed env.num_robots")
         if self.obstacles is not None:
+            if self.pose is not None:
+                raise ValueError("pose and obstacles cannot be combined (pose suites are obstacle-free)")
             self._check_obstacle_placement()
         return self
 

@@ -39,7 +39,8 @@ class LayerwiseMLPModel(MLPModel):
 
 def widen_inputs(state_dict: dict, extra_inputs: int, extra_std: float) -> dict:
     """Transfer learning (paper, Sec. III-C): the state dict of a trained actor or critic, widened
-    by ``extra_inputs`` observation entries appended at the end (the obstacle vectors d_i).
+    by ``extra_inputs`` observation entries appended at the end (the obstacle vectors d_i, or the
+    three-point pose errors δp_k).
 
     The first layer's new weight columns are zero, so the widened network computes exactly what the
     original did whatever the new inputs are; its observation normaliser sees the new entries with

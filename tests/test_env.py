@@ -53,13 +53,13 @@ def test_reward_equals_the_formula_on_hand_computed_states():
     q_dot = np.array([[0.1] * 6, [0.0] * 6])
     q_ddot = np.array([[3.0, 4.0, 0, 0, 0, 0], [0.0] * 6])           # ‖q̈‖ = 5
     action = np.array([[1.5, -2.0, 0, 0, 0, 0], [0.5] * 6])           # excess 0.5 and 1.0
-    terms = reward_terms(cfg, delta_x, q_dot, q_ddot, action)
+    terms = reward_terms(cfg, np.linalg.norm(delta_x, axis=-1), q_dot, q_ddot, action)
     expected_0 = (
         np.exp(-20 * 0.0025) - 0.005 * 5 + np.exp(-1000 * 0.0025) - 0.2 * 0.05 - 0.01 * 0.06 - 0.1 * (0.25 + 1.0)
     )
     assert total_reward(terms)[0] == pytest.approx(expected_0, rel=1e-12)
     assert total_reward(terms)[1] == pytest.approx(2.0, rel=1e-12)
-    paper = reward_terms(RewardConfig(), delta_x, q_dot, q_ddot, action)
+    paper = reward_terms(RewardConfig(), np.linalg.norm(delta_x, axis=-1), q_dot, q_ddot, action)
     assert total_reward(paper)[0] == pytest.approx(np.exp(-20 * 0.0025) - 0.005 * 5, rel=1e-12)
 
 

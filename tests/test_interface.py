@@ -9,7 +9,8 @@ from jailer.sim import BulletWorld, InterfaceConfig, RobotInterface, SimState
 
 
 def _state(q: np.ndarray) -> SimState:
-    return SimState(q=np.asarray(q, float), q_dot=np.zeros_like(q, dtype=float), end_effector=np.zeros((len(q), 3)))
+    return SimState(q=np.asarray(q, float), q_dot=np.zeros_like(q, dtype=float), end_effector=np.zeros((len(q), 3)),
+                    end_effector_orientation=np.tile([0.0, 0.0, 0.0, 1.0], (len(q), 1)))
 
 
 def test_deployment_reference_is_the_filtered_measurement_plus_lambda_dt_q_dot():

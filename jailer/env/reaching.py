@@ -17,6 +17,7 @@ from jailer.obstacles import (
     ObstacleConfig, link_obstacle_vectors, obstacle_penalty, observed_vectors, place_obstacles, sample_counts,
     with_radii,
 )
+from jailer.pose import PoseConfig, orientation_error_deg, pose_distance, sample_goal_orientations, three_point_delta
 from jailer.robots import Robot
 from jailer.sim import RobotInterface, SimState, make_world
 from jailer.workspaces import Region
@@ -44,21 +45,30 @@ class Transition:
     link_spheres: np.ndarray | None = None
 
 
-def observation_size(robot: Robot, with_obstacles: bool = False) -> int:
+def observation_size(robot: Robot, with_obstacles: bool = False, with_pose: bool = False) -> int:
     """3 (δx) + one value per bounded joint + sin and cos per continuous joint + n (q̇), plus
-    3 per link sphere (d_i) with obstacles."""
+    9 (δp_1, δp_2, δp_3) for poses and 3 per link sphere (d_i) with obstacles."""
     base = 3 + robot.num_joints + sum(robot.continuous) + robot.num_joints
-    return base + 3 * len(robot.link_spheres) if with_obstacles else base
+    return base + 9 * with_pose + 3 * len(robot.link_spheres) * with_obstacles
 
 
-def observe(robot: Robot, goal: np.ndarray, state: SimState, link_vectors: np.ndarray | None = None) -> np.ndarray:
-    """The policy input s = [δx, q, q̇] (paper, Sec. II-A), continuous joints as sin and cos; with
-    obstacles s = [δx, q, q̇, d_1 … d_n], ``link_vectors`` (N, n, 3) as the policy sees them
-    (:func:`jailer.obstacles.observed_vectors`)."""
+def observe(
+    robot: Robot,
+    goal: np.ndarray,
+    state: SimState,
+    link_vectors: np.ndarray | None = None,
+    pose_delta: np.ndarray | None = None,
+) -> np.ndarray:
+    """The policy input s = [δx, q, q̇] (paper, Sec. II-A), continuous joints as sin and cos; for
+    poses s = [δx, q, q̇, δp_1, δp_2, δp_3] with ``pose_delta`` (N, 3, 3) of
+    :func:`jailer.pose.three_point_delta`; with obstacles s = [δx, q, q̇, d_1 … d_n],
+    ``link_vectors`` (N, n, 3) as the policy sees them (:func:`jailer.obstacles.observed_vectors`)."""
     continuous = np.asarray(robot.continuous)
     q = state.q
     parts = [goal - state.end_effector, q[:, ~continuous], np.sin(q[:, continuous]), np.cos(q[:, continuous]),
              state.q_dot]
+    if pose_delta is not None:
+        parts.append(pose_delta.reshape(len(q), 9))
     if link_vectors is not None:
         parts.append(link_vectors.reshape(len(q), -1))
     return np.concatenate(parts, axis=-1)
@@ -100,6 +110,10 @@ class ReachingEnv(VecEnv):
       termination): ‖δx‖ > max(reset_distance, ‖δx‖ at the rollout's start + 5 cm). The paper's
       wording ("if the distance … increases greater than 80 cm"); a plain ‖δx‖ > 0.8 m would reset
       every rollout whose goal starts more than 0.8 m away, which the 120° and 180° regions contain.
+    * With ``pose`` (:mod:`jailer.pose`) every goal also has an orientation; the reward's ‖δx‖ is
+      the three-point distance, the rollout error (curriculum, success@1cm) the mean point distance,
+      and :meth:`drain_pose` gives each finished rollout's position and orientation errors. The
+      reset rule keeps the position distance.
     """
 
     RESET_GROWTH_MARGIN = 0.05
@@ -114,8 +128,10 @@ class ReachingEnv(VecEnv):
         device: str = "cpu",
         obstacles: ObstacleConfig | None = None,
         obstacle_region: Region | None = None,
+        pose: PoseConfig | None = None,
     ) -> None:
         self.robot = robot
+        self.pose = pose
         self.env_cfg = cfg
         self.reward_cfg = reward
         self.region = region
@@ -135,7 +151,9 @@ class ReachingEnv(VecEnv):
         # Sensor noise has its own stream, so an ideal interface leaves the goal draws unchanged.
         self.interface = RobotInterface(cfg.interface, np.random.default_rng([seed, 1]))
         self.measured: SimState = self.interface.reset(self.state)
-        self.goal = self.region.sample(self.rng, self.num_envs)
+        self.home_end_effector = self.state.end_effector[0].copy()
+        self.home_orientation = self.state.end_effector_orientation[0].copy()
+        self.goal, self.goal_orientation = self._draw_goals(self.num_envs)
         self.initial_error = np.linalg.norm(self.goal - self.state.end_effector, axis=-1)
         self.sphere_radii = np.array([s.radius for s in robot.link_spheres])
         self.obstacle_region = obstacle_region
@@ -152,6 +170,7 @@ class ReachingEnv(VecEnv):
         self.last_action = np.zeros((self.num_envs, self.num_actions))
         self._finished_errors: list[np.ndarray] = []
         self._finished_touched: list[np.ndarray] = []
+        self._finished_pose: list[np.ndarray] = []
         self._finished_resets = 0
         self.touched = np.zeros(self.num_envs, dtype=bool)
         self.step_count = 0
@@ -177,17 +196,22 @@ class ReachingEnv(VecEnv):
         state = self.world.step(q_dot_desired, q_reference)
         q_ddot = (state.q_dot - self.q_dot_prev) / self.env_cfg.dt
         delta_x = self.goal - state.end_effector
-        terms = reward_terms(self.reward_cfg, delta_x, state.q_dot, q_ddot, action)
+        position_error = np.linalg.norm(delta_x, axis=-1)
+        if self.pose is None:
+            delta_x_norm, error = position_error, position_error
+        else:
+            delta_x_norm = pose_distance(self._pose_delta(state))
+            error = delta_x_norm / 3
+        terms = reward_terms(self.reward_cfg, delta_x_norm, state.q_dot, q_ddot, action)
         if self.scene is not None:
             self.scene.update(state, self.sphere_radii)
             psi = obstacle_penalty(self.scene.gap, self.scene.cfg.d_max)
             terms["obstacle"] = -self.scene.cfg.lambda_obs * psi.sum(axis=-1)
             self.touched |= (self.scene.gap < 0).any(axis=-1)
         reward = total_reward(terms)
-        error = np.linalg.norm(delta_x, axis=-1)
 
         self.episode_length_buf += 1
-        far = error > np.maximum(self.env_cfg.reset_distance, self.initial_error + self.RESET_GROWTH_MARGIN)
+        far = position_error > np.maximum(self.env_cfg.reset_distance, self.initial_error + self.RESET_GROWTH_MARGIN)
         time_out = (self.episode_length_buf.numpy() >= self.max_episode_length) & ~far
         done = far | time_out
         self.step_count += 1
@@ -205,13 +229,17 @@ class ReachingEnv(VecEnv):
         if done.any():
             self._finished_errors.append(error[done])
             self._finished_touched.append(self.touched[done])
+            if self.pose is not None:
+                self._finished_pose.append(np.stack([
+                    position_error[done],
+                    orientation_error_deg(self.goal_orientation[done], state.end_effector_orientation[done])], axis=-1))
             self.touched[done] = False
             self._finished_resets += int(far.sum())
             if far.any():
                 ids = np.flatnonzero(far)
                 state = self.world.reset(ids, np.tile(self.home, (len(ids), 1)))
                 self.interface.reset(state, ids)
-            self.goal[done] = self.region.sample(self.rng, int(done.sum()))
+            self.goal[done], self.goal_orientation[done] = self._draw_goals(int(done.sum()))
             self.initial_error[done] = np.linalg.norm(self.goal[done] - state.end_effector[done], axis=-1)
             self.episode_length_buf[torch.as_tensor(done)] = 0
             self.state = state
@@ -246,13 +274,14 @@ class ReachingEnv(VecEnv):
         self.state = self.world.reset(np.arange(self.num_envs), np.tile(self.home, (self.num_envs, 1)))
         self.measured = self.interface.reset(self.state)
         self.q_dot_prev = self.state.q_dot.copy()
-        self.goal = self.region.sample(self.rng, self.num_envs)
+        self.goal, self.goal_orientation = self._draw_goals(self.num_envs)
         self.initial_error = np.linalg.norm(self.goal - self.state.end_effector, axis=-1)
         if self.scene is not None:
             self._place_obstacles(np.arange(self.num_envs))
         self.episode_length_buf.zero_()
         self._finished_errors.clear()
         self._finished_touched.clear()
+        self._finished_pose.clear()
         self.touched[:] = False
         self._finished_resets = 0
 
@@ -271,8 +300,29 @@ class ReachingEnv(VecEnv):
         self._finished_touched = []
         return touched
 
+    def drain_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """For poses: per rollout ended since the last call (same order as :meth:`drain_finished`),
+        the end-effector distance (m) and the orientation error (degrees) at its end."""
+        pose = np.concatenate(self._finished_pose) if self._finished_pose else np.empty((0, 2))
+        self._finished_pose = []
+        return pose[:, 0], pose[:, 1]
+
     def close(self) -> None:
         self.world.close()
+
+    def _draw_goals(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Goal positions uniform in the current region and, for poses, their orientations
+        (:func:`jailer.pose.sample_goal_orientations`); orientations are drawn after the positions
+        from the same generator, so position-only suites see the same goals as before."""
+        positions = self.region.sample(self.rng, n)
+        if self.pose is None:
+            return positions, np.tile(self.home_orientation, (n, 1))
+        return positions, sample_goal_orientations(self.rng, positions, self.home_end_effector, self.home_orientation,
+                                                   self.pose.max_angle_deg)
+
+    def _pose_delta(self, state: SimState) -> np.ndarray:
+        return three_point_delta(self.goal, self.goal_orientation, state.end_effector, state.end_effector_orientation,
+                                 self.pose.point_offset_m)
 
     def _place_obstacles(self, ids: np.ndarray) -> None:
         """New obstacles for robots ``ids`` at the start of their rollouts (paper, Sec. III-C), clear
@@ -287,4 +337,5 @@ class ReachingEnv(VecEnv):
         scene.update(self.state, self.sphere_radii)
 
     def _observe(self) -> np.ndarray:
-        return observe(self.robot, self.goal, self.measured, None if self.scene is None else self.scene.observed())
+        return observe(self.robot, self.goal, self.measured, None if self.scene is None else self.scene.observed(),
+                       None if self.pose is None else self._pose_delta(self.measured))

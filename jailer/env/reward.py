@@ -9,23 +9,24 @@ from jailer.env.config import RewardConfig
 
 def reward_terms(
     cfg: RewardConfig,
-    delta_x: np.ndarray,
+    delta_x_norm: np.ndarray,
     q_dot: np.ndarray,
     q_ddot: np.ndarray,
     action: np.ndarray,
 ) -> dict[str, np.ndarray]:
-    """Each term of the reward (signed as it enters the sum), per robot.
+    """Each term of the reward (signed as it enters the sum), per robot, from ‖δx‖ (N,): the
+    end-effector distance, or for poses the three-point distance of :func:`jailer.pose.pose_distance`.
 
     ``action`` is the policy output in units of the joint velocity limits, so ‖a − clip(a, −1, 1)‖
     measures how far it asks beyond what the joints can do.
     """
-    err2 = np.sum(delta_x**2, axis=-1)
+    err2 = delta_x_norm**2
     excess = action - np.clip(action, -1.0, 1.0)
     return {
         "tracking": np.exp(-cfg.lambda_err * err2),
         "effort": -cfg.lambda_eff * np.linalg.norm(q_ddot, axis=-1),
         "precision": cfg.precision_weight * np.exp(-cfg.lambda_precision * err2),
-        "distance": -cfg.distance_weight * np.sqrt(err2),
+        "distance": -cfg.distance_weight * delta_x_norm,
         "velocity": -cfg.velocity_weight * np.sum(q_dot**2, axis=-1),
         "action_excess": -cfg.action_excess_weight * np.sum(excess**2, axis=-1),
     }

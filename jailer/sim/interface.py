@@ -48,6 +48,9 @@ class RobotInterface:
     """Measurements and references of N robots under one :class:`InterfaceConfig`; the noise comes
     from ``rng`` (the caller seeds it)."""
 
+    MEASURED = ("q", "q_dot", "end_effector", "end_effector_orientation")
+    """The :class:`SimState` fields a restarted robot's latency buffer takes from its new state."""
+
     def __init__(self, cfg: InterfaceConfig, rng: np.random.Generator) -> None:
         self.cfg = cfg
         self.rng = rng
@@ -63,9 +66,10 @@ class RobotInterface:
             return state
         ids = np.asarray(ids, dtype=int)
         for k, old in enumerate(self._buffer):
-            q, q_dot, ee = old.q.copy(), old.q_dot.copy(), old.end_effector.copy()
-            q[ids], q_dot[ids], ee[ids] = state.q[ids], state.q_dot[ids], state.end_effector[ids]
-            self._buffer[k] = replace(old, q=q, q_dot=q_dot, end_effector=ee)
+            fields = {name: getattr(old, name).copy() for name in self.MEASURED}
+            for name, values in fields.items():
+                values[ids] = getattr(state, name)[ids]
+            self._buffer[k] = replace(old, **fields)
         self.filtered_q[ids] = state.q[ids]
         return self.latest()
 

@@ -84,6 +84,7 @@ class ParallelWorld:
             q=np.concatenate([p.q for p in parts]),
             q_dot=np.concatenate([p.q_dot for p in parts]),
             end_effector=np.concatenate([p.end_effector for p in parts]),
+            end_effector_orientation=np.concatenate([p.end_effector_orientation for p in parts]),
             link_spheres=None if local.link_spheres is None else np.concatenate([p.link_spheres for p in parts]),
         )
 

@@ -15,17 +15,20 @@ import numpy as np
 import pybullet
 from pybullet_utils import bullet_client
 
+from jailer.pose import rotate
 from jailer.robots import Robot
 
 
 @dataclass
 class SimState:
-    """Joint angles q, velocities q̇ (N, n) and end-effector positions (N, 3) in each robot's base
-    frame; with link-sphere tracking also the centres of the robot's link spheres (N, L, 3)."""
+    """Joint angles q, velocities q̇ (N, n), end-effector positions (N, 3) in each robot's base
+    frame and orientations (N, 4, pybullet's x, y, z, w); with link-sphere tracking also the centres
+    of the robot's link spheres (N, L, 3)."""
 
     q: np.ndarray
     q_dot: np.ndarray
     end_effector: np.ndarray
+    end_effector_orientation: np.ndarray
     link_spheres: np.ndarray | None = None
 
 
@@ -40,13 +43,6 @@ class ContactSample:
     tangential: np.ndarray
     touching: np.ndarray
     point: np.ndarray
-
-
-def rotate(quaternions: np.ndarray, vectors: np.ndarray) -> np.ndarray:
-    """Rotate ``vectors`` (..., 3) by unit quaternions (..., 4) in pybullet's (x, y, z, w) order."""
-    xyz, w = quaternions[..., :3], quaternions[..., 3:]
-    t = 2.0 * np.cross(xyz, vectors)
-    return vectors + w * t + np.cross(xyz, t)
 
 
 GEOMETRY = ("none", "collision", "full")
@@ -345,13 +341,16 @@ class BulletWorld:
         q = np.empty((self.num_robots, n))
         q_dot = np.empty((self.num_robots, n))
         ee = np.empty((self.num_robots, 3))
+        ee_orientation = np.empty((self.num_robots, 4))
         if not self.track_link_spheres:
             for i, body in enumerate(self.bodies):
                 states = self.client.getJointStates(body, self.joint_indices)
                 q[i] = [s[0] for s in states]
                 q_dot[i] = [s[1] for s in states]
-                ee[i] = self.client.getLinkState(body, self.end_effector_index, computeForwardKinematics=True)[4]
-            return SimState(q=q, q_dot=q_dot, end_effector=ee - self.base_positions)
+                link = self.client.getLinkState(body, self.end_effector_index, computeForwardKinematics=True)
+                ee[i], ee_orientation[i] = link[4], link[5]
+            return SimState(q=q, q_dot=q_dot, end_effector=ee - self.base_positions,
+                            end_effector_orientation=ee_orientation)
         links = [self.end_effector_index, *self.sphere_links]
         positions = np.empty((self.num_robots, len(links), 3))
         orientations = np.empty((self.num_robots, len(links), 4))
@@ -364,7 +363,8 @@ class BulletWorld:
                 orientations[i, k] = link[5]
         positions -= self.base_positions[:, None]
         spheres = positions[:, 1:] + rotate(orientations[:, 1:], np.broadcast_to(self.sphere_offsets, positions[:, 1:].shape))
-        return SimState(q=q, q_dot=q_dot, end_effector=positions[:, 0], link_spheres=spheres)
+        return SimState(q=q, q_dot=q_dot, end_effector=positions[:, 0], end_effector_orientation=orientations[:, 0],
+                        link_spheres=spheres)
 
     def _all_joint_values(
         self, i: int, values: np.ndarray, others: Literal["current", "zero"] = "current"

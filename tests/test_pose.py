@@ -1,0 +1,160 @@
+"""The orientation variant: three-point pose distance, goal orientations, the pose environment and a
+pose run widened from the reaching policy."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from conftest import ROOT
+
+from bench.cli import main
+from jailer.env import EnvConfig, ReachingEnv, RewardConfig, observation_size
+from jailer.pose import (
+    PoseConfig, orientation_error_deg, pose_distance, quaternion_from_rotation_vector, quaternion_multiply, rotate,
+    sample_goal_orientations, three_point_delta,
+)
+from jailer.sim import BulletWorld
+from jailer.workspaces import PartialTorus
+
+REGION = PartialTorus(major_radius=0.45, minor_radius=0.15, angle_deg=90, center=(0, 0, 0.2755))
+L = 0.1
+
+
+def _random_quaternions(rng, n):
+    q = rng.normal(size=(n, 4))
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def test_three_point_distance_is_zero_only_at_the_goal_pose():
+    rng = np.random.default_rng(0)
+    position, orientation = rng.normal(size=(200, 3)), _random_quaternions(rng, 200)
+    same = pose_distance(three_point_delta(position, orientation, position, orientation, L))
+    np.testing.assert_allclose(same, 0.0, atol=1e-12)
+    # q and −q are the same orientation.
+    np.testing.assert_allclose(pose_distance(three_point_delta(position, orientation, position, -orientation, L)), 0,
+                               atol=1e-12)
+    # A pure translation moves all three points by it: Σ = 3‖Δ‖.
+    shift = rng.normal(size=(200, 3)) * 0.05
+    np.testing.assert_allclose(pose_distance(three_point_delta(position + shift, orientation, position, orientation, L)),
+                               3 * np.linalg.norm(shift, axis=-1), rtol=1e-12)
+    # A pure turn by θ about the frame's own z axis moves the x and y points by 2L·sin(θ/2) each.
+    theta = np.radians(rng.uniform(0.5, 170, size=200))
+    turned = quaternion_multiply(orientation, quaternion_from_rotation_vector(theta[:, None] * [0.0, 0.0, 1.0]))
+    np.testing.assert_allclose(pose_distance(three_point_delta(position, turned, position, orientation, L)),
+                               2 * 2 * L * np.sin(theta / 2), rtol=1e-9)
+    # Any other pose is strictly farther than zero, and no farther than position plus 3·2L.
+    other_p, other_q = rng.normal(size=(200, 3)), _random_quaternions(rng, 200)
+    d = pose_distance(three_point_delta(other_p, other_q, position, orientation, L))
+    assert (d > 1e-6).all()
+    assert (d <= 3 * np.linalg.norm(other_p - position, axis=-1) + 6 * L + 1e-12).all()
+
+
+def test_orientation_error_is_the_turn_angle():
+    rng = np.random.default_rng(1)
+    base = _random_quaternions(rng, 100)
+    angle = rng.uniform(0, 180, size=100)
+    axis = rng.normal(size=(100, 3))
+    axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+    turned = quaternion_multiply(quaternion_from_rotation_vector(np.radians(angle)[:, None] * axis), base)
+    np.testing.assert_allclose(orientation_error_deg(turned, base), angle, atol=1e-5)
+    v = rng.normal(size=(100, 3))
+    np.testing.assert_allclose(np.linalg.norm(rotate(turned, v), axis=-1), np.linalg.norm(v, axis=-1), rtol=1e-12)
+
+
+def test_goal_orientations_face_the_goal_and_spread_up_to_the_limit():
+    rng = np.random.default_rng(2)
+    home_position = np.array([0.45, 0.0, 0.28])
+    home = _random_quaternions(rng, 1)[0]
+    goals = REGION.sample(rng, 4000)
+    nominal = sample_goal_orientations(np.random.default_rng(3), goals, home_position, home, 0.0)
+    azimuth = np.degrees(np.abs(np.arctan2(goals[:, 1], goals[:, 0])))
+    np.testing.assert_allclose(orientation_error_deg(nominal, np.broadcast_to(home, nominal.shape)), azimuth, atol=1e-4)
+    # The home hand's x axis turns with the azimuth about z: its z component is unchanged.
+    x_home = rotate(home, np.array([1.0, 0.0, 0.0]))
+    np.testing.assert_allclose(rotate(nominal, np.array([1.0, 0.0, 0.0]))[:, 2], x_home[2], atol=1e-12)
+    spread = sample_goal_orientations(np.random.default_rng(3), goals, home_position, home, 20.0)
+    turn = orientation_error_deg(spread, nominal)
+    assert turn.max() <= 20.0 + 1e-6
+    # Turn angles are uniform in [0, 20]: the mean is 10 and a quarter fall below 5.
+    assert turn.mean() == pytest.approx(10.0, abs=0.3)
+    assert np.mean(turn < 5.0) == pytest.approx(0.25, abs=0.03)
+
+
+def test_simulated_hand_orientation_turns_with_the_base_joint(jaco):
+    """Turning the Jaco's first joint (about the base z axis) by α turns the hand frame by α."""
+    world = BulletWorld(jaco, 3)
+    try:
+        home = np.tile(np.asarray(jaco.home, dtype=float), (3, 1))
+        at_home = world.reset(np.arange(3), home)
+        alpha = np.array([0.0, 0.3, -1.1])
+        q = home.copy()
+        q[:, 0] += alpha
+        turned = world.reset(np.arange(3), q)
+        np.testing.assert_allclose(orientation_error_deg(turned.end_effector_orientation, at_home.end_effector_orientation),
+                                   np.degrees(np.abs(alpha)), atol=1e-4)
+        np.testing.assert_allclose(np.linalg.norm(turned.end_effector_orientation, axis=-1), 1.0, atol=1e-9)
+    finally:
+        world.close()
+
+
+def test_pose_environment_observes_and_rewards_the_three_points(jaco):
+    cfg = EnvConfig(num_robots=4, workers=0, rollout_s=0.1)
+    env = ReachingEnv(jaco, cfg, RewardConfig(), REGION, seed=0, pose=PoseConfig(point_offset_m=L, max_angle_deg=20))
+    plain = ReachingEnv(jaco, cfg, RewardConfig(), REGION, seed=0)
+    try:
+        obs = env.get_observations()["policy"].numpy()
+        assert obs.shape == (4, observation_size(jaco, with_pose=True)) == (4, 27)
+        np.testing.assert_allclose(plain.goal, env.goal)       # orientations are drawn after the same positions
+        for _ in range(9):
+            env.step(torch.full((4, 6), 0.2))
+        goal, goal_orientation = env.goal.copy(), env.goal_orientation.copy()
+        obs, _, done, _ = env.step(torch.full((4, 6), 0.2))
+        assert done.all()                                                # 10 steps: every rollout ended
+        state = env.state
+        ended = three_point_delta(goal, goal_orientation, state.end_effector, state.end_effector_orientation, L)
+        errors, _ = env.drain_finished()
+        position, orientation = env.drain_pose()
+        np.testing.assert_allclose(errors, pose_distance(ended) / 3, rtol=1e-12)
+        np.testing.assert_allclose(position, np.linalg.norm(goal - state.end_effector, axis=-1), rtol=1e-12)
+        np.testing.assert_allclose(orientation, orientation_error_deg(goal_orientation, state.end_effector_orientation))
+        assert (orientation > 0).all()
+        # The observation is of the new goals, drawn when the rollouts ended.
+        delta = three_point_delta(env.goal, env.goal_orientation, state.end_effector, state.end_effector_orientation, L)
+        np.testing.assert_allclose(obs["policy"].numpy()[:, :3], env.goal - state.end_effector, atol=1e-6)
+        np.testing.assert_allclose(obs["policy"].numpy()[:, -9:], delta.reshape(4, 9), atol=1e-6)
+        np.testing.assert_allclose(env.last_terms["tracking"], np.exp(-20 * pose_distance(ended) ** 2), rtol=1e-12)
+    finally:
+        env.close()
+        plain.close()
+
+
+def test_pose_suite_rejects_obstacles_and_protocol_commands(tmp_path, capsys):
+    text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text() + "pose: {max_angle_deg: 10}\n"
+    suite = tmp_path / "bad.yaml"
+    suite.write_text(text)
+    assert main(["validate", str(suite)]) == 2
+    err = capsys.readouterr().err
+    assert "pose and obstacles cannot be combined" in err and "Traceback" not in err
+    assert main(["eval", str(ROOT / "suites" / "jaco_pose.yaml"), "--controller", "osc_a"]) == 2
+    assert "needs a position suite" in capsys.readouterr().err
+
+
+def test_pose_run_widens_the_reaching_policy_and_reports_orientation(tmp_path):
+    text = (ROOT / "suites" / "smoke.yaml").read_text().replace(
+        "  max_env_steps: 1280",
+        f"  max_env_steps: 640\n  init_from: {ROOT / 'results' / 'policies' / 'jaco_reach' / 'best.pt'}",
+    ) + "pose: {point_offset_m: 0.1, max_angle_deg: 20}\n"
+    suite = tmp_path / "smoke_pose.yaml"
+    suite.write_text(text)
+    out = tmp_path / "run"
+    assert main(["run", str(suite), "--out", str(out)]) == 0
+    start = torch.load(ROOT / "results" / "policies" / "jaco_reach" / "best.pt", weights_only=False)["actor_state_dict"]
+    first = torch.load(out / "checkpoints" / "model_5.pt", weights_only=False)["actor_state_dict"]
+    assert first["mlp.0.weight"].shape == (128, 27)
+    assert (first["mlp.2.weight"] - start["mlp.2.weight"]).abs().max() < 0.1
+    final = json.loads((out / "summary.json").read_text())["final_evaluation"]
+    assert {"position_mean_error_cm", "orientation_mean_error_deg", "orientation_median_error_deg"} <= set(final)
+    assert 0 < final["orientation_mean_error_deg"] < 180

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -99,7 +100,7 @@ def _eval(args: argparse.Namespace) -> int:
 def _tables(args: argparse.Namespace) -> int:
     from bench import tables
 
-    which = {"1", "2"} if args.table == "all" else {args.table}
+    which = {"1", "2", "robots"} if args.table == "all" else {args.table}
     if args.update_regression:
         if "1" in which:
             figures = tables.regression_figures()
@@ -134,6 +135,13 @@ def _tables(args: argparse.Namespace) -> int:
                                   echo=lambda line: print(line, flush=True))
         tables.write_table2(rows, tables.RESULTS)
         print((tables.RESULTS / "table2.md").read_text())
+    if "robots" in which:
+        goals = math.ceil((args.trials or 8 * tables.SEQUENTIAL_ROBOTS) / tables.SEQUENTIAL_ROBOTS)
+        rows = tables.robot_rows(goals, echo=lambda line: print(line, flush=True))
+        if not rows:
+            raise SuiteError("no committed policy for any row of the robots table")
+        tables.write_robot_table(rows, tables.RESULTS)
+        print((tables.RESULTS / f"{tables.ROBOTS_STEM}.md").read_text())
     return 0
 
 
@@ -230,9 +238,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--obstacles", type=int, help="Table II trials with this many static obstacles (obstacle suites)")
     p.set_defaults(func=_eval)
     p = sub.add_parser("tables", help="regenerate Tables I and II next to the paper's numbers")
-    p.add_argument("--table", choices=("1", "2", "all"), default="all")
+    p.add_argument("--table", choices=("1", "2", "robots", "all"), default="all",
+                   help="1, 2, robots (other arms, orientation, deployment: sequential goals) or all")
     p.add_argument("--trials", type=int, help="trials (default: 1000 for Table I, the protocol's obstacle_trials "
-                                                "per obstacle count for Table II)")
+                                                "per obstacle count for Table II, 256 sequential goals per row of "
+                                                "the robots table)")
     p.add_argument("--seed-runs", nargs="+", metavar="RUN",
                    help="run folders of one suite trained with different seeds: Table I of each policy.pt, "
                         "with mean, std and 95 %% CI across seeds (results/table1_seeds.*)")

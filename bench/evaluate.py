@@ -98,6 +98,28 @@ def pose_summary(position_errors: np.ndarray, orientation_errors_deg: np.ndarray
     }
 
 
+def sequential_evaluation(suite, policy_file: str | Path, robots: int, goals_per_robot: int, seed: int) -> dict:
+    """The real-robot tests' protocol (paper, Sec. III-D): ``robots`` arms start at home and reach
+    ``goals_per_robot`` goals uniform in the suite's final region one after another, each for
+    ``evaluation.rollout_s``, with no resets between goals (only the 0.8 m rule's). The suite's
+    ``env.interface`` applies, so a deployment suite scores the policy under its mismatch. Returns
+    :func:`summarize` (and :func:`pose_summary` for pose suites) of the end-of-goal errors."""
+    robot = get_robot(suite.robot)
+    cfg = suite.env.model_copy(update={"num_robots": robots, "rollout_s": suite.evaluation.rollout_s,
+                                       "workers": min(suite.env.workers, robots)})
+    env = ReachingEnv(robot, cfg, suite.reward, suite.regions[-1], seed=seed, pose=suite.pose)
+    exported = torch.jit.load(str(policy_file), map_location="cpu")
+    exported.eval()
+    try:
+        errors, _ = rollout_outcomes(env, lambda obs: exported(obs["policy"]), suite.regions[-1], goals_per_robot, seed)
+        stats = summarize(errors)
+        if suite.pose is not None:
+            stats.update(pose_summary(*env.drain_pose()))
+    finally:
+        env.close()
+    return stats
+
+
 # --- the paper's evaluation protocol (Table I) ---------------------------------------------------
 
 

@@ -340,3 +340,110 @@ def regression2_figures(trials: int = REGRESSION2_TRIALS) -> dict:
     rows = table2_rows(suite, entries, trials, suite.protocol.obstacle_counts, echo=lambda line: None)
     figures = {f"{r['controller']}/{r['obstacles']}": {k: r[k] for k in REGRESSION2_TOLERANCES} for r in rows}
     return {"trials": trials, "seed": suite.protocol.seed, "tolerances": REGRESSION2_TOLERANCES, "figures": figures}
+
+
+# --- other arms, orientation and deployment (issue 6): the paper's real-robot figures -------------
+
+ROBOTS_STEM = "table_robots"
+SEQUENTIAL_ROBOTS = 32
+SEQUENTIAL_SEED = 4242
+
+
+@dataclass(frozen=True)
+class RobotRow:
+    """One row of the robots table: a suite (its robot, final region and robot interface), the
+    policy export it scores, and the paper's figure it stands beside (real robots; None if none)."""
+
+    label: str
+    suite_file: str
+    policy_file: str
+    setting: str
+    paper_error_cm: float | None = None
+    paper_std_cm: float | None = None
+    paper_source: str = "–"
+
+
+ROBOT_ROWS = (
+    RobotRow("Jaco, torus R4", "suites/jaco_reach.yaml", "results/policies/jaco_reach/policy.pt", "ideal",
+             0.4, None, "Table I (simulation, protocol)"),
+    RobotRow("Jaco, torus R4", "suites/jaco_reach_deployment.yaml", "results/policies/jaco_reach/policy.pt",
+             "deployment mismatch"),
+    RobotRow("Jaco pose, torus R4", "suites/jaco_pose.yaml", "results/policies/jaco_pose/policy.pt", "ideal",
+             None, None, "none (the paper ran no orientation test)"),
+    RobotRow("Baxter, 30x40x30 cm box", "suites/baxter_box.yaml", "results/policies/baxter_box/policy.pt", "ideal",
+             0.9, 0.6, "real Baxter"),
+    RobotRow("Baxter, 30x40x30 cm box", "suites/baxter_box_deployment.yaml", "results/policies/baxter_box/policy.pt",
+             "deployment mismatch", 0.9, 0.6, "real Baxter"),
+    RobotRow("Baxter, 30x40x30 cm box", "suites/baxter_box_deployment.yaml",
+             "results/policies/baxter_box_finetune/policy.pt", "deployment mismatch, fine-tuned", 0.7, None,
+             "real Baxter after fine-tuning"),
+    RobotRow("Gen3, 120 deg annulus", "suites/gen3_annulus.yaml", "results/policies/gen3_annulus/policy.pt", "ideal",
+             0.5, None, "real Gen3"),
+)
+
+
+def robot_rows(goals_per_robot: int, echo=print) -> list[dict]:
+    """Score every :data:`ROBOT_ROWS` entry whose policy is committed with
+    :func:`bench.evaluate.sequential_evaluation` (the same seed for every row)."""
+    from bench.evaluate import sequential_evaluation
+
+    rows = []
+    for row in ROBOT_ROWS:
+        if not (ROOT / row.policy_file).exists():
+            echo(f"skipped: {row.label} ({row.setting}): no committed policy at {row.policy_file}")
+            continue
+        suite, text = load_suite(ROOT / row.suite_file)
+        started = time.time()
+        stats = sequential_evaluation(suite, ROOT / row.policy_file, SEQUENTIAL_ROBOTS, goals_per_robot,
+                                      SEQUENTIAL_SEED)
+        rows.append({"robot_row": row.label, "setting": row.setting, "suite": suite.name, "suite_hash": suite_hash(text),
+                     "policy_file": row.policy_file, "goals": stats["rollouts"],
+                     "avg_error_cm": stats["mean_error_cm"], "std_error_cm": stats["std_error_cm"],
+                     "median_error_cm": stats["median_error_cm"], "success_at_1cm": stats["success_at_1cm"],
+                     "position_avg_error_cm": stats.get("position_mean_error_cm", stats["mean_error_cm"]),
+                     "position_std_error_cm": stats.get("position_std_error_cm", stats["std_error_cm"]),
+                     "orientation_avg_error_deg": stats.get("orientation_mean_error_deg", NAN),
+                     "orientation_std_error_deg": stats.get("orientation_std_error_deg", NAN),
+                     "paper_error_cm": NAN if row.paper_error_cm is None else row.paper_error_cm,
+                     "paper_std_cm": NAN if row.paper_std_cm is None else row.paper_std_cm,
+                     "paper_source": row.paper_source, "eval_wall_time_s": round(time.time() - started, 1)})
+        r = rows[-1]
+        echo(f"{row.label} ({row.setting}): {r['position_avg_error_cm']:.2f} ± {r['position_std_error_cm']:.2f} cm"
+             + (f", {r['orientation_avg_error_deg']:.1f}°" if suite.pose is not None else "")
+             + f" over {r['goals']} sequential goals ({r['eval_wall_time_s']:.0f} s)")
+    return rows
+
+
+def write_robot_table(rows: list[dict], out: Path) -> pd.DataFrame:
+    """table_robots.csv and .md: our simulated counterparts of the paper's real-robot tests."""
+    commit = git_commit(ROOT)[:12]
+    frame = pd.DataFrame([{**r, "git_commit": commit} for r in rows])
+    out.mkdir(parents=True, exist_ok=True)
+    frame.to_csv(out / f"{ROBOTS_STEM}.csv", index=False)
+    goals = rows[0]["goals"] if rows else 0
+    lines = [
+        "# Other arms, orientation and the deployment interface: our SIMULATED counterparts of the paper's "
+        "real-robot tests",
+        "",
+        f"Every row: {SEQUENTIAL_ROBOTS} simulated arms start at home and reach {goals // SEQUENTIAL_ROBOTS} goals "
+        f"each, uniform in the suite's final region, one after another with no resets (as the paper tested the "
+        f"real robots), {goals} goals per row, seed {SEQUENTIAL_SEED}; the error is taken at the end of each goal's "
+        f"rollout. 'Deployment mismatch' is the suite's robot interface (q_r = q̃ + λ1·δt·q̇_d, filter, lower gain, "
+        f"noise, latency). The paper's figures are from real robots (the Jaco's from simulation, Table I's "
+        f"protocol): they are targets, not like-for-like. git commit {commit}.",
+        "",
+        "| arm and workspace | setting | position error (cm), mean ± std | median | success@1cm | orientation (°) "
+        "| paper (cm) | paper's source |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        paper = _fmt(r["paper_error_cm"], ".1f") + ("" if math.isnan(r["paper_std_cm"]) else f" ± {r['paper_std_cm']:.1f}")
+        orientation = ("–" if math.isnan(r["orientation_avg_error_deg"])
+                       else f"{r['orientation_avg_error_deg']:.1f} ± {r['orientation_std_error_deg']:.1f}")
+        lines.append(f"| {r['robot_row']} | {r['setting']} | {r['position_avg_error_cm']:.2f} ± "
+                     f"{r['position_std_error_cm']:.2f} | {r['median_error_cm']:.2f} | {r['success_at_1cm']:.1%} "
+                     f"| {orientation} | {paper} | {r['paper_source']} |")
+    lines += ["", "For the pose row, success@1cm and the median are of the mean three-point distance (jailer/pose.py).",
+              "Suite hashes: " + ", ".join(f"{r['suite']} `{r['suite_hash']}`" for r in rows), ""]
+    (out / f"{ROBOTS_STEM}.md").write_text("\n".join(lines))
+    return frame

@@ -126,3 +126,40 @@ def test_evaluation_trials_are_logged_to_mcap(jaco, tmp_path):
         assert row["error"].iloc[0] * 100 == pytest.approx(frame.loc[trial, "final_error_cm"], abs=1e-4)
         assert row["done"].iloc[0]
     assert logged["done"].sum() == 2
+
+
+def test_sequential_evaluation_scores_the_committed_policy_and_feels_the_mismatch(monkeypatch, tmp_path):
+    """The robots table's protocol: sequential goals from home; the deployment interface changes
+    the numbers; missing policies are skipped and the table names our rows as simulated."""
+    from conftest import ROOT
+
+    from bench import tables
+    from bench.evaluate import sequential_evaluation
+    from bench.suite import load_suite
+
+    policy = ROOT / "results" / "policies" / "jaco_reach" / "policy.pt"
+    ideal_suite, _ = load_suite(ROOT / "suites" / "jaco_reach.yaml")
+    mismatch_suite, _ = load_suite(ROOT / "suites" / "jaco_reach_deployment.yaml")
+    ideal = sequential_evaluation(ideal_suite, policy, 4, 2, seed=5)
+    again = sequential_evaluation(ideal_suite, policy, 4, 2, seed=5)
+    mismatch = sequential_evaluation(mismatch_suite, policy, 4, 2, seed=5)
+    assert ideal["rollouts"] == mismatch["rollouts"] == 8
+    assert ideal == again
+    assert ideal["mean_error_cm"] < 3.0                        # the committed policy reaches R4 goals
+    assert mismatch["mean_error_cm"] != ideal["mean_error_cm"]
+
+    monkeypatch.setattr(tables, "ROOT", ROOT)
+    monkeypatch.setattr(tables, "SEQUENTIAL_ROBOTS", 2)
+    monkeypatch.setattr(tables, "ROBOT_ROWS", (
+        tables.RobotRow("Jaco, torus R4", "suites/jaco_reach.yaml", "results/policies/jaco_reach/policy.pt", "ideal",
+                        0.4, None, "Table I"),
+        tables.RobotRow("Baxter", "suites/baxter_box.yaml", "results/policies/no_such_run/policy.pt", "ideal",
+                        0.9, 0.6, "real Baxter"),
+    ))
+    skipped = []
+    rows = tables.robot_rows(1, echo=skipped.append)
+    assert len(rows) == 1 and rows[0]["goals"] == 2 and any("skipped: Baxter" in line for line in skipped)
+    tables.write_robot_table(rows, tmp_path)
+    frame = pd.read_csv(tmp_path / "table_robots.csv")
+    assert frame.loc[0, "paper_error_cm"] == 0.4 and frame.loc[0, "setting"] == "ideal"
+    assert "SIMULATED" in (tmp_path / "table_robots.md").read_text()

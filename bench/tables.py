@@ -422,18 +422,18 @@ def write_robot_table(rows: list[dict], out: Path) -> pd.DataFrame:
     frame.to_csv(out / f"{ROBOTS_STEM}.csv", index=False)
     goals = rows[0]["goals"] if rows else 0
     lines = [
-        "# Other arms, orientation and the deployment interface: our SIMULATED counterparts of the paper's "
-        "real-robot tests",
+        ("# Other arms, orientation and the deployment interface: our SIMULATED counterparts of the paper's "
+         "real-robot tests"),
         "",
-        f"Every row: {SEQUENTIAL_ROBOTS} simulated arms start at home and reach {goals // SEQUENTIAL_ROBOTS} goals "
-        f"each, uniform in the suite's final region, one after another with no resets (as the paper tested the "
-        f"real robots), {goals} goals per row, seed {SEQUENTIAL_SEED}; the error is taken at the end of each goal's "
-        f"rollout. 'Deployment mismatch' is the suite's robot interface (q_r = q̃ + λ1·δt·q̇_d, filter, lower gain, "
-        f"noise, latency). The paper's figures are from real robots (the Jaco's from simulation, Table I's "
-        f"protocol): they are targets, not like-for-like. git commit {commit}.",
+        (f"Every row: {SEQUENTIAL_ROBOTS} simulated arms start at home and reach {goals // SEQUENTIAL_ROBOTS} goals "
+         f"each, uniform in the suite's final region, one after another with no resets (as the paper tested the "
+         f"real robots), {goals} goals per row, seed {SEQUENTIAL_SEED}; the error is taken at the end of each goal's "
+         f"rollout. 'Deployment mismatch' is the suite's robot interface (q_r = q̃ + λ1·δt·q̇_d, filter, lower gain, "
+         f"noise, latency). The paper's figures are from real robots (the Jaco's from simulation, Table I's "
+         f"protocol): they are targets, not like-for-like. git commit {commit}."),
         "",
-        "| arm and workspace | setting | position error (cm), mean ± std | median | success@1cm | orientation (°) "
-        "| paper (cm) | paper's source |",
+        ("| arm and workspace | setting | position error (cm), mean ± std | median | success@1cm | orientation (°) "
+         "| paper (cm) | paper's source |"),
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:

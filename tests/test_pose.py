@@ -13,8 +13,14 @@ from conftest import ROOT
 from bench.cli import main
 from jailer.env import EnvConfig, ReachingEnv, RewardConfig, observation_size
 from jailer.pose import (
-    PoseConfig, orientation_error_deg, pose_distance, quaternion_from_rotation_vector, quaternion_multiply, rotate,
-    sample_goal_orientations, three_point_delta,
+    PoseConfig,
+    orientation_error_deg,
+    pose_distance,
+    quaternion_from_rotation_vector,
+    quaternion_multiply,
+    rotate,
+    sample_goal_orientations,
+    three_point_delta,
 )
 from jailer.sim import BulletWorld
 from jailer.workspaces import PartialTorus

@@ -15,7 +15,9 @@ Entity layout, per robot ``i``::
     robot_{i}/link_obstacle_vectors            Arrows3D d_i = p_i − l_i from each link sphere's surface
     robot_{i}/contacts                         Points3D (yellow), robot-obstacle contact (evaluation)
     robot_{i}/end_effector, robot_{i}/trail    Points3D, LineStrips3D (one strip per rollout)
+    robot_{i}/goal_frame, robot_{i}/hand_frame Arrows3D x, y, z (red, green, blue), pose goals only
     plots/robot_{i}/error                      Scalars (m)
+    plots/robot_{i}/orientation_error          Scalars (degrees), pose goals only
     plots/robot_{i}/reward[/<term>]            Scalars
 
 The Jaco's meshes are Collada, which rerun does not read: each is converted once with trimesh into
@@ -37,6 +39,7 @@ from rerun.chunk import RrdReader
 from bench.logging.reader import EXIT_BAD_INPUT, LogFileError, read_log
 from bench.logging.records import StepLog
 from bench.logging.writer import GOAL_RADIUS, ArmKinematics, UrdfVisual, grid_base_positions
+from jailer.pose import orientation_error_deg, pose_points
 from jailer.robots import Robot
 
 APPLICATION_ID = "jailer-bench"
@@ -208,6 +211,7 @@ def build_recording(
                 ).partition(np.full(count, k)),
             )
         _log_obstacle_inputs(rec, log, rows, i, prefix, times)
+        _log_pose_frames(rec, log, rows, i, prefix, times)
         _log_trails(rec, log, rows, i, prefix)
         error = np.linalg.norm(log.goal[rows, i] - log.end_effector[rows, i], axis=-1)
         rec.send_columns(f"plots/{prefix}/error", times, rr.Scalars.columns(scalars=error))
@@ -216,6 +220,32 @@ def build_recording(
             rec.send_columns(
                 f"plots/{prefix}/reward/{name}", times, rr.Scalars.columns(scalars=values[rows, i])
             )
+
+
+POSE_AXIS_LENGTH = 0.08
+POSE_AXIS_COLORS = np.array([[230, 60, 60], [60, 200, 60], [60, 100, 230]], dtype=np.uint8)
+
+
+def _log_pose_frames(rec: rr.RecordingStream, log: StepLog, rows: np.ndarray, i: int, prefix: str,
+                     times: list) -> None:
+    """For pose goals: the goal's and the hand's frames as three arrows each, and the orientation error."""
+    if log.goal_orientation is None or log.end_effector_orientation is None:
+        return
+    count = len(rows)
+    for name, position, orientation in (("goal_frame", log.goal, log.goal_orientation),
+                                        ("hand_frame", log.end_effector, log.end_effector_orientation)):
+        origin = position[rows, i]
+        tips = pose_points(origin, orientation[rows, i], POSE_AXIS_LENGTH)
+        rec.send_columns(
+            f"{prefix}/{name}",
+            times,
+            rr.Arrows3D.columns(
+                origins=np.repeat(origin, 3, axis=0), vectors=(tips - origin[:, None]).reshape(-1, 3),
+                colors=np.tile(POSE_AXIS_COLORS, (count, 1)),
+            ).partition(np.full(count, 3)),
+        )
+    error = orientation_error_deg(log.goal_orientation[rows, i], log.end_effector_orientation[rows, i])
+    rec.send_columns(f"plots/{prefix}/orientation_error", times, rr.Scalars.columns(scalars=error))
 
 
 def _log_obstacle_inputs(rec: rr.RecordingStream, log: StepLog, rows: np.ndarray, i: int, prefix: str,

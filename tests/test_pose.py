@@ -11,6 +11,9 @@ import torch
 from conftest import ROOT
 
 from bench.cli import main
+from bench.logging import StepRecord, read_steps
+from bench.logging.reader import to_dataframe
+from bench.logging.records import decode_step, encode_step
 from jailer.env import EnvConfig, ReachingEnv, RewardConfig, observation_size
 from jailer.pose import (
     PoseConfig,
@@ -148,7 +151,27 @@ def test_pose_suite_rejects_obstacles_and_protocol_commands(tmp_path, capsys):
     assert "needs a position suite" in capsys.readouterr().err
 
 
-def test_pose_run_widens_the_reaching_policy_and_reports_orientation(tmp_path):
+def test_step_records_carry_orientations_exactly():
+    rng = np.random.default_rng(4)
+    n = 3
+    record = StepRecord(
+        step=5, time_s=0.05, region=1, q=rng.normal(size=(n, 6)), q_dot=rng.normal(size=(n, 6)),
+        q_dot_desired=rng.normal(size=(n, 6)), end_effector=rng.normal(size=(n, 3)), goal=rng.normal(size=(n, 3)),
+        reward=rng.normal(size=n), reward_terms={"tracking": rng.normal(size=n)}, done=np.zeros(n, bool),
+        reset=np.zeros(n, bool), time_out=np.zeros(n, bool), rollout=np.arange(n),
+        goal_orientation=_random_quaternions(rng, n), end_effector_orientation=_random_quaternions(rng, n),
+    )
+    back = decode_step(encode_step(record))
+    np.testing.assert_array_equal(back.goal_orientation, record.goal_orientation)
+    np.testing.assert_array_equal(back.end_effector_orientation, record.end_effector_orientation)
+    plain = decode_step(encode_step(StepRecord(**{**record.__dict__, "goal_orientation": None,
+                                                  "end_effector_orientation": None})))
+    assert plain.goal_orientation is None and plain.end_effector_orientation is None
+    with pytest.raises(ValueError, match="goal_orientation must be"):
+        StepRecord(**{**record.__dict__, "goal_orientation": np.zeros((n, 3))}).validate()
+
+
+def test_pose_run_widens_the_reaching_policy_and_reports_orientation(tmp_path, monkeypatch):
     text = (ROOT / "suites" / "smoke.yaml").read_text().replace(
         "  max_env_steps: 1280",
         f"  max_env_steps: 640\n  init_from: {ROOT / 'results' / 'policies' / 'jaco_reach' / 'best.pt'}",
@@ -164,3 +187,18 @@ def test_pose_run_widens_the_reaching_policy_and_reports_orientation(tmp_path):
     final = json.loads((out / "summary.json").read_text())["final_evaluation"]
     assert {"position_mean_error_cm", "orientation_mean_error_deg", "orientation_median_error_deg"} <= set(final)
     assert 0 < final["orientation_mean_error_deg"] < 180
+    # Every logged step carries both orientations; the export and the replay show them.
+    log_file = out / "logs" / "eval_final.mcap"
+    log = read_steps(log_file)
+    assert log.goal_orientation.shape == log.end_effector_orientation.shape == (len(log), 4, 4)
+    np.testing.assert_allclose(np.linalg.norm(log.end_effector_orientation, axis=-1), 1.0, atol=1e-9)
+    frame = to_dataframe(log_file)
+    np.testing.assert_allclose(frame["orientation_error_deg"],
+                               orientation_error_deg(log.goal_orientation, log.end_effector_orientation).reshape(-1))
+    monkeypatch.setenv("JAILER_BENCH_CACHE", str(tmp_path / "cache"))
+    from bench.replay import replay, rrd_entities
+
+    entities = rrd_entities(replay(log_file, robot_index=0, save=tmp_path / "pose.rrd"))
+    assert "Arrows3D:vectors" in entities["/robot_0/goal_frame"]
+    assert "Arrows3D:vectors" in entities["/robot_0/hand_frame"]
+    assert "Scalars:scalars" in entities["/plots/robot_0/orientation_error"]

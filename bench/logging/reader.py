@@ -23,6 +23,7 @@ from mcap.records import Attachment, Channel, Chunk, Footer, Header, Message, Me
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from bench.logging.records import STEP_TOPIC, StepLog, StepRecord, decode_step
+from jailer.pose import orientation_error_deg
 from jailer.robots import Robot, get_robot
 
 EXIT_BAD_INPUT = 2
@@ -211,6 +212,13 @@ def _frame(log: StepLog) -> pd.DataFrame:
         flat = log.contact_points.reshape(-1, 3)
         for j, axis in enumerate("xyz"):
             columns[f"contact_point_{axis}"] = flat[:, j]
+    if log.goal_orientation is not None and log.end_effector_orientation is not None:
+        for name in ("goal_orientation", "end_effector_orientation"):
+            flat = getattr(log, name).reshape(-1, 4)
+            for j, part in enumerate("xyzw"):
+                columns[f"{name}_{part}"] = flat[:, j]
+        columns["orientation_error_deg"] = orientation_error_deg(log.goal_orientation, log.end_effector_orientation
+                                                                 ).reshape(-1)
     return pd.DataFrame(columns)
 
 

@@ -32,6 +32,8 @@ call, an index entry, a 31-byte record header) is then paid once per step, not 1
     repeated double link_spheres = 22;     (N, L, 4) link-sphere centre xyz + radius (m)
     repeated double contact_points = 23;   (N, 3) deepest robot-obstacle contact, NaN without contact
                                            (absent: no obstacle bodies in the world)
+    repeated double goal_orientation = 24; (N, 4) quaternion x, y, z, w (absent: position goals)
+    repeated double end_effector_orientation = 25;  (N, 4) the hand's, likewise
 
 The encoder writes the wire format directly from numpy buffers (a protobuf message object per
 step would cost more than the copy itself); :func:`decode_step` reads it back the same way, and the
@@ -79,6 +81,8 @@ class StepRecord:
     link_obstacle_vectors: np.ndarray | None = None
     link_spheres: np.ndarray | None = None
     contact_points: np.ndarray | None = None
+    goal_orientation: np.ndarray | None = None
+    end_effector_orientation: np.ndarray | None = None
 
     @classmethod
     def from_transition(cls, transition: Transition, time_s: float, region: int) -> "StepRecord":
@@ -89,6 +93,7 @@ class StepRecord:
             end_effector=t.end_effector, goal=t.goal, reward=t.reward, reward_terms=t.reward_terms, done=t.done,
             reset=t.reset, time_out=t.time_out, rollout=t.rollout, obstacles=t.obstacles,
             link_obstacle_vectors=t.link_obstacle_vectors, link_spheres=t.link_spheres,
+            goal_orientation=t.goal_orientation, end_effector_orientation=t.end_effector_orientation,
         )
 
     @property
@@ -108,6 +113,7 @@ class StepRecord:
             None if self.link_obstacle_vectors is None else np.shape(self.link_obstacle_vectors),
             None if self.link_spheres is None else np.shape(self.link_spheres),
             None if self.contact_points is None else np.shape(self.contact_points),
+            *(None if getattr(self, name) is None else np.shape(getattr(self, name)) for name in _ORIENTATIONS),
         )
 
     def validate(self) -> None:
@@ -153,6 +159,10 @@ class StepRecord:
             raise ValueError(f"StepRecord.link_spheres must be (N, L, 4), got {np.shape(self.link_spheres)}")
         if self.contact_points is not None and np.shape(self.contact_points) != (n_rob, 3):
             raise ValueError(f"StepRecord.contact_points must be (N, 3), got {np.shape(self.contact_points)}")
+        for name in _ORIENTATIONS:
+            value = getattr(self, name)
+            if value is not None and np.shape(value) != (n_rob, 4):
+                raise ValueError(f"StepRecord.{name} must be (N, 4), got {np.shape(value)}")
 
 
 @dataclass
@@ -177,6 +187,8 @@ class StepLog:
     link_obstacle_vectors: np.ndarray | None = None
     link_spheres: np.ndarray | None = None
     contact_points: np.ndarray | None = None
+    goal_orientation: np.ndarray | None = None
+    end_effector_orientation: np.ndarray | None = None
 
     @staticmethod
     def stack(records: list[StepRecord]) -> StepLog:
@@ -293,7 +305,10 @@ _STEP_FIELDS = (
     (21, "num_link_spheres", _F.TYPE_UINT32, False),
     (22, "link_spheres", _F.TYPE_DOUBLE, True),
     (23, "contact_points", _F.TYPE_DOUBLE, True),
+    (24, "goal_orientation", _F.TYPE_DOUBLE, True),
+    (25, "end_effector_orientation", _F.TYPE_DOUBLE, True),
 )
+_ORIENTATIONS = ("goal_orientation", "end_effector_orientation")
 _FIELD_NUMBER = {name: number for number, name, _, _ in _STEP_FIELDS}
 _FIELD_NAME = {number: name for number, name, _, _ in _STEP_FIELDS}
 _DOUBLE_ARRAYS = (
@@ -307,6 +322,7 @@ _DOUBLE_ARRAYS = (
     "link_obstacle_vectors",
     "link_spheres",
     "contact_points",
+    *_ORIENTATIONS,
 )
 _BOOL_ARRAYS = ("done", "reset", "time_out")
 _LEN_TAG = {name: tag(number, _WIRE_LEN) for name, number in _FIELD_NUMBER.items()}
@@ -371,6 +387,9 @@ class StepEncoder:
                 slot(name, None, "<f8", int(np.size(value)), _LEN_TAG[name])
         if record.contact_points is not None:
             slot("contact_points", None, "<f8", 3 * n_rob, _LEN_TAG["contact_points"])
+        for name in _ORIENTATIONS:
+            if getattr(record, name) is not None:
+                slot(name, None, "<f8", 4 * n_rob, _LEN_TAG[name])
         self._fixed = len(blob)
         self._buffer = np.zeros(self._fixed + 32, dtype=np.uint8)
         self._buffer[: self._fixed] = np.frombuffer(bytes(blob), dtype=np.uint8)
@@ -478,6 +497,7 @@ def decode_step(data: bytes | memoryview) -> StepRecord:
         link_obstacle_vectors=doubles("link_obstacle_vectors", (n_rob, links, 3)) if links else None,
         link_spheres=doubles("link_spheres", (n_rob, spheres, 4)) if spheres else None,
         contact_points=doubles("contact_points", (n_rob, 3)) if has_contacts else None,
+        **{name: doubles(name, (n_rob, 4)) if _FIELD_NUMBER[name] in chunks else None for name in _ORIENTATIONS},
     )
 
 

@@ -43,6 +43,8 @@ class Transition:
     obstacles: np.ndarray | None = None
     link_obstacle_vectors: np.ndarray | None = None
     link_spheres: np.ndarray | None = None
+    goal_orientation: np.ndarray | None = None
+    end_effector_orientation: np.ndarray | None = None
 
 
 def observation_size(robot: Robot, with_obstacles: bool = False, with_pose: bool = False) -> int:
@@ -222,6 +224,8 @@ class ReachingEnv(VecEnv):
                 None if self.scene is None else self.scene.as_spheres(),
                 None if self.scene is None else self.scene.d.copy(),
                 None if self.scene is None else with_radii(state.link_spheres, self.sphere_radii),
+                None if self.pose is None else self.goal_orientation.copy(),
+                None if self.pose is None else state.end_effector_orientation,
             )
             for listener in self._listeners:
                 listener(transition)

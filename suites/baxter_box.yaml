@@ -47,14 +47,17 @@ ppo:
   init_std: 0.5
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
-# 12 M robot-steps (about 45 min here): the box holds a tenth of the volume of the Jaco's R4 (0.036 against 0.40 m^3)
-# for one more joint; training stops as soon as the full box passes the 1 cm threshold.
+# 4 M robot-steps (about 20 min here), all of them spent: a first run that stopped as soon as the full
+# box passed the 1 cm rule (1.14 M steps, every region passed) left best.pt chosen from two evaluations,
+# and that policy drove 9 of 32 arms from home into the s1 and e0 joint limits, where they stayed
+# (30-50 cm errors for every later goal); training arms seldom stand at home. Training on lets the
+# evaluation-based best.pt, whose evaluation starts every arm at home, be chosen from nine evaluations.
 training:
-  max_env_steps: 12000000
+  max_env_steps: 4000000
   checkpoint_interval: 100
-  eval_interval: 200
+  eval_interval: 100
   progress_interval: 10
-  stop_when_final_region_passes: true
+  stop_when_final_region_passes: false
 # Sequential goals from home without resets, as the real Baxter was tested (0.9 +- 0.6 cm).
 evaluation: {num_robots: 32, rollouts_per_robot: 2, rollout_s: 10.0, seed: 12345, final_rollouts_per_robot: 8}
 # The paper's Table I protocol, as for the Jaco: trials uniform in the final box, start by IK.

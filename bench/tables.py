@@ -382,9 +382,10 @@ ROBOT_ROWS = (
 )
 
 
-def robot_rows(goals_per_robot: int, echo=print) -> list[dict]:
+def robot_rows(goals_per_robot: int, echo=print, robots: int | None = None) -> list[dict]:
     """Score every :data:`ROBOT_ROWS` entry whose policy is committed with
-    :func:`bench.evaluate.sequential_evaluation` (the same seed for every row)."""
+    :func:`bench.evaluate.sequential_evaluation` (the same seed for every row; ``robots`` arms,
+    default :data:`SEQUENTIAL_ROBOTS`)."""
     from bench.evaluate import sequential_evaluation
 
     rows = []
@@ -394,7 +395,7 @@ def robot_rows(goals_per_robot: int, echo=print) -> list[dict]:
             continue
         suite, text = load_suite(ROOT / row.suite_file)
         started = time.time()
-        stats = sequential_evaluation(suite, ROOT / row.policy_file, SEQUENTIAL_ROBOTS, goals_per_robot,
+        stats = sequential_evaluation(suite, ROOT / row.policy_file, robots or SEQUENTIAL_ROBOTS, goals_per_robot,
                                       SEQUENTIAL_SEED)
         rows.append({"robot_row": row.label, "setting": row.setting, "suite": suite.name, "suite_hash": suite_hash(text),
                      "policy_file": row.policy_file, "goals": stats["rollouts"],
@@ -447,3 +448,21 @@ def write_robot_table(rows: list[dict], out: Path) -> pd.DataFrame:
               "Suite hashes: " + ", ".join(f"{r['suite']} `{r['suite_hash']}`" for r in rows), ""]
     (out / f"{ROBOTS_STEM}.md").write_text("\n".join(lines))
     return frame
+
+
+REGRESSION_ROBOTS_FILE = RESULTS / "regression" / "table_robots.json"
+REGRESSION_ROBOTS_ARMS = 8
+REGRESSION_ROBOTS_TRIALS = 16
+# Allowed drift: 2 goals in 16, 0.15 cm of the median, 3 degrees of the mean orientation error.
+REGRESSION_ROBOTS_TOLERANCES = {"success_at_1cm": 0.13, "median_error_cm": 0.15, "orientation_avg_error_deg": 3.0}
+
+
+def robots_regression_figures(trials: int = REGRESSION_ROBOTS_TRIALS) -> dict:
+    """The fixed-seed robots-table figures CI compares with ``results/regression/table_robots.json``:
+    every committed row on :data:`REGRESSION_ROBOTS_ARMS` arms and ``trials`` goals in all."""
+    goals = max(1, trials // REGRESSION_ROBOTS_ARMS)
+    rows = robot_rows(goals, echo=lambda line: None, robots=REGRESSION_ROBOTS_ARMS)
+    figures = {f"{r['suite']}/{Path(r['policy_file']).parent.name}": {k: r[k] for k in REGRESSION_ROBOTS_TOLERANCES}
+               for r in rows}
+    return {"trials": goals * REGRESSION_ROBOTS_ARMS, "seed": SEQUENTIAL_SEED,
+            "tolerances": REGRESSION_ROBOTS_TOLERANCES, "figures": figures}

@@ -200,11 +200,11 @@ class ReachingEnv(VecEnv):
         delta_x = self.goal - state.end_effector
         position_error = np.linalg.norm(delta_x, axis=-1)
         if self.pose is None:
-            delta_x_norm, error = position_error, position_error
+            delta_x_norm, delta_x_norm_squared, error = position_error, np.sum(delta_x**2, axis=-1), position_error
         else:
-            delta_x_norm = pose_distance(self._pose_delta(state))
+            delta_x_norm, delta_x_norm_squared = pose_distance(self._pose_delta(state)), None
             error = delta_x_norm / 3
-        terms = reward_terms(self.reward_cfg, delta_x_norm, state.q_dot, q_ddot, action)
+        terms = reward_terms(self.reward_cfg, delta_x_norm, state.q_dot, q_ddot, action, delta_x_norm_squared)
         if self.scene is not None:
             self.scene.update(state, self.sphere_radii)
             psi = obstacle_penalty(self.scene.gap, self.scene.cfg.d_max)

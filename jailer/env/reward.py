@@ -13,14 +13,17 @@ def reward_terms(
     q_dot: np.ndarray,
     q_ddot: np.ndarray,
     action: np.ndarray,
+    delta_x_norm_squared: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
     """Each term of the reward (signed as it enters the sum), per robot, from ‖δx‖ (N,): the
     end-effector distance, or for poses the three-point distance of :func:`jailer.pose.pose_distance`.
+    ``delta_x_norm_squared`` (default ‖δx‖²): position callers pass Σ δx_i², which rounds as the
+    reward of the committed runs did, so they stay reproducible to the last bit.
 
     ``action`` is the policy output in units of the joint velocity limits, so ‖a − clip(a, −1, 1)‖
     measures how far it asks beyond what the joints can do.
     """
-    err2 = delta_x_norm**2
+    err2 = delta_x_norm**2 if delta_x_norm_squared is None else delta_x_norm_squared
     excess = action - np.clip(action, -1.0, 1.0)
     return {
         "tracking": np.exp(-cfg.lambda_err * err2),

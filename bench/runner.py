@@ -20,6 +20,8 @@ import copy
 import json
 import os
 import shutil
+import signal
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -125,6 +127,7 @@ class Run:
         if suite.training.init_from is not None:
             self._transfer(Path(suite.training.init_from))
         self.state = TrainingState()
+        self.stop_requested = False
         self.train_rows: list[dict] = []
         self.eval_rows: list[dict] = []
         self._logger: RolloutLogger | None = None
@@ -255,7 +258,8 @@ class Run:
         if st.iteration == 0 and not resume:
             self._evaluate()
         self._open_log(f"train_R{st.region + 1}", self.env, st.region + 1)
-        while st.env_steps < budget and not (st.final_region_passed and suite.training.stop_when_final_region_passes):
+        while (st.env_steps < budget and not self.stop_requested
+               and not (st.final_region_passed and suite.training.stop_when_final_region_passes)):
             st.iteration += 1
             self.runner.current_learning_iteration = st.iteration
             self.runner.learn(num_learning_iterations=1)
@@ -417,6 +421,7 @@ class Run:
             "mean_env_steps_per_s": round(st.env_steps / max(st.wall_time_s, 1e-9)),
             "final_training_region": st.region + 1,
             "regions_passed": len(st.region_switches),
+            "stopped_early": self.stop_requested,
             "region_switches": st.region_switches,
             "steps_per_region": steps_per_region,
             "best_iteration": st.best_iteration,
@@ -443,10 +448,25 @@ class Run:
 
 
 def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, echo=print, tables: bool = True) -> dict:
+    """Train ``suite`` into ``out``. The first SIGINT (Ctrl-C) or SIGTERM stops training after the
+    current iteration and still checkpoints, exports and evaluates ``best.pt`` (the summary says
+    ``stopped_early``); a second SIGINT aborts."""
     run = Run(suite, suite_text, out, echo, tables)
+
+    def request_stop(signum, frame) -> None:
+        if run.stop_requested and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        run.stop_requested = True
+        echo(f"{signal.Signals(signum).name}: stopping after this iteration, then exporting and evaluating "
+             "best.pt (Ctrl-C again to abort)")
+
+    in_main_thread = threading.current_thread() is threading.main_thread()   # a Ray task may run elsewhere
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)} if in_main_thread else {}
     try:
         return run.train(resume=resume)
     finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
         run.close()
 
 

@@ -195,3 +195,33 @@ def test_finetune_continues_from_a_checkpoint_in_the_deployment_setting(tmp_path
     actor.load_state_dict(start)
     actor.eval()
     torch.testing.assert_close(before(obs), actor(TensorDict({"policy": obs}, batch_size=[5])))
+
+
+def test_ctrl_c_stops_after_the_iteration_and_still_exports(tmp_path):
+    """SIGINT to the whole process group (as Ctrl-C sends it, simulation workers included) ends
+    training after the current iteration with checkpoint, exports and final evaluation."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    text = SMOKE.read_text().replace("max_env_steps: 1280", "max_env_steps: 100000000").replace(
+        "workers: 0", "workers: 2")
+    suite = tmp_path / "long.yaml"
+    suite.write_text(text)
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "bench", "run", str(suite), "--out", str(out)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    deadline = time.time() + 240
+    for line in proc.stdout:
+        if line.startswith("it ") or time.time() > deadline:
+            break
+    os.killpg(proc.pid, signal.SIGINT)
+    rest = proc.communicate(timeout=240)[0]
+    assert proc.returncode == 0, rest
+    assert "SIGINT: stopping after this iteration" in rest
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stopped_early"] is True and 0 < summary["env_steps"] < 100000000
+    assert (out / "policy.pt").exists() and (out / "checkpoints" / "last.pt").exists()
+    assert summary["final_evaluation"]["rollouts"] > 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import multiprocessing as mp
+import signal
 import time
 from multiprocessing.connection import Connection
 
@@ -17,7 +18,10 @@ SPIN_S = 0.005
 
 def _serve(conn: Connection, robot: Robot, num_robots: int, kwargs: dict) -> None:
     """Worker loop. After each reply it polls for ``SPIN_S`` before blocking: during a rollout the
-    next command comes within a millisecond, and a blocked process takes about that long to wake."""
+    next command comes within a millisecond, and a blocked process takes about that long to wake.
+    Ctrl-C is the learner's to handle (it stops a run after the current iteration), so the worker
+    ignores SIGINT and ends when the learner closes the pipe."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     world = BulletWorld(robot, num_robots, **kwargs)
     conn.send(("ready", world.read()))
     try:
@@ -34,7 +38,7 @@ def _serve(conn: Connection, robot: Robot, num_robots: int, kwargs: dict) -> Non
                 conn.send(("ok", world.read()))
             elif command == "close":
                 break
-    except (EOFError, KeyboardInterrupt):
+    except EOFError:
         pass
     finally:
         world.close()

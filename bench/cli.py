@@ -141,7 +141,11 @@ def _tables(args: argparse.Namespace) -> int:
         print((tables.RESULTS / "table2.md").read_text())
     if "robots" in which:
         goals = math.ceil((args.trials or 8 * tables.SEQUENTIAL_ROBOTS) / tables.SEQUENTIAL_ROBOTS)
-        rows = tables.robot_rows(goals, echo=lambda line: print(line, flush=True))
+        import pandas as pd
+
+        previous = tables.RESULTS / f"{tables.ROBOTS_STEM}.csv"
+        rows = tables.robot_rows(goals, echo=lambda line: print(line, flush=True),
+                                 previous=pd.read_csv(previous) if previous.exists() and not args.fresh else None)
         if not rows:
             raise SuiteError("no committed policy for any row of the robots table")
         tables.write_robot_table(rows, tables.RESULTS)
@@ -247,6 +251,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, help="trials (default: 1000 for Table I, the protocol's obstacle_trials "
                                                 "per obstacle count for Table II, 256 sequential goals per row of "
                                                 "the robots table)")
+    p.add_argument("--fresh", action="store_true", help="robots table: evaluate every row again, even those whose "
+                                                        "suite and policy are unchanged")
     p.add_argument("--seed-runs", nargs="+", metavar="RUN",
                    help="run folders of one suite trained with different seeds: Table I of each policy.pt, "
                         "with mean, std and 95 %% CI across seeds (results/table1_seeds.*)")

@@ -9,12 +9,14 @@ learned policies are the committed exports under ``results/policies/``.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from bench.evaluate import Trials, make_trials, run_trials, table2_row, table_row
@@ -382,22 +384,37 @@ ROBOT_ROWS = (
 )
 
 
-def robot_rows(goals_per_robot: int, echo=print, robots: int | None = None) -> list[dict]:
+def _file_hash(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:12]
+
+
+def robot_rows(goals_per_robot: int, echo=print, robots: int | None = None,
+               previous: pd.DataFrame | None = None) -> list[dict]:
     """Score every :data:`ROBOT_ROWS` entry whose policy is committed with
     :func:`bench.evaluate.sequential_evaluation` (the same seed for every row; ``robots`` arms,
-    default :data:`SEQUENTIAL_ROBOTS`)."""
+    default :data:`SEQUENTIAL_ROBOTS`). A row of ``previous`` (an earlier ``table_robots.csv``) with
+    the same suite hash, policy hash, goal count and seed is reused instead of re-evaluated."""
     from bench.evaluate import sequential_evaluation
 
+    robots = robots or SEQUENTIAL_ROBOTS
     rows = []
     for row in ROBOT_ROWS:
         if not (ROOT / row.policy_file).exists():
             echo(f"skipped: {row.label} ({row.setting}): no committed policy at {row.policy_file}")
             continue
         suite, text = load_suite(ROOT / row.suite_file)
+        key = {"suite_hash": suite_hash(text), "policy_sha256": _file_hash(ROOT / row.policy_file),
+               "goals": robots * goals_per_robot, "seed": SEQUENTIAL_SEED}
+        if previous is not None and "policy_sha256" in previous:
+            same = previous[(previous["setting"] == row.setting) & (previous["policy_file"] == row.policy_file)]
+            same = same[np.logical_and.reduce([same[k].astype(str) == str(v) for k, v in key.items()])]
+            if len(same):
+                rows.append({k: v for k, v in same.iloc[0].to_dict().items() if k != "git_commit"})
+                echo(f"{row.label} ({row.setting}): unchanged suite and policy, row reused")
+                continue
         started = time.time()
-        stats = sequential_evaluation(suite, ROOT / row.policy_file, robots or SEQUENTIAL_ROBOTS, goals_per_robot,
-                                      SEQUENTIAL_SEED)
-        rows.append({"robot_row": row.label, "setting": row.setting, "suite": suite.name, "suite_hash": suite_hash(text),
+        stats = sequential_evaluation(suite, ROOT / row.policy_file, robots, goals_per_robot, SEQUENTIAL_SEED)
+        rows.append({"robot_row": row.label, "setting": row.setting, "suite": suite.name, **key,
                      "policy_file": row.policy_file, "goals": stats["rollouts"],
                      "avg_error_cm": stats["mean_error_cm"], "std_error_cm": stats["std_error_cm"],
                      "median_error_cm": stats["median_error_cm"], "success_at_1cm": stats["success_at_1cm"],

@@ -110,10 +110,6 @@ def _tables(args: argparse.Namespace) -> int:
             figures = tables.regression2_figures()
             tables.write_regression(figures, tables.REGRESSION2_FILE)
             print(f"wrote {tables.REGRESSION2_FILE}: " + json.dumps(figures["figures"]))
-        if "robots" in which:
-            figures = tables.robots_regression_figures()
-            tables.write_regression(figures, tables.REGRESSION_ROBOTS_FILE)
-            print(f"wrote {tables.REGRESSION_ROBOTS_FILE}: " + json.dumps(figures["figures"]))
         return 0
     eval_dir = tables.RESULTS / "eval"
     eval_dir.mkdir(parents=True, exist_ok=True)

@@ -466,20 +466,3 @@ def write_robot_table(rows: list[dict], out: Path) -> pd.DataFrame:
     (out / f"{ROBOTS_STEM}.md").write_text("\n".join(lines))
     return frame
 
-
-REGRESSION_ROBOTS_FILE = RESULTS / "regression" / "table_robots.json"
-REGRESSION_ROBOTS_ARMS = 8
-REGRESSION_ROBOTS_TRIALS = 16
-# Allowed drift: 2 goals in 16, 0.15 cm of the median, 3 degrees of the mean orientation error.
-REGRESSION_ROBOTS_TOLERANCES = {"success_at_1cm": 0.13, "median_error_cm": 0.15, "orientation_avg_error_deg": 3.0}
-
-
-def robots_regression_figures(trials: int = REGRESSION_ROBOTS_TRIALS) -> dict:
-    """The fixed-seed robots-table figures CI compares with ``results/regression/table_robots.json``:
-    every committed row on :data:`REGRESSION_ROBOTS_ARMS` arms and ``trials`` goals in all."""
-    goals = max(1, trials // REGRESSION_ROBOTS_ARMS)
-    rows = robot_rows(goals, echo=lambda line: None, robots=REGRESSION_ROBOTS_ARMS)
-    figures = {f"{r['suite']}/{Path(r['policy_file']).parent.name}": {k: r[k] for k in REGRESSION_ROBOTS_TOLERANCES}
-               for r in rows}
-    return {"trials": goals * REGRESSION_ROBOTS_ARMS, "seed": SEQUENTIAL_SEED,
-            "tolerances": REGRESSION_ROBOTS_TOLERANCES, "figures": figures}

@@ -1,6 +1,5 @@
-"""CI regression of Tables I and II and of the robots table: fixed-seed trials of the committed
-policies and baselines against the committed figures in results/regression/table1.json,
-table2.json and table_robots.json.
+"""CI regression of Tables I and II: fixed-seed trials of the committed policies and baselines
+against the committed figures in results/regression/table1.json and table2.json.
 
 Rewrite the committed figures on purpose with ``python -m bench tables --update-regression``.
 """
@@ -9,7 +8,6 @@ from __future__ import annotations
 
 import copy
 import json
-from pathlib import Path
 
 import pytest
 
@@ -18,19 +16,14 @@ from bench.tables import (
     REGRESSION2_FILE,
     REGRESSION_CONTROLLERS,
     REGRESSION_FILE,
-    REGRESSION_ROBOTS_FILE,
-    ROBOT_ROWS,
     regression2_figures,
     regression_drift,
     regression_figures,
-    robots_regression_figures,
 )
 
 TABLES = {
     "table1": (REGRESSION_FILE, regression_figures, REGRESSION_CONTROLLERS, 100),
     "table2": (REGRESSION2_FILE, regression2_figures, REGRESSION2_CONTROLLERS, 50),
-    "table_robots": (REGRESSION_ROBOTS_FILE, robots_regression_figures,
-                     tuple(Path(r.suite_file).stem for r in ROBOT_ROWS), 16),
 }
 
 

@@ -404,8 +404,8 @@ def robot_rows(goals_per_robot: int, echo=print, robots: int | None = None,
             continue
         suite, text = load_suite(ROOT / row.suite_file)
         key = {"suite_hash": suite_hash(text), "policy_sha256": _file_hash(ROOT / row.policy_file),
-               "goals": robots * goals_per_robot, "seed": SEQUENTIAL_SEED}
-        if previous is not None and "policy_sha256" in previous:
+               "robots": robots, "goals_per_robot": goals_per_robot, "seed": SEQUENTIAL_SEED}
+        if previous is not None and set(key) <= set(previous.columns):
             same = previous[(previous["setting"] == row.setting) & (previous["policy_file"] == row.policy_file)]
             same = same[np.logical_and.reduce([same[k].astype(str) == str(v) for k, v in key.items()])]
             if len(same):

@@ -163,3 +163,7 @@ def test_sequential_evaluation_scores_the_committed_policy_and_feels_the_mismatc
     frame = pd.read_csv(tmp_path / "table_robots.csv")
     assert frame.loc[0, "paper_error_cm"] == 0.4 and frame.loc[0, "setting"] == "ideal"
     assert "SIMULATED" in (tmp_path / "table_robots.md").read_text()
+    # An unchanged suite and policy reuse their row, even when a reset added a goal to its count.
+    lines = []
+    again = tables.robot_rows(1, echo=lines.append, previous=frame.assign(goals=frame["goals"] + 1))
+    assert any("row reused" in line for line in lines) and again[0]["avg_error_cm"] == rows[0]["avg_error_cm"]

@@ -19,7 +19,6 @@ from __future__ import annotations
 import copy
 import json
 import os
-import shutil
 import signal
 import threading
 import time
@@ -28,14 +27,15 @@ from pathlib import Path
 
 os.environ.setdefault("GIT_PYTHON_REFRESH", "quiet")
 
-import numpy as np
 import pandas as pd
 import torch
-from rsl_rl.runners import OnPolicyRunner
+from tensordict import TensorDict
 
 from bench.evaluate import pose_summary, rollout_outcomes, summarize
 from bench.logging import RolloutLogger, StepRecord
 from bench.suite import Suite, SuiteError, suite_hash
+from bench.training import EnvShape, EnvSpec, Learner, OverlapTrainer, SyncTrainer
+from jailer.curriculum import CurriculumRule, CurriculumState
 from jailer.env import ReachingEnv, Transition, observation_size
 from jailer.policy import widen_inputs
 from jailer.robots import get_robot
@@ -47,13 +47,18 @@ class TrainingState:
 
     iteration: int = 0
     env_steps: int = 0
-    region: int = 0
     wall_time_s: float = 0.0
-    window: list[float] = field(default_factory=list)
+    curriculum: CurriculumState = field(default_factory=CurriculumState)
     region_switches: list[dict] = field(default_factory=list)
     best_score: tuple[float, float] | None = None
     best_iteration: int | None = None
-    final_region_passed: bool = False
+
+    @classmethod
+    def from_dict(cls, saved: dict) -> TrainingState:
+        saved = dict(saved)
+        saved["best_score"] = tuple(saved["best_score"]) if saved["best_score"] is not None else None
+        saved["curriculum"] = CurriculumState(**saved["curriculum"])
+        return cls(**saved)
 
 
 def ppo_train_cfg(suite: Suite) -> dict:
@@ -115,23 +120,38 @@ class Run:
         torch.manual_seed(suite.seed)
         torch.set_num_threads(suite.training.torch_threads)
         placement = suite.obstacle_region if suite.obstacles is not None else None
-        self.env = ReachingEnv(self.robot, suite.env, suite.reward, suite.regions[0], seed=suite.seed,
-                               obstacles=suite.obstacles, obstacle_region=placement, pose=suite.pose)
+        spec = EnvSpec(self.robot, suite.env, suite.reward, suite.regions[0], suite.obstacles, placement, suite.pose)
+        if suite.ppo.overlap:
+            size = observation_size(self.robot, suite.obstacles is not None, suite.pose is not None)
+            n = suite.env.num_robots
+            obs = TensorDict({"policy": torch.zeros(n, size)}, batch_size=[n])
+            self.learner = Learner(obs, EnvShape(n, self.robot.num_joints), ppo_train_cfg(suite))
+            self.trainer: SyncTrainer | OverlapTrainer = OverlapTrainer(
+                self.learner, spec, suite.ppo.num_steps_per_env, suite.env.workers, suite.seed,
+                suite.ppo.overlap_weight_clip)
+        else:
+            env = ReachingEnv(self.robot, suite.env, suite.reward, suite.regions[0], seed=suite.seed,
+                              obstacles=suite.obstacles, obstacle_region=placement, pose=suite.pose)
+            self.learner = Learner(env.get_observations(), env, ppo_train_cfg(suite))
+            self.trainer = SyncTrainer(self.learner, env, suite.ppo.num_steps_per_env)
         ev = suite.evaluation
         eval_cfg = suite.env.model_copy(
             update={"num_robots": ev.num_robots, "rollout_s": ev.rollout_s, "workers": min(suite.env.workers, ev.num_robots)}
         )
         self.eval_env = ReachingEnv(self.robot, eval_cfg, suite.reward, suite.regions[-1], seed=ev.seed,
                                     obstacles=suite.obstacles, obstacle_region=placement, pose=suite.pose)
-        self.runner = OnPolicyRunner(self.env, ppo_train_cfg(suite), log_dir=None, device="cpu")
+        self.rule = CurriculumRule(len(suite.regions), suite.curriculum.threshold_cm / 100,
+                                   suite.curriculum.window_rollouts)
         if suite.training.init_from is not None:
             self._transfer(Path(suite.training.init_from))
         self.state = TrainingState()
         self.stop_requested = False
+        self.stop_signal: str | None = None
         self.train_rows: list[dict] = []
         self.eval_rows: list[dict] = []
         self._logger: RolloutLogger | None = None
         self._log_region = 0
+        self._log_source = None
 
     def _transfer(self, path: Path) -> None:
         """Start from a trained policy's actor and critic (not its optimiser or iteration). A
@@ -157,16 +177,17 @@ class Run:
                 state = widen_inputs(state, wanted - have, extra_std)
                 widened = True
             loaded[key] = state
-        self.runner.alg.load(loaded, {"actor": True, "critic": True}, strict=True)
+        self.learner.alg.load(loaded, {"actor": True, "critic": True}, strict=True)
         if self.suite.training.transfer_std is not None:
             with torch.no_grad():
-                self.runner.alg.get_policy().distribution.std_param.fill_(self.suite.training.transfer_std)
+                self.learner.alg.get_policy().distribution.std_param.fill_(self.suite.training.transfer_std)
         inputs = "obstacle" if obstacles else "pose"
         self.echo(f"initialised from {path}" + (f" (first layer widened for the {inputs} inputs)" if widened else ""))
 
     # --- dataset logging ---------------------------------------------------------------------
-    def _open_log(self, name: str, env: ReachingEnv, region: int) -> None:
-        """Start logging ``env``'s steps to ``logs/<name>.mcap`` (closing any open log)."""
+    def _open_log(self, name: str, source: SyncTrainer | OverlapTrainer | ReachingEnv, region: int) -> None:
+        """Start logging the steps of ``source`` (the trainer's rollouts, or an evaluation
+        environment) to ``logs/<name>.mcap``, closing any open log."""
         self._close_log()
         if not self.suite.logging.enabled:
             return
@@ -179,15 +200,15 @@ class Run:
         self._logger = RolloutLogger(path, self.robot, self.suite_text, metadata,
                                      transform_every=self.suite.logging.transform_every)
         self._log_region = region
-        self._log_env = env
-        env.add_listener(self._log_step)
+        self._log_source = source
+        source.add_listener(self._log_step)
 
     def _log_step(self, t: Transition) -> None:
         self._logger.log(StepRecord.from_transition(t, t.step * self.suite.env.dt, self._log_region))
 
     def _close_log(self) -> None:
         if self._logger is not None:
-            self._log_env.remove_listener(self._log_step)
+            self._log_source.remove_listener(self._log_step)
             self._logger.close()
             self._logger = None
 
@@ -199,17 +220,17 @@ class Run:
     def _save(self, path: Path) -> None:
         infos = {
             "training_state": asdict(self.state),
-            "env_rng": self.env.rng.bit_generator.state,
+            **self.trainer.rng_state(),
             "torch_rng": torch.get_rng_state(),
             "suite_hash": suite_hash(self.suite_text),
         }
-        tmp = path.with_suffix(".tmp")
-        self.runner.save(str(tmp), infos=infos)
-        tmp.replace(path)
+        self.learner.save(path, self.state.iteration, infos)
 
     def _write_tables(self) -> None:
-        pd.DataFrame(self.train_rows).to_csv(self.out / "train_log.csv", index=False)
-        pd.DataFrame(self.eval_rows).to_csv(self.out / "curriculum_eval.csv", index=False)
+        for name, rows in (("train_log.csv", self.train_rows), ("curriculum_eval.csv", self.eval_rows)):
+            tmp = self.out / f".{name}.tmp"
+            pd.DataFrame(rows).to_csv(tmp, index=False)
+            os.replace(tmp, self.out / name)
 
     def _resume(self) -> None:
         last = self.checkpoint_dir / "last.pt"
@@ -221,20 +242,18 @@ class Run:
                 f"{last}: the checkpoint was written by another version of the suite "
                 f"(hash {infos['suite_hash']}, now {suite_hash(self.suite_text)}); resume with the suite it was trained on"
             )
-        self.runner.load(str(last))
-        saved = infos["training_state"]
-        saved["best_score"] = tuple(saved["best_score"]) if saved["best_score"] is not None else None
-        self.state = TrainingState(**saved)
-        self.env.rng.bit_generator.state = infos["env_rng"]
+        self.learner.load(last)
+        self.state = TrainingState.from_dict(infos["training_state"])
+        self.trainer.set_region(self.suite.regions[self.state.curriculum.region])
+        self.trainer.resume(infos, self.state.iteration)
         torch.set_rng_state(infos["torch_rng"])
-        self.env.set_region(self.suite.regions[self.state.region])
-        self.env.restart()
         for name, rows in (("train_log.csv", self.train_rows), ("curriculum_eval.csv", self.eval_rows)):
             path = self.out / name
             if path.exists() and path.stat().st_size > 1:
                 frame = pd.read_csv(path)
                 rows.extend(frame[frame["iteration"] <= self.state.iteration].to_dict("records"))
-        self.echo(f"resumed from {last} at iteration {self.state.iteration + 1} (region R{self.state.region + 1})")
+        self.echo(f"resumed from {last} at iteration {self.state.iteration + 1} "
+                  f"(region R{self.state.curriculum.region + 1})")
 
     # --- the loop ---------------------------------------------------------------------------
     def train(self, resume: bool = False) -> dict:
@@ -243,82 +262,82 @@ class Run:
         self.checkpoint_dir.mkdir(parents=True, exist_ok=True)
         (self.out / "suite.yaml").write_text(self.suite_text)
         suite, st = self.suite, self.state
+        cur = st.curriculum
         budget = suite.training.max_env_steps
-        steps_per_iteration = self.env.num_envs * suite.ppo.num_steps_per_env
-        threshold = suite.curriculum.threshold_cm / 100
-        window = suite.curriculum.window_rollouts
-        last_region = len(suite.regions) - 1
+        steps_per_iteration = suite.env.num_robots * suite.ppo.num_steps_per_env
         started = time.time() - st.wall_time_s
         recent = time.time()
         recent_steps = 0
+        mode = "overlapped with the update" if suite.ppo.overlap else "then the update"
         self.echo(
-            f"{suite.name}: {self.env.num_envs} {self.robot.name} arms in {max(1, suite.env.workers)} simulation "
-            f"process(es), {len(suite.regions)} curriculum regions, budget {budget / 1e6:g} M steps -> {self.out}"
+            f"{suite.name}: {suite.env.num_robots} {self.robot.name} arms in {max(1, suite.env.workers)} simulation "
+            f"process(es), collection {mode}, {len(suite.regions)} curriculum regions, budget {budget / 1e6:g} M "
+            f"steps -> {self.out}"
         )
         if st.iteration == 0 and not resume:
             self._evaluate()
-        self._open_log(f"train_R{st.region + 1}", self.env, st.region + 1)
+        self._open_log(f"train_R{cur.region + 1}", self.trainer, cur.region + 1)
         while (st.env_steps < budget and not self.stop_requested
-               and not (st.final_region_passed and suite.training.stop_when_final_region_passes)):
+               and not (cur.final_region_passed and suite.training.stop_when_final_region_passes)):
             st.iteration += 1
-            self.runner.current_learning_iteration = st.iteration
-            self.runner.learn(num_learning_iterations=1)
+            outcome = self.trainer.collect()
+            region_before = cur.region
+            reading = self.rule.observe(cur, outcome.errors)
+            event, mean_err = reading.event, reading.mean_error
+            if event == "advance":
+                self.trainer.set_region(suite.regions[cur.region])
+            self.trainer.update()
             st.env_steps += steps_per_iteration
             recent_steps += steps_per_iteration
-            errors, resets = self.env.drain_finished()
-            st.window = (st.window + errors.tolist())[-window:]
-            mean_err = float(np.mean(st.window)) if st.window else float("nan")
             st.wall_time_s = time.time() - started
             self.train_rows.append(
                 {
                     "iteration": st.iteration,
                     "env_steps": st.env_steps,
                     "wall_time_s": round(st.wall_time_s, 2),
-                    "region": st.region + 1,
-                    "rollouts_ended": len(errors),
-                    "resets_to_home": resets,
-                    "window_mean_error_cm": 100 * mean_err,
-                    "window_success_at_1cm": float(np.mean(np.asarray(st.window) < 0.01)) if st.window else 0.0,
-                    "learning_rate": self.runner.alg.learning_rate,
-                    "action_std": float(self.runner.alg.get_policy().output_std.detach().mean()),
-                    **{f"reward_{k}": float(v.mean()) for k, v in self.env.last_terms.items()},
+                    "region": region_before + 1,
+                    "rollouts_ended": len(outcome.errors),
+                    "resets_to_home": outcome.resets,
+                    "window_mean_error_cm": float("nan") if mean_err is None else 100 * mean_err,
+                    "window_success_at_1cm": reading.success_at_1cm or 0.0,
+                    "learning_rate": self.learner.alg.learning_rate,
+                    "action_std": float(self.learner.alg.get_policy().output_std.detach().mean()),
+                    **{f"reward_{k}": v for k, v in outcome.reward_terms.items()},
                 }
             )
-            if len(st.window) >= window and mean_err < threshold:
-                if st.region < last_region:
-                    st.region_switches.append(
-                        {"from_region": st.region + 1, "iteration": st.iteration, "env_steps": st.env_steps,
-                         "wall_time_s": round(st.wall_time_s, 1)}
-                    )
+            if event is not None:
+                st.region_switches.append(
+                    {"from_region": region_before + 1, "iteration": st.iteration, "env_steps": st.env_steps,
+                     "wall_time_s": round(st.wall_time_s, 1)}
+                )
+                if event == "advance":
                     self.echo(
-                        f"R{st.region + 1} passed at iteration {st.iteration}, {st.env_steps / 1e6:.2f} M steps, "
+                        f"R{region_before + 1} passed at iteration {st.iteration}, {st.env_steps / 1e6:.2f} M steps, "
                         f"{_fmt_time(st.wall_time_s)}: mean end-of-rollout error {100 * mean_err:.2f} cm"
                     )
-                    st.region += 1
-                    st.window = []
-                    self.env.set_region(suite.regions[st.region])
-                    self._open_log(f"train_R{st.region + 1}", self.env, st.region + 1)
-                elif not st.final_region_passed:
-                    st.final_region_passed = True
-                    st.region_switches.append(
-                        {"from_region": st.region + 1, "iteration": st.iteration, "env_steps": st.env_steps,
-                         "wall_time_s": round(st.wall_time_s, 1)}
-                    )
-                    self.echo(f"final region R{st.region + 1} passed at iteration {st.iteration}")
+                    self._open_log(f"train_R{cur.region + 1}", self.trainer, cur.region + 1)
+                else:
+                    self.echo(f"final region R{region_before + 1} passed at iteration {st.iteration}")
             if st.iteration % suite.training.eval_interval == 0:
                 self._evaluate()
             if st.iteration % suite.training.progress_interval == 0:
                 rate = recent_steps / max(time.time() - recent, 1e-9)
                 recent, recent_steps = time.time(), 0
                 eta = (budget - st.env_steps) / max(rate, 1e-9)
+                row = self.train_rows[-1]
+                window = ("no rollout has ended in this region yet" if mean_err is None else
+                          f"end-of-rollout error {100 * mean_err:6.2f} cm | success@1cm "
+                          f"{row['window_success_at_1cm']:5.1%}")
                 self.echo(
-                    f"it {st.iteration:6d} | R{st.region + 1} | end-of-rollout error {100 * mean_err:6.2f} cm | "
-                    f"success@1cm {self.train_rows[-1]['window_success_at_1cm']:5.1%} | {rate / 1e3:5.1f} k steps/s | "
+                    f"it {st.iteration:6d} | R{cur.region + 1} | {window} | {rate / 1e3:5.1f} k steps/s | "
                     f"{st.env_steps / 1e6:6.2f}/{budget / 1e6:.1f} M steps | {_fmt_time(st.wall_time_s)} elapsed | "
                     f"ETA ≤ {_fmt_time(eta)}"
                 )
             if st.iteration % suite.training.checkpoint_interval == 0:
                 self._checkpoint()
+            if self.stop_requested:
+                self.echo(f"{self.stop_signal}: stopping after iteration {st.iteration}; checkpointing, exporting "
+                          "and evaluating best.pt (Ctrl-C again to abort)")
         self._close_log()
         if not self.eval_rows or self.eval_rows[-1]["iteration"] != st.iteration:
             self._evaluate()
@@ -326,25 +345,27 @@ class Run:
         return self._finish()
 
     def _checkpoint(self) -> None:
-        self._save(self.checkpoint_dir / f"model_{self.state.iteration}.pt")
-        shutil.copyfile(self.checkpoint_dir / f"model_{self.state.iteration}.pt", self.checkpoint_dir / "last.pt")
+        """The logs first, then the checkpoint (each file written atomically): a kill at any
+        moment leaves a last.pt whose iteration the CSVs cover (``--resume`` drops later rows)."""
         self._write_tables()
+        self._save(self.checkpoint_dir / f"model_{self.state.iteration}.pt")
+        self._save(self.checkpoint_dir / "last.pt")
 
     def _evaluate(self) -> None:
         """Evaluate the current policy on every region (Fig. 3); keep the best on the final one."""
         st, ev = self.state, self.suite.evaluation
         self.echo(f"evaluating iteration {st.iteration} on R1–R{len(self.suite.regions)} "
                   f"({ev.num_robots} arms × {ev.rollouts_per_robot} goals × {ev.rollout_s:g} s per region)…")
-        policy = self.runner.get_inference_policy()
+        policy = self.learner.inference_policy()
         final = None
         for k, region in enumerate(self.suite.regions):
             stats = self._outcomes(policy, region, ev.rollouts_per_robot, ev.seed)
             self.eval_rows.append(
-                {"iteration": st.iteration, "env_steps": st.env_steps, "training_region": st.region + 1,
+                {"iteration": st.iteration, "env_steps": st.env_steps, "training_region": st.curriculum.region + 1,
                  "eval_region": k + 1, **stats}
             )
             final = stats
-        self.runner.alg.train_mode()
+        self.learner.alg.train_mode()
         # With obstacles a rollout whose link spheres entered an obstacle does not count as a success.
         score = (final["success_at_1cm"] - final.get("sphere_collision_rate", 0.0), -final["mean_error_cm"])
         if st.iteration > 0 and (st.best_score is None or score > st.best_score):
@@ -394,10 +415,10 @@ class Run:
         self._write_tables()
         best = self.out / "best.pt"
         if best.exists():
-            self.runner.load(str(best))
-        self.runner.export_policy_to_jit(str(self.out), "policy.pt")
-        self.runner.export_policy_to_onnx(str(self.out), "policy.onnx")
-        policy = self.runner.get_inference_policy()
+            self.learner.load(best)
+        self.learner.export_jit(self.out / "policy.pt")
+        self.learner.export_onnx(self.out / "policy.onnx")
+        policy = self.learner.inference_policy()
         self.echo(f"final evaluation of {'best.pt' if best.exists() else 'the last policy'} on R{len(self.suite.regions)}…")
         self._open_log("eval_final", self.eval_env, len(self.suite.regions))
         final = self._outcomes(policy, self.suite.regions[-1], ev.final_rollouts_per_robot, ev.seed + 1)
@@ -408,8 +429,9 @@ class Run:
         for switch in st.region_switches:
             steps_per_region[f"R{switch['from_region']}"] = switch["env_steps"] - previous
             previous = switch["env_steps"]
-        if st.region < len(self.suite.regions) and f"R{st.region + 1}" not in steps_per_region:
-            steps_per_region[f"R{st.region + 1}"] = st.env_steps - previous
+        region = st.curriculum.region
+        if f"R{region + 1}" not in steps_per_region:
+            steps_per_region[f"R{region + 1}"] = st.env_steps - previous
         summary = {
             "suite": self.suite.name,
             "suite_hash": suite_hash(self.suite_text),
@@ -419,7 +441,7 @@ class Run:
             "env_steps": st.env_steps,
             "wall_time_s": round(st.wall_time_s, 1),
             "mean_env_steps_per_s": round(st.env_steps / max(st.wall_time_s, 1e-9)),
-            "final_training_region": st.region + 1,
+            "final_training_region": st.curriculum.region + 1,
             "regions_passed": len(st.region_switches),
             "stopped_early": self.stop_requested,
             "region_switches": st.region_switches,
@@ -443,7 +465,7 @@ class Run:
 
     def close(self) -> None:
         self._close_log()
-        self.env.close()
+        self.trainer.close()
         self.eval_env.close()
 
 
@@ -454,11 +476,11 @@ def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, ec
     run = Run(suite, suite_text, out, echo, tables)
 
     def request_stop(signum, frame) -> None:
+        """Only sets the flag (the loop reports the stop); a second Ctrl-C aborts."""
         if run.stop_requested and signum == signal.SIGINT:
             raise KeyboardInterrupt
+        run.stop_signal = signal.Signals(signum).name
         run.stop_requested = True
-        echo(f"{signal.Signals(signum).name}: stopping after this iteration, then exporting and evaluating "
-             "best.pt (Ctrl-C again to abort)")
 
     in_main_thread = threading.current_thread() is threading.main_thread()   # a Ray task may run elsewhere
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)} if in_main_thread else {}
@@ -500,7 +522,7 @@ def finetune_suite(
     out.mkdir(parents=True, exist_ok=True)
     run = Run(tuned, suite_text, out, echo, tables=False)
     try:
-        run.runner.export_policy_to_jit(str(out), "policy_before.pt")
+        run.learner.export_jit(out / "policy_before.pt")
         summary = run.train()
     finally:
         run.close()

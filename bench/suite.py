@@ -66,6 +66,10 @@ class PPOConfig(_Frozen):
     hidden_dims: tuple[int, ...] = (128, 128, 128)
     activations: tuple[Literal["tanh", "elu", "relu", "selu", "identity"], ...] = ("tanh", "tanh", "elu")
     obs_normalization: bool = True
+    overlap: bool = Field(False, description="collect rollout k+1 with θ_k in worker processes while the learner "
+                                             "updates θ_k → θ_{k+1} (bench.training.OverlapTrainer)")
+    overlap_weight_clip: float = Field(2.0, gt=0, description="truncation of the importance weight "
+                                                              "π_θk / π_θk−1 of overlapped updates")
 
     @model_validator(mode="after")
     def _layers(self) -> "PPOConfig":

@@ -220,7 +220,7 @@ def test_ctrl_c_stops_after_the_iteration_and_still_exports(tmp_path):
     os.killpg(proc.pid, signal.SIGINT)
     rest = proc.communicate(timeout=240)[0]
     assert proc.returncode == 0, rest
-    assert "SIGINT: stopping after this iteration" in rest
+    assert "SIGINT: stopping after iteration" in rest
     summary = json.loads((out / "summary.json").read_text())
     assert summary["stopped_early"] is True and 0 < summary["env_steps"] < 100000000
     assert (out / "policy.pt").exists() and (out / "checkpoints" / "last.pt").exists()

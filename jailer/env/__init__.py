@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 from jailer.env.config import EnvConfig, RewardConfig
-from jailer.env.reaching import ReachingEnv, Transition, observation_size, observe
+from jailer.env.reaching import ReachingEnv, Transition, merge_transitions, observation_size, observe
 from jailer.env.reward import reward_terms, total_reward
 
-__all__ = ["EnvConfig", "ReachingEnv", "RewardConfig", "Transition", "observation_size", "observe", "reward_terms", "total_reward"]
+__all__ = [
+    "EnvConfig", "ReachingEnv", "RewardConfig", "Transition", "merge_transitions", "observation_size", "observe",
+    "reward_terms", "total_reward",
+]

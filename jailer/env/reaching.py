@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 import torch
@@ -45,6 +45,20 @@ class Transition:
     link_spheres: np.ndarray | None = None
     goal_orientation: np.ndarray | None = None
     end_effector_orientation: np.ndarray | None = None
+
+
+def merge_transitions(parts: list[Transition]) -> Transition:
+    """One :class:`Transition` of all the arms from the same step of several blocks of arms
+    (environments of consecutive arm ranges, in order): arrays are joined along the arm axis."""
+    first = parts[0]
+
+    def join(name: str):
+        values = [getattr(p, name) for p in parts]
+        return None if values[0] is None else np.concatenate(values)
+
+    names = [f.name for f in fields(Transition) if f.name not in ("step", "reward_terms")]
+    terms = {k: np.concatenate([p.reward_terms[k] for p in parts]) for k in first.reward_terms}
+    return Transition(step=first.step, reward_terms=terms, **{name: join(name) for name in names})
 
 
 def observation_size(robot: Robot, with_obstacles: bool = False, with_pose: bool = False) -> int:

@@ -170,6 +170,9 @@ class BulletWorld:
         self.dt = dt
         self.substeps = substeps
         self.client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        # The hot path (step, read) calls pybullet's functions with the client id: BulletClient's
+        # attribute lookup costs a few microseconds per call, about a fifth of a robot-step.
+        self._cid = self.client._client
         self.client.setAdditionalSearchPath(str(robot.search_path))
         self.client.setGravity(0, 0, -9.81)
         self.client.setTimeStep(dt / substeps)
@@ -264,7 +267,7 @@ class BulletWorld:
         """Run the period's physics substeps, accumulating robot-obstacle contact forces."""
         sample = self._no_contact()
         for _ in range(self.substeps):
-            self.client.stepSimulation()
+            pybullet.stepSimulation(physicsClientId=self._cid)
             if self.obstacle_spec is not None:
                 self._accumulate_contacts(sample)
         self.contact = sample
@@ -320,17 +323,10 @@ class BulletWorld:
         q_dot_desired = np.clip(q_dot_desired, -self.velocity_limits, self.velocity_limits)
         target = self.q_desired + q_dot_desired * self.dt if q_reference is None else q_reference
         self.q_desired = np.clip(target, self.lower, self.upper)
-        for i, body in enumerate(self.bodies):
-            self.client.setJointMotorControlArray(
-                body,
-                self.joint_indices,
-                pybullet.POSITION_CONTROL,
-                targetPositions=self.q_desired[i].tolist(),
-                targetVelocities=q_dot_desired[i].tolist(),
-                positionGains=self._kp,
-                velocityGains=self._kd,
-                forces=self._efforts,
-            )
+        motors, cid, joints = pybullet.setJointMotorControlArray, self._cid, self.joint_indices
+        for body, q_d, q_dot_d in zip(self.bodies, self.q_desired.tolist(), q_dot_desired.tolist()):
+            motors(body, joints, pybullet.POSITION_CONTROL, targetPositions=q_d, targetVelocities=q_dot_d,
+                   positionGains=self._kp, velocityGains=self._kd, forces=self._efforts, physicsClientId=cid)
         self._simulate_period()
         return self.read()
 
@@ -342,12 +338,14 @@ class BulletWorld:
         q_dot = np.empty((self.num_robots, n))
         ee = np.empty((self.num_robots, 3))
         ee_orientation = np.empty((self.num_robots, 4))
+        joint_states, link_state, link_states = pybullet.getJointStates, pybullet.getLinkState, pybullet.getLinkStates
+        cid, joints = self._cid, self.joint_indices
         if not self.track_link_spheres:
             for i, body in enumerate(self.bodies):
-                states = self.client.getJointStates(body, self.joint_indices)
+                states = joint_states(body, joints, physicsClientId=cid)
                 q[i] = [s[0] for s in states]
                 q_dot[i] = [s[1] for s in states]
-                link = self.client.getLinkState(body, self.end_effector_index, computeForwardKinematics=True)
+                link = link_state(body, self.end_effector_index, computeForwardKinematics=True, physicsClientId=cid)
                 ee[i], ee_orientation[i] = link[4], link[5]
             return SimState(q=q, q_dot=q_dot, end_effector=ee - self.base_positions,
                             end_effector_orientation=ee_orientation)
@@ -355,10 +353,10 @@ class BulletWorld:
         positions = np.empty((self.num_robots, len(links), 3))
         orientations = np.empty((self.num_robots, len(links), 4))
         for i, body in enumerate(self.bodies):
-            states = self.client.getJointStates(body, self.joint_indices)
+            states = joint_states(body, joints, physicsClientId=cid)
             q[i] = [s[0] for s in states]
             q_dot[i] = [s[1] for s in states]
-            for k, link in enumerate(self.client.getLinkStates(body, links, computeForwardKinematics=True)):
+            for k, link in enumerate(link_states(body, links, computeForwardKinematics=True, physicsClientId=cid)):
                 positions[i, k] = link[4]
                 orientations[i, k] = link[5]
         positions -= self.base_positions[:, None]

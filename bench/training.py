@@ -1,0 +1,495 @@
+"""Training iterations with rsl-rl 5.5 PPO: synchronous, or overlapped with the update.
+
+One PPO iteration is split in two calls, so that the curriculum can act between them:
+
+* :meth:`collect` returns the outcome of rollout k (the errors of the rollouts that ended in it);
+* :meth:`update` runs PPO's update θ_k → θ_{k+1} on rollout k.
+
+:class:`SyncTrainer` is rsl-rl's ``OnPolicyRunner.learn`` loop, one iteration at a time: rollout k
+is collected by θ_k in the learner's process (its simulation spread over ``env.workers``
+processes), then the update runs while the simulation waits. It reproduces the committed runs bit
+for bit.
+
+:class:`OverlapTrainer` (``ppo.overlap``) collects rollout k+1 with θ_k in worker processes while
+the learner updates θ_k → θ_{k+1} on rollout k: a policy lag of exactly one update, whatever the
+timing, so the same suite and seed give the same numbers. Each worker owns a block of the arms,
+a whole :class:`jailer.env.ReachingEnv` of them and a copy of the actor, and runs its rollout
+without talking to the learner; the learner's process simulates nothing. Threads would not do:
+pybullet and the small torch operations hold the GIL (``shared/notes/overlap-facts.md``). What
+sees the lag, and how each is made right (all of it in :meth:`OverlapTrainer.update`):
+
+* the values V(s_t) for GAE, the time-out bootstrap and value clipping are recomputed by the
+  critic θ_k, exactly what the synchronous path stores at collection time;
+* the clipped ratio and the adaptive-KL learning rate are taken against θ_k, the policy the
+  update starts from (as in the synchronous path), not against the behaviour policy θ_{k−1}: the
+  stored log-probabilities and distribution parameters are θ_k's. The samples come from θ_{k−1},
+  so each advantage is weighted by π_θk(a|s) / π_θk−1(a|s), truncated at
+  ``ppo.overlap_weight_clip`` (decoupled PPO, Hilton et al. 2022, "Batch size-invariance for
+  policy optimization"; the weight scales both branches of the clipped objective alike);
+* the observation normaliser moves at the end of each update, as in rsl-rl; rollout k+1 is
+  collected with θ_k's normaliser, which is what its behaviour log-probabilities used;
+* the entropy bonus is the current policy's, as in the synchronous path.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import multiprocessing as mp
+import os
+import signal
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from multiprocessing.connection import Connection
+from pathlib import Path
+
+import numpy as np
+import torch
+from rsl_rl.algorithms import PPO
+from rsl_rl.utils import check_nan
+from tensordict import TensorDict
+
+from jailer.env import EnvConfig, ReachingEnv, RewardConfig, Transition, merge_transitions
+from jailer.obstacles import ObstacleConfig
+from jailer.pose import PoseConfig
+from jailer.robots import Robot
+from jailer.workspaces import Region
+
+
+@dataclass(frozen=True)
+class EnvShape:
+    """What PPO's construction reads of an environment: the number of arms and of actions."""
+
+    num_envs: int
+    num_actions: int
+
+
+class Learner:
+    """rsl-rl's PPO (models, normaliser, storage, optimiser) with rsl-rl's checkpoint format:
+    the dict of ``PPO.save`` plus ``iter`` and ``infos``, as ``OnPolicyRunner.save`` writes it."""
+
+    def __init__(self, obs: TensorDict, env: EnvShape | ReachingEnv, train_cfg: dict) -> None:
+        cfg = copy.deepcopy(train_cfg)
+        cfg["multi_gpu"] = None
+        self.cfg = cfg
+        self.alg: PPO = PPO.construct_algorithm(obs, env, cfg, "cpu")
+        self._multi_tensor_adam()
+
+    def _multi_tensor_adam(self) -> None:
+        """Adam's multi-tensor (foreach) step: the same arithmetic as the per-tensor loop that
+        torch picks on the CPU, to the last bit, in fewer calls."""
+        for group in self.alg.optimizer.param_groups:
+            group["foreach"] = True
+
+    def save(self, path: Path, iteration: int, infos: dict) -> None:
+        """Write a checkpoint atomically (a temp file renamed over ``path``)."""
+        saved = self.alg.save()
+        saved["iter"] = iteration
+        saved["infos"] = infos
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        torch.save(saved, tmp)
+        os.replace(tmp, path)
+
+    def load(self, path: Path, load_cfg: dict | None = None) -> dict:
+        loaded = torch.load(path, weights_only=False, map_location="cpu")
+        self.alg.load(loaded, load_cfg, strict=True)
+        self._multi_tensor_adam()
+        return loaded["infos"]
+
+    def inference_policy(self):
+        self.alg.eval_mode()
+        return self.alg.get_policy()
+
+    def export_jit(self, path: Path) -> None:
+        """TorchScript of the deterministic actor (input: the concatenated observation)."""
+        path.parent.mkdir(parents=True, exist_ok=True)
+        model = torch.jit.script(self.alg.get_policy().as_jit().to("cpu"))
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        model.save(str(tmp))
+        os.replace(tmp, path)
+
+    def export_onnx(self, path: Path) -> None:
+        """rsl-rl's ONNX export of the deterministic actor (input ``obs``, output ``actions``)."""
+        model = self.alg.get_policy().as_onnx(verbose=False).to("cpu").eval()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        torch.onnx.export(model, model.get_dummy_inputs(), str(path), export_params=True, opset_version=18,
+                          input_names=model.input_names, output_names=model.output_names)
+
+
+@dataclass(frozen=True)
+class RolloutOutcome:
+    """What one collected rollout tells the curriculum and the training log: the end-of-rollout
+    errors (m) of the rollouts that ended in it, in the order they ended (by step, then arm), how
+    many ended by a reset to home, whether each entered a (virtual) obstacle, the mean of each
+    reward term over the arms at the rollout's last step, and the seconds the learner waited."""
+
+    errors: np.ndarray
+    resets: int
+    touched: np.ndarray
+    reward_terms: dict[str, float]
+    wait_s: float
+
+
+def _terms_mean(terms: dict[str, np.ndarray]) -> dict[str, float]:
+    return {k: float(v.mean()) for k, v in terms.items()}
+
+
+class SyncTrainer:
+    """Collect rollout k with θ_k, then update: rsl-rl's ``OnPolicyRunner.learn`` iteration."""
+
+    def __init__(self, learner: Learner, env: ReachingEnv, num_steps: int) -> None:
+        self.learner = learner
+        self.env = env
+        self.num_steps = num_steps
+        self._last_obs: TensorDict | None = None
+
+    def collect(self) -> RolloutOutcome:
+        alg, env = self.learner.alg, self.env
+        start = time.perf_counter()
+        obs = env.get_observations()
+        alg.train_mode()
+        with torch.inference_mode():
+            for _ in range(self.num_steps):
+                actions = alg.act(obs)
+                obs, rewards, dones, extras = env.step(actions)
+                check_nan(obs, rewards, dones)
+                alg.process_env_step(obs, rewards, dones, extras)
+        self._last_obs = obs
+        errors, resets = env.drain_finished()
+        touched = env.drain_touched()
+        env.drain_pose()
+        return RolloutOutcome(errors, resets, touched, _terms_mean(env.last_terms), time.perf_counter() - start)
+
+    def update(self) -> dict[str, float]:
+        with torch.inference_mode():
+            self.learner.alg.compute_returns(self._last_obs)
+        return self.learner.alg.update()
+
+    def set_region(self, region: Region) -> None:
+        self.env.set_region(region)
+
+    def add_listener(self, listener: Callable[[Transition], None]) -> None:
+        self.env.add_listener(listener)
+
+    def remove_listener(self, listener: Callable[[Transition], None]) -> None:
+        self.env.remove_listener(listener)
+
+    def rng_state(self) -> dict:
+        return {"env_rng": self.env.rng.bit_generator.state}
+
+    def resume(self, state: dict, iteration: int) -> None:
+        """Continue after a checkpoint: the goal generator as saved, every arm back at home."""
+        self.env.rng.bit_generator.state = state["env_rng"]
+        self.env.restart()
+
+    def close(self) -> None:
+        self.env.close()
+
+
+# --- overlapped collection ------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    """Everything a collection worker needs to build its block's environment."""
+
+    robot: Robot
+    env: EnvConfig
+    reward: RewardConfig
+    region: Region
+    obstacles: ObstacleConfig | None = None
+    obstacle_region: Region | None = None
+    pose: PoseConfig | None = None
+
+
+@dataclass(frozen=True)
+class CollectedBlock:
+    """One worker's rollout of ``T`` steps over its ``B`` arms, as collected by the behaviour
+    policy: observations (T + 1, B, D) including the one after the last step, actions (T, B, A),
+    their log-probabilities (T, B), rewards, dones and time-outs (T, B), what the environment
+    drained (errors, resets to home, obstacle entries), the reward terms at the last step (B,
+    each) and, when recorded, every step's :class:`Transition`."""
+
+    observations: np.ndarray
+    actions: np.ndarray
+    log_prob: np.ndarray
+    rewards: np.ndarray
+    dones: np.ndarray
+    time_outs: np.ndarray
+    errors: np.ndarray
+    resets: int
+    touched: np.ndarray
+    reward_terms: dict[str, np.ndarray]
+    busy_s: float = 0.0
+    transitions: list[Transition] | None = None
+
+
+def _derived_seeds(seed: int, iteration: int, workers: int) -> list[tuple[int, int]]:
+    """(environment seed, torch seed) of each worker for a pipeline started at ``iteration``."""
+    children = np.random.SeedSequence([seed, iteration]).spawn(workers)
+    return [tuple(int(v) for v in child.generate_state(2, np.uint32)) for child in children]
+
+
+def _collect_worker(conn: Connection, spec: EnvSpec, actor: torch.nn.Module, env_seed: int, torch_seed: int) -> None:
+    """A collection worker: builds its block's environment, then serves ``collect``, ``restart``
+    and ``close``. Signals are the learner's to handle (it stops the run and then this worker), so
+    SIGINT and SIGTERM are ignored here."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    torch.set_num_threads(1)
+    torch.manual_seed(torch_seed)
+    env = ReachingEnv(spec.robot, spec.env, spec.reward, spec.region, seed=env_seed, obstacles=spec.obstacles,
+                      obstacle_region=spec.obstacle_region, pose=spec.pose)
+    recorded: list[Transition] = []
+    conn.send(("ready", None))
+    try:
+        while True:
+            command, *args = conn.recv()
+            if command == "collect":
+                state, region, steps, record = args
+                actor.load_state_dict(state)
+                env.set_region(region)
+                if record:
+                    env.add_listener(recorded.append)
+                try:
+                    block = _collect(env, actor, steps)
+                finally:
+                    if record:
+                        env.remove_listener(recorded.append)
+                conn.send(("ok", replace(block, transitions=recorded) if record else block))
+                recorded = []
+            elif command == "restart":
+                env_seed, torch_seed = args
+                torch.manual_seed(torch_seed)
+                env.restart(seed=env_seed)
+                conn.send(("ok", None))
+            elif command == "close":
+                break
+    except EOFError:
+        pass
+    finally:
+        env.close()
+        conn.close()
+
+
+def _collect(env: ReachingEnv, actor: torch.nn.Module, steps: int) -> CollectedBlock:
+    """Run ``steps`` control steps of ``env`` with the stochastic ``actor`` (rsl-rl's ``act``)."""
+    start = time.perf_counter()
+    n, a = env.num_envs, env.num_actions
+    obs = env.get_observations()["policy"]
+    observations = np.empty((steps + 1, n, obs.shape[1]), dtype=np.float32)
+    actions = np.empty((steps, n, a), dtype=np.float32)
+    log_prob = np.empty((steps, n), dtype=np.float32)
+    rewards = np.empty((steps, n), dtype=np.float32)
+    dones = np.empty((steps, n), dtype=bool)
+    time_outs = np.empty((steps, n), dtype=np.float32)
+    actor.train()
+    with torch.inference_mode():
+        for t in range(steps):
+            observations[t] = obs.numpy()
+            action = actor(TensorDict({"policy": obs}, batch_size=[n]), stochastic_output=True)
+            log_prob[t] = actor.get_output_log_prob(action).numpy()
+            actions[t] = action.numpy()
+            next_obs, reward, done, extras = env.step(action)
+            check_nan(next_obs, reward, done)
+            rewards[t], dones[t], time_outs[t] = reward.numpy(), done.numpy().astype(bool), extras["time_outs"].numpy()
+            obs = next_obs["policy"]
+    observations[steps] = obs.numpy()
+    errors, resets = env.drain_finished()
+    touched = env.drain_touched()
+    env.drain_pose()
+    return CollectedBlock(observations, actions, log_prob, rewards, dones, time_outs, errors, resets, touched,
+                          {k: np.asarray(v).copy() for k, v in env.last_terms.items()}, time.perf_counter() - start)
+
+
+def _in_step_order(blocks: list[tuple[int, CollectedBlock]], values: list[np.ndarray]) -> np.ndarray:
+    """Per-rollout values of several blocks (each in its environment's order: by step, then arm)
+    in the order one environment of all the arms would give: by step, then arm."""
+    steps, arms = [], []
+    for start, block in blocks:
+        t, r = np.nonzero(block.dones)
+        steps.append(t)
+        arms.append(r + start)
+    order = np.lexsort((np.concatenate(arms), np.concatenate(steps)))
+    return np.concatenate(values)[order]
+
+
+@dataclass
+class _Rollout:
+    """The blocks of one rollout put together along the arm axis (torch, float32)."""
+
+    observations: torch.Tensor
+    actions: torch.Tensor
+    behaviour_log_prob: torch.Tensor
+    rewards: torch.Tensor
+    dones: torch.Tensor
+    time_outs: torch.Tensor
+
+
+class OverlapTrainer:
+    """Rollout k+1 collected by θ_k in ``workers`` processes while the learner updates on rollout k."""
+
+    def __init__(self, learner: Learner, spec: EnvSpec, num_steps: int, workers: int, seed: int,
+                 weight_clip: float = 2.0) -> None:
+        num_robots = spec.env.num_robots
+        workers = max(1, min(workers, num_robots))
+        bounds = np.linspace(0, num_robots, workers + 1).round().astype(int)
+        self.blocks = [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
+        self.learner = learner
+        self.spec = spec
+        self.num_steps = num_steps
+        self.seed = seed
+        self.weight_clip = weight_clip
+        self.region = spec.region
+        self.num_envs = num_robots
+        self._listeners: list[Callable[[Transition], None]] = []
+        self._in_flight: dict | None = None
+        self._ready: list[tuple[int, CollectedBlock]] | None = None
+        self.last_behaviour_state: dict | None = None
+        self.last_busy_s: list[float] = []
+        self.last_weights: torch.Tensor | None = None
+        ctx = mp.get_context("spawn")
+        actor = copy.deepcopy(learner.alg.get_policy())
+        self._conns: list[Connection] = []
+        self._procs = []
+        for (a, b), (env_seed, torch_seed) in zip(self.blocks, _derived_seeds(seed, 0, workers)):
+            block_spec = EnvSpec(spec.robot, spec.env.model_copy(update={"num_robots": b - a, "workers": 1}),
+                                 spec.reward, spec.region, spec.obstacles, spec.obstacle_region, spec.pose)
+            parent, child = ctx.Pipe()
+            proc = ctx.Process(target=_collect_worker, args=(child, block_spec, actor, env_seed, torch_seed),
+                               daemon=True)
+            proc.start()
+            child.close()
+            self._conns.append(parent)
+            self._procs.append(proc)
+        for conn in self._conns:
+            self._receive(conn)
+
+    # --- the pipeline -----------------------------------------------------------------------
+    def _receive(self, conn: Connection):
+        try:
+            _, payload = conn.recv()
+        except EOFError:
+            raise RuntimeError("a collection worker process died") from None
+        return payload
+
+    def _launch(self) -> None:
+        """Start the next rollout with the current policy θ (and the current region)."""
+        state = {k: v.detach().clone() for k, v in self.learner.alg.get_policy().state_dict().items()}
+        record = bool(self._listeners)
+        for conn in self._conns:
+            conn.send(("collect", state, self.region, self.num_steps, record))
+        self._in_flight = state
+
+    def collect(self) -> RolloutOutcome:
+        """Wait for the rollout in flight (start one with θ if none is) and read what the
+        curriculum needs of it; the rest waits for :meth:`update`, after the next launch."""
+        if self._in_flight is None:
+            self._launch()
+        start = time.perf_counter()
+        parts = [(a, self._receive(conn)) for (a, _), conn in zip(self.blocks, self._conns)]
+        waited = time.perf_counter() - start
+        self.last_behaviour_state, self._in_flight = self._in_flight, None
+        self._ready = parts
+        blocks = [block for _, block in parts]
+        errors = _in_step_order(parts, [b.errors for b in blocks])
+        touched = _in_step_order(parts, [b.touched for b in blocks]) if any(len(b.touched) for b in blocks) \
+            else np.zeros(len(errors), dtype=bool)
+        terms = {k: np.concatenate([b.reward_terms[k] for b in blocks]) for k in blocks[0].reward_terms}
+        self.last_busy_s = [b.busy_s for b in blocks]
+        return RolloutOutcome(errors, sum(b.resets for b in blocks), touched, _terms_mean(terms), waited)
+
+    def _assemble(self, blocks: list[CollectedBlock]) -> _Rollout:
+        """The blocks joined along the arm axis; their transitions go to the listeners."""
+        if blocks[0].transitions is not None:
+            for step in zip(*(b.transitions for b in blocks)):
+                merged = merge_transitions(list(step))
+                for listener in self._listeners:
+                    listener(merged)
+
+        def cat(name: str) -> torch.Tensor:
+            return torch.from_numpy(np.concatenate([getattr(b, name) for b in blocks], axis=1))
+
+        return _Rollout(cat("observations"), cat("actions"), cat("log_prob"), cat("rewards"), cat("dones"),
+                        cat("time_outs"))
+
+    def update(self) -> dict[str, float]:
+        """Start rollout k+1 with θ_k, then log rollout k and update θ_k → θ_{k+1} on it (see
+        the module docstring for what the lag changes)."""
+        blocks = [block for _, block in self._ready]
+        self._ready = None
+        self._launch()
+        rollout = self._assemble(blocks)
+        alg = self.learner.alg
+        alg.train_mode()
+        steps, n = rollout.actions.shape[:2]
+        with torch.inference_mode():
+            flat = TensorDict({"policy": rollout.observations[:steps].reshape(steps * n, -1)}, batch_size=[steps * n])
+            values = alg.critic(flat).reshape(steps, n, 1)
+            actor = alg.actor
+            actor.distribution.update(actor.mlp(actor.get_latent(flat)))
+            log_prob = actor.get_output_log_prob(rollout.actions.reshape(steps * n, -1)).reshape(steps, n)
+            params = tuple(p.reshape(steps, n, -1) for p in actor.output_distribution_params)
+            st = alg.storage
+            st.observations["policy"].copy_(rollout.observations[:steps])
+            st.actions.copy_(rollout.actions)
+            st.rewards.copy_((rollout.rewards + alg.gamma * values.squeeze(-1) * rollout.time_outs).unsqueeze(-1))
+            st.dones.copy_(rollout.dones.unsqueeze(-1))
+            st.values.copy_(values)
+            st.actions_log_prob.copy_(log_prob.unsqueeze(-1))
+            st.distribution_params = tuple(p.clone() for p in params)
+            st.step = steps
+            alg.compute_returns(TensorDict({"policy": rollout.observations[steps]}, batch_size=[n]))
+            self.last_weights = torch.exp(log_prob - rollout.behaviour_log_prob).clamp(max=self.weight_clip)
+            st.advantages = st.advantages * self.last_weights.unsqueeze(-1)
+        return alg.update()
+
+    # --- what the run controls ------------------------------------------------------------
+    def set_region(self, region: Region) -> None:
+        """Draw the goals of the rollouts launched from now on from ``region``."""
+        self.region = region
+
+    def add_listener(self, listener: Callable[[Transition], None]) -> None:
+        self._listeners.append(listener)
+
+    def remove_listener(self, listener: Callable[[Transition], None]) -> None:
+        self._listeners.remove(listener)
+
+    def rng_state(self) -> dict:
+        return {}
+
+    def resume(self, state: dict, iteration: int) -> None:
+        """Continue after a checkpoint: every arm back at home, each worker's generators derived
+        from (seed, iteration), and the pipeline restarted with the checkpoint's policy."""
+        self._drain()
+        for conn, seeds in zip(self._conns, _derived_seeds(self.seed, iteration, len(self._conns))):
+            conn.send(("restart", *seeds))
+        for conn in self._conns:
+            self._receive(conn)
+
+    def _drain(self) -> None:
+        if self._in_flight is not None:
+            for conn in self._conns:
+                self._receive(conn)
+            self._in_flight = None
+
+    def close(self) -> None:
+        """Stop the workers; a rollout in flight is received first (so that no worker blocks on
+        a full pipe) and dropped."""
+        try:
+            self._drain()
+        except RuntimeError:
+            pass
+        for conn in self._conns:
+            try:
+                conn.send(("close",))
+            except (BrokenPipeError, OSError):
+                pass
+        for proc in self._procs:
+            proc.join(timeout=10)
+            if proc.is_alive():
+                proc.terminate()
+        for conn in self._conns:
+            conn.close()
+        self._conns, self._procs = [], []

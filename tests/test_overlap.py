@@ -1,0 +1,178 @@
+"""The overlapped trainer (``ppo.overlap``): one update of policy lag, determinism, resume, and
+the synchronous path still reproducing the committed run."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+from conftest import ROOT
+from tensordict import TensorDict
+
+from bench.cli import main
+from bench.runner import Run
+from bench.suite import load_suite, parse_suite
+from bench.training import OverlapTrainer, _in_step_order
+from jailer.curriculum import CurriculumRule, CurriculumState
+
+SMOKE = ROOT / "suites" / "smoke.yaml"
+OVERLAP_TEXT = SMOKE.read_text().replace(
+    "ppo: {num_steps_per_env: 16, num_mini_batches: 2, num_learning_epochs: 2}",
+    "ppo: {num_steps_per_env: 16, num_mini_batches: 2, num_learning_epochs: 2, overlap: true}",
+).replace("workers: 0", "workers: 2")
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def overlap_suite(tmp_path_factory):
+    path = tmp_path_factory.mktemp("overlap") / "smoke_overlap.yaml"
+    assert "overlap: true" in OVERLAP_TEXT
+    path.write_text(OVERLAP_TEXT)
+    return path
+
+
+@pytest.fixture(scope="module")
+def overlap_run(overlap_suite, tmp_path_factory):
+    out = tmp_path_factory.mktemp("overlap_run") / "run"
+    assert main(["run", str(overlap_suite), "--out", str(out)]) == 0
+    return out
+
+
+def _log_prob(actor_state: dict, run: Run, observations: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    """log π(a|s) of a rollout's actions under an actor state (the learner's actor, restored after)."""
+    actor = run.learner.alg.get_policy()
+    saved = {k: v.clone() for k, v in actor.state_dict().items()}
+    actor.load_state_dict(actor_state)
+    with torch.inference_mode():
+        flat = TensorDict({"policy": observations.reshape(-1, observations.shape[-1])},
+                          batch_size=[observations.shape[0] * observations.shape[1]])
+        actor.distribution.update(actor.mlp(actor.get_latent(flat)))
+        result = actor.get_output_log_prob(actions.reshape(-1, actions.shape[-1])).reshape(actions.shape[:2])
+    actor.load_state_dict(saved)
+    return result
+
+
+def test_update_k_learns_from_a_batch_collected_by_the_policy_before(tmp_path):
+    """θ_k updates on rollout k, whose stored log-probabilities are those of θ_{k−1} (and not θ_k's),
+    while rollout k+1 is already being collected with θ_k."""
+    suite = parse_suite(OVERLAP_TEXT)
+    run = Run(suite, OVERLAP_TEXT, tmp_path / "run", echo=lambda _: None)
+    try:
+        trainer = run.trainer
+        assert isinstance(trainer, OverlapTrainer)
+        policies = []
+        for k in range(4):
+            policies.append({key: v.clone() for key, v in run.learner.alg.get_policy().state_dict().items()})
+            trainer.collect()
+            behaviour = trainer.last_behaviour_state
+            expected = policies[max(0, k - 1)]
+            assert all(torch.equal(behaviour[key], expected[key]) for key in expected)
+            blocks = [block for _, block in trainer._ready]
+            obs = torch.from_numpy(np.concatenate([b.observations[:-1] for b in blocks], axis=1))
+            actions = torch.from_numpy(np.concatenate([b.actions for b in blocks], axis=1))
+            stored = torch.from_numpy(np.concatenate([b.log_prob for b in blocks], axis=1))
+            torch.testing.assert_close(stored, _log_prob(expected, run, obs, actions), rtol=1e-5, atol=1e-5)
+            if k >= 2:
+                current = _log_prob(policies[k], run, obs, actions)
+                assert (stored - current).abs().max() > 1e-3
+            trainer.update()
+            if k >= 2:
+                # the importance weights are π_θk / π_θk−1 on those samples, truncated
+                weights = trainer.last_weights
+                torch.testing.assert_close(
+                    weights, torch.exp(_log_prob(policies[k], run, obs, actions) - stored).clamp(max=2.0),
+                    rtol=1e-5, atol=1e-5)
+            assert trainer._in_flight is not None
+            in_flight = trainer._in_flight
+            assert all(torch.equal(in_flight[key], policies[k][key]) for key in in_flight)
+    finally:
+        run.close()
+
+
+def test_overlapped_runs_are_deterministic(overlap_suite, overlap_run, tmp_path):
+    assert main(["run", str(overlap_suite), "--out", str(tmp_path / "again")]) == 0
+    a = pd.read_csv(overlap_run / "train_log.csv").drop(columns=["wall_time_s"])
+    b = pd.read_csv(tmp_path / "again" / "train_log.csv").drop(columns=["wall_time_s"])
+    pd.testing.assert_frame_equal(a, b)
+    wa = torch.load(overlap_run / "best.pt", weights_only=False)["actor_state_dict"]
+    wb = torch.load(tmp_path / "again" / "best.pt", weights_only=False)["actor_state_dict"]
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+
+
+def test_overlapped_run_logs_every_trained_step(overlap_run):
+    """Every step of every rollout the updates learned from is in the MCAP logs, arms in order."""
+    from bench.logging import inspect, to_dataframe
+
+    files = sorted((overlap_run / "logs").glob("train_R*.mcap"))
+    frame = pd.concat([to_dataframe(path) for path in files])
+    assert len(frame) == 10 * 8 * 16 and all(inspect(p)["robots"] == 8 for p in files)
+    log = pd.read_csv(overlap_run / "train_log.csv")
+    assert int(frame["done"].sum()) == int(log["rollouts_ended"].sum())
+    goal = frame[["goal_x", "goal_y", "goal_z"]].to_numpy()
+    ee = frame[["end_effector_x", "end_effector_y", "end_effector_z"]].to_numpy()
+    np.testing.assert_allclose(frame["error"], np.linalg.norm(goal - ee, axis=1), atol=1e-6)
+
+
+def test_overlapped_resume_continues_and_is_deterministic(overlap_suite, overlap_run, tmp_path, capsys):
+    runs = []
+    for name in ("a", "b"):
+        killed = tmp_path / name
+        shutil.copytree(overlap_run, killed)
+        shutil.copyfile(killed / "checkpoints" / "model_5.pt", killed / "checkpoints" / "last.pt")
+        (killed / "checkpoints" / "model_10.pt").unlink()
+        capsys.readouterr()
+        assert main(["run", str(overlap_suite), "--out", str(killed), "--resume"]) == 0
+        assert "at iteration 6" in capsys.readouterr().out
+        log = pd.read_csv(killed / "train_log.csv")
+        assert log["iteration"].tolist() == list(range(1, 11))
+        pd.testing.assert_frame_equal(log.iloc[:5], pd.read_csv(overlap_run / "train_log.csv").iloc[:5])
+        runs.append(log.drop(columns=["wall_time_s"]))
+    pd.testing.assert_frame_equal(*runs)
+
+
+def test_sync_path_reproduces_the_committed_runs_first_iterations():
+    """The synchronous trainer on suites/jaco_reach.yaml gives the committed run's first two
+    training-log rows to the last printed digit (learning rate, action std, reward terms)."""
+    suite, text = load_suite(ROOT / "suites" / "jaco_reach.yaml")
+    synchronous = suite.model_copy(update={"ppo": suite.ppo.model_copy(update={"overlap": False})})
+    committed = pd.read_csv(ROOT / "results" / "policies" / "jaco_reach" / "train_log.csv").iloc[:2]
+    run = Run(synchronous, text, ROOT / "runs" / "unused", echo=lambda _: None)
+    try:
+        for _, row in committed.iterrows():
+            outcome = run.trainer.collect()
+            run.trainer.update()
+            assert run.learner.alg.learning_rate == row["learning_rate"]
+            assert float(run.learner.alg.get_policy().output_std.detach().mean()) == row["action_std"]
+            for term, value in outcome.reward_terms.items():
+                assert value == row[f"reward_{term}"], term
+    finally:
+        run.close()
+
+
+def test_blocks_errors_come_in_the_order_one_environment_gives():
+    """Rollouts that end in two blocks of arms are ordered by step, then by arm, over all arms."""
+
+    class Block:
+        def __init__(self, dones):
+            self.dones = np.asarray(dones, dtype=bool)
+
+    first = Block([[1, 0], [0, 1]])     # arms 0, 1: arm 0 ends at step 0, arm 1 at step 1
+    second = Block([[0, 1], [1, 0]])    # arms 2, 3: arm 3 ends at step 0, arm 2 at step 1
+    values = [np.array([10.0, 11.0]), np.array([23.0, 22.0])]
+    np.testing.assert_array_equal(_in_step_order([(0, first), (2, second)], values), [10.0, 23.0, 11.0, 22.0])
+
+
+def test_curriculum_rule_advances_on_a_full_window_below_the_threshold():
+    rule = CurriculumRule(num_regions=2, threshold_m=0.01, window_rollouts=4)
+    state = CurriculumState()
+    assert rule.observe(state, np.array([0.001, 0.002, 0.003])).event is None      # window not full
+    reading = rule.observe(state, np.array([0.004]))
+    assert reading.event == "advance" and state.region == 1 and state.window == []
+    assert reading.mean_error == pytest.approx(0.0025) and reading.success_at_1cm == 1.0
+    assert rule.observe(state, np.array([0.05, 0.0, 0.0, 0.0])).event is None       # mean 1.25 cm
+    assert rule.observe(state, np.array([0.0])).event == "final" and state.final_region_passed
+    assert rule.observe(state, np.array([0.0])).event is None and state.region == 1

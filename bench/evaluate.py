@@ -37,6 +37,8 @@ from jailer.sim import BulletWorld, InterfaceConfig, ObstacleBodies, RobotInterf
 from jailer.workspaces import Region
 
 SUCCESS_RADIUS_M = 0.01
+SUCCESS_RADII_CM = (5.0, 2.0, 1.0, 0.5)
+"""Success is reported at several radii so that the figures compare with rl_reach's (50 … 0.5 mm)."""
 IK_CHUNK = 50
 OBSTACLE_SPACING_M = 3.0
 """Robots of an obstacle world stand this far apart, so no arm reaches another's obstacles."""
@@ -455,4 +457,18 @@ def table_row(frame: pd.DataFrame) -> dict[str, float]:
         "completion_time_mean_s": float(done.mean()) if len(done) else float("nan"),
         "completion_time_std_s": float(done.std(ddof=1)) if len(done) > 1 else float("nan"),
         "settled_fraction": float(frame["settled"].mean()),
+        **error_tail(frame["final_error_cm"].to_numpy()),
+    }
+
+
+def error_tail(errors_cm: np.ndarray) -> dict[str, float]:
+    """Success at :data:`SUCCESS_RADII_CM`, the 95th and 99th percentile error (cm) and the number
+    of trials that end more than 5 cm away: the gross failures that set the average."""
+    figures = {f"success_at_{r:g}cm".replace(".", "_"): float(np.mean(errors_cm < r)) for r in SUCCESS_RADII_CM
+               if r != 1.0}
+    return {
+        **figures,
+        "p95_error_cm": float(np.percentile(errors_cm, 95)),
+        "p99_error_cm": float(np.percentile(errors_cm, 99)),
+        "trials_above_5cm": int(np.sum(errors_cm > 5.0)),
     }

@@ -149,6 +149,8 @@ class Run:
         self.stop_signal: str | None = None
         self.train_rows: list[dict] = []
         self.eval_rows: list[dict] = []
+        self.validation_rows: list[dict] = []
+        self._validation_trials = None
         self._logger: RolloutLogger | None = None
         self._log_region = 0
         self._log_source = None
@@ -227,7 +229,10 @@ class Run:
         self.learner.save(path, self.state.iteration, infos)
 
     def _write_tables(self) -> None:
-        for name, rows in (("train_log.csv", self.train_rows), ("curriculum_eval.csv", self.eval_rows)):
+        tables = [("train_log.csv", self.train_rows), ("curriculum_eval.csv", self.eval_rows)]
+        if self.validation_rows:
+            tables.append(("validation.csv", self.validation_rows))
+        for name, rows in tables:
             tmp = self.out / f".{name}.tmp"
             pd.DataFrame(rows).to_csv(tmp, index=False)
             os.replace(tmp, self.out / name)
@@ -247,7 +252,8 @@ class Run:
         self.trainer.set_region(self.suite.regions[self.state.curriculum.region])
         self.trainer.resume(infos, self.state.iteration)
         torch.set_rng_state(infos["torch_rng"])
-        for name, rows in (("train_log.csv", self.train_rows), ("curriculum_eval.csv", self.eval_rows)):
+        for name, rows in (("train_log.csv", self.train_rows), ("curriculum_eval.csv", self.eval_rows),
+                           ("validation.csv", self.validation_rows)):
             path = self.out / name
             if path.exists() and path.stat().st_size > 1:
                 frame = pd.read_csv(path)
@@ -320,6 +326,8 @@ class Run:
                     self.echo(f"final region R{region_before + 1} passed at iteration {st.iteration}")
             if st.iteration % suite.training.eval_interval == 0:
                 self._evaluate()
+            if self._validates() and st.iteration % suite.training.validation_interval == 0:
+                self._validate()
             if st.iteration % suite.training.progress_interval == 0:
                 rate = recent_steps / max(time.time() - recent, 1e-9)
                 recent, recent_steps = time.time(), 0
@@ -341,8 +349,40 @@ class Run:
         self._close_log()
         if not self.eval_rows or self.eval_rows[-1]["iteration"] != st.iteration:
             self._evaluate()
+        if self._validates() and (not self.validation_rows or self.validation_rows[-1]["iteration"] != st.iteration):
+            self._validate()
         self._checkpoint()
         return self._finish()
+
+    def _validates(self) -> bool:
+        """Validation selects best.pt once training is on the final region (if the suite asks)."""
+        return (self.suite.training.validation_trials > 0
+                and self.state.curriculum.region == len(self.suite.regions) - 1)
+
+    def _validate(self) -> None:
+        """The Table I protocol on the validation trials (``training.validation_seed``, never the
+        table's seed); the best (success@1cm, then the lower average error) becomes best.pt."""
+        from bench.evaluate import make_trials, run_trials, table_row
+        from bench.tables import controller_params
+
+        st, training = self.state, self.suite.training
+        if self._validation_trials is None:
+            self._validation_trials = make_trials(self.robot, self.suite.regions[-1], training.validation_trials,
+                                                  training.validation_seed)
+        policy = self.checkpoint_dir / "validation_policy.pt"
+        self.learner.export_jit(policy)
+        frame = run_trials(self.robot, "policy", controller_params(self.suite, "policy", policy),
+                           self._validation_trials, self.suite.protocol, self.suite.env.dt)
+        row = {"iteration": st.iteration, "env_steps": st.env_steps, **table_row(frame)}
+        self.validation_rows.append(row)
+        score = (row["success_at_1cm"], -row["avg_error_cm"])
+        best = st.best_score is None or score > tuple(st.best_score)
+        if best:
+            st.best_score, st.best_iteration = score, st.iteration
+            self._save(self.out / "best.pt")
+        self.echo(f"validation it {st.iteration} ({row['trials']} protocol trials, seed {training.validation_seed}): "
+                  f"success@1cm {row['success_at_1cm']:.1%}, average {row['avg_error_cm']:.2f} cm, p99 "
+                  f"{row['p99_error_cm']:.2f} cm, {row['trials_above_5cm']} above 5 cm" + (" (best so far)" if best else ""))
 
     def _checkpoint(self) -> None:
         """The logs first, then the checkpoint (each file written atomically): a kill at any
@@ -368,7 +408,8 @@ class Run:
         self.learner.alg.train_mode()
         # With obstacles a rollout whose link spheres entered an obstacle does not count as a success.
         score = (final["success_at_1cm"] - final.get("sphere_collision_rate", 0.0), -final["mean_error_cm"])
-        if st.iteration > 0 and (st.best_score is None or score > st.best_score):
+        if self.suite.training.validation_trials == 0 and st.iteration > 0 and (
+                st.best_score is None or score > st.best_score):
             st.best_score, st.best_iteration = score, st.iteration
             self._save(self.out / "best.pt")
         self.echo(
@@ -447,6 +488,10 @@ class Run:
             "region_switches": st.region_switches,
             "steps_per_region": steps_per_region,
             "best_iteration": st.best_iteration,
+            "best_selected_by": (f"validation: {self.suite.training.validation_trials} protocol trials, seed "
+                                 f"{self.suite.training.validation_seed}") if self.validation_rows
+            else "the sequential evaluation on the final region",
+            "best_validation": next((r for r in self.validation_rows if r["iteration"] == st.best_iteration), None),
             "final_evaluation": {"checkpoint": "best.pt" if best.exists() else "last", "region": len(self.suite.regions), **final},
         }
         if self.suite.obstacles is not None and self.suite.protocol.obstacle_trials > 0 and self.tables:

@@ -90,6 +90,10 @@ class TrainingConfig(_Frozen):
     init_from: str | None = Field(None, description="checkpoint (.pt) of a trained policy to start from; with "
                                                     "obstacles, its first layer is widened (transfer learning)")
     transfer_std: float | None = Field(None, gt=0, description="action std to restart exploration at after init_from")
+    validation_trials: int = Field(0, ge=0, description="protocol trials from validation_seed that select best.pt "
+                                                        "(position suites; 0: the sequential evaluation selects)")
+    validation_seed: int = Field(4711, description="seed of the validation trials; never the protocol's")
+    validation_interval: int = Field(500, ge=1, description="iterations between validations on the final region")
 
 
 class EvaluationConfig(_Frozen):
@@ -164,6 +168,12 @@ class Suite(_Frozen):
             raise ValueError("the last curriculum region must lie inside the workspace")
         if self.env.workers > self.env.num_robots:
             raise ValueError("env.workers must not exceed env.num_robots")
+        if self.training.validation_trials and self.training.validation_seed == self.protocol.seed:
+            raise ValueError("training.validation_seed must differ from protocol.seed: checkpoints are chosen on "
+                             "trials of their own, never on the table's")
+        if self.training.validation_trials and (self.obstacles is not None or self.pose is not None):
+            raise ValueError("training.validation_trials needs a position suite without obstacles (the Table I "
+                             "protocol scores positions)")
         if self.obstacles is not None:
             if self.pose is not None:
                 raise ValueError("pose and obstacles cannot be combined (pose suites are obstacle-free)")

@@ -222,6 +222,7 @@ class CollectedBlock:
     touched: np.ndarray
     reward_terms: dict[str, np.ndarray]
     busy_s: float = 0.0
+    cpu_s: float = 0.0
     transitions: list[Transition] | None = None
 
 
@@ -275,7 +276,7 @@ def _collect_worker(conn: Connection, spec: EnvSpec, actor: torch.nn.Module, env
 
 def _collect(env: ReachingEnv, actor: torch.nn.Module, steps: int) -> CollectedBlock:
     """Run ``steps`` control steps of ``env`` with the stochastic ``actor`` (rsl-rl's ``act``)."""
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     n, a = env.num_envs, env.num_actions
     obs = env.get_observations()["policy"]
     observations = np.empty((steps + 1, n, obs.shape[1]), dtype=np.float32)
@@ -300,7 +301,8 @@ def _collect(env: ReachingEnv, actor: torch.nn.Module, steps: int) -> CollectedB
     touched = env.drain_touched()
     env.drain_pose()
     return CollectedBlock(observations, actions, log_prob, rewards, dones, time_outs, errors, resets, touched,
-                          {k: np.asarray(v).copy() for k, v in env.last_terms.items()}, time.perf_counter() - start)
+                          {k: np.asarray(v).copy() for k, v in env.last_terms.items()}, time.perf_counter() - start,
+                          time.process_time() - start_cpu)
 
 
 def _in_step_order(blocks: list[tuple[int, CollectedBlock]], values: list[np.ndarray]) -> np.ndarray:
@@ -348,6 +350,7 @@ class OverlapTrainer:
         self._ready: list[tuple[int, CollectedBlock]] | None = None
         self.last_behaviour_state: dict | None = None
         self.last_busy_s: list[float] = []
+        self.last_cpu_s: list[float] = []
         self.last_weights: torch.Tensor | None = None
         ctx = mp.get_context("spawn")
         actor = copy.deepcopy(learner.alg.get_policy())
@@ -398,6 +401,7 @@ class OverlapTrainer:
             else np.zeros(len(errors), dtype=bool)
         terms = {k: np.concatenate([b.reward_terms[k] for b in blocks]) for k in blocks[0].reward_terms}
         self.last_busy_s = [b.busy_s for b in blocks]
+        self.last_cpu_s = [b.cpu_s for b in blocks]
         return RolloutOutcome(errors, sum(b.resets for b in blocks), touched, _terms_mean(terms), waited)
 
     def _assemble(self, blocks: list[CollectedBlock]) -> _Rollout:

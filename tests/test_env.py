@@ -205,3 +205,51 @@ def test_every_shipped_suite_steps(path):
         assert torch.isfinite(obs["policy"]).all() and torch.isfinite(reward).all()
     finally:
         env.close()
+
+
+def test_joint_limit_and_posture_terms_equal_their_formulas(jaco):
+    from jailer.env.reward import joint_limit_proximity, posture_deviation
+
+    lower, upper = np.asarray(jaco.joint_lower), np.asarray(jaco.joint_upper)
+    q = np.array(jaco.home, dtype=float)[None].repeat(3, axis=0)
+    q[0, 2] = lower[2]                 # joint 3 at its lower limit: 1
+    q[1, 2] = upper[2] - 0.05          # 0.05 rad inside the upper limit, margin 0.2: 0.75
+    q[2, 0] = 40.0                     # a wound continuous joint: never near a limit
+    proximity = joint_limit_proximity(q, lower, upper, 0.2)
+    assert proximity[0, 2] == pytest.approx(1.0) and proximity[1, 2] == pytest.approx(0.75)
+    assert proximity[2].sum() == 0.0 and proximity[:, [0, 3, 5]].sum() == 0.0
+    deviation = posture_deviation(q, np.asarray(jaco.home), ~np.asarray(jaco.continuous))
+    assert deviation[2].sum() == 0.0 and deviation[0, 2] == pytest.approx(jaco.home[2] - lower[2])
+    cfg = RewardConfig(joint_limit_weight=0.5, posture_weight=0.1)
+    zeros = np.zeros((3, 6))
+    terms = reward_terms(cfg, np.zeros(3), zeros, zeros, zeros, None, proximity, deviation)
+    np.testing.assert_allclose(terms["joint_limit"], -0.5 * proximity.sum(axis=-1))
+    np.testing.assert_allclose(terms["posture"], -0.1 * deviation.sum(axis=-1))
+    assert "joint_limit" not in reward_terms(RewardConfig(), np.zeros(3), zeros, zeros, zeros)
+
+
+def test_rollouts_start_at_home_or_at_ik_solutions_in_the_region(jaco):
+    """start_home_share = 1 puts every arm back at home when its rollout ends; start_random_share = 1
+    puts it at rest at a joint configuration whose end effector lies in the current region."""
+    home = ReachingEnv(jaco, EnvConfig(num_robots=4, workers=0, rollout_s=0.05, start_home_share=1.0),
+                       RewardConfig(), REGION, seed=0)
+    random = ReachingEnv(jaco, EnvConfig(num_robots=4, workers=0, rollout_s=0.05, start_random_share=1.0),
+                         RewardConfig(), REGION, seed=0)
+    try:
+        for env in (home, random):
+            for _ in range(4):
+                env.step(torch.ones(4, 6) * 0.5)
+            assert env.episode_length_buf.tolist() == [4] * 4
+            env.step(torch.ones(4, 6) * 0.5)       # the rollout ends: new starts
+            assert np.allclose(env.state.q_dot, 0.0)
+        np.testing.assert_allclose(home.state.q, np.tile(jaco.home, (4, 1)))
+        assert home.starts_home == 4 and random.starts_random == 4
+        assert REGION.contains(random.state.end_effector).all()
+        lower, upper = np.asarray(jaco.joint_lower), np.asarray(jaco.joint_upper)
+        assert ((random.state.q >= lower - 1e-9) & (random.state.q <= upper + 1e-9)).all()
+        assert not np.allclose(random.state.q, np.tile(jaco.home, (4, 1)))
+        # and the rollout's distance is measured from the new start
+        np.testing.assert_allclose(random.initial_error, np.linalg.norm(random.goal - random.state.end_effector, axis=-1))
+    finally:
+        home.close()
+        random.close()

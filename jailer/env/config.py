@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from jailer.sim.interface import InterfaceConfig
 
@@ -19,8 +19,12 @@ class RewardConfig(_Frozen):
         − w_distance‖δx‖                                              (gradient far from the goal)
         − w_velocity‖q̇‖²                                              (settling: no motion at the goal)
         − w_action_excess‖a − clip(a)‖²                               (normalised actions beyond the velocity clip)
+        − w_joint_limit Σ_j max(0, 1 − d_j / m)                        (bounded joints near a limit: d_j to the
+                                                                        nearer limit, margin m in rad)
+        − w_posture Σ_j |q_j − q_home,j|                               (rest posture: bounded joints' L1 deviation)
 
-    Defaults are the paper's as written: every extra term is off.
+    Defaults are the paper's as written: every extra term is off (and a term whose weight is zero
+    only enters the logs when it is one of the first six).
     """
 
     lambda_err: float = Field(20.0, ge=0)
@@ -30,6 +34,9 @@ class RewardConfig(_Frozen):
     distance_weight: float = Field(0.0, ge=0)
     velocity_weight: float = Field(0.0, ge=0)
     action_excess_weight: float = Field(0.0, ge=0)
+    joint_limit_weight: float = Field(0.0, ge=0)
+    joint_limit_margin: float = Field(0.2, gt=0, description="rad")
+    posture_weight: float = Field(0.0, ge=0)
 
 
 class EnvConfig(_Frozen):
@@ -43,3 +50,14 @@ class EnvConfig(_Frozen):
     reset_distance: float = Field(0.8, gt=0)
     interface: InterfaceConfig = Field(InterfaceConfig(), description="reference mode, filter, gains, noise and "
                                                                       "latency between policy and arm")
+    start_home_share: float = Field(0.0, ge=0, le=1, description="share of rollouts that start with the arm put "
+                                                                 "back at home (the rest chain, as in the paper)")
+    start_random_share: float = Field(0.0, ge=0, le=1, description="share of rollouts that start at rest at an IK "
+                                                                   "solution for a point uniform in the current "
+                                                                   "region (the protocol's starts)")
+
+    @model_validator(mode="after")
+    def _shares(self) -> "EnvConfig":
+        if self.start_home_share + self.start_random_share > 1:
+            raise ValueError("start_home_share + start_random_share must not exceed 1")
+        return self

@@ -12,14 +12,14 @@ from tensordict import TensorDict
 from rsl_rl.env import VecEnv
 
 from jailer.env.config import EnvConfig, RewardConfig
-from jailer.env.reward import reward_terms, total_reward
+from jailer.env.reward import joint_limit_proximity, posture_deviation, reward_terms, total_reward
 from jailer.obstacles import (
     ObstacleConfig, link_obstacle_vectors, obstacle_penalty, observed_vectors, place_obstacles, sample_counts,
     with_radii,
 )
 from jailer.pose import PoseConfig, orientation_error_deg, pose_distance, sample_goal_orientations, three_point_delta
 from jailer.robots import Robot
-from jailer.sim import RobotInterface, SimState, make_world
+from jailer.sim import BulletWorld, RobotInterface, SimState, make_world, solve_inverse_kinematics
 from jailer.workspaces import Region
 
 
@@ -159,6 +159,10 @@ class ReachingEnv(VecEnv):
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
         self.velocity_limits = np.asarray(robot.velocity_limits)
         self.home = np.asarray(robot.home, dtype=float)
+        self.lower, self.upper = np.asarray(robot.joint_lower), np.asarray(robot.joint_upper)
+        self.bounded = ~np.asarray(robot.continuous)
+        self._ik_world: BulletWorld | None = None
+        self.starts_home = self.starts_random = 0
         self.rng = np.random.default_rng(seed)
         self.world = make_world(robot, cfg.num_robots, cfg.workers, dt=cfg.dt, substeps=cfg.substeps,
                                 link_spheres=obstacles is not None,
@@ -218,7 +222,13 @@ class ReachingEnv(VecEnv):
         else:
             delta_x_norm, delta_x_norm_squared = pose_distance(self._pose_delta(state)), None
             error = delta_x_norm / 3
-        terms = reward_terms(self.reward_cfg, delta_x_norm, state.q_dot, q_ddot, action, delta_x_norm_squared)
+        rc = self.reward_cfg
+        terms = reward_terms(
+            rc, delta_x_norm, state.q_dot, q_ddot, action, delta_x_norm_squared,
+            joint_limit_proximity(state.q, self.lower, self.upper, rc.joint_limit_margin)
+            if rc.joint_limit_weight > 0 else None,
+            posture_deviation(state.q, self.home, self.bounded) if rc.posture_weight > 0 else None,
+        )
         if self.scene is not None:
             self.scene.update(state, self.sphere_radii)
             psi = obstacle_penalty(self.scene.gap, self.scene.cfg.d_max)
@@ -257,6 +267,8 @@ class ReachingEnv(VecEnv):
                 ids = np.flatnonzero(far)
                 state = self.world.reset(ids, np.tile(self.home, (len(ids), 1)))
                 self.interface.reset(state, ids)
+            if self.env_cfg.start_home_share > 0 or self.env_cfg.start_random_share > 0:
+                state = self._new_starts(np.flatnonzero(done & ~far), state)
             self.goal[done], self.goal_orientation[done] = self._draw_goals(int(done.sum()))
             self.initial_error[done] = np.linalg.norm(self.goal[done] - state.end_effector[done], axis=-1)
             self.episode_length_buf[torch.as_tensor(done)] = 0
@@ -327,6 +339,31 @@ class ReachingEnv(VecEnv):
 
     def close(self) -> None:
         self.world.close()
+        if self._ik_world is not None:
+            self._ik_world.close()
+
+    def _new_starts(self, ids: np.ndarray, state: SimState) -> SimState:
+        """Training starts beside the paper's chained rollouts: of the robots ``ids`` whose rollout
+        just ended, a ``start_home_share`` goes back to home and a ``start_random_share`` to rest at
+        an IK solution for a point uniform in the current region (the protocol's starts,
+        :func:`jailer.sim.solve_inverse_kinematics`); the others carry on from where they stand."""
+        cfg = self.env_cfg
+        u = self.rng.random(len(ids))
+        home = ids[u < cfg.start_home_share]
+        random = ids[(u >= cfg.start_home_share) & (u < cfg.start_home_share + cfg.start_random_share)]
+        if len(home):
+            state = self.world.reset(home, np.tile(self.home, (len(home), 1)))
+            self.interface.reset(state, home)
+        if len(random):
+            if self._ik_world is None:
+                self._ik_world = BulletWorld(self.robot, self.num_envs, spacing=0.0)
+            points = self.region.sample(self.rng, len(random))
+            q, _ = solve_inverse_kinematics(self._ik_world, points, self.rng, ids=np.arange(len(random)))
+            state = self.world.reset(random, q)
+            self.interface.reset(state, random)
+        self.starts_home += len(home)
+        self.starts_random += len(random)
+        return state
 
     def _draw_goals(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Goal positions uniform in the current region and, for poses, their orientations

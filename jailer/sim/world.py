@@ -456,6 +456,7 @@ def solve_inverse_kinematics(
     iterations: int = 150,
     tolerance: float = 1e-3,
     damping: float = 0.05,
+    ids: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joint angles that put each robot's end effector at ``targets`` (N, 3), by damped least
     squares, Δq = Jᵀ(JJᵀ + λ²I)⁻¹ e, clamped to the joint limits.
@@ -463,22 +464,25 @@ def solve_inverse_kinematics(
     The first attempt starts at home, later ones at uniformly random angles (within the limits, or
     ±π for continuous joints) from ``rng``. pybullet's own IK placed the Jaco at only 59 % of R4
     start points; this reached all of 300 in a prototype. Returns the angles and the residual
-    error (m). Leaves every robot at rest at its solution.
+    error (m). Leaves every robot at rest at its solution. ``ids``: solve only for these robots of
+    the world (``targets`` then has one row per id); the others are left as they are.
     """
     robot = world.robot
     home = np.asarray(robot.home, dtype=float)
     lower = np.where(np.isinf(world.lower), home - np.pi, world.lower)
     upper = np.where(np.isinf(world.upper), home + np.pi, world.upper)
-    best_q = np.tile(home, (world.num_robots, 1))
-    best_err = np.full(world.num_robots, np.inf)
-    world_targets = targets + world.base_positions
+    ids = np.arange(world.num_robots) if ids is None else np.asarray(ids, dtype=int)
+    best_q = np.tile(home, (len(ids), 1))
+    best_err = np.full(len(ids), np.inf)
+    world_targets = targets + world.base_positions[ids]
     client = world.client
     for attempt in range(attempts):
         todo = np.flatnonzero(best_err > tolerance)
         if len(todo) == 0:
             break
         start = home if attempt == 0 else None
-        for i in todo:
+        for k in todo:
+            i = ids[k]
             body = world.bodies[i]
             q = start.copy() if start is not None else rng.uniform(lower, upper)
             err = np.inf
@@ -486,15 +490,15 @@ def solve_inverse_kinematics(
                 for j, angle in zip(world.joint_indices, q):
                     client.resetJointState(body, j, float(angle), 0.0)
                 ee = np.asarray(client.getLinkState(body, world.end_effector_index, computeForwardKinematics=True)[4])
-                e = world_targets[i] - ee
+                e = world_targets[k] - ee
                 err = float(np.linalg.norm(e))
                 if err < tolerance * 0.2:
                     break
                 jac = world.end_effector_jacobian(i, q)
                 dq = jac.T @ np.linalg.solve(jac @ jac.T + damping**2 * np.eye(3), e)
                 q = np.clip(q + dq, world.lower, world.upper)
-            if err < best_err[i]:
-                best_err[i], best_q[i] = err, q
-    world.reset(np.arange(world.num_robots), best_q)
+            if err < best_err[k]:
+                best_err[k], best_q[k] = err, q
+    world.reset(ids, best_q)
     return best_q, best_err
 

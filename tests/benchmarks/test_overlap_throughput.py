@@ -1,0 +1,128 @@
+"""Training throughput: collection alone, update alone, synchronous and overlapped (``tox -e bench``).
+
+All four run in one process on the ``jaco_reach`` settings (128 Jaco arms, 2 simulation processes,
+32 steps per rollout, rsl-rl PPO with 5 epochs × 4 mini-batches), logging off. Times on this
+machine are noisy, so the figures that matter are ratios measured in the same run:
+
+* overlapped / synchronous;
+* overlapped / balanced limit, the limit being ``cores / (c + u)``: c the collection's CPU time per
+  env-step (summed over the simulation workers' ``process_time``) and u the update's CPU time per
+  env-step (the learner's ``process_time``), both measured here;
+* the CPU share stolen from this machine during the run (``/proc/stat``'s steal column) beside
+  the absolute env-steps/s.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from bench.runner import ppo_train_cfg
+from bench.suite import load_suite
+from bench.training import EnvShape, EnvSpec, Learner, OverlapTrainer, SyncTrainer
+from conftest import ROOT
+from jailer.env import ReachingEnv, observation_size
+from jailer.robots import get_robot
+
+ITERATIONS = 12
+
+
+def _cpu_times() -> list[int]:
+    with open("/proc/stat") as f:
+        return [int(v) for v in f.readline().split()[1:]]
+
+
+def _steal_share(before: list[int], after: list[int]) -> float:
+    delta = [b - a for a, b in zip(before, after)]
+    return delta[7] / max(1, sum(delta))
+
+
+def _rates(iterations: int) -> dict[str, float]:
+    torch.set_num_threads(1)
+    suite, _ = load_suite(ROOT / "suites" / "jaco_reach.yaml")
+    robot = get_robot(suite.robot)
+    n, steps = suite.env.num_robots, suite.ppo.num_steps_per_env
+    per_iteration = n * steps
+    obs = TensorDict({"policy": torch.zeros(n, observation_size(robot))}, batch_size=[n])
+    torch.manual_seed(0)
+    learner = Learner(obs, EnvShape(n, robot.num_joints), ppo_train_cfg(suite))
+    overlap = OverlapTrainer(learner, EnvSpec(robot, suite.env, suite.reward, suite.regions[0]), steps,
+                             suite.env.workers, suite.seed)
+    try:
+        for _ in range(2):
+            overlap.collect()
+            overlap.update()
+        overlap.collect()
+        # collection alone: launch and wait, nothing else
+        cpu = 0.0
+        start = time.perf_counter()
+        for _ in range(iterations):
+            overlap._launch()
+            overlap.collect()
+            cpu += sum(overlap.last_cpu_s)
+        collection = iterations * per_iteration / (time.perf_counter() - start)
+        collection_cpu = cpu / (iterations * per_iteration)
+        # update alone: the same rollout again and again, no collection in flight
+        ready = overlap._ready
+        launch = overlap._launch
+        overlap._launch = lambda: None
+        wall, cpu = 0.0, 0.0
+        for _ in range(iterations):
+            overlap._ready = ready
+            start, start_cpu = time.perf_counter(), time.process_time()
+            overlap.update()
+            wall += time.perf_counter() - start
+            cpu += time.process_time() - start_cpu
+        overlap._launch = launch
+        update = iterations * per_iteration / wall
+        update_cpu = cpu / (iterations * per_iteration)
+        # overlapped: collect k+1 while updating on k
+        overlap._ready = ready
+        overlap.update()
+        before = _cpu_times()
+        start = time.perf_counter()
+        for _ in range(iterations):
+            overlap.collect()
+            overlap.update()
+        overlapped = iterations * per_iteration / (time.perf_counter() - start)
+        steal = _steal_share(before, _cpu_times())
+    finally:
+        overlap.close()
+    env = ReachingEnv(robot, suite.env, suite.reward, suite.regions[0], seed=suite.seed)
+    try:
+        sync = SyncTrainer(Learner(env.get_observations(), env, ppo_train_cfg(suite)), env, steps)
+        sync.collect()
+        sync.update()
+        start = time.perf_counter()
+        for _ in range(iterations):
+            sync.collect()
+            sync.update()
+        synchronous = iterations * per_iteration / (time.perf_counter() - start)
+    finally:
+        env.close()
+    cores = min(os.cpu_count() or 1, suite.env.workers + 1)
+    limit = cores / (collection_cpu + update_cpu)
+    return {
+        "collection_alone_steps_per_s": collection,
+        "update_alone_steps_per_s": update,
+        "collection_cpu_us_per_step": 1e6 * collection_cpu,
+        "update_cpu_us_per_step": 1e6 * update_cpu,
+        "synchronous_steps_per_s": synchronous,
+        "overlapped_steps_per_s": overlapped,
+        "balanced_limit_steps_per_s": limit,
+        "overlapped_over_synchronous": overlapped / synchronous,
+        "overlapped_over_limit": overlapped / limit,
+        "stolen_cpu_share": steal,
+    }
+
+
+@pytest.mark.slow
+def test_overlapped_training_throughput(benchmark):
+    figures = benchmark.pedantic(_rates, args=(ITERATIONS,), rounds=2, iterations=1)
+    benchmark.extra_info.update({k: round(v, 3) for k, v in figures.items()})
+    print("\n" + "\n".join(f"{k:32s} {v:12.3f}" for k, v in figures.items()))
+    assert figures["overlapped_steps_per_s"] > 0

@@ -156,9 +156,14 @@ def make_trials(
     obstacles: ObstacleConfig | None = None,
     obstacle_count: int = 0,
     placement: Region | None = None,
+    turned_starts: bool = False,
 ) -> Trials:
     """Draw ``n`` (start, goal) pairs uniformly in ``region`` and solve each start by damped least
     squares IK (see :func:`jailer.sim.solve_inverse_kinematics`).
+
+    ``turned_starts`` (an arm with ``robot.base_yaw``, for trials over 360°): each start is solved
+    turned about z to azimuth 0 and the solution turned back by the base joint, so that every start
+    posture is one the arm has at the centre of its region, only rotated.
 
     With ``obstacles``, each trial also gets exactly ``obstacle_count`` spheres uniform in
     ``placement``, clear of the start point, the goal and the start configuration's link spheres
@@ -171,11 +176,19 @@ def make_trials(
     residual = np.empty(n)
     spheres = np.empty((n, len(robot.link_spheres), 3))
     # pybullet's per-body calls slow down with the number of bodies in a world: solve in chunks.
+    azimuth = np.arctan2(start_points[:, 1], start_points[:, 0]) if turned_starts else np.zeros(n)
+    c, s = np.cos(-azimuth), np.sin(-azimuth)
+    targets = np.stack([c * start_points[:, 0] - s * start_points[:, 1], s * start_points[:, 0] + c * start_points[:, 1],
+                        start_points[:, 2]], axis=-1) if turned_starts else start_points
     for a in range(0, n, IK_CHUNK):
         b = min(a + IK_CHUNK, n)
         world = BulletWorld(robot, b - a, spacing=0.0, link_spheres=True)
         try:
-            start_q[a:b], residual[a:b] = solve_inverse_kinematics(world, start_points[a:b], rng)
+            start_q[a:b], residual[a:b] = solve_inverse_kinematics(world, targets[a:b], rng)
+            if turned_starts:
+                joint, sign = robot.base_yaw
+                start_q[a:b, joint] += sign * azimuth[a:b]
+                world.reset(np.arange(b - a), start_q[a:b])
             spheres[a:b] = world.read().link_spheres
         finally:
             world.close()

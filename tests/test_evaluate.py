@@ -12,6 +12,10 @@ from jailer.controllers import make_controller
 from jailer.sim import BulletWorld, TorqueWorld, solve_inverse_kinematics
 from jailer.workspaces import PartialTorus
 
+from conftest import ROOT
+
+ROOT_POLICY = ROOT / "results" / "policies" / "jaco_reach" / "policy.pt"
+
 R4 = PartialTorus(major_radius=0.45, minor_radius=0.30, angle_deg=180, center=(0, 0, 0.2755))
 PROTOCOL = ProtocolConfig(trials=6, max_time_s=12.0, batch=3, workers=0)
 
@@ -167,3 +171,47 @@ def test_sequential_evaluation_scores_the_committed_policy_and_feels_the_mismatc
     lines = []
     again = tables.robot_rows(1, echo=lines.append, previous=frame.assign(goals=frame["goals"] + 1))
     assert any("row reused" in line for line in lines) and again[0]["avg_error_cm"] == rows[0]["avg_error_cm"]
+
+
+def test_azimuth_offset_shows_the_policy_the_trial_turned_into_its_region(jaco):
+    """The turned view equals what the policy would see of the arm really turned about z by −φ:
+    the base joint's angle shifted and the goal turned (every other input unchanged)."""
+    from jailer.controllers import PolicyController
+    from jailer.env import observe
+
+    policy = ROOT_POLICY
+    world = BulletWorld(jaco, 2, spacing=0.0)
+    try:
+        q = np.tile(np.asarray(jaco.home), (2, 1))
+        q[:, 0] += [2.6, -2.9]                              # the arms point far outside ±90°
+        state = world.reset(np.arange(2), q)
+        goal = np.array([[-0.40, 0.20, 0.30], [-0.35, -0.30, 0.25]])
+        controller = PolicyController(jaco, policy, azimuth_offset=True)
+        controller.reset(state, goal)
+        seen_state, seen_goal = controller._turned(state, goal)
+        turned = q.copy()
+        turned[:, 0] -= jaco.base_yaw[1] * controller.offset
+        real = world.reset(np.arange(2), turned)
+        np.testing.assert_allclose(seen_state.end_effector, real.end_effector, atol=1e-6)
+        np.testing.assert_allclose(observe(jaco, seen_goal, seen_state), observe(jaco, seen_goal, real), atol=1e-6)
+        azimuths = np.degrees(np.arctan2(np.stack([real.end_effector[:, 1], seen_goal[:, 1]]),
+                                         np.stack([real.end_effector[:, 0], seen_goal[:, 0]])))
+        assert (np.abs(azimuths) <= 90).all()               # start and goal inside the 180° region
+    finally:
+        world.close()
+
+
+def test_azimuth_offset_lets_the_180_degree_policy_reach_behind_the_arm(jaco):
+    """The Jaco's symmetry: trials centred at 180° of azimuth (starts turned postures of the
+    region's centre) are the same trials as at 0°, rotated. With the offset the 180° policy ends
+    them as it ends the 0° ones; without it they lie outside what it was trained on."""
+    protocol = ProtocolConfig(trials=6, max_time_s=20.0, batch=6, workers=0)
+    errors = {}
+    for heading, offset in ((0, False), (180, True), (180, False)):
+        region = PartialTorus(major_radius=0.45, minor_radius=0.2, angle_deg=40, center=(0, 0, 0.2755),
+                              heading_deg=heading)
+        trials = make_trials(jaco, region, 6, seed=5, turned_starts=True)
+        params = {"policy_file": str(ROOT_POLICY), "azimuth_offset": offset}
+        errors[heading, offset] = run_trials(jaco, "policy", params, trials, protocol)["final_error_cm"].to_numpy()
+    np.testing.assert_allclose(errors[180, True], errors[0, False], atol=0.25)   # float32 rounding differs
+    assert np.median(errors[0, False]) < 1.0 and np.median(errors[180, False]) > 20.0

@@ -47,6 +47,10 @@ class Robot:
     velocity_gain: float
     link_spheres: tuple[LinkSphere, ...]
     held_joints: tuple[tuple[str, float], ...] = ()
+    base_yaw: tuple[int, float] | None = None
+    """(index, sign) of a continuous joint that turns the whole arm about the base z axis, the
+    end effector's azimuth changing by sign × the joint's change; None if the arm has none. The
+    paper's 360° trick (Sec. III-A) rests on it."""
 
     def __post_init__(self) -> None:
         n = len(self.joints)

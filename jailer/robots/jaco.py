@@ -28,6 +28,7 @@ def jaco_j2s6s200() -> Robot:
         home=(-1.476, 3.253, 0.850, 4.089, 3.295, -0.294),
         position_gain=1.0,
         velocity_gain=1.0,
+        base_yaw=(0, -1.0),
         link_spheres=(
             LinkSphere("j2s6s200_link_1", (0.0, -0.002, -0.0605), 0.055),
             LinkSphere("j2s6s200_link_2", (0.0, -0.2065, -0.01), 0.05),

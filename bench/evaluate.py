@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import math
 import multiprocessing as mp
+import signal
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -393,7 +394,7 @@ def run_trials(
     if protocol.workers <= 1:
         parts = [_run_batch(task) for task in tasks]
     else:
-        with mp.get_context("spawn").Pool(protocol.workers) as pool:
+        with mp.get_context("spawn").Pool(protocol.workers, initializer=_ignore_stop_signals) as pool:
             parts = pool.map(_run_batch, tasks, chunksize=1)
     columns = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k not in ("trajectory", "events")}
     frame = pd.DataFrame(columns)
@@ -405,6 +406,12 @@ def run_trials(
     if record_every:
         frame.attrs["trajectory"] = np.concatenate([p["trajectory"] for p in parts])
     return frame
+
+
+def _ignore_stop_signals() -> None:
+    """Protocol workers leave Ctrl-C and SIGTERM to the process that started them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
 def contact_event_frame(events: np.ndarray, dt: float) -> pd.DataFrame:

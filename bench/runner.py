@@ -238,9 +238,7 @@ class Run:
             os.replace(tmp, self.out / name)
 
     def _resume(self) -> None:
-        last = self.checkpoint_dir / "last.pt"
-        if not last.exists():
-            raise FileNotFoundError(f"--resume: no checkpoint at {last}")
+        last = self._newest_readable_checkpoint()
         infos = torch.load(last, weights_only=False)["infos"]
         if infos["suite_hash"] != suite_hash(self.suite_text):
             raise SuiteError(
@@ -260,6 +258,22 @@ class Run:
                 rows.extend(frame[frame["iteration"] <= self.state.iteration].to_dict("records"))
         self.echo(f"resumed from {last} at iteration {self.state.iteration + 1} "
                   f"(region R{self.state.curriculum.region + 1})")
+
+    def _newest_readable_checkpoint(self) -> Path:
+        """last.pt, or if it cannot be read (a kill while it was copied by an older version, a
+        full disk) the newest model_I.pt that can; says which."""
+        candidates = [self.checkpoint_dir / "last.pt"] + sorted(
+            self.checkpoint_dir.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]), reverse=True)
+        for path in candidates:
+            if not path.exists():
+                continue
+            try:
+                torch.load(path, weights_only=False, map_location="cpu")["infos"]["training_state"]
+            except Exception as exc:     # a truncated or foreign file: try the next one
+                self.echo(f"--resume: {path} is not a readable checkpoint ({type(exc).__name__}); trying an older one")
+                continue
+            return path
+        raise FileNotFoundError(f"--resume: no readable checkpoint in {self.checkpoint_dir}")
 
     # --- the loop ---------------------------------------------------------------------------
     def train(self, resume: bool = False) -> dict:
@@ -386,8 +400,11 @@ class Run:
 
     def _checkpoint(self) -> None:
         """The logs first, then the checkpoint (each file written atomically): a kill at any
-        moment leaves a last.pt whose iteration the CSVs cover (``--resume`` drops later rows)."""
+        moment leaves a last.pt whose iteration the CSVs and the MCAP log (flushed here) cover;
+        ``--resume`` drops the CSV rows of later iterations."""
         self._write_tables()
+        if self._logger is not None:
+            self._logger.flush()
         self._save(self.checkpoint_dir / f"model_{self.state.iteration}.pt")
         self._save(self.checkpoint_dir / "last.pt")
 
@@ -495,7 +512,10 @@ class Run:
             "final_evaluation": {"checkpoint": "best.pt" if best.exists() else "last", "region": len(self.suite.regions), **final},
         }
         if self.suite.obstacles is not None and self.suite.protocol.obstacle_trials > 0 and self.tables:
-            summary["table2"] = self._table2()
+            if self.stop_requested:
+                self.echo("stopped early: Table II is left to `python -m bench tables --table 2`")
+            else:
+                summary["table2"] = self._table2()
         (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
         self.echo(
             f"done: {st.env_steps / 1e6:.2f} M steps in {_fmt_time(st.wall_time_s)}, passed {len(st.region_switches)}"
@@ -514,24 +534,47 @@ class Run:
         self.eval_env.close()
 
 
+STOP_GRACE_S = float(os.environ.get("JAILER_BENCH_STOP_GRACE_S", "60"))
+"""Seconds a run may take to stop cleanly after the first SIGINT or SIGTERM before it is aborted
+(the last checkpoint and the closed logs are what it leaves)."""
+
+
 def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, echo=print, tables: bool = True) -> dict:
     """Train ``suite`` into ``out``. The first SIGINT (Ctrl-C) or SIGTERM stops training after the
     current iteration and still checkpoints, exports and evaluates ``best.pt`` (the summary says
-    ``stopped_early``); a second SIGINT aborts."""
+    ``stopped_early``; an obstacle suite's Table II is left to ``bench tables``). Further SIGTERMs
+    are ignored, a second SIGINT aborts, and a stop that takes longer than :data:`STOP_GRACE_S`
+    (one endless iteration, say) is aborted: the run leaves its last checkpoint."""
     run = Run(suite, suite_text, out, echo, tables)
+    main_thread = threading.main_thread()
+    in_main_thread = threading.current_thread() is main_thread   # a Ray task may run elsewhere
+    finished = threading.Event()
 
     def request_stop(signum, frame) -> None:
         """Only sets the flag (the loop reports the stop); a second Ctrl-C aborts."""
         if run.stop_requested and signum == signal.SIGINT:
             raise KeyboardInterrupt
-        run.stop_signal = signal.Signals(signum).name
-        run.stop_requested = True
+        if not run.stop_requested:
+            run.stop_signal = signal.Signals(signum).name
+            run.stop_requested = True
+            threading.Thread(target=watchdog, daemon=True).start()
 
-    in_main_thread = threading.current_thread() is threading.main_thread()   # a Ray task may run elsewhere
+    def watchdog() -> None:
+        """After the grace period, interrupt the main thread with a real SIGINT (which also breaks
+        a blocking wait on a worker); the handler above turns it into KeyboardInterrupt."""
+        if not finished.wait(STOP_GRACE_S):
+            run.stop_timed_out = True
+            signal.pthread_kill(main_thread.ident, signal.SIGINT)
+
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)} if in_main_thread else {}
     try:
         return run.train(resume=resume)
+    except KeyboardInterrupt:
+        if getattr(run, "stop_timed_out", False):
+            echo(f"the stop took longer than {STOP_GRACE_S:g} s: aborted; the run folder keeps its last checkpoint")
+        raise
     finally:
+        finished.set()
         for s, handler in previous.items():
             signal.signal(s, handler)
         run.close()

@@ -197,17 +197,23 @@ def test_finetune_continues_from_a_checkpoint_in_the_deployment_setting(tmp_path
     torch.testing.assert_close(before(obs), actor(TensorDict({"policy": obs}, batch_size=[5])))
 
 
-def test_ctrl_c_stops_after_the_iteration_and_still_exports(tmp_path):
-    """SIGINT to the whole process group (as Ctrl-C sends it, simulation workers included) ends
-    training after the current iteration with checkpoint, exports and final evaluation."""
+@pytest.mark.parametrize("signum,overlap", [("SIGINT", False), ("SIGTERM", False), ("SIGTERM", True)])
+def test_a_stop_signal_to_the_process_group_ends_after_the_iteration_and_still_exports(tmp_path, signum, overlap):
+    """SIGINT (Ctrl-C) or SIGTERM (timeout, Slurm, Docker) to the whole process group, simulation
+    workers and the MCAP writer included, ends training after the current iteration with
+    checkpoint, exports, final evaluation and a complete log; every process exits cleanly."""
     import os
     import signal
     import subprocess
     import sys
     import time
 
+    from bench.logging import inspect
+
     text = SMOKE.read_text().replace("max_env_steps: 1280", "max_env_steps: 100000000").replace(
         "workers: 0", "workers: 2")
+    if overlap:
+        text = text.replace("num_learning_epochs: 2}", "num_learning_epochs: 2, overlap: true}")
     suite = tmp_path / "long.yaml"
     suite.write_text(text)
     out = tmp_path / "run"
@@ -217,11 +223,49 @@ def test_ctrl_c_stops_after_the_iteration_and_still_exports(tmp_path):
     for line in proc.stdout:
         if line.startswith("it ") or time.time() > deadline:
             break
-    os.killpg(proc.pid, signal.SIGINT)
+    os.killpg(proc.pid, getattr(signal, signum))
     rest = proc.communicate(timeout=240)[0]
     assert proc.returncode == 0, rest
-    assert "SIGINT: stopping after iteration" in rest
+    assert f"{signum}: stopping after iteration" in rest and "Traceback" not in rest, rest
     summary = json.loads((out / "summary.json").read_text())
     assert summary["stopped_early"] is True and 0 < summary["env_steps"] < 100000000
     assert (out / "policy.pt").exists() and (out / "checkpoints" / "last.pt").exists()
     assert summary["final_evaluation"]["rollouts"] > 0
+    assert all(inspect(path)["status"] == "complete" for path in (out / "logs").glob("*.mcap"))
+    deadline = time.time() + 60
+    while time.time() < deadline:       # nothing of the run is left (the resource tracker ends last)
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.2)
+    else:
+        pytest.fail("processes of the stopped run are still alive")
+
+
+def test_a_stop_that_hangs_is_aborted_after_the_grace_period(tmp_path):
+    """A run stuck in one endless piece of work (a huge ``substeps``: every control step takes
+    seconds) ignores its SIGTERMs only for the grace period, then ends without a traceback."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    suite = tmp_path / "slow.yaml"
+    suite.write_text(SMOKE.read_text().replace("substeps: 1", "substeps: 5000"))
+    env = {**os.environ, "JAILER_BENCH_STOP_GRACE_S": "2"}
+    proc = subprocess.Popen([sys.executable, "-m", "bench", "run", str(suite), "--out", str(tmp_path / "run")],
+                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    for line in proc.stdout:
+        if line.startswith("evaluating iteration 0"):
+            break
+    time.sleep(1.0)
+    started = time.time()
+    os.killpg(proc.pid, signal.SIGTERM)
+    os.killpg(proc.pid, signal.SIGTERM)
+    rest = proc.communicate(timeout=120)[0]
+    assert proc.returncode == 130, rest
+    assert "the stop took longer than 2 s: aborted" in rest and "Traceback" not in rest, rest
+    assert time.time() - started < 30

@@ -520,6 +520,11 @@ class _McapRecorder:
             )
         return fox.SceneUpdate(entities=entities).encode()
 
+    def flush(self) -> None:
+        """End the chunk in progress and hand everything to the OS: a reader of the file, even
+        after a SIGKILL of every process, then sees every step recorded so far."""
+        self._mcap.flush()
+
     def close(self) -> None:
         """Write the last chunk, the indexes and the summary, and close the file."""
         try:
@@ -576,9 +581,12 @@ def writer_process_main() -> None:
     """Entry point of the writer process: a pickled spec, then step records, on stdin.
 
     It records until stdin closes (the logger was closed, or the caller died) and then writes the
-    summary. Status frames go to stdout. Ctrl-C is ignored: the caller decides when to stop.
+    summary. An empty frame asks for a flush, answered by a "flushed" status. Status frames go to
+    stdout. Ctrl-C and SIGTERM are ignored: the caller decides when to stop (a signal to the
+    process group reaches this process too).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     stdin, stdout = sys.stdin.buffer, sys.stdout.buffer
 
     def status(kind: str, detail: str) -> None:
@@ -599,7 +607,11 @@ def writer_process_main() -> None:
     status("ready", "")
     try:
         for payload in _frames(stdin.fileno()):
-            recorder.handle(payload)
+            if payload:
+                recorder.handle(payload)
+            else:
+                recorder.flush()
+                status("flushed", str(recorder.messages))
         recorder.close()
     except BaseException:
         recorder.abort()
@@ -690,6 +702,19 @@ class _ProcessBackend:
             )
             raise LogWriterError(self.error) from exc
 
+    def flush(self) -> None:
+        """Ask the writer to flush and wait until it has."""
+        self.check()
+        try:
+            _write_all(self._stdin, _frame(b""))
+        except OSError as exc:
+            self.error = f"{self._path}: the MCAP writer process is gone ({exc})"
+            raise LogWriterError(self.error) from exc
+        kind, detail = self._receive_status()
+        if kind != "flushed":
+            self.error = f"{self._path}: {detail}"
+            raise LogWriterError(self.error)
+
     def close(self) -> None:
         try:
             self._process.stdin.close()
@@ -717,6 +742,11 @@ class _ThreadBackend:
             payload = self._queue.get()
             if payload is None:
                 break
+            if isinstance(payload, threading.Event):
+                if self.error is None:
+                    self._recorder.flush()
+                payload.set()
+                continue
             if self.error is None:
                 try:
                     self._recorder.handle(payload)
@@ -735,6 +765,12 @@ class _ThreadBackend:
 
     def put(self, payload: np.ndarray) -> None:
         self._queue.put(payload.tobytes())
+
+    def flush(self) -> None:
+        done = threading.Event()
+        self._queue.put(done)
+        done.wait()
+        self.check()
 
     def close(self) -> None:
         self._queue.put(None)
@@ -824,6 +860,11 @@ class RolloutLogger:
                 f"{self._encoder.layout}"
             )
         self._backend.put(self._encoder.encode(record))
+
+    def flush(self) -> None:
+        """Return once every step logged so far is in the file as complete chunks."""
+        if not self._closed:
+            self._backend.flush()
 
     def close(self) -> None:
         """Write everything still queued, the indexes and the summary; raises if the writer failed."""

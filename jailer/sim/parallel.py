@@ -19,9 +19,10 @@ SPIN_S = 0.005
 def _serve(conn: Connection, robot: Robot, num_robots: int, kwargs: dict) -> None:
     """Worker loop. After each reply it polls for ``SPIN_S`` before blocking: during a rollout the
     next command comes within a millisecond, and a blocked process takes about that long to wake.
-    Ctrl-C is the learner's to handle (it stops a run after the current iteration), so the worker
-    ignores SIGINT and ends when the learner closes the pipe."""
+    Ctrl-C and SIGTERM are the learner's to handle (it stops a run after the current iteration), so
+    the worker ignores both and ends when the learner closes the pipe."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     world = BulletWorld(robot, num_robots, **kwargs)
     conn.send(("ready", world.read()))
     try:

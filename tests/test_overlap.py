@@ -135,17 +135,19 @@ def test_overlapped_resume_continues_and_is_deterministic(overlap_suite, overlap
 
 
 def test_sync_path_reproduces_the_committed_runs_first_iterations():
-    """The synchronous trainer on suites/jaco_reach.yaml gives the committed run's first two
-    training-log rows to the last printed digit (learning rate, action std, reward terms)."""
-    suite, text = load_suite(ROOT / "suites" / "jaco_reach.yaml")
-    synchronous = suite.model_copy(update={"ppo": suite.ppo.model_copy(update={"overlap": False})})
-    committed = pd.read_csv(ROOT / "results" / "policies" / "jaco_reach" / "train_log.csv").iloc[:2]
-    run = Run(synchronous, text, ROOT / "runs" / "unused", echo=lambda _: None)
+    """The synchronous trainer on the suite of the first committed jaco_reach run (2.9 M steps,
+    synchronous; its suite.yaml and first training-log rows are kept in tests/data) gives those
+    rows to the last printed digit: learning rate, action std, every reward term."""
+    suite, text = load_suite(ROOT / "tests" / "data" / "jaco_reach_sync_suite.yaml")
+    assert not suite.ppo.overlap
+    committed = pd.read_csv(ROOT / "tests" / "data" / "jaco_reach_sync_first_iterations.csv")
+    run = Run(suite, text, ROOT / "runs" / "unused", echo=lambda _: None)
     try:
         for _, row in committed.iterrows():
             outcome = run.trainer.collect()
             run.trainer.update()
             assert run.learner.alg.learning_rate == row["learning_rate"]
+            assert len(outcome.reward_terms) == 6
             assert float(run.learner.alg.get_policy().output_std.detach().mean()) == row["action_std"]
             for term, value in outcome.reward_terms.items():
                 assert value == row[f"reward_{term}"], term

@@ -226,6 +226,12 @@ class CollectedBlock:
     transitions: list[Transition] | None = None
 
 
+COLLECTOR_NICE = 10
+"""Niceness of the collection workers. The learner's update is the longer half of an iteration
+on two cores, so it must not share its core with a worker: at nice 10 the workers take what the
+learner leaves (on a machine with a core per process this changes nothing)."""
+
+
 def _derived_seeds(seed: int, iteration: int, workers: int) -> list[tuple[int, int]]:
     """(environment seed, torch seed) of each worker for a pipeline started at ``iteration``."""
     children = np.random.SeedSequence([seed, iteration]).spawn(workers)
@@ -238,6 +244,7 @@ def _collect_worker(conn: Connection, spec: EnvSpec, actor: torch.nn.Module, env
     SIGINT and SIGTERM are ignored here."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    os.nice(COLLECTOR_NICE)
     torch.set_num_threads(1)
     torch.manual_seed(torch_seed)
     env = ReachingEnv(spec.robot, spec.env, spec.reward, spec.region, seed=env_seed, obstacles=spec.obstacles,

@@ -10,6 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import pandas as pd
 
+from bench.io import atomic_path
+
 
 def plot_curriculum(evals: pd.DataFrame, switches: list[dict], suite, path: Path) -> None:
     """Mean evaluation error on every region against training steps, with the region switches."""
@@ -25,5 +27,6 @@ def plot_curriculum(evals: pd.DataFrame, switches: list[dict], suite, path: Path
     ax.set_title(f"{suite.name}: curriculum progress (dotted: region switches)")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)

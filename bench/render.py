@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from bench.io import atomic_path
 from bench.logging.reader import EXIT_BAD_INPUT, LogFileError, read_log
 from bench.logging.records import StepLog
 from jailer.robots import Robot
@@ -60,14 +61,13 @@ def render_rollout(
     frames = render_frames(
         robot, log.q[rows, robot_index], log.goal[rows, robot_index], obstacles, width, height
     )
-    out_path.parent.mkdir(parents=True, exist_ok=True)
     images = [Image.fromarray(f) for f in frames]
-    if out_path.suffix.lower() == ".png":
-        images[0].save(out_path)
-    else:
-        images[0].save(
-            out_path, save_all=True, append_images=images[1:], duration=int(round(1000 / fps)), loop=0
-        )
+    with atomic_path(out_path) as tmp:
+        if out_path.suffix.lower() == ".png":
+            images[0].save(tmp)
+        else:
+            images[0].save(tmp, save_all=True, append_images=images[1:], duration=int(round(1000 / fps)),
+                           loop=0)
     return out_path
 
 

@@ -20,8 +20,9 @@ import numpy as np
 import pandas as pd
 
 from bench.evaluate import Trials, make_trials, run_trials, table2_row, table_row
+from bench.io import atomic_write_text, write_csv
 from bench.logging.writer import git_commit
-from bench.suite import Suite, load_suite, suite_hash
+from bench.suite import Suite, SuiteError, load_suite, suite_hash
 from jailer.robots import get_robot
 
 # Tables are about the project's files (suites/, results/): paths are relative to the folder the
@@ -106,7 +107,7 @@ def write_table1(rows: list[dict], out: Path) -> pd.DataFrame:
         records.append({**row, **{f"paper_{k}": v for k, v in paper.items()}, "git_commit": commit})
     frame = pd.DataFrame(records)
     out.mkdir(parents=True, exist_ok=True)
-    frame.to_csv(out / "table1.csv", index=False)
+    write_csv(frame, out / "table1.csv")
     lines = [
         "# Table I: Jaco reaching in simulation, region R4 (ours beside the paper's)",
         "",
@@ -125,7 +126,7 @@ def write_table1(rows: list[dict], out: Path) -> pd.DataFrame:
             f"| {r['settled_fraction']:.1%} |"
         )
     lines += ["", "Suite hashes: " + ", ".join(f"{r['controller']} `{r['suite_hash']}`" for r in records), ""]
-    (out / "table1.md").write_text("\n".join(lines))
+    atomic_write_text(out / "table1.md", "\n".join(lines))
     return frame
 
 
@@ -154,8 +155,7 @@ def regression_drift(committed: dict, measured: dict) -> list[str]:
 
 
 def write_regression(figures: dict, path: Path = REGRESSION_FILE) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(figures, indent=2) + "\n")
+    atomic_write_text(path, json.dumps(figures, indent=2) + "\n")
 
 
 # --- seed-level statistics -----------------------------------------------------------------------
@@ -205,7 +205,7 @@ def table1_seed_rows(run_dirs: list[Path], trials: int, eval_dir: Path | None = 
                            shared, suite.protocol, run_suite.env.dt)
         if eval_dir is not None:
             eval_dir.mkdir(parents=True, exist_ok=True)
-            frame.to_csv(eval_dir / f"table1-seed-{run_suite.seed}.csv", index=False)
+            write_csv(frame, eval_dir / f"table1-seed-{run_suite.seed}.csv")
         row = {"suite": run_suite.name, "seed": run_suite.seed, "run": str(run), **table_row(frame)}
         echo(f"seed {run_suite.seed} ({run}): success@1cm {row['success_at_1cm']:.1%}, average error "
              f"{row['avg_error_cm']:.2f} cm")
@@ -222,7 +222,7 @@ SEED_FIGURES = ("success_at_1cm", "avg_error_cm", "median_error_cm", "completion
 def write_seed_table(stats: pd.DataFrame, stem: Path, figures: tuple[str, ...], title: str) -> Path:
     """``stem``.csv and a Markdown ``stem``.md of :func:`seed_statistics` output."""
     stem.parent.mkdir(parents=True, exist_ok=True)
-    stats.to_csv(stem.with_suffix(".csv"), index=False)
+    write_csv(stats, stem.with_suffix(".csv"))
     keys = [c for c in stats.columns if c not in figures and c not in ("row", "seeds") and not c.startswith("paper_")]
     header = keys + ["row", *figures]
     lines = [f"# {title}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -233,7 +233,7 @@ def write_seed_table(stats: pd.DataFrame, stem: Path, figures: tuple[str, ...], 
     if paper:
         lines += ["", "Paper (one training run): " + ", ".join(f"{k} {v:.4g}" for k, v in paper.items()
                                                               if not pd.isna(v))]
-    stem.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    atomic_write_text(stem.with_suffix(".md"), "\n".join(lines) + "\n")
     return stem.with_suffix(".csv")
 
 
@@ -291,9 +291,9 @@ def table2_rows(
             rows.append(row)
             if eval_dir is not None:
                 eval_dir.mkdir(parents=True, exist_ok=True)
-                frame.to_csv(eval_dir / f"table2-{entry.controller}-{count}.csv", index=False)
-                frame.attrs["contact_events"].to_csv(eval_dir / f"table2-{entry.controller}-{count}-contacts.csv",
-                                                     index=False)
+                write_csv(frame, eval_dir / f"table2-{entry.controller}-{count}.csv")
+                contacts = eval_dir / f"table2-{entry.controller}-{count}-contacts.csv"
+                write_csv(frame.attrs["contact_events"], contacts)
             echo(f"{entry.controller}, {count} obstacle(s): collision-free {row['collision_free']:.1%}, force ratio "
                  f"{_fmt(row['force_ratio_mean'], '.2f')} ± {_fmt(row['force_ratio_std'], '.2f')}, average error "
                  f"{row['avg_error_cm']:.2f} cm, success@1cm {row['success_at_1cm']:.1%} "
@@ -308,7 +308,7 @@ def write_table2(rows: list[dict], out: Path) -> pd.DataFrame:
                 "git_commit": commit} for row in rows]
     frame = pd.DataFrame(records)
     out.mkdir(parents=True, exist_ok=True)
-    frame.to_csv(out / "table2.csv", index=False)
+    write_csv(frame, out / "table2.csv")
     lines = [
         "# Table II: Jaco obstacle avoidance in simulation, region R4 (ours beside the paper's)",
         "",
@@ -331,7 +331,7 @@ def write_table2(rows: list[dict], out: Path) -> pd.DataFrame:
             f"| {r['contact_events']} | {r['avg_error_cm']:.2f} | {r['success_at_1cm']:.1%} |"
         )
     lines += ["", "The paper reports only the obstacle-aware policy's rows; its average error stayed below 1 cm.", ""]
-    (out / "table2.md").write_text("\n".join(lines))
+    atomic_write_text(out / "table2.md", "\n".join(lines))
     return frame
 
 
@@ -437,7 +437,7 @@ def write_robot_table(rows: list[dict], out: Path) -> pd.DataFrame:
     commit = git_commit(ROOT)[:12]
     frame = pd.DataFrame([{**r, "git_commit": commit} for r in rows])
     out.mkdir(parents=True, exist_ok=True)
-    frame.to_csv(out / f"{ROBOTS_STEM}.csv", index=False)
+    write_csv(frame, out / f"{ROBOTS_STEM}.csv")
     goals = rows[0]["goals"] if rows else 0
     lines = [
         ("# Other arms, orientation and the deployment interface: our SIMULATED counterparts of the paper's "
@@ -463,6 +463,6 @@ def write_robot_table(rows: list[dict], out: Path) -> pd.DataFrame:
                      f"| {orientation} | {paper} | {r['paper_source']} |")
     lines += ["", "For the pose row, success@1cm and the median are of the mean three-point distance (jailer/pose.py).",
               "Suite hashes: " + ", ".join(f"{r['suite']} `{r['suite_hash']}`" for r in rows), ""]
-    (out / f"{ROBOTS_STEM}.md").write_text("\n".join(lines))
+    atomic_write_text(out / f"{ROBOTS_STEM}.md", "\n".join(lines))
     return frame
 

@@ -3,13 +3,19 @@
 A suite is YAML whose only reader is :func:`load_suite`; the result is a frozen :class:`Suite`.
 Any problem (YAML syntax, a missing field, a wrong type, an unknown key, a curriculum that is not
 nested) raises :class:`SuiteError` with one message naming the file, the field and what is allowed.
+
+Every number must be finite (NaN and ±inf are refused where they are read, with the field's name)
+and lie within a sane range: the upper bounds (e.g. 4096 robots, 100 physics substeps, dt ≤ 0.1 s,
+rollouts ≤ 600 s, coordinates and radii ≤ 10 m) are far beyond any meaningful run and are there to
+turn a typo into a message instead of hours of work or gigabytes of memory.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 import yaml
@@ -28,16 +34,34 @@ class SuiteError(Exception):
     """A suite file that cannot be used, with a message meant for the person who wrote it."""
 
 
+MAX_SEED = 2**32 - 1
+MAX_WIDTH = 4096
+"""Largest hidden layer, robot count of an environment and trial batch."""
+MAX_TRIALS = 100_000
+MIN_ROLLOUT_STEPS = 10
+"""A rollout (training or evaluation) must span at least this many control periods."""
+
+
+class FieldProblem(ValueError):
+    """A model validator's complaint about one field (``field``, relative to the validated model),
+    so that the message names that field rather than the model."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(message)
+        self.field = field
+        self.message = message
+
+
 class _Frozen(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
 
 class Curriculum(_Frozen):
     """Nested regions R_1 ⊂ … ⊂ R_k; move on when the mean end-of-rollout error of the last
     ``window_rollouts`` training rollouts is below ``threshold_cm`` (paper, Sec. II-C)."""
 
-    threshold_cm: float = Field(1.0, gt=0)
-    window_rollouts: int = Field(128, ge=1)
+    threshold_cm: float = Field(1.0, gt=0, le=100)
+    window_rollouts: int = Field(128, ge=1, le=1_000_000)
     regions: tuple[Region, ...] = Field(min_length=1)
 
     @model_validator(mode="after")
@@ -49,8 +73,8 @@ class Curriculum(_Frozen):
 class PPOConfig(_Frozen):
     """rsl-rl PPO and network settings."""
 
-    num_steps_per_env: int = Field(32, ge=1)
-    learning_rate: float = Field(1e-3, gt=0)
+    num_steps_per_env: int = Field(32, ge=1, le=10_000)
+    learning_rate: float = Field(1e-3, gt=0, le=1)
     schedule: Literal["adaptive", "fixed"] = "adaptive"
     desired_kl: float = Field(0.01, gt=0)
     gamma: float = Field(0.99, gt=0, le=1)
@@ -58,12 +82,14 @@ class PPOConfig(_Frozen):
     clip_param: float = Field(0.2, gt=0)
     entropy_coef: float = Field(0.005, ge=0)
     value_loss_coef: float = Field(1.0, ge=0)
-    num_learning_epochs: int = Field(5, ge=1)
-    num_mini_batches: int = Field(4, ge=1)
+    num_learning_epochs: int = Field(5, ge=1, le=1000)
+    num_mini_batches: int = Field(4, ge=1, description="at most the samples of an iteration, "
+                                                       "env.num_robots × num_steps_per_env")
     max_grad_norm: float = Field(1.0, gt=0)
-    init_std: float = Field(0.5, gt=0)
-    min_std: float = Field(0.01, gt=0)
-    hidden_dims: tuple[int, ...] = (128, 128, 128)
+    init_std: float = Field(0.5, gt=0, le=10,
+                            description="in units of the joint velocity limits; rsl-rl caps the std at 10")
+    min_std: float = Field(0.01, gt=0, le=10, description="at most init_std")
+    hidden_dims: tuple[Annotated[int, Field(ge=1, le=MAX_WIDTH)], ...] = Field((128, 128, 128), min_length=1)
     activations: tuple[Literal["tanh", "elu", "relu", "selu", "identity"], ...] = ("tanh", "tanh", "elu")
     obs_normalization: bool = True
 
@@ -71,21 +97,25 @@ class PPOConfig(_Frozen):
     def _layers(self) -> "PPOConfig":
         if len(self.activations) != len(self.hidden_dims):
             raise ValueError("activations needs one entry per hidden layer")
+        if self.min_std > self.init_std:
+            raise FieldProblem("min_std",
+                               f"must not exceed init_std ({self.init_std:g}) (got {self.min_std:g})")
         return self
 
 
 class TrainingConfig(_Frozen):
     """Budget and bookkeeping of a training run."""
 
-    max_env_steps: int = Field(ge=1, description="robot-steps over all robots")
+    max_env_steps: int = Field(ge=1, le=10**11, description="robot-steps over all robots")
     checkpoint_interval: int = Field(100, ge=1, description="iterations between checkpoints")
     eval_interval: int = Field(100, ge=1, description="iterations between evaluations on every region")
     progress_interval: int = Field(10, ge=1, description="iterations between progress lines")
     stop_when_final_region_passes: bool = False
-    torch_threads: int = Field(1, ge=1)
+    torch_threads: int = Field(1, ge=1, le=256)
     init_from: str | None = Field(None, description="checkpoint (.pt) of a trained policy to start from; with "
                                                     "obstacles, its first layer is widened (transfer learning)")
-    transfer_std: float | None = Field(None, gt=0, description="action std to restart exploration at after init_from")
+    transfer_std: float | None = Field(None, gt=0, le=10,
+                                       description="action std to restart exploration at after init_from")
 
 
 class EvaluationConfig(_Frozen):
@@ -95,25 +125,26 @@ class EvaluationConfig(_Frozen):
     for ``rollout_s`` with the deterministic policy; the error is ‖δx‖ at the end of each rollout.
     """
 
-    num_robots: int = Field(64, ge=1)
-    rollouts_per_robot: int = Field(2, ge=1)
-    rollout_s: float = Field(10.0, gt=0)
-    seed: int = 12345
-    final_rollouts_per_robot: int = Field(4, ge=1)
+    num_robots: int = Field(64, ge=1, le=MAX_WIDTH)
+    rollouts_per_robot: int = Field(2, ge=1, le=1000)
+    rollout_s: float = Field(10.0, gt=0, le=600)
+    seed: int = Field(12345, ge=0, le=MAX_SEED)
+    final_rollouts_per_robot: int = Field(4, ge=1, le=1000)
 
 
 class ProtocolConfig(_Frozen):
     """The paper's evaluation protocol (Table I): see :mod:`bench.evaluate`."""
 
-    trials: int = Field(1000, ge=1)
-    seed: int = 2024
-    max_time_s: float = Field(30.0, gt=0)
+    trials: int = Field(1000, ge=1, le=MAX_TRIALS)
+    seed: int = Field(2024, ge=0, le=MAX_SEED)
+    max_time_s: float = Field(30.0, gt=0, le=600, description="s, at least env.dt")
     settle_speed: float = Field(0.02, gt=0, description="rad/s, on the norm of q̇")
-    settle_hold_s: float = Field(0.5, gt=0)
-    batch: int = Field(50, ge=1, description="trials simulated together in one world")
-    workers: int = Field(2, ge=0, description="processes running batches; 0 or 1: in this process")
-    obstacle_trials: int = Field(350, ge=0, description="Table II: trials per obstacle count (suites with obstacles)")
-    obstacle_counts: tuple[int, ...] = Field((1, 2, 3), min_length=1)
+    settle_hold_s: float = Field(0.5, gt=0, description="s, at most max_time_s")
+    batch: int = Field(50, ge=1, le=MAX_WIDTH, description="trials simulated together in one world")
+    workers: int = Field(2, ge=0, le=256, description="processes running batches; 0 or 1: in this process")
+    obstacle_trials: int = Field(350, ge=0, le=MAX_TRIALS, description="Table II: trials per obstacle count "
+                                                                       "(suites with obstacles)")
+    obstacle_counts: tuple[Annotated[int, Field(ge=0, le=64)], ...] = Field((1, 2, 3), min_length=1)
     interface: InterfaceConfig | None = Field(None, description="robot interface of the trials (reference mode, "
                                                                 "filter, gains, noise, latency); default: ideal")
 
@@ -137,7 +168,7 @@ class LoggingConfig(_Frozen):
 class Suite(_Frozen):
     name: str
     robot: str
-    seed: int
+    seed: int = Field(ge=0, le=MAX_SEED)
     output: str = Field(description="run folder, relative to the working directory")
     workspace: Region
     curriculum: Curriculum
@@ -160,11 +191,36 @@ class Suite(_Frozen):
             raise ValueError("the last curriculum region must lie inside the workspace")
         if self.env.workers > self.env.num_robots:
             raise ValueError("env.workers must not exceed env.num_robots")
+        self._check_timing()
+        samples = self.env.num_robots * self.ppo.num_steps_per_env
+        if self.ppo.num_mini_batches > samples:
+            raise FieldProblem("ppo.num_mini_batches",
+                               f"must not exceed the samples of an iteration, env.num_robots × "
+                               f"ppo.num_steps_per_env = {samples} (got {self.ppo.num_mini_batches})")
         if self.obstacles is not None:
             if self.pose is not None:
                 raise ValueError("pose and obstacles cannot be combined (pose suites are obstacle-free)")
             self._check_obstacle_placement()
         return self
+
+    def _check_timing(self) -> None:
+        """Rollouts of at least :data:`MIN_ROLLOUT_STEPS` control periods, a protocol time cap of at
+        least one period and a settling hold that fits in it."""
+        dt = self.env.dt
+        for name, seconds in (("env.rollout_s", self.env.rollout_s),
+                              ("evaluation.rollout_s", self.evaluation.rollout_s)):
+            if round(seconds / dt) < MIN_ROLLOUT_STEPS:
+                raise FieldProblem(name, f"must be at least {MIN_ROLLOUT_STEPS} control periods "
+                                         f"({MIN_ROLLOUT_STEPS} × env.dt = {MIN_ROLLOUT_STEPS * dt:g} s) "
+                                         f"(got {seconds:g})")
+        protocol = self.protocol
+        if protocol.max_time_s < dt:
+            raise FieldProblem("protocol.max_time_s",
+                               f"must be at least env.dt = {dt:g} s (got {protocol.max_time_s:g})")
+        if protocol.settle_hold_s > protocol.max_time_s:
+            raise FieldProblem("protocol.settle_hold_s",
+                               f"must not exceed protocol.max_time_s = {protocol.max_time_s:g} s, or "
+                               f"no trial could settle (got {protocol.settle_hold_s:g})")
 
     def _check_obstacle_placement(self) -> None:
         """Place the most obstacles for 256 start/goal pairs of every region once, so a suite whose
@@ -189,12 +245,30 @@ class Suite(_Frozen):
 
 
 def suite_hash(text: str) -> str:
-    """Short content hash of a suite's YAML text, for provenance."""
+    """Short content hash of a suite's YAML text, for provenance (changes with comments and layout)."""
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
+def canonical_suite_json(suite: Suite) -> str:
+    """The parsed suite as canonical JSON: every field with its value (defaults filled in), keys
+    sorted, no whitespace. Comments, layout, key order and spelled-out defaults do not change it."""
+    return json.dumps(suite.model_dump(mode="json"), sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def parsed_suite_hash(suite: Suite) -> str:
+    """Short hash of :func:`canonical_suite_json`: equal for two suite files exactly when they
+    describe the same run, e.g. before and after a comment-only edit (compare this, not
+    :func:`suite_hash`, to decide whether a checkpoint may be resumed)."""
+    return hashlib.sha256(canonical_suite_json(suite).encode()).hexdigest()[:12]
+
+
 def _describe(error: dict) -> str:
-    loc = ".".join(str(p) for p in error["loc"]) or "(top level)"
+    parts = [str(p) for p in error["loc"]]
+    problem = error.get("ctx", {}).get("error")
+    if isinstance(problem, FieldProblem):
+        loc = ".".join([*parts, problem.field])
+        return f"field '{loc}': {problem.message}"
+    loc = ".".join(parts) or "(top level)"
     kind = error["type"]
     if kind == "extra_forbidden":
         return f"field '{loc}': unknown key (check the spelling; unknown keys are not allowed)"

@@ -38,18 +38,18 @@ class ObstacleConfig(BaseModel):
     """Obstacle settings of a suite (paper, Sec. III-C: 1–3 spheres of 8 cm, ≥ 5 cm from start and
     goal; eq. 2: λ_obs = 0.1, d_max = 5 cm)."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     count_min: int = Field(1, ge=0)
-    count_max: int = Field(3, ge=1, description="obstacle slots per robot")
-    radius: float = Field(0.08, gt=0, description="m")
+    count_max: int = Field(3, ge=1, le=64, description="obstacle slots per robot")
+    radius: float = Field(0.08, gt=0, le=2, description="m")
     clearance: float = Field(0.05, ge=0, description="m, from the obstacle surface to the start and goal points "
                                                      "and to every link sphere of the start configuration")
     lambda_obs: float = Field(0.1, ge=0)
     d_max: float = Field(0.05, gt=0, description="m, the distance below which the penalty ψ_i starts")
     observe_clip: float = Field(0.3, gt=0, description="m, longest d_i the policy sees")
     friction: float = Field(1.0, ge=0, description="lateral friction of the obstacle bodies in evaluation")
-    max_attempts: int = Field(200, ge=1, description="placement rounds before giving up")
+    max_attempts: int = Field(200, ge=1, le=100_000, description="placement rounds before giving up")
     placement: Region | None = Field(None, description="where obstacle centres are drawn; default: the workspace")
 
     @model_validator(mode="after")

@@ -28,7 +28,7 @@ from pydantic import BaseModel, ConfigDict, Field
 class PoseConfig(BaseModel):
     """The orientation variant's constants (see the module docstring for what each means)."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     point_offset_m: float = Field(0.10, gt=0, le=0.5, description="L: the three points' distance from the frame origin")
     max_angle_deg: float = Field(30.0, ge=0, le=180, description="largest random turn of a goal orientation away "

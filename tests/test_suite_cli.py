@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+import os
+import shutil
 import subprocess
 import sys
 
@@ -11,6 +14,8 @@ import yaml
 from bench.cli import main
 from bench.suite import SuiteError, load_suite, parse_suite
 from conftest import ROOT, SUITES
+
+POLICIES = ROOT / "results" / "policies"
 
 
 @pytest.mark.parametrize("path", SUITES, ids=[p.stem for p in SUITES])
@@ -46,6 +51,54 @@ BROKEN = {
     ),
     "unknown-robot": (_broken(lambda d: d.update(robot="ur5")), "robot 'ur5' is not registered; allowed: ['baxter', 'gen3', 'jaco']"),
     "yaml-syntax": ("name: smoke\nrobot: [jaco\n", "not valid YAML at line"),
+    # Non-finite numbers, named where they are read (issue 15, item 10).
+    "inf-dt": (_broken(lambda d: d["env"].update(dt=math.inf)),
+               "field 'env.dt': Input should be a finite number"),
+    "inf-rollout": (_broken(lambda d: d["env"].update(rollout_s=math.inf)),
+                    "field 'env.rollout_s': Input should be a finite number"),
+    "inf-learning-rate": (_broken(lambda d: d["ppo"].update(learning_rate=math.inf)),
+                          "field 'ppo.learning_rate': Input should be a finite number"),
+    "inf-threshold": (_broken(lambda d: d["curriculum"].update(threshold_cm=math.inf)),
+                      "field 'curriculum.threshold_cm': Input should be a finite number"),
+    "inf-radius": (_broken(lambda d: d["workspace"].update(minor_radius=math.inf)),
+                   "field 'workspace.partial_torus.minor_radius': Input should be a finite number"),
+    "inf-lambda-err": (_broken(lambda d: d["reward"].update(lambda_err=math.inf)),
+                       "field 'reward.lambda_err': Input should be a finite number"),
+    "inf-max-time": (_broken(lambda d: d.update(protocol={"max_time_s": math.inf})),
+                     "field 'protocol.max_time_s': Input should be a finite number"),
+    "inf-as-text": (_broken(lambda d: d["env"].update(dt="inf")),
+                    "field 'env.dt': Input should be a finite number"),
+    "nan-centre": (_broken(lambda d: d["curriculum"]["regions"][1].update(center=[0, math.nan, 0.2755])),
+                   ("field 'curriculum.regions.1.partial_torus.center.1': "
+                    "Input should be a finite number (got nan)")),
+    # Values that make a run meaningless or absurd.
+    "rollout-below-dt": (_broken(lambda d: d["env"].update(rollout_s=0.005)),
+                         "field 'env.rollout_s': must be at least 10 control periods (10 × env.dt = 0.1 s)"),
+    "eval-rollout-below-dt": (_broken(lambda d: d["evaluation"].update(rollout_s=0.005)),
+                              "field 'evaluation.rollout_s': must be at least 10 control periods"),
+    "protocol-shorter-than-dt": (_broken(lambda d: d.update(protocol={"max_time_s": 0.001,
+                                                                      "settle_hold_s": 0.001})),
+                                 "field 'protocol.max_time_s': must be at least env.dt = 0.01 s"),
+    "settling-longer-than-the-cap": (_broken(lambda d: d.update(protocol={"max_time_s": 1.0,
+                                                                          "settle_hold_s": 2.0})),
+                                     "field 'protocol.settle_hold_s': must not exceed protocol.max_time_s"),
+    "hidden-width-0": (_broken(lambda d: d["ppo"].update(hidden_dims=[128, 0, 128])),
+                       "field 'ppo.hidden_dims.1': Input should be greater than or equal to 1 (got 0)"),
+    "more-mini-batches-than-samples": (_broken(lambda d: d["ppo"].update(num_mini_batches=129)),
+                                       ("field 'ppo.num_mini_batches': must not exceed the samples of an "
+                                        "iteration, env.num_robots × ppo.num_steps_per_env = 128 (got 129)")),
+    "min-std-above-init-std": (_broken(lambda d: d["ppo"].update(min_std=0.9, init_std=0.5)),
+                               "field 'ppo.min_std': must not exceed init_std (0.5) (got 0.9)"),
+    "negative-seed": (_broken(lambda d: d.update(seed=-1)),
+                      "field 'seed': Input should be greater than or equal to 0"),
+    "negative-eval-seed": (_broken(lambda d: d["evaluation"].update(seed=-3)),
+                           "field 'evaluation.seed': Input should be greater than or equal to 0"),
+    "100000-robots": (_broken(lambda d: d["env"].update(num_robots=100_000)),
+                      "field 'env.num_robots': Input should be less than or equal to 4096 (got 100000)"),
+    "huge-substeps": (_broken(lambda d: d["env"].update(substeps=100_000)),
+                      "field 'env.substeps': Input should be less than or equal to 100 (got 100000)"),
+    "huge-dt": (_broken(lambda d: d["env"].update(dt=5.0)),
+                "field 'env.dt': Input should be less than or equal to 0.1"),
 }
 
 

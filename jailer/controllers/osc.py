@@ -34,7 +34,7 @@ from jailer.sim import SimState, TorqueWorld
 class OSCGains(BaseModel):
     """Gains of one OSC variant (units: κ_p 1/s for OSC-V, 1/s² for OSC-A; κ_d 1/s; k_d N·m·s/rad)."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     kappa_p: float = Field(gt=0)
     kappa_d: float = Field(0.0, ge=0)

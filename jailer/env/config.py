@@ -8,7 +8,7 @@ from jailer.sim.interface import InterfaceConfig
 
 
 class _Frozen(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
 
 class RewardConfig(_Frozen):
@@ -35,11 +35,12 @@ class RewardConfig(_Frozen):
 class EnvConfig(_Frozen):
     """Rollout timing, reset rule and parallelism (paper, Sec. III-A)."""
 
-    num_robots: int = Field(64, ge=1)
-    workers: int = Field(2, ge=0, description="simulation processes, the learner's included; 0 or 1: all in the learner's")
-    dt: float = Field(0.01, gt=0)
-    substeps: int = Field(1, ge=1)
-    rollout_s: float = Field(8.0, gt=0)
-    reset_distance: float = Field(0.8, gt=0)
+    num_robots: int = Field(64, ge=1, le=4096)
+    workers: int = Field(2, ge=0, le=256, description="simulation processes, the learner's included; "
+                                                       "0 or 1: all in the learner's")
+    dt: float = Field(0.01, gt=0, le=0.1, description="s, control period")
+    substeps: int = Field(1, ge=1, le=100, description="physics steps per control period")
+    rollout_s: float = Field(8.0, gt=0, le=600)
+    reset_distance: float = Field(0.8, gt=0, le=10)
     interface: InterfaceConfig = Field(InterfaceConfig(), description="reference mode, filter, gains, noise and "
                                                                       "latency between policy and arm")

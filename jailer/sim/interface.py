@@ -29,7 +29,7 @@ from jailer.sim.world import SimState
 class InterfaceConfig(BaseModel):
     """Reference mode, measurement filter, gains, noise and latency (defaults: the ideal simulator)."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     reference: Literal["integrated", "measured"] = "integrated"
     lambda_1: float = Field(0.5, gt=0, description="q_r = q̃ + λ1 δt q̇_d (paper: 0.5)")
@@ -37,7 +37,8 @@ class InterfaceConfig(BaseModel):
     position_gain_scale: float = Field(1.0, gt=0, description="multiplies the robot's position gain")
     q_noise_std: float = Field(0.0, ge=0, description="rad, Gaussian noise on measured joint angles")
     q_dot_noise_std: float = Field(0.0, ge=0, description="rad/s, Gaussian noise on measured joint velocities")
-    latency_steps: int = Field(0, ge=0, description="control periods between a measurement and its use")
+    latency_steps: int = Field(0, ge=0, le=1000,
+                               description="control periods between a measurement and its use")
 
     @property
     def ideal(self) -> bool:

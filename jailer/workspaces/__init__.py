@@ -15,11 +15,15 @@ from typing import Annotated, Literal, Union
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-Vec3 = tuple[float, float, float]
+MAX_EXTENT_M = 10.0
+"""Largest coordinate, radius or edge a region may have (m): far beyond any arm's reach."""
+Coordinate = Annotated[float, Field(ge=-MAX_EXTENT_M, le=MAX_EXTENT_M)]
+Length = Annotated[float, Field(gt=0, le=MAX_EXTENT_M)]
+Vec3 = tuple[Coordinate, Coordinate, Coordinate]
 
 
 class _Shape(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     def contains(self, points: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -55,8 +59,8 @@ class PartialTorus(_Shape):
     """
 
     shape: Literal["partial_torus"] = "partial_torus"
-    major_radius: float = Field(gt=0)
-    minor_radius: float = Field(gt=0)
+    major_radius: Length
+    minor_radius: Length
     angle_deg: float = Field(gt=0, le=360)
     center: Vec3 = (0.0, 0.0, 0.0)
     heading_deg: float = 0.0
@@ -112,7 +116,7 @@ class Box(_Shape):
 
     shape: Literal["box"] = "box"
     center: Vec3
-    size: tuple[float, float, float]
+    size: tuple[Length, Length, Length]
 
     @model_validator(mode="after")
     def _positive(self) -> "Box":
@@ -149,9 +153,9 @@ class AnnularCylinder(_Shape):
     ``center``'s z, ``angle_deg`` of azimuth centred on ``heading_deg``."""
 
     shape: Literal["annular_cylinder"] = "annular_cylinder"
-    inner_radius: float = Field(ge=0)
-    outer_radius: float = Field(gt=0)
-    height: float = Field(gt=0)
+    inner_radius: float = Field(ge=0, le=MAX_EXTENT_M)
+    outer_radius: Length
+    height: Length
     angle_deg: float = Field(gt=0, le=360)
     center: Vec3 = (0.0, 0.0, 0.0)
     heading_deg: float = 0.0

@@ -36,6 +36,7 @@ import numpy as np
 import rerun as rr
 from rerun.chunk import RrdReader
 
+from bench.io import atomic_path
 from bench.logging.reader import EXIT_BAD_INPUT, LogFileError, read_log
 from bench.logging.records import StepLog
 from bench.logging.writer import GOAL_RADIUS, ArmKinematics, UrdfVisual, grid_base_positions
@@ -135,6 +136,22 @@ def _log_meshes(
         rec.log(entity, rr.Asset3D(contents=mesh.read_bytes(), media_type="model/gltf-binary"), static=True)
 
 
+def check_selection(
+    log: StepLog, robot_index: int | None = None, rollout: int | None = None
+) -> range | list[int]:
+    """The robots of ``log`` that ``robot_index`` selects; raises :class:`LogFileError` when the file
+    is empty, the robot is not in it, or a selected robot has no such ``rollout``."""
+    if len(log) == 0:
+        raise LogFileError("the file holds no step records")
+    n_rob = log.q.shape[1]
+    if robot_index is not None and not 0 <= robot_index < n_rob:
+        raise LogFileError(f"robot {robot_index} is not in this file (robots 0..{n_rob - 1})")
+    robots = range(n_rob) if robot_index is None else [robot_index]
+    for i in robots:
+        _select(log, i, rollout)
+    return robots
+
+
 def build_recording(
     log: StepLog,
     robot: Robot,
@@ -143,12 +160,8 @@ def build_recording(
     rollout: int | None = None,
 ) -> None:
     """Log the selected robots and steps of ``log`` into ``rec``."""
-    if len(log) == 0:
-        raise LogFileError("the file holds no step records")
+    robots = check_selection(log, robot_index, rollout)
     n_rob = log.q.shape[1]
-    if robot_index is not None and not 0 <= robot_index < n_rob:
-        raise LogFileError(f"robot {robot_index} is not in this file (robots 0..{n_rob - 1})")
-    robots = range(n_rob) if robot_index is None else [robot_index]
     bases = grid_base_positions(n_rob) if robot_index is None else np.zeros((n_rob, 3))
     kinematics = ArmKinematics(robot.urdf_file, robot.joints)
     rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -315,22 +328,28 @@ def replay(
     ``robot`` defaults to the one named in the file's metadata; ``robot_index`` None shows every
     robot of the world side by side (meshes for each: pick one robot for large worlds);
     ``rollout`` None shows every step, otherwise the steps of that per-robot rollout counter.
+    The selection is checked before ``save`` is opened, and ``save`` is replaced only by a
+    complete recording (written beside it, then renamed).
     """
     log, robot, _ = read_log(mcap_path, robot)
+    check_selection(log, robot_index, rollout)
     rec = rr.RecordingStream(
         APPLICATION_ID, recording_id=f"{Path(mcap_path).stem}-robot{robot_index}-rollout{rollout}"
     )
     rec.set_log_time_enabled(False)
     rec.set_log_tick_enabled(False)
-    if save is not None:
-        save = Path(save)
-        save.parent.mkdir(parents=True, exist_ok=True)
-        rec.save(save)
-    else:
+    if save is None:
         rec.spawn()
-    build_recording(log, robot, rec, robot_index, rollout)
-    rec.flush()
-    rec.disconnect()
+        build_recording(log, robot, rec, robot_index, rollout)
+        rec.flush()
+        rec.disconnect()
+        return None
+    save = Path(save)
+    with atomic_path(save) as tmp:
+        rec.save(tmp)
+        build_recording(log, robot, rec, robot_index, rollout)
+        rec.flush()
+        rec.disconnect()
     return save
 
 

@@ -399,3 +399,72 @@ def test_rerun_decodes_the_mcap_frame_transforms_and_step_records(logged_run):
     for topic in ("/tf", "/tf_static"):
         assert {"Transform3D:child_frame", "Transform3D:parent_frame", "Transform3D:quaternion"} <= columns[topic]
     assert "jailer_bench.StepRecord:message" in columns["/rl/step"]
+
+
+def test_replay_checks_its_selection_before_touching_the_output(logged_run, tmp_path, capsys, monkeypatch):
+    """``replay FILE --robot 99 --save good.rrd`` must not turn a good recording into junk."""
+    from bench.cli import main
+
+    monkeypatch.setenv("JAILER_BENCH_CACHE", str(tmp_path / "cache"))
+    path, _, _ = logged_run
+    good = tmp_path / "good.rrd"
+    good.write_bytes(b"a good recording")
+    for argv in (["--robot", "99"], ["--robot", "1", "--rollout", "999"], ["--rollout", "999"]):
+        assert main(["replay", str(path), *argv, "--save", str(good)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and len(err.strip().splitlines()) == 1
+        assert good.read_bytes() == b"a good recording"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["good.rrd"]
+
+
+def test_render_and_replay_replace_their_output_only_when_complete(logged_run, tmp_path, monkeypatch):
+    from bench import replay as replay_module
+    from bench.render import render_rollout
+
+    monkeypatch.setenv("JAILER_BENCH_CACHE", str(tmp_path / "cache"))
+    path, _, _ = logged_run
+    good = tmp_path / "good.rrd"
+    good.write_bytes(b"a good recording")
+
+    def failing(*args, **kwargs):
+        raise RuntimeError("crashed half-way")
+
+    monkeypatch.setattr(replay_module, "_log_trails", failing)
+    with pytest.raises(RuntimeError):
+        replay_module.replay(path, robot_index=0, save=good)
+    assert good.read_bytes() == b"a good recording"
+    picture = tmp_path / "last.png"
+    picture.write_bytes(b"old picture")
+    monkeypatch.setattr("bench.render.render_frames", failing)
+    with pytest.raises(RuntimeError):
+        render_rollout(path, 0, None, picture)
+    assert picture.read_bytes() == b"old picture"
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != "cache") == ["good.rrd", "last.png"]
+
+
+def test_export_of_an_empty_or_truncated_log_says_so(logged_run, tmp_path, capsys, jaco):
+    """No step: exit 2 and no file. Truncated: the complete steps are written, a warning, exit 1."""
+    from bench.cli import main
+
+    empty = tmp_path / "empty.mcap"
+    RolloutLogger(empty, jaco, "", {}).close()
+    out = tmp_path / "empty.parquet"
+    assert main(["logs", "export", str(empty), "--parquet", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "holds no complete step record; nothing exported" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+    path, _, _ = logged_run
+    data = path.read_bytes()
+    header_only = tmp_path / "header.mcap"
+    header_only.write_bytes(data[:200])
+    assert main(["logs", "export", str(header_only), "--parquet", str(out)]) == 2
+    assert "and it is truncated" in capsys.readouterr().err and not out.exists()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    assert main(["logs", "export", str(cut), "--parquet", str(out)]) == 1
+    err = capsys.readouterr().err
+    steps = len(read_steps(cut))
+    assert err.startswith(f"warning: {cut} is truncated") and f"wrote only its {steps} complete steps" in err
+    assert len(pd.read_parquet(out)) == steps * ROBOTS
+    assert main(["logs", "export", str(path), "--parquet", str(out)]) == 0
+    assert f"({STEPS} steps)" in capsys.readouterr().out and len(pd.read_parquet(out)) == STEPS * ROBOTS

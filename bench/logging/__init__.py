@@ -13,6 +13,7 @@ from bench.logging.writer import LogWriterError, RolloutLogger
 
 _READER_NAMES = (
     "LogFileError",
+    "export_log",
     "export_parquet",
     "inspect",
     "read_records",

@@ -27,6 +27,8 @@ from jailer.pose import orientation_error_deg
 from jailer.robots import Robot, get_robot
 
 EXIT_BAD_INPUT = 2
+EXIT_PARTIAL = 1
+"""``logs export`` of a truncated log: what could be read was written, but the log is incomplete."""
 
 
 class LogFileError(Exception):
@@ -222,12 +224,27 @@ def _frame(log: StepLog) -> pd.DataFrame:
     return pd.DataFrame(columns)
 
 
-def export_parquet(path: Path | str, out: Path | str) -> Path:
-    """Write :func:`to_dataframe` of ``path`` to the Parquet file ``out``; returns ``out``."""
+def export_log(path: Path | str, out: Path | str) -> tuple[Path, int, LogContents]:
+    """Write :func:`to_dataframe` of ``path`` to the Parquet file ``out`` (atomically); returns
+    ``out``, the number of steps written and what the pass found (``contents.truncated``: the
+    steps are those of the complete chunks). A log without a step record raises
+    :class:`LogFileError` and writes nothing."""
+    from bench.io import atomic_path
+
+    records, contents = read_records(path)
+    if not records:
+        cut = f", and it is truncated ({contents.truncation})" if contents.truncated else ""
+        raise LogFileError(f"{path}: the log holds no complete step record{cut}; nothing exported")
+    frame = _frame(StepLog.stack(records))
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    to_dataframe(path).to_parquet(out, engine="pyarrow", index=False)
-    return out
+    with atomic_path(out) as tmp:
+        frame.to_parquet(tmp, engine="pyarrow", index=False)
+    return out, len(records), contents
+
+
+def export_parquet(path: Path | str, out: Path | str) -> Path:
+    """:func:`export_log` returning only ``out``."""
+    return export_log(path, out)[0]
 
 
 @dataclass
@@ -364,11 +381,17 @@ def inspect_command(path: str, as_json: bool = False) -> int:
 
 
 def export_command(path: str, parquet: str) -> int:
-    """``python -m bench logs export FILE --parquet OUT``: write one row per robot-step."""
+    """``python -m bench logs export FILE --parquet OUT``: write one row per robot-step. Exit 2 (and
+    no file) for a file that is not a log or holds no step; exit 1 with a warning for a truncated
+    log, whose complete steps are written."""
     try:
-        out = export_parquet(path, parquet)
+        out, steps, contents = export_log(path, parquet)
     except LogFileError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    print(f"wrote {out}")
+    if contents.truncated:
+        print(f"warning: {path} is truncated ({contents.truncation}): wrote only its {steps} complete steps "
+              f"to {out}", file=sys.stderr)
+        return EXIT_PARTIAL
+    print(f"wrote {out} ({steps} steps)")
     return 0

@@ -17,7 +17,6 @@ whether it settled, and the completion time: the time after which the error stay
 from __future__ import annotations
 
 import hashlib
-import math
 import multiprocessing as mp
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -405,14 +404,15 @@ def contact_event_frame(events: np.ndarray, dt: float) -> pd.DataFrame:
     return frame
 
 
-def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """95 % Wilson score interval of a binomial proportion."""
+def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval (no continuity correction) of a binomial proportion, from
+    ``scipy.stats.binomtest``; NaN for no trials."""
+    from scipy.stats import binomtest
+
     if n == 0:
         return (float("nan"), float("nan"))
-    p = successes / n
-    centre = (p + z**2 / (2 * n)) / (1 + z**2 / n)
-    half = z * math.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / (1 + z**2 / n)
-    return (centre - half, centre + half)
+    interval = binomtest(int(successes), int(n)).proportion_ci(confidence_level=confidence, method="wilson")
+    return (float(interval.low), float(interval.high))
 
 
 def table2_row(frame: pd.DataFrame) -> dict[str, float]:

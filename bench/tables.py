@@ -160,16 +160,14 @@ def write_regression(figures: dict, path: Path = REGRESSION_FILE) -> None:
 
 # --- seed-level statistics -----------------------------------------------------------------------
 
-_T_975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228,
-          15: 2.131, 20: 2.086, 30: 2.042}
+def t_quantile(dof: int, confidence: float = 0.95) -> float:
+    """Two-sided Student t quantile for ``dof`` degrees of freedom (``scipy.stats.t``; dof 11 gives
+    2.201, dof 100 1.984: never the normal 1.96 for a finite number of seeds)."""
+    from scipy.stats import t
 
-
-def t_quantile(dof: int) -> float:
-    """Two-sided 95 % Student t quantile (table values; 1.96 beyond 30 degrees of freedom)."""
-    if dof in _T_975:
-        return _T_975[dof]
-    larger = [k for k in _T_975 if k > dof]
-    return _T_975[min(larger)] if larger else 1.96
+    if dof < 1:
+        raise ValueError(f"the t quantile needs at least one degree of freedom (got {dof})")
+    return float(t.ppf(0.5 + confidence / 2, dof))
 
 
 def seed_statistics(per_seed: pd.DataFrame, figures: tuple[str, ...], by: list[str]) -> pd.DataFrame:

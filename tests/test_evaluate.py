@@ -108,6 +108,17 @@ def test_table_row_and_wilson_interval():
     assert low == pytest.approx(0.9520, abs=5e-4) and high == pytest.approx(0.9749, abs=5e-4)
 
 
+@pytest.mark.parametrize(("successes", "n", "low", "high"), [
+    # Wilson score intervals without continuity correction (Newcombe 1998, Table I: 81/263, 15/148, 0/20,
+    # 1/29).
+    (81, 263, 0.2553, 0.3662), (15, 148, 0.0624, 0.1605), (0, 20, 0.0, 0.1611), (1, 29, 0.0061, 0.1718),
+    (10, 10, 0.7225, 1.0),
+])
+def test_wilson_interval_matches_published_values(successes, n, low, high):
+    assert wilson_interval(successes, n) == pytest.approx((low, high), abs=1e-4)
+    assert all(np.isnan(wilson_interval(0, 0)))
+
+
 def test_evaluation_trials_are_logged_to_mcap(jaco, tmp_path):
     from bench.logging import inspect, to_dataframe
 

@@ -28,8 +28,27 @@ def test_seed_statistics_mean_std_and_t_interval():
     per_seed = pd.DataFrame({"suite": ["a"] * 3, "seed": [0, 1, 2], "x": [1.0, 2.0, 3.0]})
     stats = seed_statistics(per_seed, ("x",), ["suite"]).set_index("row")["x"]
     assert stats["mean"] == pytest.approx(2.0) and stats["std"] == pytest.approx(1.0)
-    assert stats["ci95_high"] - stats["mean"] == pytest.approx(4.303 / np.sqrt(3))
-    assert t_quantile(2) == 4.303 and t_quantile(100) == 1.96
+    assert stats["ci95_high"] - stats["mean"] == pytest.approx(4.302653 / np.sqrt(3))
+
+
+# Two-sided 95 % Student t quantiles (t_{0.975, dof}) from published tables, e.g. NIST/SEMATECH
+# e-Handbook 1.4.7.2.
+T_975 = {1: 12.706, 2: 4.303, 3: 3.182, 5: 2.571, 11: 2.201, 13: 2.160, 17: 2.110, 25: 2.060, 31: 2.040,
+         40: 2.021, 60: 2.000, 100: 1.984}
+
+
+@pytest.mark.parametrize("dof", sorted(T_975))
+def test_t_quantile_matches_the_table_for_any_dof(dof):
+    """Between the old table's entries and beyond 30 the quantile was the next larger entry or 1.96."""
+    assert t_quantile(dof) == pytest.approx(T_975[dof], abs=6e-4)
+
+
+def test_seed_interval_of_twelve_seeds_uses_t_of_eleven_dof():
+    per_seed = pd.DataFrame({"suite": ["a"] * 12, "seed": range(12), "x": np.arange(12.0)})
+    stats = seed_statistics(per_seed, ("x",), ["suite"]).set_index("row")["x"]
+    assert stats["ci95_high"] - stats["mean"] == pytest.approx(2.200985 * stats["std"] / np.sqrt(12))
+    with pytest.raises(ValueError, match="at least one degree of freedom"):
+        t_quantile(0)
 
 
 @pytest.fixture(scope="module")

@@ -200,7 +200,10 @@ def _run_batch(task: tuple) -> dict[str, np.ndarray]:
     if scene is None:
         # All arms at the origin (they have no collision geometry): pybullet reports link positions in
         # single precision in the world frame, so a trial's numbers would otherwise depend on its batch.
-        world = world_class(robot, len(goals), dt=dt, spacing=0.0, **gains)
+        # An obstacle-aware policy still reads its link spheres: with no obstacle every d_i is the
+        # "no obstacle" input it was trained with (jailer.obstacles.observed_vectors).
+        spheres = {"link_spheres": True} if getattr(controller, "obstacles", None) is not None else {}
+        world = world_class(robot, len(goals), dt=dt, spacing=0.0, **gains, **spheres)
     else:
         # Obstacles are static bodies and the arms have their collision geometry, so the arms stand
         # apart; a trial's numbers then depend (at float32 rounding) on its place in the batch.

@@ -209,3 +209,27 @@ def test_logged_obstacle_trials_replay_with_spheres_vectors_and_contacts(tmp_pat
     entities = rrd_entities(replay(path, robot_index=robot, save=tmp_path / "out.rrd"))
     for name in ("obstacles", "link_spheres", "link_obstacle_vectors", "contacts"):
         assert f"/robot_{robot}/{name}" in entities
+
+
+def test_an_obstacle_policy_runs_the_obstacle_free_protocol(tmp_path, capsys):
+    """``bench eval`` of an obstacle suite without ``--obstacles``, and the sweep's evaluation of an
+    obstacle suite's run (Table I trials, then Table II): the policy's d_i read 'no obstacle'."""
+    import shutil
+
+    import pandas as pd
+
+    from bench.sweep import eval_task
+
+    suite = str(ROOT / "suites" / "smoke_obstacles.yaml")
+    policy = ROOT / "results" / "policies" / "jaco_obstacles" / "policy.pt"
+    assert main(["eval", suite, "--controller", "policy", "--policy", str(policy), "--trials", "2",
+                 "--out", str(tmp_path / "eval")]) == 0
+    assert "policy on 2 trials of R2" in capsys.readouterr().out
+    frame = pd.read_csv(tmp_path / "eval" / "smoke_obstacles-policy.csv")
+    assert len(frame) == 2 and frame["final_error_cm"].notna().all() and not frame["collided"].any()
+    run = tmp_path / "run"
+    run.mkdir()
+    shutil.copyfile(policy, run / "policy.pt")
+    result = eval_task(suite, str(run), str(tmp_path / "sweep" / "smoke_obstacles-s7.csv"), 2)
+    assert result["table1"]["trials"] == 2
+    assert [row["obstacles"] for row in result["table2"]] == [1, 3]

@@ -1,4 +1,9 @@
-"""``python -m bench``: validate, run, evaluate and tabulate suites; inspect, export, replay and render logs."""
+"""``python -m bench``: validate, run, evaluate and tabulate suites; inspect, export, replay and render logs.
+
+Bad input (a suite, an option, a policy file, an output folder) gets one line on stderr naming
+the file or option, the field and what is allowed, and exit code 2; it is checked before any
+work starts and before anything is written.
+"""
 
 from __future__ import annotations
 
@@ -9,9 +14,38 @@ import sys
 import time
 from pathlib import Path
 
-from bench.suite import SuiteError, load_suite
+from bench.runfolder import check_writable, claim_run_folder
+from bench.suite import MAX_TRIALS, SuiteError, load_suite
 
 EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line (and exit code 2), like every other kind of bad input."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        print(f"error: {message} (see {self.prog} --help)", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def _count(minimum: int, maximum: int | None = None):
+    """An argparse type: a whole number in [minimum, maximum]."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a whole number (got {text!r})") from None
+        if value < minimum or (maximum is not None and value > maximum):
+            allowed = f"at least {minimum}" if maximum is None else f"from {minimum} to {maximum}"
+            raise argparse.ArgumentTypeError(f"must be {allowed} (got {value})")
+        return value
+
+    parse.__name__ = "count"
+    return parse
+
+
+TRIALS = _count(1, MAX_TRIALS)
 
 
 def _position_only(suite, source: str, what: str) -> None:
@@ -23,18 +57,25 @@ def _position_only(suite, source: str, what: str) -> None:
 
 def _validate(args: argparse.Namespace) -> int:
     suite, _ = load_suite(args.suite)
+    check_writable(suite.output, f"{args.suite}: field 'output'")
     print(f"{args.suite}: valid suite '{suite.name}' (robot {suite.robot}, {len(suite.regions)} curriculum regions)")
     return 0
 
 
-def _run(args: argparse.Namespace) -> int:
-    suite, text = load_suite(args.suite)
-    from bench.runner import run_suite
+def _echo(line: str) -> None:
+    print(line, flush=True)
 
+
+def _run(args: argparse.Namespace) -> int:
+    """Train into the run folder, which this run locks for its life; an existing run there is
+    continued with ``--resume``, replaced with ``--force`` and otherwise refused."""
+    suite, text = load_suite(args.suite)
     out = Path(args.out) if args.out else Path(suite.output)
-    if args.resume and not (out / "checkpoints" / "last.pt").exists():
-        raise SuiteError(f"{out}: --resume needs a checkpoint at {out / 'checkpoints' / 'last.pt'}, none found")
-    run_suite(suite, text, out, resume=args.resume, echo=lambda line: print(line, flush=True), tables=not args.no_tables)
+    what = "--out" if args.out else f"{args.suite}: field 'output'"
+    with claim_run_folder(out, resume=args.resume, force=args.force, what=what, echo=_echo):
+        from bench.runner import run_suite
+
+        run_suite(suite, text, out, resume=args.resume, echo=_echo, tables=not args.no_tables)
     return 0
 
 
@@ -47,14 +88,19 @@ def _finetune(args: argparse.Namespace) -> int:
     if not checkpoint.is_file():
         raise SuiteError(f"--from {checkpoint}: no such checkpoint")
     out = Path(args.out) if args.out else Path(suite.output + "_finetune")
-    finetune_suite(suite, text, out, checkpoint, args.updates, args.trials, echo=lambda line: print(line, flush=True))
+    what = "--out" if args.out else "fine-tuning folder"
+    with claim_run_folder(out, force=args.force, what=what, echo=_echo):
+        finetune_suite(suite, text, out, checkpoint, args.updates, args.trials, echo=_echo)
     return 0
 
 
 def _eval(args: argparse.Namespace) -> int:
+    """The protocol for one controller; the policy, the trial count and the output folders are
+    checked before the first trial is simulated."""
     suite, text = load_suite(args.suite)
     _position_only(suite, args.suite, "bench eval")
-    from bench.evaluate import make_trials, run_trials, table2_row, table_row
+    from bench.evaluate import check_policy_export, make_trials, run_trials, table2_row, table_row
+    from bench.io import write_csv
     from bench.tables import controller_params, obstacle_trials
     from jailer.controllers import CONTROLLERS
     from jailer.robots import get_robot
@@ -64,23 +110,33 @@ def _eval(args: argparse.Namespace) -> int:
     if args.obstacles is not None and suite.obstacles is None:
         raise SuiteError(f"{args.suite}: --obstacles needs a suite with an 'obstacles' section")
     policy = Path(args.policy) if args.policy else Path(suite.output) / "policy.pt"
-    if args.controller == "policy" and not policy.exists():
-        raise SuiteError(f"{policy}: no policy export; give --policy FILE (a run folder's policy.pt)")
+    if args.controller == "policy":
+        if not policy.exists():
+            raise SuiteError(f"{policy}: no policy export; give --policy FILE (a run folder's policy.pt)")
+        check_policy_export(policy, suite, "--policy" if args.policy else "policy")
+    if args.trials is not None:
+        n = args.trials
+    elif args.obstacles is None:
+        n = suite.protocol.trials
+    else:
+        n = suite.protocol.obstacle_trials
+        if n == 0:
+            raise SuiteError(f"{args.suite}: field 'protocol.obstacle_trials' is 0; give --trials N")
+    out = Path(args.out) if args.out else Path("results") / "eval"
+    check_writable(out, "--out")
+    if args.log:
+        check_writable(args.log, "--log")
     robot = get_robot(suite.robot)
     start = time.time()
     if args.obstacles is None:
-        n = args.trials or suite.protocol.trials
         trials = make_trials(robot, suite.regions[-1], n, suite.protocol.seed)
     else:
-        n = args.trials or suite.protocol.obstacle_trials
         trials = obstacle_trials(suite, args.obstacles, n)
     frame = run_trials(robot, args.controller, controller_params(suite, args.controller, policy), trials,
                        suite.protocol, suite.env.dt, log_dir=Path(args.log) if args.log else None,
                        suite_text=text, region=len(suite.regions))
-    out = Path(args.out) if args.out else Path("results") / "eval"
-    out.mkdir(parents=True, exist_ok=True)
     stem = f"{suite.name}-{args.controller}" + ("" if args.obstacles is None else f"-{args.obstacles}obstacles")
-    frame.to_csv(out / f"{stem}.csv", index=False)
+    write_csv(frame, out / f"{stem}.csv")
     row = table_row(frame)
     line = (
         f"{args.controller} on {n} trials of R{len(suite.regions)} ({time.time() - start:.0f} s): "
@@ -89,7 +145,7 @@ def _eval(args: argparse.Namespace) -> int:
         f"{row['completion_time_std_s']:.1f} s, settled {row['settled_fraction']:.1%}"
     )
     if args.obstacles is not None:
-        frame.attrs["contact_events"].to_csv(out / f"{stem}-contacts.csv", index=False)
+        write_csv(frame.attrs["contact_events"], out / f"{stem}-contacts.csv")
         obstacle_row = table2_row(frame)
         line += (f", {args.obstacles} obstacle(s): collision-free {obstacle_row['collision_free']:.1%}, force ratio "
                  f"{obstacle_row['force_ratio_mean']:.2f} ± {obstacle_row['force_ratio_std']:.2f}")
@@ -98,6 +154,8 @@ def _eval(args: argparse.Namespace) -> int:
 
 
 def _tables(args: argparse.Namespace) -> int:
+    """Regenerate the tables. Every table and per-trial CSV that would be replaced is checked
+    first: one holding more trials or more rows than the new one is kept (exit 2) unless ``--force``."""
     from bench import tables
 
     which = {"1", "2", "robots"} if args.table == "all" else {args.table}
@@ -112,35 +170,47 @@ def _tables(args: argparse.Namespace) -> int:
             print(f"wrote {tables.REGRESSION2_FILE}: " + json.dumps(figures["figures"]))
         return 0
     eval_dir = tables.RESULTS / "eval"
-    eval_dir.mkdir(parents=True, exist_ok=True)
+    check_writable(eval_dir, "results folder")
     if args.seed_runs:
-        stats = tables.table1_seed_rows([Path(p) for p in args.seed_runs], args.trials or 1000, eval_dir,
-                                        echo=lambda line: print(line, flush=True))
-        out = tables.write_seed_table(stats, tables.RESULTS / "table1_seeds", tables.SEED_FIGURES,
-                                      f"Table I across training seeds ({len(args.seed_runs)} runs, shared trials)")
-        print(out.with_suffix(".md").read_text())
-        return 0
+        return _seed_table(tables, args, eval_dir)
+    table1_trials = args.trials or 1000
+    table1 = [e for e in tables.TABLE1 if e.policy_file is None or (tables.ROOT / e.policy_file).exists()]
+    table2_suite = table2_trials = None
+    table2 = [e for e in tables.TABLE2 if e.policy_file is None or (tables.ROOT / e.policy_file).exists()]
+    goals = math.ceil((args.trials or 8 * tables.SEQUENTIAL_ROBOTS) / tables.SEQUENTIAL_ROBOTS)
+    robot_rows = [r for r in tables.ROBOT_ROWS if (tables.ROOT / r.policy_file).exists()]
     if "1" in which:
-        _table1(tables, args.trials or 1000, eval_dir)
+        tables.check_replace(tables.RESULTS / "table1.csv", len(table1), table1_trials, force=args.force)
+        for entry in table1:
+            tables.check_replace(eval_dir / f"table1-{entry.controller}.csv", table1_trials, force=args.force)
     if "2" in which:
-        suite, _ = load_suite(tables.ROOT / tables.TABLE2_SUITE)
-        n = args.trials or suite.protocol.obstacle_trials
-        entries = []
+        table2_suite, _ = load_suite(tables.ROOT / tables.TABLE2_SUITE)
+        table2_trials = args.trials or table2_suite.protocol.obstacle_trials
+        counts = table2_suite.protocol.obstacle_counts
+        tables.check_replace(tables.RESULTS / "table2.csv", len(table2) * len(counts), table2_trials,
+                             force=args.force)
+        for entry in table2:
+            for count in counts:
+                tables.check_replace(eval_dir / f"table2-{entry.controller}-{count}.csv", table2_trials,
+                                     force=args.force)
+    if "robots" in which:
+        tables.check_replace(tables.RESULTS / f"{tables.ROBOTS_STEM}.csv", len(robot_rows), goals,
+                             column="goals_per_robot", force=args.force)
+    if "1" in which:
+        _table1(tables, table1_trials, eval_dir)
+    if "2" in which:
         for entry in tables.TABLE2:
-            if entry.policy_file and not (tables.ROOT / entry.policy_file).exists():
+            if entry not in table2:
                 print(f"skipped: {entry.controller}: no committed policy at {entry.policy_file}", flush=True)
-                continue
-            entries.append(entry)
-        rows = tables.table2_rows(suite, entries, n, suite.protocol.obstacle_counts, eval_dir,
-                                  echo=lambda line: print(line, flush=True))
+        rows = tables.table2_rows(table2_suite, table2, table2_trials, table2_suite.protocol.obstacle_counts,
+                                  eval_dir, echo=_echo)
         tables.write_table2(rows, tables.RESULTS)
         print((tables.RESULTS / "table2.md").read_text())
     if "robots" in which:
-        goals = math.ceil((args.trials or 8 * tables.SEQUENTIAL_ROBOTS) / tables.SEQUENTIAL_ROBOTS)
         import pandas as pd
 
         previous = tables.RESULTS / f"{tables.ROBOTS_STEM}.csv"
-        rows = tables.robot_rows(goals, echo=lambda line: print(line, flush=True),
+        rows = tables.robot_rows(goals, echo=_echo,
                                  previous=pd.read_csv(previous) if previous.exists() and not args.fresh else None)
         if not rows:
             raise SuiteError("no committed policy for any row of the robots table")
@@ -149,7 +219,40 @@ def _tables(args: argparse.Namespace) -> int:
     return 0
 
 
+def _seed_table(tables, args: argparse.Namespace, eval_dir: Path) -> int:
+    """``tables --seed-runs``: every run folder's suite and policy are checked before any trial."""
+    from bench.evaluate import check_policy_export
+
+    runs = [Path(p) for p in args.seed_runs]
+    trials = args.trials or 1000
+    seeds = []
+    for run in runs:
+        if not run.is_dir():
+            raise SuiteError(f"--seed-runs {run}: no such run folder")
+        run_suite, _ = load_suite(run / "suite.yaml")
+        policy = run / "policy.pt"
+        if not policy.is_file():
+            raise SuiteError(f"--seed-runs {run}: no policy.pt in this run folder "
+                             "(a finished `bench run` exports it)")
+        check_policy_export(policy, run_suite, "--seed-runs")
+        seeds.append(run_suite.seed)
+    if len(set(seeds)) < len(seeds):
+        raise SuiteError(f"--seed-runs: two run folders have the same seed ({sorted(seeds)}); "
+                         "give one run per seed")
+    stem = tables.RESULTS / "table1_seeds"
+    tables.check_replace(stem.with_suffix(".csv"), trials=len(runs), column="seeds", force=args.force)
+    for seed in seeds:
+        tables.check_replace(eval_dir / f"table1-seed-{seed}.csv", trials, force=args.force)
+    stats = tables.table1_seed_rows(runs, trials, eval_dir, echo=_echo)
+    out = tables.write_seed_table(stats, stem, tables.SEED_FIGURES,
+                                  f"Table I across training seeds ({len(runs)} runs, shared trials)")
+    print(out.with_suffix(".md").read_text())
+    return 0
+
+
 def _table1(tables, trials: int, eval_dir: Path) -> None:
+    from bench.io import write_csv
+
     suite, _, shared = tables.shared_trials(trials)
     rows = []
     for entry in tables.TABLE1:
@@ -158,7 +261,7 @@ def _table1(tables, trials: int, eval_dir: Path) -> None:
         except FileNotFoundError as exc:
             print(f"skipped: {exc}", flush=True)
             continue
-        frame.to_csv(eval_dir / f"table1-{entry.controller}.csv", index=False)
+        write_csv(frame, eval_dir / f"table1-{entry.controller}.csv")
         rows.append(row)
         print(f"{entry.controller}: success@1cm {row['success_at_1cm']:.1%}, average error {row['avg_error_cm']:.2f} cm, "
               f"completion {row['completion_time_mean_s']:.1f} s ({row['eval_wall_time_s']:.0f} s for {row['trials']} trials)",
@@ -213,7 +316,7 @@ def _render(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m bench", description=__doc__)
+    parser = _Parser(prog="python -m bench", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("validate", help="check a suite file against the schema")
     p.add_argument("suite")
@@ -221,30 +324,39 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="train a suite through its curriculum, then evaluate")
     p.add_argument("suite")
     p.add_argument("--out", help="run folder (default: the suite's output)")
-    p.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
+    again = p.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
+    again.add_argument("--force", action="store_true",
+                       help="replace the run already in the run folder (its checkpoints, exports, logs "
+                            "and tables are removed)")
     p.add_argument("--no-tables", action="store_true", help="skip the Table II evaluation at the end (obstacle suites)")
     p.set_defaults(func=_run)
     p = sub.add_parser("finetune", help="continue PPO from a checkpoint (lambda_eff halved, sequential goals, "
                                         "final region) in the suite's setting; protocol error before and after")
     p.add_argument("suite")
     p.add_argument("--from", dest="checkpoint", required=True, help="rsl-rl checkpoint (.pt) to start from")
-    p.add_argument("--updates", type=int, default=4000, help="PPO iterations (paper: up to 4000)")
+    p.add_argument("--updates", type=_count(1), default=4000, help="PPO iterations (paper: up to 4000)")
     p.add_argument("--out", help="run folder (default: the suite's output + '_finetune')")
-    p.add_argument("--trials", type=int, help="protocol trials before and after (default: the suite's)")
+    p.add_argument("--trials", type=TRIALS, help="protocol trials before and after (default: the suite's)")
+    p.add_argument("--force", action="store_true",
+                   help="replace a previous fine-tuning run in the output folder")
     p.set_defaults(func=_finetune)
     p = sub.add_parser("eval", help="run the paper's evaluation protocol for one controller")
     p.add_argument("suite")
     p.add_argument("--controller", required=True, help="policy, osc_v or osc_a")
-    p.add_argument("--trials", type=int, help="number of trials (default: the suite's protocol.trials)")
+    p.add_argument("--trials", type=TRIALS, help="number of trials (default: the suite's protocol.trials, or "
+                                                 "protocol.obstacle_trials with --obstacles)")
     p.add_argument("--policy", help="TorchScript policy export (default: <suite output>/policy.pt)")
     p.add_argument("--out", help="folder for the per-trial CSV (default: results/eval)")
     p.add_argument("--log", help="folder for MCAP logs of every step of every trial")
-    p.add_argument("--obstacles", type=int, help="Table II trials with this many static obstacles (obstacle suites)")
+    p.add_argument("--obstacles", type=_count(0, 64),
+                   help="Table II trials with this many static obstacles (obstacle suites)")
     p.set_defaults(func=_eval)
     p = sub.add_parser("tables", help="regenerate Tables I and II next to the paper's numbers")
     p.add_argument("--table", choices=("1", "2", "robots", "all"), default="all",
                    help="1, 2, robots (other arms, orientation, deployment: sequential goals) or all")
-    p.add_argument("--trials", type=int, help="trials (default: 1000 for Table I, the protocol's obstacle_trials "
+    p.add_argument("--trials", type=TRIALS, help="trials (default: 1000 for Table I, the protocol's "
+                                                 "obstacle_trials "
                                                 "per obstacle count for Table II, 256 sequential goals per row of "
                                                 "the robots table)")
     p.add_argument("--fresh", action="store_true", help="robots table: evaluate every row again, even those whose "
@@ -252,15 +364,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed-runs", nargs="+", metavar="RUN",
                    help="run folders of one suite trained with different seeds: Table I of each policy.pt, "
                         "with mean, std and 95 %% CI across seeds (results/table1_seeds.*)")
+    p.add_argument("--force", action="store_true",
+                   help="replace tables and per-trial CSVs even when they hold more trials or rows than "
+                        "the new ones")
     p.add_argument("--update-regression", action="store_true",
                    help="rewrite results/regression/table1.json and table2.json (the figures CI checks) on purpose")
     p.set_defaults(func=_tables)
     p = sub.add_parser("sweep", help="train and evaluate suites x seeds as Ray tasks; seed-level tables")
     p.add_argument("suites", nargs="+")
-    p.add_argument("--seeds", type=int, required=True, help="seeds 0..N-1 of every suite")
+    p.add_argument("--seeds", type=_count(1, 1000), required=True, help="seeds 0..N-1 of every suite")
     p.add_argument("--address", help="join this Ray cluster (default: start a local instance)")
     p.add_argument("--out", default="runs/sweep", help="sweep folder (default: runs/sweep)")
-    p.add_argument("--trials", type=int, help="evaluation trials per run (default: the suite's protocol)")
+    p.add_argument("--trials", type=TRIALS, help="evaluation trials per run (default: the suite's protocol)")
     p.set_defaults(func=_sweep)
     logs = sub.add_parser("logs", help="read the MCAP rollout logs").add_subparsers(dest="logs_command", required=True)
     p = logs.add_parser("inspect", help="summarise an MCAP log (rollouts, robots, steps, channels, time range)")
@@ -273,21 +388,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_logs_export)
     p = sub.add_parser("replay", help="replay logged rollouts in rerun (viewer, or a .rrd file with --save)")
     p.add_argument("file")
-    p.add_argument("--robot", type=int)
-    p.add_argument("--rollout", type=int)
+    p.add_argument("--robot", type=_count(0))
+    p.add_argument("--rollout", type=_count(0))
     p.add_argument("--save", help="write OUT.rrd instead of spawning the viewer")
     p.set_defaults(func=_replay)
     p = sub.add_parser("render", help="draw a logged rollout with pybullet's CPU renderer")
     p.add_argument("file")
-    p.add_argument("--robot", type=int)
-    p.add_argument("--rollout", type=int)
+    p.add_argument("--robot", type=_count(0))
+    p.add_argument("--rollout", type=_count(0))
     p.add_argument("--out", required=True, help="OUT.gif or OUT.png")
     p.set_defaults(func=_render)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error (2, already reported in one line)
+        return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
     try:
         return args.func(args)
     except SuiteError as exc:

@@ -122,6 +122,44 @@ def sequential_evaluation(suite, policy_file: str | Path, robots: int, goals_per
 # --- the paper's evaluation protocol (Table I) ---------------------------------------------------
 
 
+def check_policy_export(policy_file: str | Path, suite, what: str = "--policy") -> None:
+    """Raise a one-line :class:`bench.suite.SuiteError` unless ``policy_file`` is a TorchScript
+    policy export that takes ``suite``'s observation (its robot, with the obstacle or pose inputs
+    the suite has) and returns one q̇_d per joint: checked on a zero observation before any trial."""
+    from bench.suite import SuiteError
+    from jailer.env import observation_size
+
+    path = Path(policy_file)
+    robot = get_robot(suite.robot)
+    obstacles, pose = suite.obstacles is not None, suite.pose is not None
+    width = observation_size(robot, obstacles, pose)
+    inputs = ("with obstacle inputs" if obstacles else
+              "with pose inputs" if pose else "without obstacle inputs")
+    expected = f"suite '{suite.name}' ({suite.robot}, {robot.num_joints} joints, {inputs}) gives {width}"
+    if not path.is_file():
+        raise SuiteError(f"{what} {path}: no such policy file")
+    try:
+        module = torch.jit.load(str(path), map_location="cpu")
+    except Exception as exc:  # noqa: BLE001 - torch raises RuntimeError, ValueError, pickle errors, … for foreign files
+        reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:120]
+        raise SuiteError(f"{what} {path}: not a TorchScript policy export (a run folder's policy.pt): "
+                         f"{reason}") from None
+    declared = [t.shape[-1] for t in module.state_dict().values() if t.dim() == 2]
+    if declared and declared[0] != width:
+        raise SuiteError(f"{what} {path}: the policy takes {declared[0]} inputs, but {expected}; "
+                         "was it trained for another robot or with other inputs?")
+    try:
+        with torch.inference_mode():
+            action = module(torch.zeros(2, width))
+    except Exception as exc:  # noqa: BLE001 - whatever the scripted module raises, the answer is the same
+        raise SuiteError(f"{what} {path}: the policy does not accept the observation: {expected} "
+                         f"({type(exc).__name__})") from None
+    if not isinstance(action, torch.Tensor) or tuple(action.shape) != (2, robot.num_joints):
+        shape = tuple(action.shape[1:]) if isinstance(action, torch.Tensor) else type(action).__name__
+        raise SuiteError(f"{what} {path}: the policy returns {shape} per observation, "
+                         f"robot {suite.robot} needs ({robot.num_joints},)")
+
+
 @dataclass(frozen=True)
 class Trials:
     """A shared, seeded set of reaching trials: start points and goals uniform in a region, and the

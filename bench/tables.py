@@ -94,6 +94,28 @@ def evaluate_entry(entry: Entry, trials: Trials, protocol_suite: Suite) -> tuple
     return frame, row
 
 
+def check_replace(path: Path, rows: int | None = None, trials: int | None = None, *, column: str = "trials",
+                  force: bool = False) -> None:
+    """Refuse (one-line :class:`SuiteError`) to replace the CSV ``path`` with one of fewer ``rows``,
+    or of fewer ``trials`` per row (the largest value of its ``column``), unless ``force``: a
+    quick look must never replace a committed 1000-trial table. A missing or unreadable file may
+    be replaced."""
+    if force or not path.exists():
+        return
+    try:
+        old = pd.read_csv(path)
+    except (OSError, ValueError):
+        return
+    if trials is not None and column in old.columns and old[column].notna().any():
+        held = int(old[column].max())
+        if trials < held:
+            raise SuiteError(f"{path}: holds {held} {column} per row, more than the {trials} this would "
+                             "write; --force replaces it anyway")
+    if rows is not None and len(old) > rows:
+        raise SuiteError(f"{path}: holds {len(old)} rows, more than the {rows} this would write; "
+                         "--force replaces it anyway")
+
+
 def _fmt(value: float, spec: str) -> str:
     return "–" if value is None or (isinstance(value, float) and math.isnan(value)) else format(value, spec)
 

@@ -145,3 +145,249 @@ def test_suite_models_are_frozen():
 def test_parse_suite_names_its_source():
     with pytest.raises(SuiteError, match=r"^somewhere\.yaml: a suite must be a mapping"):
         parse_suite("- 1\n- 2\n", "somewhere.yaml")
+
+
+def _one_line_error(text: str) -> str:
+    assert "Traceback" not in text and len(text.strip().splitlines()) == 1, text
+    return text
+
+
+def test_inf_written_as_yaml_is_refused_before_the_curriculum_check(tmp_path, capsys):
+    """``.inf`` and ``.nan`` in YAML text: the field is named, not 'region 2 does not contain region 1'."""
+    last_region = "minor_radius: 0.10, angle_deg: 60, center: [0, 0, 0.2755]}\n"
+    text = (ROOT / "suites" / "smoke.yaml").read_text()
+    text = text.replace(last_region, last_region.replace("0, 0,", "0, .nan,"))
+    path = tmp_path / "nan.yaml"
+    path.write_text(text.replace("dt: 0.01", "dt: .inf"))
+    assert main(["validate", str(path)]) == 2
+    err = _one_line_error(capsys.readouterr().err)
+    assert "finite number" in err and "does not contain" not in err
+
+
+def test_an_output_that_is_a_file_or_not_writable_is_refused(tmp_path, capsys):
+    blocker = tmp_path / "blocker"
+    blocker.write_text("not a folder")
+    suite = tmp_path / "smoke.yaml"
+    text = (ROOT / "suites" / "smoke.yaml").read_text()
+    suite.write_text(text.replace("output: runs/smoke", f"output: {blocker}/run"))
+    assert main(["validate", str(suite)]) == 2
+    err = _one_line_error(capsys.readouterr().err)
+    assert f"{suite}: field 'output' {blocker}/run: cannot write there ({blocker} is a file" in err
+    assert main(["run", str(ROOT / "suites" / "smoke.yaml"), "--out", str(blocker)]) == 2
+    assert "--out" in _one_line_error(capsys.readouterr().err)
+    if os.path.isdir("/proc"):  # not writable even for root
+        assert main(["run", str(ROOT / "suites" / "smoke.yaml"), "--out", "/proc/jailer-run"]) == 2
+        assert "not writable" in _one_line_error(capsys.readouterr().err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["blocker", "smoke.yaml"]
+
+
+@pytest.mark.parametrize("argv", [
+    ["eval", "suites/jaco_reach.yaml", "--controller", "osc_a", "--trials", "0"],
+    ["eval", "suites/jaco_reach.yaml", "--controller", "osc_a", "--trials", "-5"],
+    ["eval", "suites/jaco_obstacles.yaml", "--controller", "osc_a", "--obstacles", "-1"],
+    ["finetune", "suites/smoke.yaml", "--from", "results/policies/jaco_reach/best.pt", "--updates", "-3"],
+    ["finetune", "suites/smoke.yaml", "--from", "results/policies/jaco_reach/best.pt", "--trials", "0"],
+    ["tables", "--table", "1", "--trials", "0"],
+    ["sweep", "suites/smoke.yaml", "--seeds", "0"],
+    ["sweep", "suites/smoke.yaml", "--seeds", "2", "--trials", "-1"],
+    ["run", "suites/smoke.yaml", "--resume", "--force"],
+    ["replay", "x.mcap", "--robot", "-1"],
+], ids=lambda argv: " ".join(argv[:1] + argv[-2:]))
+def test_counts_below_their_minimum_are_one_line_usage_errors(argv, capsys, tmp_path, monkeypatch):
+    """``--trials 0`` no longer means 'the default'; nothing runs and nothing is written."""
+    monkeypatch.chdir(ROOT)
+    assert main(argv) == 2
+    err = _one_line_error(capsys.readouterr().err)
+    assert err.startswith("error: argument ") and "--help" in err
+
+
+@pytest.mark.parametrize(("suite", "policy", "expected"), [
+    ("jaco_reach", "random bytes", "not a TorchScript policy export"),
+    ("jaco_reach", "results/policies/jaco_reach/best.pt", "not a TorchScript policy export"),
+    ("jaco_reach", "results/policies/baxter_box/policy.pt",
+     "the policy takes 17 inputs, but suite 'jaco_reach' (jaco"),
+    ("jaco_reach", "results/policies/jaco_obstacles/policy.pt",
+     "takes 36 inputs, but suite 'jaco_reach' (jaco, 6 joints, without obstacle inputs) gives 18"),
+    ("jaco_obstacles", "results/policies/jaco_reach/policy.pt",
+     "takes 18 inputs, but suite 'jaco_obstacles' (jaco, 6 joints, with obstacle inputs) gives 36"),
+], ids=["random-bytes", "checkpoint-not-export", "baxter-on-jaco", "obstacle-policy-on-reaching",
+        "reaching-policy-on-obstacles"])
+def test_eval_checks_the_policy_before_any_trial(suite, policy, expected, tmp_path, capsys):
+    if policy == "random bytes":
+        (tmp_path / "random.pt").write_bytes(os.urandom(4096))
+        policy = tmp_path / "random.pt"
+    out = tmp_path / "out"
+    argv = ["eval", str(ROOT / "suites" / f"{suite}.yaml"), "--controller", "policy", "--policy",
+            str(ROOT / policy), "--trials", "1000", "--out", str(out), "--log", str(tmp_path / "logs")]
+    if suite == "jaco_obstacles":
+        argv += ["--obstacles", "1"]
+    assert main(argv) == 2
+    err = _one_line_error(capsys.readouterr().err)
+    assert err.startswith("error: --policy ") and expected in err
+    assert not out.exists() and not (tmp_path / "logs").exists()
+
+
+def test_eval_checks_its_output_folders_before_any_trial(tmp_path, capsys):
+    blocker = tmp_path / "file.csv"
+    blocker.write_text("x")
+    reach = str(ROOT / "suites" / "jaco_reach.yaml")
+    policy = str(POLICIES / "jaco_reach" / "policy.pt")
+    assert main(["eval", reach, "--controller", "policy", "--policy", policy, "--out", str(blocker)]) == 2
+    assert "--out" in _one_line_error(capsys.readouterr().err)
+    assert main(["eval", reach, "--controller", "osc_a", "--out", str(tmp_path / "out"), "--log",
+                 str(blocker / "logs")]) == 2
+    assert "--log" in _one_line_error(capsys.readouterr().err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file.csv"]
+
+
+def test_eval_of_an_obstacle_suite_without_obstacle_trials_asks_for_a_count(tmp_path, capsys):
+    suite = tmp_path / "no_trials.yaml"
+    suite.write_text((ROOT / "suites" / "smoke_obstacles.yaml").read_text().replace("obstacle_trials: 4",
+                                                                                    "obstacle_trials: 0"))
+    assert main(["eval", str(suite), "--controller", "osc_a", "--obstacles", "1", "--out",
+                 str(tmp_path / "o")]) == 2
+    err = _one_line_error(capsys.readouterr().err)
+    assert "field 'protocol.obstacle_trials' is 0; give --trials N" in err
+
+
+def test_seed_runs_need_a_policy_in_every_folder(tmp_path, capsys, monkeypatch):
+    from bench import tables
+
+    monkeypatch.setattr(tables, "RESULTS", tmp_path / "results")
+    run = tmp_path / "seed1"
+    run.mkdir()
+    shutil.copyfile(POLICIES / "jaco_reach_seed1" / "suite.yaml", run / "suite.yaml")
+    assert main(["tables", "--seed-runs", str(POLICIES / "jaco_reach"), str(run), "--trials", "2"]) == 2
+    assert f"--seed-runs {run}: no policy.pt" in _one_line_error(capsys.readouterr().err)
+    assert main(["tables", "--seed-runs", str(tmp_path / "missing")]) == 2
+    assert "no such run folder" in _one_line_error(capsys.readouterr().err)
+    assert not (tmp_path / "results").exists()
+
+
+def test_parsed_suite_hash_ignores_comments_layout_and_spelled_out_defaults():
+    from bench.suite import parsed_suite_hash, suite_hash
+
+    text = (ROOT / "suites" / "smoke.yaml").read_text()
+    base = parse_suite(text)
+    commented = text.replace("name: smoke\n", "# a comment added later\nname: smoke   # the name\n")
+    first = [line for line in text.splitlines() if line.startswith(("name:", "robot:"))]
+    rest = [line for line in text.splitlines() if not line.startswith(("name:", "robot:"))]
+    reordered = "\n".join([*reversed(first), *rest]) + "\n"
+    defaults = text + "logging: {enabled: true, transform_every: 5}\n"
+    for variant in (commented, reordered, defaults):
+        assert suite_hash(variant) != suite_hash(text)
+        assert parsed_suite_hash(parse_suite(variant)) == parsed_suite_hash(base)
+    assert parsed_suite_hash(parse_suite(text.replace("seed: 7", "seed: 8"))) != parsed_suite_hash(base)
+    finer = text.replace("dt: 0.01", "dt: 0.010000001")
+    assert parsed_suite_hash(parse_suite(finer)) != parsed_suite_hash(base)
+
+
+def _planted_run(folder):
+    """A run folder as a finished (or interrupted) run leaves it."""
+    (folder / "checkpoints").mkdir(parents=True)
+    (folder / "checkpoints" / "model_100.pt").write_bytes(b"weights")
+    (folder / "suite.yaml").write_text("the previous run's suite\n")
+    (folder / "summary.json").write_text("{}\n")
+    (folder / "notes.txt").write_text("mine\n")
+    return {p.relative_to(folder): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+def test_run_into_an_existing_run_folder_is_refused_without_resume_or_force(tmp_path, capsys):
+    folder = tmp_path / "run"
+    before = _planted_run(folder)
+    assert main(["run", str(ROOT / "suites" / "smoke.yaml"), "--out", str(folder)]) == 2
+    err = _one_line_error(capsys.readouterr().err)
+    assert f"{folder}: already holds a run (suite.yaml, checkpoints, summary.json)" in err
+    assert "--resume continues it, --force replaces it" in err
+    after = {p.relative_to(folder): p.read_bytes() for p in folder.rglob("*")
+             if p.is_file() and p.name != ".lock"}
+    assert after == before
+
+
+def test_force_removes_only_the_previous_runs_outputs(tmp_path):
+    from bench.runfolder import claim_run_folder
+
+    folder = tmp_path / "run"
+    _planted_run(folder)
+    lines = []
+    with claim_run_folder(folder, force=True, echo=lines.append):
+        remaining = sorted(p.name for p in folder.iterdir())
+    assert remaining == [".lock", "notes.txt"]
+    removed = "suite.yaml, checkpoints, summary.json"
+    assert lines == [f"--force: removed the previous run's {removed} from {folder}"]
+    with claim_run_folder(tmp_path / "fresh"):  # an empty or new folder needs neither
+        pass
+
+
+def test_a_run_folder_in_use_is_refused_by_a_second_run(tmp_path, capsys):
+    """Two runs with the same --out: the second one stops at once with one line, the first one's
+    folder untouched; the lock goes with the holder."""
+    from bench.runfolder import RunFolderBusy, run_folder_lock
+
+    folder = tmp_path / "run"
+    script = ("import time\nfrom bench.runfolder import run_folder_lock\n"
+              f"with run_folder_lock({str(folder)!r}):\n"
+              "    print('locked', flush=True)\n    time.sleep(60)\n")
+    holder = subprocess.Popen([sys.executable, "-c", script], cwd=ROOT, stdout=subprocess.PIPE, text=True,
+                              env={**os.environ, "PYTHONPATH": str(ROOT)})
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        for argv in (["run", str(ROOT / "suites" / "smoke.yaml"), "--out", str(folder)],
+                     ["run", str(ROOT / "suites" / "smoke.yaml"), "--out", str(folder), "--force"],
+                     ["finetune", str(ROOT / "suites" / "smoke.yaml"), "--from",
+                      str(POLICIES / "jaco_reach" / "best.pt"), "--out", str(folder)]):
+            assert main(argv) == 2
+            err = _one_line_error(capsys.readouterr().err)
+            assert f"{folder}: another run is using this run folder (pid {holder.pid} on " in err
+        assert sorted(p.name for p in folder.iterdir()) == [".lock"]
+    finally:
+        holder.kill()
+        holder.wait()
+    with run_folder_lock(folder), pytest.raises(RunFolderBusy), run_folder_lock(folder):
+        pass
+
+
+@pytest.fixture
+def committed_results(tmp_path, monkeypatch):
+    """A copy of the committed tables and per-trial CSVs, standing in for results/."""
+    from bench import tables
+
+    results = tmp_path / "results"
+    shutil.copytree(ROOT / "results", results,
+                    ignore=shutil.ignore_patterns("policies", "regression", "*contacts.csv"))
+    monkeypatch.setattr(tables, "RESULTS", results)
+    return results
+
+
+@pytest.mark.parametrize(("argv", "expected"), [
+    (["--table", "1", "--trials", "2"], "table1.csv: holds 1000 trials per row, more than the 2 this would"),
+    (["--table", "2", "--trials", "2"], "table2.csv: holds 350 trials per row, more than the 2 this would"),
+    (["--table", "robots", "--trials", "64"],
+     "table_robots.csv: holds 8 goals_per_robot per row, more than the 2"),
+    (["--seed-runs", str(POLICIES / "jaco_reach"), str(POLICIES / "jaco_reach_seed1"), "--trials", "2"],
+     "table1_seeds.csv: holds 3 seeds per row, more than the 2 this would write"),
+    (["--seed-runs", str(POLICIES / "jaco_reach"), str(POLICIES / "jaco_reach_seed1"),
+      str(POLICIES / "jaco_reach_seed2"), "--trials", "2"],
+     "table1-seed-0.csv: holds 100 rows, more than the 2"),
+], ids=["table1", "table2", "robots", "fewer-seeds", "seed-trials"])
+def test_tables_refuse_to_replace_a_larger_table(argv, expected, committed_results, capsys):
+    before = {p: p.read_bytes() for p in committed_results.rglob("*") if p.is_file()}
+    assert main(["tables", *argv]) == 2
+    err = _one_line_error(capsys.readouterr().err)
+    assert expected in err and "--force replaces it anyway" in err
+    assert {p: p.read_bytes() for p in committed_results.rglob("*") if p.is_file()} == before
+
+
+def test_check_replace_allows_more_trials_or_force(tmp_path):
+    import pandas as pd
+
+    from bench.tables import check_replace
+
+    path = tmp_path / "table1.csv"
+    pd.DataFrame({"controller": ["a", "b"], "trials": [100, 100]}).to_csv(path, index=False)
+    check_replace(path, 2, 100)
+    check_replace(path, 3, 1000)
+    check_replace(path, 1, 2, force=True)
+    check_replace(tmp_path / "missing.csv", 1, 1)
+    with pytest.raises(SuiteError, match="holds 2 rows, more than the 1"):
+        check_replace(path, 1, 100)

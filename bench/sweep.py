@@ -10,13 +10,18 @@ A sweep folder holds::
   table1_seeds.csv / .md        per-seed rows, then mean, std and a 95 % t interval across seeds
 
 Ray does the scheduling: one task per training run, pinned to ``max(1, env.workers)`` CPUs, and one
-per evaluation, pinned to ``max(1, protocol.workers)`` CPUs, released when the run finishes.
+per evaluation, pinned to ``max(1, protocol.workers)`` CPUs, released when the run finishes. A task
+that asks for more CPUs than the largest node has would never be scheduled (the sweep would wait
+forever): it is given the largest node's CPUs instead, and the sweep says so.
 Without ``address`` a local Ray instance is started with this machine's CPUs; with one the sweep
 joins that cluster. Nothing here schedules on its own.
 
 Idempotent: a task whose outputs exist for the same suite hash is skipped (``done``); a training
 run that was interrupted restarts from its ``checkpoints/last.pt`` (``--resume``). A task that
-raises is marked ``failed`` with its log path; the others carry on.
+raises is marked ``failed`` with its log path; the others carry on. Each finished task records
+the Ray node and host it ran on (``outputs.node_id``, ``outputs.host``). The manifest, markers and
+tables are written atomically, and a training task holds its run folder's lock
+(:func:`bench.runfolder.run_folder_lock`).
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import socket
 import time
 import traceback
 from dataclasses import asdict, dataclass, field
@@ -32,6 +38,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bench.io import atomic_write_text, dumps_json, write_csv, write_json
 from bench.suite import load_suite, parse_suite, suite_hash
 
 SEED_LINE = re.compile(r"^seed:\s*[-+]?\d+\s*(#.*)?$", re.MULTILINE)
@@ -69,22 +76,38 @@ class Task:
 # --- the work done inside Ray tasks (plain functions, so they can be tested without Ray) ----------
 
 
+def where() -> dict[str, str]:
+    """The Ray node id (empty outside Ray) and host name of the calling process."""
+    node = ""
+    try:
+        import ray
+
+        if ray.is_initialized():
+            node = ray.get_runtime_context().get_node_id()
+    except ImportError:
+        pass
+    return {"node_id": node, "host": socket.gethostname()}
+
+
+
 def train_task(suite_file: str, run_dir: str, log: str) -> dict:
     """Train one (suite, seed): ``bench run`` in the run folder, resuming from its last checkpoint."""
+    from bench.runfolder import run_folder_lock
     from bench.runner import run_suite
 
     suite, text = load_suite(suite_file)
     out = Path(run_dir)
-    resume = (out / "checkpoints" / "last.pt").exists()
     Path(log).parent.mkdir(parents=True, exist_ok=True)
-    with open(log, "a") as stream:
+    with run_folder_lock(out), open(log, "a") as stream:
+        resume = (out / "checkpoints" / "last.pt").exists()
+
         def echo(line: str) -> None:
             stream.write(line + "\n")
             stream.flush()
 
         echo(f"--- {time.strftime('%Y-%m-%d %H:%M:%S')} {'resuming' if resume else 'starting'} {suite_file}")
         summary = run_suite(suite, text, out, resume=resume, echo=echo, tables=False)
-    return {"summary": str(out / "summary.json"), "final_evaluation": summary["final_evaluation"]}
+    return {"summary": str(out / "summary.json"), "final_evaluation": summary["final_evaluation"], **where()}
 
 
 def eval_task(suite_file: str, run_dir: str, eval_csv: str, trials: int | None) -> dict:
@@ -100,16 +123,15 @@ def eval_task(suite_file: str, run_dir: str, eval_csv: str, trials: int | None) 
     n = trials or suite.protocol.trials
     shared = make_trials(robot, suite.regions[-1], n, suite.protocol.seed)
     frame = run_trials(robot, "policy", controller_params(suite, "policy", policy), shared, suite.protocol, suite.env.dt)
-    Path(eval_csv).parent.mkdir(parents=True, exist_ok=True)
-    frame.to_csv(eval_csv, index=False)
+    write_csv(frame, eval_csv)
     result = {"table1": {"suite": suite.name, "seed": suite.seed, "suite_hash": suite_hash(text), **table_row(frame)}}
     if suite.obstacles is not None and suite.protocol.obstacle_trials > 0:
         entry = Entry("policy_obstacles", str(Path(suite_file).resolve()), "policy", str(policy.resolve()))
         rows = table2_rows(suite, [entry], trials or suite.protocol.obstacle_trials, suite.protocol.obstacle_counts,
                            echo=lambda line: None)
         result["table2"] = [{"suite": suite.name, "seed": suite.seed, **row} for row in rows]
-    Path(eval_csv).with_suffix(".json").write_text(json.dumps(result, indent=2))
-    return result
+    write_json(Path(eval_csv).with_suffix(".json"), result)
+    return {**result, **where()}
 
 
 # --- the sweep -----------------------------------------------------------------------------------
@@ -140,9 +162,8 @@ class Sweep:
         digest = suite_hash(text)
         stem = f"{name}-s{seed}"
         suite_file = self.folder / "suites" / f"{stem}.yaml"
-        suite_file.parent.mkdir(parents=True, exist_ok=True)
         if not suite_file.exists() or suite_file.read_text() != text:
-            suite_file.write_text(text)
+            atomic_write_text(suite_file, text)
         run_dir = self.folder / "runs" / stem
         for kind in ("train", "eval"):
             key = f"{kind}:{stem}:{digest}"
@@ -166,12 +187,9 @@ class Sweep:
         return result.exists() and json.loads(result.read_text())["table1"]["suite_hash"] == task.suite_hash
 
     def save(self) -> None:
-        self.folder.mkdir(parents=True, exist_ok=True)
         data = {"folder": str(self.folder), "updated": time.strftime("%Y-%m-%d %H:%M:%S"),
                 "tasks": [asdict(t) for t in self.tasks.values()]}
-        tmp = self.manifest_path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(data, indent=2))
-        tmp.replace(self.manifest_path)
+        atomic_write_text(self.manifest_path, dumps_json(data))
 
     def counts(self) -> dict[str, int]:
         out = {s: 0 for s in ("done", "running", "failed", "pending")}
@@ -187,6 +205,12 @@ def _cpus_for(task: Task) -> int:
     suite, _ = load_suite(task.suite_file)
     workers = suite.env.workers if task.kind == "train" else suite.protocol.workers
     return max(1, workers)
+
+
+def largest_node_cpus(nodes: list[dict]) -> int | None:
+    """The CPUs of the largest live node of ``ray.nodes()`` (None if none reports CPUs)."""
+    cpus = [node.get("Resources", {}).get("CPU", 0) for node in nodes if node.get("Alive", True)]
+    return int(max(cpus)) if cpus and max(cpus) >= 1 else None
 
 
 def run_sweep(
@@ -221,9 +245,17 @@ def _drive(ray, sweep: Sweep, echo, poll_s: float) -> None:
     in_flight: dict = {}
     durations: list[float] = []
     began = time.time()
+    largest = largest_node_cpus(ray.nodes())
+    capped: set[tuple[str, str]] = set()
 
     def submit(task: Task) -> None:
         cpus = _cpus_for(task)
+        if largest is not None and cpus > largest:
+            if (task.kind, task.suite) not in capped:
+                capped.add((task.kind, task.suite))
+                echo(f"note: {task.kind} tasks of {task.suite} ask for {cpus} CPUs (their workers), "
+                     f"the largest node has {largest}: they get {largest}")
+            cpus = largest
         if task.kind == "train":
             ref = remote_train.options(num_cpus=cpus).remote(task.suite_file, task.run_dir, task.log)
         else:
@@ -292,15 +324,17 @@ def write_seed_tables(sweep: Sweep) -> dict[str, Path]:
             table1.append(result["table1"])
             table2.extend(result.get("table2", []))
     written = {}
-    if table1:
-        stats = seed_statistics(pd.DataFrame(table1), SEED_FIGURES, ["suite"])
+    if table1:  # strict JSON holds a missing figure (NaN) as null: back to NaN
+        stats = seed_statistics(pd.DataFrame(table1).astype({f: float for f in SEED_FIGURES}), SEED_FIGURES,
+                                ["suite"])
         paper = PAPER_TABLE1["policy"]
         stats["paper_success_at_1cm"], stats["paper_avg_error_cm"] = paper["success_at_1cm"], paper["avg_error_cm"]
         written["table1"] = write_seed_table(stats, sweep.folder / "table1_seeds", SEED_FIGURES,
                                    "Table I across seeds (the policy of each suite; paper: one run, "
                                    f"{paper['success_at_1cm']:.1%} success@1cm, {paper['avg_error_cm']} cm)")
     if table2:
-        stats = seed_statistics(pd.DataFrame(table2), FIGURES2, ["suite", "obstacles"])
+        stats = seed_statistics(pd.DataFrame(table2).astype({f: float for f in FIGURES2}), FIGURES2,
+                                ["suite", "obstacles"])
         for count, figures in PAPER_TABLE2.items():
             for key, value in figures.items():
                 stats.loc[stats["obstacles"] == count, f"paper_{key}"] = value

@@ -105,3 +105,15 @@ def test_restarted_sweep_skips_finished_runs(sweep_folder):
             assert after[key]["attempts"] == task["attempts"] and after[key]["completions"] == 1
     new = [t for t in after.values() if t["suite"] == "smoke" and t["seed"] == 2]
     assert len(new) == 2 and all(t["status"] == "done" and t["completions"] == 1 for t in new)
+
+
+def test_tasks_never_ask_for_more_cpus_than_the_largest_node_has():
+    """A 2-worker evaluation on 1-CPU nodes would stay pending for ever."""
+    from bench.sweep import largest_node_cpus
+
+    nodes = [{"Alive": True, "Resources": {"CPU": 1.0}},
+             {"Alive": True, "Resources": {"CPU": 4.0, "GPU": 1.0}},
+             {"Alive": False, "Resources": {"CPU": 64.0}}]
+    assert largest_node_cpus(nodes) == 4
+    assert largest_node_cpus([{"Alive": True, "Resources": {}}]) is None
+    assert largest_node_cpus([]) is None

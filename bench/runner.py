@@ -388,6 +388,8 @@ class Run:
         return stats
 
     def _finish(self) -> dict:
+        from bench.export import export_policy
+        from bench.io import write_json
         from bench.plots import plot_curriculum
 
         st, ev = self.state, self.suite.evaluation
@@ -396,7 +398,7 @@ class Run:
         if best.exists():
             self.runner.load(str(best))
         self.runner.export_policy_to_jit(str(self.out), "policy.pt")
-        self.runner.export_policy_to_onnx(str(self.out), "policy.onnx")
+        export_policy(self.runner, self.suite, self.suite_text, self.out)
         policy = self.runner.get_inference_policy()
         self.echo(f"final evaluation of {'best.pt' if best.exists() else 'the last policy'} on R{len(self.suite.regions)}…")
         self._open_log("eval_final", self.eval_env, len(self.suite.regions))
@@ -429,7 +431,7 @@ class Run:
         }
         if self.suite.obstacles is not None and self.suite.protocol.obstacle_trials > 0 and self.tables:
             summary["table2"] = self._table2()
-        (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
+        write_json(self.out / "summary.json", summary)
         self.echo(
             f"done: {st.env_steps / 1e6:.2f} M steps in {_fmt_time(st.wall_time_s)}, passed {len(st.region_switches)}"
             f"/{len(self.suite.regions)} regions. Final evaluation of {summary['final_evaluation']['checkpoint']} on "

@@ -41,6 +41,22 @@ def test_run_writes_the_run_folder(smoke_run):
     assert summary["env_steps"] == 1280 and summary["final_evaluation"]["rollouts"] >= 4
 
 
+def test_summary_is_strict_json_and_the_onnx_export_carries_its_contract(smoke_run):
+    """No bare NaN in summary.json (a run's std of one rollout is NaN); policy.onnx takes any batch."""
+    import onnx
+
+    from bench.export import read_contract
+
+    def refuse(name: str):
+        raise ValueError(f"summary.json is not JSON: {name}")
+
+    json.loads((smoke_run / "summary.json").read_text(), parse_constant=refuse)
+    contract = read_contract(smoke_run / "policy.onnx")
+    assert contract == json.loads((smoke_run / "policy.json").read_text()) and contract["suite"] == "smoke"
+    dims = onnx.load(str(smoke_run / "policy.onnx")).graph.input[0].type.tensor_type.shape.dim
+    assert dims[0].dim_param and dims[1].dim_value == 18
+
+
 def test_run_logs_every_training_step_to_mcap(smoke_run):
     """Training logs hold robots × steps records, metadata reproduces the suite, files are complete."""
     from bench.logging import inspect, scan, to_dataframe

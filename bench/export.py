@@ -1,0 +1,144 @@
+"""The ONNX export of a trained policy, with its I/O contract.
+
+``policy.onnx`` maps a batch of observations ``obs`` (batch, n_obs) to actions ``actions``
+(batch, n_joints); the batch axis is dynamic. The observation normaliser is inside the graph, so
+the input is the raw observation. What the numbers mean (robot, joint order, the observation's
+layout with units, how actions become joint velocities, the control period, the suite it was
+trained on) is the contract of :func:`policy_contract`: it is stored in the ONNX file's
+``metadata_props`` (key ``jailer_bench.contract``, JSON, and one key ``jailer_bench.<entry>`` per
+top-level entry: strings as they are, other values as JSON) and
+beside it as ``policy.json``, so a deployment can check what it feeds the network.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import torch
+
+from bench.io import atomic_path, write_json
+from bench.suite import Suite, parsed_suite_hash, suite_hash
+from jailer.env import observation_size
+from jailer.robots import Robot, get_robot
+
+CONTRACT_KEY = "jailer_bench.contract"
+CONTRACT_VERSION = 1
+INPUT_NAME, OUTPUT_NAME = "obs", "actions"
+_REFERENCE = {
+    "integrated": "the joint position reference q_d integrates q_dot_d over dt; a joint PD controller "
+                  "tracks it",
+    "measured": "q_r = filtered measured q + lambda_1 * dt * q_dot_d, tracked by a joint PD controller",
+}
+
+
+def observation_layout(robot: Robot, suite: Suite) -> list[dict]:
+    """The observation's segments in order (as :func:`jailer.env.observe` concatenates them)."""
+    bounded = [j for j, c in zip(robot.joints, robot.continuous) if not c]
+    continuous = [j for j, c in zip(robot.joints, robot.continuous) if c]
+    layout = [
+        {"name": "delta_x", "size": 3, "unit": "m",
+         "meaning": "goal minus end-effector position (x, y, z) in the robot's base frame"},
+        {"name": "q", "size": len(bounded), "unit": "rad", "joints": bounded,
+         "meaning": "angles of the joints with limits"},
+    ]
+    if continuous:
+        layout += [
+            {"name": "sin_q", "size": len(continuous), "unit": "1", "joints": continuous,
+             "meaning": "sine of the angles of the continuous joints"},
+            {"name": "cos_q", "size": len(continuous), "unit": "1", "joints": continuous,
+             "meaning": "cosine of the angles of the continuous joints"},
+        ]
+    layout.append({"name": "q_dot", "size": robot.num_joints, "unit": "rad/s", "joints": list(robot.joints),
+                   "meaning": "joint velocities"})
+    if suite.pose is not None:
+        layout.append({"name": "delta_p", "size": 9, "unit": "m",
+                       "meaning": ("goal minus hand position of the three frame points p_1, p_2, p_3 "
+                                   f"({suite.pose.point_offset_m:g} m along the frame's x, y, z axes), "
+                                   "xyz each")})
+    if suite.obstacles is not None:
+        clip = suite.obstacles.observe_clip
+        layout.append({"name": "d", "size": 3 * len(robot.link_spheres), "unit": "m",
+                       "links": [s.link for s in robot.link_spheres],
+                       "meaning": ("per link sphere, the vector from its surface to the nearest obstacle's "
+                                   f"surface (xyz), length clipped to {clip:g} m; (0, 0, {clip:g}) without "
+                                   "an obstacle")})
+    offset = 0
+    for segment in layout:
+        segment["offset"] = offset
+        offset += segment["size"]
+    return layout
+
+
+def policy_contract(suite: Suite, suite_text: str) -> dict:
+    """What the exported network takes and returns, in the suite's setting (JSON-ready)."""
+    robot = get_robot(suite.robot)
+    width = observation_size(robot, suite.obstacles is not None, suite.pose is not None)
+    return {
+        "format": "jailer-bench policy contract",
+        "version": CONTRACT_VERSION,
+        "robot": robot.name,
+        "joints": list(robot.joints),
+        "input": {"name": INPUT_NAME, "shape": ["batch", width], "dtype": "float32",
+                  "normalised": "no: the observation normaliser is part of the network"},
+        "observation": observation_layout(robot, suite),
+        "output": {"name": OUTPUT_NAME, "shape": ["batch", robot.num_joints], "dtype": "float32"},
+        "action": {
+            "meaning": "desired joint velocities q_dot_d in units of each joint's velocity limit",
+            "scale_rad_per_s": list(robot.velocity_limits),
+            "to_rad_per_s": ("q_dot_d[j] = actions[j] * scale_rad_per_s[j], then clipped to "
+                             "+-scale_rad_per_s[j]"),
+            "reference": _REFERENCE[suite.env.interface.reference],
+            "interface": suite.env.interface.model_dump(mode="json"),
+        },
+        "dt_s": suite.env.dt,
+        "suite": suite.name,
+        "suite_hash": suite_hash(suite_text),
+        "parsed_suite_hash": parsed_suite_hash(suite),
+        "seed": suite.seed,
+    }
+
+
+def export_onnx(module: torch.nn.Module, input_size: int, path: str | Path, contract: dict) -> Path:
+    """Export ``module`` (obs → actions) to the single ONNX file ``path`` with a dynamic batch axis
+    and ``contract`` in its metadata, atomically; a previous export's external weights
+    (``<path>.data``) are removed. Returns ``path``."""
+    import onnx
+
+    path = Path(path)
+    module = module.to("cpu").eval()
+    with atomic_path(path) as tmp:
+        torch.onnx.export(module, (torch.zeros(2, input_size),), str(tmp), input_names=[INPUT_NAME],
+                          output_names=[OUTPUT_NAME], dynamic_shapes=({0: torch.export.Dim("batch")},),
+                          external_data=False, opset_version=18, verbose=False)
+        model = onnx.load(str(tmp))
+        del model.metadata_props[:]
+        for key, value in {CONTRACT_KEY: contract, **contract}.items():
+            entry = model.metadata_props.add()
+            entry.key = key if key == CONTRACT_KEY else f"jailer_bench.{key}"
+            entry.value = value if isinstance(value, str) else json.dumps(value)
+        onnx.save(model, str(tmp))
+    Path(f"{path}.data").unlink(missing_ok=True)
+    return path
+
+
+def export_policy(runner, suite: Suite, suite_text: str, out: str | Path, name: str = "policy.onnx") -> Path:
+    """Export the deterministic actor of an rsl-rl ``runner`` to ``out/name`` (see
+    :func:`export_onnx`) and its contract to ``out/policy.json``; returns the ONNX path."""
+    out = Path(out)
+    contract = policy_contract(suite, suite_text)
+    contract["onnx_file"] = name
+    module = runner.alg.get_policy().as_onnx(verbose=False)
+    path = export_onnx(module, contract["input"]["shape"][1], out / name, contract)
+    write_json(out / "policy.json", contract)
+    return path
+
+
+def read_contract(path: str | Path) -> dict:
+    """The contract stored in an exported ONNX file's metadata."""
+    import onnx
+
+    props = {p.key: p.value for p in onnx.load(str(path), load_external_data=False).metadata_props}
+    if CONTRACT_KEY not in props:
+        raise ValueError(f"{path}: no {CONTRACT_KEY} in the ONNX metadata (exported before contracts?)")
+    return json.loads(props[CONTRACT_KEY])

@@ -1,0 +1,84 @@
+"""The ONNX export (bench/export.py): dynamic batch, the I/O contract, and agreement with TorchScript."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from conftest import ROOT
+
+from bench.export import CONTRACT_KEY, export_policy, read_contract
+from bench.runner import Run
+from bench.suite import load_suite, parsed_suite_hash, suite_hash
+
+
+@pytest.fixture(scope="module", params=["smoke", "smoke_obstacles"])
+def exported(request, tmp_path_factory):
+    ort = pytest.importorskip("onnxruntime")
+    suite, text = load_suite(ROOT / "suites" / f"{request.param}.yaml")
+    out = tmp_path_factory.mktemp(request.param)
+    run = Run(suite, text, out, echo=lambda _: None)
+    try:
+        run.runner.export_policy_to_jit(str(out), "policy.pt")
+        path = export_policy(run.runner, suite, text, out)
+        obs = run.env.get_observations()["policy"]
+    finally:
+        run.close()
+    return suite, text, out, path, obs, ort
+
+
+def test_onnx_export_agrees_with_torchscript_on_a_batch(exported):
+    _, _, out, path, obs, ort = exported
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    (inp,), (outp,) = session.get_inputs(), session.get_outputs()
+    assert (inp.name, outp.name) == ("obs", "actions")
+    assert isinstance(inp.shape[0], str) and inp.shape[1] == obs.shape[1]
+    jit = torch.jit.load(str(out / "policy.pt"))
+    rng = np.random.default_rng(0)
+    for batch in (1, 7, 64):  # any batch size, not only the one traced
+        x = (obs[:1].numpy() + rng.normal(0, 0.3, (batch, obs.shape[1]))).astype(np.float32)
+        (actions,) = session.run(None, {"obs": x})
+        with torch.inference_mode():
+            expected = jit(torch.from_numpy(x)).numpy()
+        assert actions.shape == (batch, 6)
+        np.testing.assert_allclose(actions, expected, rtol=1e-5, atol=1e-5)
+    assert not (out / "policy.onnx.data").exists()
+
+
+def test_the_contract_is_in_the_onnx_metadata_and_beside_it(exported):
+    suite, text, out, path, obs, _ = exported
+    contract = read_contract(path)
+    assert json.loads((out / "policy.json").read_text()) == contract
+    assert contract["robot"] == "jaco" and len(contract["joints"]) == 6
+    assert contract["joints"][0] == "j2s6s200_joint_1"
+    assert contract["dt_s"] == suite.env.dt
+    assert contract["suite_hash"] == suite_hash(text)
+    assert contract["parsed_suite_hash"] == parsed_suite_hash(suite)
+    assert contract["input"]["shape"] == ["batch", obs.shape[1]]
+    layout = contract["observation"]
+    assert [s["name"] for s in layout][:2] == ["delta_x", "q"] and layout[0]["unit"] == "m"
+    assert sum(s["size"] for s in layout) == obs.shape[1]
+    assert all(s["offset"] == sum(t["size"] for t in layout[:i]) for i, s in enumerate(layout))
+    units = {s["name"]: s["unit"] for s in layout}
+    assert units["q_dot"] == "rad/s" and units.get("sin_q", "1") == "1"
+    assert ("d" in units) == (suite.obstacles is not None)
+    action = contract["action"]
+    assert "velocity limit" in action["meaning"] and len(action["scale_rad_per_s"]) == 6
+    import onnx
+
+    props = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
+    assert json.loads(props[CONTRACT_KEY]) == contract and props["jailer_bench.robot"] == "jaco"
+    assert json.loads(props["jailer_bench.dt_s"]) == suite.env.dt
+
+
+def test_observation_layout_matches_the_environment(exported):
+    """The contract's segments are what jailer.env.observe puts where: δx first, q̇ at its offset."""
+    suite, _, _, path, obs, _ = exported
+    layout = {s["name"]: s for s in read_contract(path)["observation"]}
+    q_dot = layout["q_dot"]
+    assert q_dot["size"] == 6 and torch.allclose(obs[:, q_dot["offset"]:q_dot["offset"] + 6], torch.zeros(1))
+    if suite.obstacles is not None:
+        d = layout["d"]
+        assert d["offset"] + d["size"] == obs.shape[1]

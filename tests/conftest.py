@@ -7,6 +7,8 @@ import pytest
 
 os.environ.setdefault("GIT_PYTHON_REFRESH", "quiet")
 
+pytest_plugins = ["pytester"]  # tests/test_bench_summary.py runs a small benchmark session
+
 ROOT = Path(__file__).resolve().parents[1]
 SUITES = sorted((ROOT / "suites").glob("*.yaml"))
 

@@ -17,7 +17,6 @@ whether it settled, and the completion time: the time after which the error stay
 from __future__ import annotations
 
 import hashlib
-import math
 import multiprocessing as mp
 import signal
 from collections.abc import Callable
@@ -126,6 +125,44 @@ def sequential_evaluation(suite, policy_file: str | Path, robots: int, goals_per
 # --- the paper's evaluation protocol (Table I) ---------------------------------------------------
 
 
+def check_policy_export(policy_file: str | Path, suite, what: str = "--policy") -> None:
+    """Raise a one-line :class:`bench.suite.SuiteError` unless ``policy_file`` is a TorchScript
+    policy export that takes ``suite``'s observation (its robot, with the obstacle or pose inputs
+    the suite has) and returns one q̇_d per joint: checked on a zero observation before any trial."""
+    from bench.suite import SuiteError
+    from jailer.env import observation_size
+
+    path = Path(policy_file)
+    robot = get_robot(suite.robot)
+    obstacles, pose = suite.obstacles is not None, suite.pose is not None
+    width = observation_size(robot, obstacles, pose)
+    inputs = ("with obstacle inputs" if obstacles else
+              "with pose inputs" if pose else "without obstacle inputs")
+    expected = f"suite '{suite.name}' ({suite.robot}, {robot.num_joints} joints, {inputs}) gives {width}"
+    if not path.is_file():
+        raise SuiteError(f"{what} {path}: no such policy file")
+    try:
+        module = torch.jit.load(str(path), map_location="cpu")
+    except Exception as exc:  # noqa: BLE001 - torch raises RuntimeError, ValueError, pickle errors, … for foreign files
+        reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:120]
+        raise SuiteError(f"{what} {path}: not a TorchScript policy export (a run folder's policy.pt): "
+                         f"{reason}") from None
+    declared = [t.shape[-1] for t in module.state_dict().values() if t.dim() == 2]
+    if declared and declared[0] != width:
+        raise SuiteError(f"{what} {path}: the policy takes {declared[0]} inputs, but {expected}; "
+                         "was it trained for another robot or with other inputs?")
+    try:
+        with torch.inference_mode():
+            action = module(torch.zeros(2, width))
+    except Exception as exc:  # noqa: BLE001 - whatever the scripted module raises, the answer is the same
+        raise SuiteError(f"{what} {path}: the policy does not accept the observation: {expected} "
+                         f"({type(exc).__name__})") from None
+    if not isinstance(action, torch.Tensor) or tuple(action.shape) != (2, robot.num_joints):
+        shape = tuple(action.shape[1:]) if isinstance(action, torch.Tensor) else type(action).__name__
+        raise SuiteError(f"{what} {path}: the policy returns {shape} per observation, "
+                         f"robot {suite.robot} needs ({robot.num_joints},)")
+
+
 @dataclass(frozen=True)
 class Trials:
     """A shared, seeded set of reaching trials: start points and goals uniform in a region, and the
@@ -217,7 +254,10 @@ def _run_batch(task: tuple) -> dict[str, np.ndarray]:
     if scene is None:
         # All arms at the origin (they have no collision geometry): pybullet reports link positions in
         # single precision in the world frame, so a trial's numbers would otherwise depend on its batch.
-        world = world_class(robot, len(goals), dt=dt, spacing=0.0, **gains)
+        # An obstacle-aware policy still reads its link spheres: with no obstacle every d_i is the
+        # "no obstacle" input it was trained with (jailer.obstacles.observed_vectors).
+        spheres = {"link_spheres": True} if getattr(controller, "obstacles", None) is not None else {}
+        world = world_class(robot, len(goals), dt=dt, spacing=0.0, **gains, **spheres)
     else:
         # Obstacles are static bodies and the arms have their collision geometry, so the arms stand
         # apart; a trial's numbers then depend (at float32 rounding) on its place in the batch.
@@ -427,14 +467,15 @@ def contact_event_frame(events: np.ndarray, dt: float) -> pd.DataFrame:
     return frame
 
 
-def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """95 % Wilson score interval of a binomial proportion."""
+def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval (no continuity correction) of a binomial proportion, from
+    ``scipy.stats.binomtest``; NaN for no trials."""
+    from scipy.stats import binomtest
+
     if n == 0:
         return (float("nan"), float("nan"))
-    p = successes / n
-    centre = (p + z**2 / (2 * n)) / (1 + z**2 / n)
-    half = z * math.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / (1 + z**2 / n)
-    return (centre - half, centre + half)
+    interval = binomtest(int(successes), int(n)).proportion_ci(confidence_level=confidence, method="wilson")
+    return (float(interval.low), float(interval.high))
 
 
 def table2_row(frame: pd.DataFrame) -> dict[str, float]:

@@ -17,7 +17,6 @@ Run folder (``--out`` or the suite's ``output``):
 from __future__ import annotations
 
 import copy
-import json
 import os
 import signal
 import threading
@@ -32,6 +31,7 @@ import torch
 from tensordict import TensorDict
 
 from bench.evaluate import pose_summary, rollout_outcomes, summarize
+from bench.io import atomic_write_text, write_csv, write_json
 from bench.logging import RolloutLogger, StepRecord
 from bench.suite import Suite, SuiteError, suite_hash
 from bench.training import EnvShape, EnvSpec, Learner, OverlapTrainer, SyncTrainer
@@ -233,9 +233,7 @@ class Run:
         if self.validation_rows:
             tables.append(("validation.csv", self.validation_rows))
         for name, rows in tables:
-            tmp = self.out / f".{name}.tmp"
-            pd.DataFrame(rows).to_csv(tmp, index=False)
-            os.replace(tmp, self.out / name)
+            write_csv(pd.DataFrame(rows), self.out / name)
 
     def _resume(self) -> None:
         last = self._newest_readable_checkpoint()
@@ -280,7 +278,7 @@ class Run:
         if resume:
             self._resume()
         self.checkpoint_dir.mkdir(parents=True, exist_ok=True)
-        (self.out / "suite.yaml").write_text(self.suite_text)
+        atomic_write_text(self.out / "suite.yaml", self.suite_text)
         suite, st = self.suite, self.state
         cur = st.curriculum
         budget = suite.training.max_env_steps
@@ -467,6 +465,7 @@ class Run:
         return stats
 
     def _finish(self) -> dict:
+        from bench.export import export_policy
         from bench.plots import plot_curriculum
 
         st, ev = self.state, self.suite.evaluation
@@ -475,7 +474,7 @@ class Run:
         if best.exists():
             self.learner.load(best)
         self.learner.export_jit(self.out / "policy.pt")
-        self.learner.export_onnx(self.out / "policy.onnx")
+        export_policy(self.learner, self.suite, self.suite_text, self.out)
         policy = self.learner.inference_policy()
         self.echo(f"final evaluation of {'best.pt' if best.exists() else 'the last policy'} on R{len(self.suite.regions)}…")
         self._open_log("eval_final", self.eval_env, len(self.suite.regions))
@@ -516,7 +515,7 @@ class Run:
                 self.echo("stopped early: Table II is left to `python -m bench tables --table 2`")
             else:
                 summary["table2"] = self._table2()
-        (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
+        write_json(self.out / "summary.json", summary)
         self.echo(
             f"done: {st.env_steps / 1e6:.2f} M steps in {_fmt_time(st.wall_time_s)}, passed {len(st.region_switches)}"
             f"/{len(self.suite.regions)} regions. Final evaluation of {summary['final_evaluation']['checkpoint']} on "
@@ -631,5 +630,5 @@ def finetune_suite(
               "lambda_eff": tuned.reward.lambda_eff, "interface": suite.env.interface.model_dump(),
               "protocol_interface": None if suite.protocol.interface is None else suite.protocol.interface.model_dump(),
               **rows}
-    (out / "finetune.json").write_text(json.dumps(result, indent=2))
+    write_json(out / "finetune.json", result)
     return result

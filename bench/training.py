@@ -109,13 +109,6 @@ class Learner:
         model.save(str(tmp))
         os.replace(tmp, path)
 
-    def export_onnx(self, path: Path) -> None:
-        """rsl-rl's ONNX export of the deterministic actor (input ``obs``, output ``actions``)."""
-        model = self.alg.get_policy().as_onnx(verbose=False).to("cpu").eval()
-        path.parent.mkdir(parents=True, exist_ok=True)
-        torch.onnx.export(model, model.get_dummy_inputs(), str(path), export_params=True, opset_version=18,
-                          input_names=model.input_names, output_names=model.output_names)
-
 
 @dataclass(frozen=True)
 class RolloutOutcome:

@@ -41,6 +41,22 @@ def test_run_writes_the_run_folder(smoke_run):
     assert summary["env_steps"] == 1280 and summary["final_evaluation"]["rollouts"] >= 4
 
 
+def test_summary_is_strict_json_and_the_onnx_export_carries_its_contract(smoke_run):
+    """No bare NaN in summary.json (a run's std of one rollout is NaN); policy.onnx takes any batch."""
+    import onnx
+
+    from bench.export import read_contract
+
+    def refuse(name: str):
+        raise ValueError(f"summary.json is not JSON: {name}")
+
+    json.loads((smoke_run / "summary.json").read_text(), parse_constant=refuse)
+    contract = read_contract(smoke_run / "policy.onnx")
+    assert contract == json.loads((smoke_run / "policy.json").read_text()) and contract["suite"] == "smoke"
+    dims = onnx.load(str(smoke_run / "policy.onnx")).graph.input[0].type.tensor_type.shape.dim
+    assert dims[0].dim_param and dims[1].dim_value == 18
+
+
 def test_run_logs_every_training_step_to_mcap(smoke_run):
     """Training logs hold robots × steps records, metadata reproduces the suite, files are complete."""
     from bench.logging import inspect, scan, to_dataframe
@@ -80,15 +96,15 @@ def test_checkpoint_and_export_load_and_agree(smoke_run):
     suite, text = load_suite(SMOKE)
     run = Run(suite, text, smoke_run, echo=lambda _: None)
     try:
-        run.runner.load(str(smoke_run / "checkpoints" / "model_10.pt"))
-        policy = run.runner.get_inference_policy()
-        obs = run.env.get_observations()
+        run.learner.load(smoke_run / "checkpoints" / "model_10.pt")
+        policy = run.learner.inference_policy()
+        obs = run.trainer.env.get_observations()
         with torch.inference_mode():
             actions = policy(obs)
         assert actions.shape == (8, 6) and torch.isfinite(actions).all()
-        run.runner.load(str(smoke_run / "best.pt"))
+        run.learner.load(smoke_run / "best.pt")
         with torch.inference_mode():
-            best_actions = run.runner.get_inference_policy()(obs)
+            best_actions = run.learner.inference_policy()(obs)
             exported = torch.jit.load(str(smoke_run / "policy.pt"))(obs["policy"])
         torch.testing.assert_close(exported, best_actions)
     finally:

@@ -129,27 +129,33 @@ def _children_cpu() -> float:
 
 
 def test_training_throughput_with_logging_on_and_off(benchmark, tmp_path):
-    """PPO training (jaco_reach settings) with the MCAP logger attached and detached, alternating
-    in one process; reports both rates, the slowdown and bytes per robot-step on disk."""
+    """PPO training (jaco_reach settings, overlapped) with the MCAP logger attached and detached,
+    alternating in one process; reports both rates, the slowdown and bytes per robot-step on disk."""
     from bench.runner import Run
     from bench.suite import load_suite
 
     suite, text = load_suite(ROOT / "suites" / "jaco_reach.yaml")
     run = Run(suite, text, tmp_path / "run", echo=lambda _: None)
     iterations = 4
-    steps = iterations * run.env.num_envs * suite.ppo.num_steps_per_env
+    steps = iterations * suite.env.num_robots * suite.ppo.num_steps_per_env
+
+    def learn(n: int) -> None:
+        for _ in range(n):
+            run.trainer.collect()
+            run.trainer.update()
+
     try:
-        run.runner.learn(1)
+        learn(1)
 
         def rate() -> float:
             start = time.perf_counter()
-            run.runner.learn(iterations)
+            learn(iterations)
             return steps / (time.perf_counter() - start)
 
         off, on = [], []
         for _ in range(2):
             off.append(rate())
-            run._open_log("bench", run.env, 1)
+            run._open_log("bench", run.trainer, 1)
             on.append(rate())
             run._close_log()
         benchmark.pedantic(rate, rounds=1, iterations=1)

@@ -72,19 +72,23 @@ def test_env_steps_against_bare_pybullet_loop(benchmark, workers):
 
 
 def test_training_throughput_with_ppo(benchmark):
-    """Env-steps/s of rsl-rl PPO on the jaco_reach settings (collection + update)."""
-    from rsl_rl.runners import OnPolicyRunner
+    """Env-steps/s of rsl-rl PPO on the jaco_reach settings, synchronous (collection, then update;
+    tests/benchmarks/test_overlap_throughput.py measures the overlapped runner)."""
+    from bench.training import Learner, SyncTrainer
 
     suite, _ = load_suite(ROOT / "suites" / "jaco_reach.yaml")
     torch.set_num_threads(suite.training.torch_threads)
     env = ReachingEnv(get_robot("jaco"), suite.env, suite.reward, suite.regions[0], seed=0)
-    runner = OnPolicyRunner(env, ppo_train_cfg(suite), log_dir=None)
+    trainer = SyncTrainer(Learner(env.get_observations(), env, ppo_train_cfg(suite)), env, suite.ppo.num_steps_per_env)
     iterations = 5
-    runner.learn(1)
+    trainer.collect()
+    trainer.update()
 
     def learn() -> float:
         start = time.perf_counter()
-        runner.learn(iterations)
+        for _ in range(iterations):
+            trainer.collect()
+            trainer.update()
         return iterations * env.num_envs * suite.ppo.num_steps_per_env / (time.perf_counter() - start)
 
     rate = benchmark.pedantic(learn, rounds=3, iterations=1)

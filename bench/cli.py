@@ -168,6 +168,10 @@ def _tables(args: argparse.Namespace) -> int:
             figures = tables.regression2_figures()
             tables.write_regression(figures, tables.REGRESSION2_FILE)
             print(f"wrote {tables.REGRESSION2_FILE}: " + json.dumps(figures["figures"]))
+        if "robots" in which:
+            figures = tables.robot_regression_figures()
+            tables.write_regression(figures, tables.REGRESSION_ROBOTS_FILE)
+            print(f"wrote {tables.REGRESSION_ROBOTS_FILE}: " + json.dumps(figures["figures"]))
         return 0
     eval_dir = tables.RESULTS / "eval"
     check_writable(eval_dir, "results folder")
@@ -180,8 +184,14 @@ def _tables(args: argparse.Namespace) -> int:
     goals = math.ceil((args.trials or 8 * tables.SEQUENTIAL_ROBOTS) / tables.SEQUENTIAL_ROBOTS)
     robot_rows = [r for r in tables.ROBOT_ROWS if (tables.ROOT / r.policy_file).exists()]
     if "1" in which:
-        tables.check_replace(tables.RESULTS / "table1.csv", len(table1), table1_trials, force=args.force)
-        for entry in table1:
+        names = [e.controller for e in tables.TABLE1]
+        unknown = sorted(set(args.controllers or []) - set(names))
+        if unknown:
+            raise SuiteError(f"--controllers {','.join(unknown)}: not a Table I row; allowed: {', '.join(names)}")
+        redo = [e for e in table1 if not args.controllers or e.controller in args.controllers]
+        if not args.controllers:
+            tables.check_replace(tables.RESULTS / "table1.csv", len(table1), table1_trials, force=args.force)
+        for entry in redo:
             tables.check_replace(eval_dir / f"table1-{entry.controller}.csv", table1_trials, force=args.force)
     if "2" in which:
         table2_suite, _ = load_suite(tables.ROOT / tables.TABLE2_SUITE)
@@ -197,7 +207,7 @@ def _tables(args: argparse.Namespace) -> int:
         tables.check_replace(tables.RESULTS / f"{tables.ROBOTS_STEM}.csv", len(robot_rows), goals,
                              column="goals_per_robot", force=args.force)
     if "1" in which:
-        _table1(tables, table1_trials, eval_dir)
+        _table1(tables, table1_trials, eval_dir, args.controllers)
     if "2" in which:
         for entry in tables.TABLE2:
             if entry not in table2:
@@ -250,21 +260,38 @@ def _seed_table(tables, args: argparse.Namespace, eval_dir: Path) -> int:
     return 0
 
 
-def _table1(tables, trials: int, eval_dir: Path) -> None:
+def _table1(tables, trials: int, eval_dir: Path, only: list[str] | None = None) -> None:
+    """Table I: every row evaluated on the shared trials, or with ``only`` just those rows, the
+    others kept from results/table1.csv (each row carries the git commit and hashes it was made with)."""
     from bench.io import write_csv
 
-    suite, _, shared = tables.shared_trials(trials)
+    import pandas as pd
+
+    kept = {}
+    previous = tables.RESULTS / "table1.csv"
+    if only and previous.exists():
+        kept = {r["controller"]: r for r in pd.read_csv(previous).to_dict("records")}
+    shared = {}
     rows = []
     for entry in tables.TABLE1:
+        if only and entry.controller not in only:
+            if entry.controller in kept:
+                rows.append({k: v for k, v in kept[entry.controller].items() if not k.startswith("paper_")})
+                print(f"{entry.controller}: kept from {previous}", flush=True)
+            continue
+        if entry.azimuth_offset not in shared:
+            shared[entry.azimuth_offset] = tables.shared_trials(trials, full_turn=entry.azimuth_offset)
+        suite, _, trial_set = shared[entry.azimuth_offset]
         try:
-            frame, row = tables.evaluate_entry(entry, shared, suite)
+            frame, row = tables.evaluate_entry(entry, trial_set, suite)
         except FileNotFoundError as exc:
             print(f"skipped: {exc}", flush=True)
             continue
         write_csv(frame, eval_dir / f"table1-{entry.controller}.csv")
         rows.append(row)
         print(f"{entry.controller}: success@1cm {row['success_at_1cm']:.1%}, average error {row['avg_error_cm']:.2f} cm, "
-              f"completion {row['completion_time_mean_s']:.1f} s ({row['eval_wall_time_s']:.0f} s for {row['trials']} trials)",
+              f"p99 {row['p99_error_cm']:.2f} cm, {row['trials_above_5cm']} trials above 5 cm, completion "
+              f"{row['completion_time_mean_s']:.1f} s ({row['eval_wall_time_s']:.0f} s for {row['trials']} trials)",
               flush=True)
     if not rows:
         raise SuiteError("no controller could be evaluated")
@@ -359,6 +386,9 @@ def build_parser() -> argparse.ArgumentParser:
                                                  "obstacle_trials "
                                                 "per obstacle count for Table II, 256 sequential goals per row of "
                                                 "the robots table)")
+    p.add_argument("--controllers", type=lambda text: [c for c in text.split(",") if c],
+                   help="Table I: evaluate only these rows (comma-separated, e.g. policy,policy_360) and keep the "
+                        "others from results/table1.csv")
     p.add_argument("--fresh", action="store_true", help="robots table: evaluate every row again, even those whose "
                                                         "suite and policy are unchanged")
     p.add_argument("--seed-runs", nargs="+", metavar="RUN",

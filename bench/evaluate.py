@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import multiprocessing as mp
-import signal
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -434,7 +434,7 @@ def run_trials(
     if protocol.workers <= 1:
         parts = [_run_batch(task) for task in tasks]
     else:
-        with mp.get_context("spawn").Pool(protocol.workers, initializer=_ignore_stop_signals) as pool:
+        with mp.get_context("spawn").Pool(protocol.workers, initializer=_own_process_group) as pool:
             parts = pool.map(_run_batch, tasks, chunksize=1)
     columns = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k not in ("trajectory", "events")}
     frame = pd.DataFrame(columns)
@@ -448,10 +448,11 @@ def run_trials(
     return frame
 
 
-def _ignore_stop_signals() -> None:
-    """Protocol workers leave Ctrl-C and SIGTERM to the process that started them."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+def _own_process_group() -> None:
+    """Protocol workers leave Ctrl-C and a SIGTERM to the process group to the process that
+    started them: they move to a process group of their own (the pool still ends them with a
+    SIGTERM of its own, which ignoring the signal would turn into a hang at the pool's exit)."""
+    os.setpgrp()
 
 
 def contact_event_frame(events: np.ndarray, dt: float) -> pd.DataFrame:

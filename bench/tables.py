@@ -41,6 +41,9 @@ PAPER_TABLE1 = {
     "policy": {"success_at_1cm": 0.965, "avg_error_cm": 0.4, "completion_time_mean_s": 14.3, "completion_time_std_s": 2.2},
     "osc_v": {"success_at_1cm": 0.531, "avg_error_cm": 0.8, "completion_time_mean_s": 20.8, "completion_time_std_s": 3.6},
     "osc_a": {"success_at_1cm": 0.979, "avg_error_cm": 0.4, "completion_time_mean_s": 13.8, "completion_time_std_s": 2.3},
+    # The paper claims the 360° reach by the azimuth offset (Sec. III-A) but reports no figure for it.
+    "policy_360": {"success_at_1cm": NAN, "avg_error_cm": NAN, "completion_time_mean_s": NAN,
+                   "completion_time_std_s": NAN},
 }
 
 
@@ -52,6 +55,9 @@ class Entry:
     suite_file: str
     kind: str
     policy_file: str | None = None
+    azimuth_offset: bool = False
+    """The paper's 360° trick: trials uniform over the full torus (R4's radii, every azimuth), the
+    policy run with a per-trial azimuth offset (:class:`jailer.controllers.PolicyController`)."""
 
 
 TABLE1 = (
@@ -59,6 +65,7 @@ TABLE1 = (
     Entry("no_curriculum", "suites/jaco_no_curriculum.yaml", "policy", "results/policies/jaco_no_curriculum/policy.pt"),
     Entry("osc_v", "suites/jaco_reach.yaml", "osc_v"),
     Entry("osc_a", "suites/jaco_reach.yaml", "osc_a"),
+    Entry("policy_360", "suites/jaco_reach.yaml", "policy", "results/policies/jaco_reach/policy.pt", azimuth_offset=True),
 )
 TRIAL_SUITE = "suites/jaco_reach.yaml"
 
@@ -76,9 +83,14 @@ def controller_params(suite: Suite, kind: str, policy_file: str | Path | None) -
     return {"gains": getattr(suite.baselines, kind).model_dump(), "dt": suite.env.dt}
 
 
-def shared_trials(n: int) -> tuple[Suite, str, Trials]:
+def shared_trials(n: int, full_turn: bool = False) -> tuple[Suite, str, Trials]:
+    """The Table I trials: ``n`` start/goal pairs uniform in R4 from the protocol's seed, or with
+    ``full_turn`` over R4's radii at every azimuth (starts solved turned, see :func:`make_trials`)."""
     suite, text = load_suite(ROOT / TRIAL_SUITE)  # a missing file is a SuiteError naming the path
-    return suite, text, make_trials(get_robot(suite.robot), suite.regions[-1], n, suite.protocol.seed)
+    region = suite.regions[-1]
+    if full_turn:
+        region = region.model_copy(update={"angle_deg": 360.0})
+    return suite, text, make_trials(get_robot(suite.robot), region, n, suite.protocol.seed, turned_starts=full_turn)
 
 
 def evaluate_entry(entry: Entry, trials: Trials, protocol_suite: Suite) -> tuple[pd.DataFrame, dict]:
@@ -87,10 +99,13 @@ def evaluate_entry(entry: Entry, trials: Trials, protocol_suite: Suite) -> tuple
     if policy is not None and not policy.exists():
         raise FileNotFoundError(f"{entry.controller}: no committed policy at {policy}")
     params = controller_params(suite, entry.kind, policy)
+    if entry.azimuth_offset:
+        params["azimuth_offset"] = True
     start = time.time()
     frame = run_trials(get_robot(suite.robot), entry.kind, params, trials, protocol_suite.protocol, suite.env.dt)
     row = {"controller": entry.controller, **table_row(frame), "eval_wall_time_s": round(time.time() - start, 1),
-           "suite": entry.suite_file, "suite_hash": suite_hash(text)}
+           "suite": entry.suite_file, "suite_hash": suite_hash(text),
+           "policy_hash": _file_hash(policy) if policy is not None else ""}
     return frame, row
 
 
@@ -136,18 +151,28 @@ def write_table1(rows: list[dict], out: Path) -> pd.DataFrame:
         f"Trials: {rows[0]['trials']} shared start/goal pairs per controller (seed of `{TRIAL_SUITE}` protocol); "
         f"git commit {commit}.",
         "",
-        "| controller | success@1cm (95 % CI) | paper | avg error (cm) | paper | completion time (s) | paper | settled |",
-        "|---|---|---|---|---|---|---|---|",
+        "| controller | success@1cm (95 % CI) | paper | avg error (cm) | paper | completion time (s) | paper | settled "
+        "| success@5 / 2 / 0.5 cm | p95 / p99 error (cm) | trials > 5 cm |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in records:
+        tail = (f"{_fmt(r.get('success_at_5cm'), '.1%')} / {_fmt(r.get('success_at_2cm'), '.1%')} / "
+                f"{_fmt(r.get('success_at_0_5cm'), '.1%')} | {_fmt(r.get('p95_error_cm'), '.2f')} / "
+                f"{_fmt(r.get('p99_error_cm'), '.2f')} | {_fmt(r.get('trials_above_5cm'), '.0f')}")
         lines.append(
             f"| {r['controller']} | {r['success_at_1cm']:.1%} ({r['success_ci95_low']:.1%}–{r['success_ci95_high']:.1%}) "
-            f"| {r['paper_success_at_1cm']:.1%} | {r['avg_error_cm']:.2f} | {r['paper_avg_error_cm']:.1f} "
+            f"| {_fmt(r['paper_success_at_1cm'], '.1%')} | {r['avg_error_cm']:.2f} | {_fmt(r['paper_avg_error_cm'], '.1f')} "
             f"| {_fmt(r['completion_time_mean_s'], '.1f')} ± {_fmt(r['completion_time_std_s'], '.1f')} "
             f"| {_fmt(r['paper_completion_time_mean_s'], '.1f')} ± {_fmt(r['paper_completion_time_std_s'], '.1f')} "
-            f"| {r['settled_fraction']:.1%} |"
+            f"| {r['settled_fraction']:.1%} | {tail} |"
         )
-    lines += ["", "Suite hashes: " + ", ".join(f"{r['controller']} `{r['suite_hash']}`" for r in records), ""]
+    lines += [
+        "",
+        "policy_360: the same policy over the full torus (every azimuth, R4's radii; starts solved turned), run "
+        "with the paper's azimuth offset; its trials are drawn from the same seed over 360°.",
+        "",
+        "Suite hashes: " + ", ".join(f"{r['controller']} `{r['suite_hash']}`" for r in records), "",
+    ]
     atomic_write_text(out / "table1.md", "\n".join(lines))
     return frame
 
@@ -450,6 +475,23 @@ def robot_rows(goals_per_robot: int, echo=print, robots: int | None = None,
              + (f", {r['orientation_avg_error_deg']:.1f}°" if suite.pose is not None else "")
              + f" over {r['goals']} sequential goals ({r['eval_wall_time_s']:.0f} s)")
     return rows
+
+
+REGRESSION_ROBOTS_FILE = RESULTS / "regression" / "table_robots.json"
+REGRESSION_ROBOTS = 8
+REGRESSION_ROBOTS_GOALS = 2
+# Allowed drift on 16 sequential goals per row: 1.5 cm of average error, 2 goals in 16 under 1 cm.
+REGRESSION_ROBOTS_TOLERANCES = {"avg_error_cm": 1.5, "success_at_1cm": 0.13}
+
+
+def robot_regression_figures(robots: int = REGRESSION_ROBOTS, goals: int = REGRESSION_ROBOTS_GOALS) -> dict:
+    """The fixed-seed figures of every robots-table row whose policy is committed (``robots`` arms
+    × ``goals`` sequential goals each), which CI compares with ``results/regression/table_robots.json``."""
+    rows = robot_rows(goals, echo=lambda _: None, robots=robots)
+    figures = {f"{r['robot_row']} / {r['setting']}": {k: float(r[k]) for k in REGRESSION_ROBOTS_TOLERANCES}
+               for r in rows}
+    return {"robots": robots, "goals_per_robot": goals, "seed": SEQUENTIAL_SEED,
+            "tolerances": REGRESSION_ROBOTS_TOLERANCES, "figures": figures}
 
 
 def write_robot_table(rows: list[dict], out: Path) -> pd.DataFrame:

@@ -493,7 +493,7 @@ class OverlapTrainer:
         for proc in self._procs:
             proc.join(timeout=10)
             if proc.is_alive():
-                proc.terminate()
+                proc.kill()         # it ignores SIGTERM (see the worker loop)
         for conn in self._conns:
             conn.close()
         self._conns, self._procs = [], []

@@ -226,3 +226,25 @@ def test_azimuth_offset_lets_the_180_degree_policy_reach_behind_the_arm(jaco):
         errors[heading, offset] = run_trials(jaco, "policy", params, trials, protocol)["final_error_cm"].to_numpy()
     np.testing.assert_allclose(errors[180, True], errors[0, False], atol=0.25)   # float32 rounding differs
     assert np.median(errors[0, False]) < 1.0 and np.median(errors[180, False]) > 20.0
+
+
+def _worker_view(_: int) -> tuple[int, int, bool]:
+    import os
+    import signal
+
+    return os.getpid(), os.getpgrp(), signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_protocol_workers_leave_the_group_signals_to_the_run_and_still_end_with_the_pool():
+    """A SIGTERM to the run's process group must not reach the protocol workers (the run stops
+    them), yet they must keep SIGTERM's default action, which the pool's exit uses to end them:
+    workers that ignored it hung a training run at the pool's exit."""
+    import multiprocessing as mp
+    import os
+
+    from bench.evaluate import _own_process_group
+
+    with mp.get_context("spawn").Pool(2, initializer=_own_process_group) as pool:
+        seen = pool.map(_worker_view, range(8), chunksize=1)
+    assert all(group == pid and group != os.getpgrp() for pid, group, _ in seen)
+    assert all(default for _, _, default in seen)

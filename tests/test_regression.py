@@ -1,5 +1,6 @@
-"""CI regression of Tables I and II: fixed-seed trials of the committed policies and baselines
-against the committed figures in results/regression/table1.json and table2.json.
+"""CI regression of Tables I and II and of the robots table: fixed-seed trials of the committed
+policies and baselines against the committed figures in results/regression/table1.json,
+table2.json and table_robots.json.
 
 Rewrite the committed figures on purpose with ``python -m bench tables --update-regression``.
 """
@@ -16,14 +17,21 @@ from bench.tables import (
     REGRESSION2_FILE,
     REGRESSION_CONTROLLERS,
     REGRESSION_FILE,
+    REGRESSION_ROBOTS_FILE,
+    ROBOT_ROWS,
+    ROOT,
     regression2_figures,
     regression_drift,
     regression_figures,
+    robot_regression_figures,
 )
 
+COMMITTED_ROBOT_ROWS = tuple(f"{r.label} / {r.setting}" for r in ROBOT_ROWS if (ROOT / r.policy_file).exists())
 TABLES = {
-    "table1": (REGRESSION_FILE, regression_figures, REGRESSION_CONTROLLERS, 100),
-    "table2": (REGRESSION2_FILE, regression2_figures, REGRESSION2_CONTROLLERS, 50),
+    "table1": (REGRESSION_FILE, lambda c: regression_figures(c["trials"]), REGRESSION_CONTROLLERS, 100),
+    "table2": (REGRESSION2_FILE, lambda c: regression2_figures(c["trials"]), REGRESSION2_CONTROLLERS, 50),
+    "robots": (REGRESSION_ROBOTS_FILE, lambda c: robot_regression_figures(c["robots"], c["goals_per_robot"]),
+               COMMITTED_ROBOT_ROWS, 16),
 }
 
 
@@ -31,11 +39,15 @@ TABLES = {
 def table(request) -> tuple[dict, dict, tuple, int]:
     path, measure, controllers, min_trials = TABLES[request.param]
     committed = json.loads(path.read_text())
-    return committed, measure(committed["trials"]), controllers, min_trials
+    return committed, measure(committed), controllers, min_trials
 
 
 def test_committed_figures_cover_the_regression_controllers(table):
     committed, _, controllers, min_trials = table
+    if "robots" in committed:
+        assert set(committed["figures"]) == set(controllers)
+        assert committed["robots"] * committed["goals_per_robot"] >= min_trials
+        return
     assert {key.split("/")[0] for key in committed["figures"]} == set(controllers)
     assert committed["trials"] >= min_trials
 

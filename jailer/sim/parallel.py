@@ -126,7 +126,7 @@ class ParallelWorld:
         for proc in self._procs:
             proc.join(timeout=5)
             if proc.is_alive():
-                proc.terminate()
+                proc.kill()         # it ignores SIGTERM (see the worker loop)
         self._conns, self._procs = [], []
         self._local.close()
 

@@ -33,7 +33,7 @@ from tensordict import TensorDict
 from bench.evaluate import pose_summary, rollout_outcomes, summarize
 from bench.io import atomic_write_text, write_csv, write_json
 from bench.logging import RolloutLogger, StepRecord
-from bench.suite import Suite, SuiteError, suite_hash
+from bench.suite import Suite, SuiteError, parsed_suite_hash, suite_hash
 from bench.training import EnvShape, EnvSpec, Learner, OverlapTrainer, SyncTrainer
 from jailer.curriculum import CurriculumRule, CurriculumState
 from jailer.env import ReachingEnv, Transition, observation_size
@@ -225,6 +225,7 @@ class Run:
             **self.trainer.rng_state(),
             "torch_rng": torch.get_rng_state(),
             "suite_hash": suite_hash(self.suite_text),
+            "parsed_suite_hash": parsed_suite_hash(self.suite),
         }
         self.learner.save(path, self.state.iteration, infos)
 
@@ -238,10 +239,13 @@ class Run:
     def _resume(self) -> None:
         last = self._newest_readable_checkpoint()
         infos = torch.load(last, weights_only=False)["infos"]
-        if infos["suite_hash"] != suite_hash(self.suite_text):
+        # The parsed suite decides (a comment-only edit still resumes); older checkpoints carry the text hash only.
+        saved, now = ((infos["parsed_suite_hash"], parsed_suite_hash(self.suite)) if "parsed_suite_hash" in infos
+                      else (infos["suite_hash"], suite_hash(self.suite_text)))
+        if saved != now:
             raise SuiteError(
                 f"{last}: the checkpoint was written by another version of the suite "
-                f"(hash {infos['suite_hash']}, now {suite_hash(self.suite_text)}); resume with the suite it was trained on"
+                f"(hash {saved}, now {now}); resume with the suite it was trained on"
             )
         self.learner.load(last)
         self.state = TrainingState.from_dict(infos["training_state"])

@@ -285,3 +285,27 @@ def test_a_stop_that_hangs_is_aborted_after_the_grace_period(tmp_path):
     assert proc.returncode == 130, rest
     assert "the stop took longer than 2 s: aborted" in rest and "Traceback" not in rest, rest
     assert time.time() - started < 30
+
+
+def test_resume_accepts_a_comment_only_edit_of_the_suite(smoke_run, tmp_path, capsys):
+    edited = tmp_path / "smoke.yaml"
+    edited.write_text("# a comment added after training\n" + SMOKE.read_text().replace("seed: 7", "seed: 7   # same"))
+    folder = tmp_path / "run"
+    shutil.copytree(smoke_run, folder)
+    shutil.copyfile(folder / "checkpoints" / "model_5.pt", folder / "checkpoints" / "last.pt")
+    capsys.readouterr()
+    assert main(["run", str(edited), "--out", str(folder), "--resume"]) == 0
+    assert "at iteration 6" in capsys.readouterr().out
+
+
+def test_resume_falls_back_to_the_newest_readable_checkpoint(smoke_run, tmp_path, capsys):
+    """A last.pt cut short (a kill while an older version copied it) is skipped with a message."""
+    folder = tmp_path / "run"
+    shutil.copytree(smoke_run, folder)
+    last = folder / "checkpoints" / "last.pt"
+    last.write_bytes(last.read_bytes()[:1000])
+    (folder / "checkpoints" / "model_10.pt").unlink()
+    capsys.readouterr()
+    assert main(["run", str(SMOKE), "--out", str(folder), "--resume"]) == 0
+    out = capsys.readouterr().out
+    assert "last.pt is not a readable checkpoint" in out and "at iteration 6" in out

@@ -235,12 +235,14 @@ def test_rollouts_start_at_home_or_at_ik_solutions_in_the_region(jaco):
                        RewardConfig(), REGION, seed=0)
     random = ReachingEnv(jaco, EnvConfig(num_robots=4, workers=0, rollout_s=0.05, start_random_share=1.0),
                          RewardConfig(), REGION, seed=0)
+    joint = ReachingEnv(jaco, EnvConfig(num_robots=64, workers=0, rollout_s=0.05, start_joint_share=1.0),
+                        RewardConfig(), REGION, seed=0)
     try:
-        for env in (home, random):
+        for env in (home, random, joint):
             for _ in range(4):
-                env.step(torch.ones(4, 6) * 0.5)
-            assert env.episode_length_buf.tolist() == [4] * 4
-            env.step(torch.ones(4, 6) * 0.5)       # the rollout ends: new starts
+                env.step(torch.ones(env.num_envs, 6) * 0.5)
+            assert env.episode_length_buf.tolist() == [4] * env.num_envs
+            env.step(torch.ones(env.num_envs, 6) * 0.5)       # the rollout ends: new starts
             assert np.allclose(env.state.q_dot, 0.0)
         np.testing.assert_allclose(home.state.q, np.tile(jaco.home, (4, 1)))
         assert home.starts_home == 4 and random.starts_random == 4
@@ -250,6 +252,14 @@ def test_rollouts_start_at_home_or_at_ik_solutions_in_the_region(jaco):
         assert not np.allclose(random.state.q, np.tile(jaco.home, (4, 1)))
         # and the rollout's distance is measured from the new start
         np.testing.assert_allclose(random.initial_error, np.linalg.norm(random.goal - random.state.end_effector, axis=-1))
+        # joint-space starts: within the limits, spread over them (some within 0.3 rad of a limit)
+        q = joint.state.q
+        bounded = ~np.asarray(jaco.continuous)
+        assert joint.starts_joint == 64 and ((q >= lower - 1e-9) & (q <= upper + 1e-9)).all()
+        near = np.minimum(q - lower, upper - q)[:, bounded] < 0.3
+        assert near.any(axis=1).mean() > 0.2
+        assert (np.abs(q[:, ~bounded] - np.asarray(jaco.home)[~bounded]) <= np.pi + 1e-9).all()
     finally:
         home.close()
         random.close()
+        joint.close()

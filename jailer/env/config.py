@@ -57,8 +57,13 @@ class EnvConfig(_Frozen):
                                                                    "solution for a point uniform in the current "
                                                                    "region (the protocol's starts)")
 
+    start_joint_share: float = Field(0.0, ge=0, le=1, description="share of rollouts that start at rest at joint "
+                                                                  "angles uniform within the limits (continuous "
+                                                                  "joints: home ± π), folded and near-limit "
+                                                                  "postures included")
+
     @model_validator(mode="after")
     def _shares(self) -> "EnvConfig":
-        if self.start_home_share + self.start_random_share > 1:
-            raise ValueError("start_home_share + start_random_share must not exceed 1")
+        if self.start_home_share + self.start_random_share + self.start_joint_share > 1:
+            raise ValueError("start_home_share + start_random_share + start_joint_share must not exceed 1")
         return self

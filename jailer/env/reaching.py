@@ -162,7 +162,7 @@ class ReachingEnv(VecEnv):
         self.lower, self.upper = np.asarray(robot.joint_lower), np.asarray(robot.joint_upper)
         self.bounded = ~np.asarray(robot.continuous)
         self._ik_world: BulletWorld | None = None
-        self.starts_home = self.starts_random = 0
+        self.starts_home = self.starts_random = self.starts_joint = 0
         self.rng = np.random.default_rng(seed)
         self.world = make_world(robot, cfg.num_robots, cfg.workers, dt=cfg.dt, substeps=cfg.substeps,
                                 link_spheres=obstacles is not None,
@@ -267,7 +267,8 @@ class ReachingEnv(VecEnv):
                 ids = np.flatnonzero(far)
                 state = self.world.reset(ids, np.tile(self.home, (len(ids), 1)))
                 self.interface.reset(state, ids)
-            if self.env_cfg.start_home_share > 0 or self.env_cfg.start_random_share > 0:
+            if self.env_cfg.start_home_share > 0 or self.env_cfg.start_random_share > 0 or \
+                    self.env_cfg.start_joint_share > 0:
                 state = self._new_starts(np.flatnonzero(done & ~far), state)
             self.goal[done], self.goal_orientation[done] = self._draw_goals(int(done.sum()))
             self.initial_error[done] = np.linalg.norm(self.goal[done] - state.end_effector[done], axis=-1)
@@ -344,13 +345,18 @@ class ReachingEnv(VecEnv):
 
     def _new_starts(self, ids: np.ndarray, state: SimState) -> SimState:
         """Training starts beside the paper's chained rollouts: of the robots ``ids`` whose rollout
-        just ended, a ``start_home_share`` goes back to home and a ``start_random_share`` to rest at
-        an IK solution for a point uniform in the current region (the protocol's starts,
-        :func:`jailer.sim.solve_inverse_kinematics`); the others carry on from where they stand."""
+        just ended, a ``start_home_share`` goes back to home, a ``start_random_share`` to rest at an
+        IK solution for a point uniform in the current region (the protocol's starts,
+        :func:`jailer.sim.solve_inverse_kinematics`) and a ``start_joint_share`` to rest at joint
+        angles uniform within the limits (home ± π for continuous joints), which include the folded,
+        near-limit postures where the protocol's hardest starts lie; the others carry on from where
+        they stand."""
         cfg = self.env_cfg
         u = self.rng.random(len(ids))
-        home = ids[u < cfg.start_home_share]
-        random = ids[(u >= cfg.start_home_share) & (u < cfg.start_home_share + cfg.start_random_share)]
+        edges = np.cumsum([cfg.start_home_share, cfg.start_random_share, cfg.start_joint_share])
+        home = ids[u < edges[0]]
+        random = ids[(u >= edges[0]) & (u < edges[1])]
+        joint = ids[(u >= edges[1]) & (u < edges[2])]
         if len(home):
             state = self.world.reset(home, np.tile(self.home, (len(home), 1)))
             self.interface.reset(state, home)
@@ -361,8 +367,14 @@ class ReachingEnv(VecEnv):
             q, _ = solve_inverse_kinematics(self._ik_world, points, self.rng, ids=np.arange(len(random)))
             state = self.world.reset(random, q)
             self.interface.reset(state, random)
+        if len(joint):
+            low = np.where(self.bounded, self.lower, self.home - np.pi)
+            high = np.where(self.bounded, self.upper, self.home + np.pi)
+            state = self.world.reset(joint, self.rng.uniform(low, high, (len(joint), self.num_actions)))
+            self.interface.reset(state, joint)
         self.starts_home += len(home)
         self.starts_random += len(random)
+        self.starts_joint += len(joint)
         return state
 
     def _draw_goals(self, n: int) -> tuple[np.ndarray, np.ndarray]:

@@ -191,7 +191,7 @@ def test_pose_run_widens_the_reaching_policy_and_reports_orientation(tmp_path, m
     log_file = out / "logs" / "eval_final.mcap"
     log = read_steps(log_file)
     assert log.goal_orientation.shape == log.end_effector_orientation.shape == (len(log), 4, 4)
-    np.testing.assert_allclose(np.linalg.norm(log.end_effector_orientation, axis=-1), 1.0, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(log.end_effector_orientation, axis=-1), 1.0, atol=1e-6)  # float32 in pybullet
     frame = to_dataframe(log_file)
     np.testing.assert_allclose(frame["orientation_error_deg"],
                                orientation_error_deg(log.goal_orientation, log.end_effector_orientation).reshape(-1))

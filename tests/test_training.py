@@ -260,8 +260,9 @@ def test_a_stop_signal_to_the_process_group_ends_after_the_iteration_and_still_e
 
 
 def test_a_stop_that_hangs_is_aborted_after_the_grace_period(tmp_path):
-    """A run stuck in one endless piece of work (a huge ``substeps``: every control step takes
-    seconds) ignores its SIGTERMs only for the grace period, then ends without a traceback."""
+    """A run stuck in one long piece of work (an initial evaluation of minutes: 100 substeps per
+    control step and 60 s rollouts) ignores its SIGTERMs only for the grace period, then ends
+    without a traceback."""
     import os
     import signal
     import subprocess
@@ -269,7 +270,9 @@ def test_a_stop_that_hangs_is_aborted_after_the_grace_period(tmp_path):
     import time
 
     suite = tmp_path / "slow.yaml"
-    suite.write_text(SMOKE.read_text().replace("substeps: 1", "substeps: 5000"))
+    suite.write_text(SMOKE.read_text().replace("substeps: 1", "substeps: 100").replace(
+        "evaluation: {num_robots: 4, rollouts_per_robot: 1, rollout_s: 0.5",
+        "evaluation: {num_robots: 16, rollouts_per_robot: 1, rollout_s: 60.0"))
     env = {**os.environ, "JAILER_BENCH_STOP_GRACE_S": "2"}
     proc = subprocess.Popen([sys.executable, "-m", "bench", "run", str(suite), "--out", str(tmp_path / "run")],
                             cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,

@@ -602,6 +602,9 @@ def finetune_suite(
 
     steps = updates * suite.env.num_robots * suite.ppo.num_steps_per_env
     tuned = suite.model_copy(update={
+        # The real robot cannot be put back at a start: fine-tuning chains sequential goals only.
+        "env": suite.env.model_copy(update={"start_home_share": 0.0, "start_random_share": 0.0,
+                                            "start_joint_share": 0.0}),
         "reward": suite.reward.model_copy(update={"lambda_eff": suite.reward.lambda_eff / 2}),
         "curriculum": suite.curriculum.model_copy(update={"regions": (suite.regions[-1],)}),
         "training": suite.training.model_copy(update={

@@ -23,7 +23,12 @@ curriculum:
     - {shape: box, center: [0.60, -0.25, 0.05], size: [0.30, 0.40, 0.30]}
 # The paper's rollouts: 8 s at 0.01 s. Two boxed points are at most 0.58 m apart, so the 0.8 m reset
 # only fires when the arm runs away from its goal.
-env: {num_robots: 128, workers: 2, dt: 0.01, substeps: 1, rollout_s: 8.0, reset_distance: 0.8}
+# Every evaluation starts at home, which chained rollouts never revisit: the first run's arms drove
+# s1 and e0 into their limits from there. So 20 % of the rollouts start at home and 30 % at the
+# protocol's IK starts, a joint-limit term keeps the joints off their stops, and a small L1 pull to
+# the home posture keeps the 7-joint null space from drifting (issue 13).
+env: {num_robots: 128, workers: 2, dt: 0.01, substeps: 1, rollout_s: 8.0, reset_distance: 0.8,
+      start_home_share: 0.2, start_random_share: 0.3}
 # The reward of jaco_reach (eq. 2 with lambda_err = 20, lambda_eff lowered to 0.0005, plus the sharp
 # precision kernel, a small L2 distance term and a joint-speed penalty); see that suite for why.
 reward:
@@ -34,6 +39,9 @@ reward:
   distance_weight: 0.2
   velocity_weight: 0.005
   action_excess_weight: 0.0
+  joint_limit_weight: 0.2
+  joint_limit_margin: 0.2
+  posture_weight: 0.02
 ppo:
   num_steps_per_env: 32
   learning_rate: 0.001
@@ -47,13 +55,14 @@ ppo:
   init_std: 0.5
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
+  overlap: true
 # 4 M robot-steps (about 20 min here), all of them spent: a first run that stopped as soon as the full
 # box passed the 1 cm rule (1.14 M steps, every region passed) left best.pt chosen from two evaluations,
 # and that policy drove 9 of 32 arms from home into the s1 and e0 joint limits, where they stayed
 # (30-50 cm errors for every later goal); training arms seldom stand at home. Training on lets the
 # evaluation-based best.pt, whose evaluation starts every arm at home, be chosen from nine evaluations.
 training:
-  max_env_steps: 4000000
+  max_env_steps: 6000000
   checkpoint_interval: 100
   eval_interval: 100
   progress_interval: 10

@@ -304,7 +304,7 @@ class Run:
             st.iteration += 1
             outcome = self.trainer.collect()
             region_before = cur.region
-            reading = self.rule.observe(cur, outcome.errors)
+            reading = self.rule.observe(cur, outcome.curriculum_errors)
             event, mean_err = reading.event, reading.mean_error
             if event == "advance":
                 self.trainer.set_region(suite.regions[cur.region])

@@ -122,6 +122,13 @@ class RolloutOutcome:
     touched: np.ndarray
     reward_terms: dict[str, float]
     wait_s: float
+    joint_start: np.ndarray
+
+    @property
+    def curriculum_errors(self) -> np.ndarray:
+        """The errors the curriculum rule counts: not those of rollouts that started at uniform
+        joint angles (:meth:`jailer.env.ReachingEnv.drain_joint_starts`)."""
+        return self.errors[~self.joint_start]
 
 
 def _terms_mean(terms: dict[str, np.ndarray]) -> dict[str, float]:
@@ -152,7 +159,8 @@ class SyncTrainer:
         errors, resets = env.drain_finished()
         touched = env.drain_touched()
         env.drain_pose()
-        return RolloutOutcome(errors, resets, touched, _terms_mean(env.last_terms), time.perf_counter() - start)
+        return RolloutOutcome(errors, resets, touched, _terms_mean(env.last_terms), time.perf_counter() - start,
+                              env.drain_joint_starts())
 
     def update(self) -> dict[str, float]:
         with torch.inference_mode():
@@ -214,6 +222,7 @@ class CollectedBlock:
     resets: int
     touched: np.ndarray
     reward_terms: dict[str, np.ndarray]
+    joint_start: np.ndarray
     busy_s: float = 0.0
     cpu_s: float = 0.0
     transitions: list[Transition] | None = None
@@ -301,8 +310,8 @@ def _collect(env: ReachingEnv, actor: torch.nn.Module, steps: int) -> CollectedB
     touched = env.drain_touched()
     env.drain_pose()
     return CollectedBlock(observations, actions, log_prob, rewards, dones, time_outs, errors, resets, touched,
-                          {k: np.asarray(v).copy() for k, v in env.last_terms.items()}, time.perf_counter() - start,
-                          time.process_time() - start_cpu)
+                          {k: np.asarray(v).copy() for k, v in env.last_terms.items()}, env.drain_joint_starts(),
+                          time.perf_counter() - start, time.process_time() - start_cpu)
 
 
 def _in_step_order(blocks: list[tuple[int, CollectedBlock]], values: list[np.ndarray]) -> np.ndarray:
@@ -402,7 +411,8 @@ class OverlapTrainer:
         terms = {k: np.concatenate([b.reward_terms[k] for b in blocks]) for k in blocks[0].reward_terms}
         self.last_busy_s = [b.busy_s for b in blocks]
         self.last_cpu_s = [b.cpu_s for b in blocks]
-        return RolloutOutcome(errors, sum(b.resets for b in blocks), touched, _terms_mean(terms), waited)
+        joint = _in_step_order(parts, [b.joint_start for b in blocks])
+        return RolloutOutcome(errors, sum(b.resets for b in blocks), touched, _terms_mean(terms), waited, joint)
 
     def _assemble(self, blocks: list[CollectedBlock]) -> _Rollout:
         """The blocks joined along the arm axis; their transitions go to the listeners."""

@@ -2,7 +2,7 @@
 
 Nested regions R_1 ⊂ … ⊂ R_k; the average is taken over the last ``window_rollouts`` training
 rollouts as they end (stochastic policy; a rollout that ends with a reset to home counts with its
-large error), and the move to R_{i+1} happens as soon as a full window averages below the
+large error; one that started at uniform joint angles, which may lie anywhere, does not count), and the move to R_{i+1} happens as soon as a full window averages below the
 threshold (the paper's th = 1 cm). Passing the last region is recorded but moves nowhere.
 """
 

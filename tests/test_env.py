@@ -259,6 +259,13 @@ def test_rollouts_start_at_home_or_at_ik_solutions_in_the_region(jaco):
         near = np.minimum(q - lower, upper - q)[:, bounded] < 0.3
         assert near.any(axis=1).mean() > 0.2
         assert (np.abs(q[:, ~bounded] - np.asarray(jaco.home)[~bounded]) <= np.pi + 1e-9).all()
+        # the curriculum does not count rollouts from such starts: the first rollouts (from the
+        # initial home pose) count, the next ones (from uniform joint angles) do not
+        joint.drain_finished()
+        assert not joint.drain_joint_starts().any()
+        for _ in range(5):
+            joint.step(torch.zeros(64, 6))
+        assert len(joint.drain_finished()[0]) == 64 and joint.drain_joint_starts().all()
     finally:
         home.close()
         random.close()

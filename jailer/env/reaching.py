@@ -190,6 +190,8 @@ class ReachingEnv(VecEnv):
         self.last_action = np.zeros((self.num_envs, self.num_actions))
         self._finished_errors: list[np.ndarray] = []
         self._finished_touched: list[np.ndarray] = []
+        self._finished_joint_start: list[np.ndarray] = []
+        self.joint_start = np.zeros(self.num_envs, dtype=bool)
         self._finished_pose: list[np.ndarray] = []
         self._finished_resets = 0
         self.touched = np.zeros(self.num_envs, dtype=bool)
@@ -257,6 +259,8 @@ class ReachingEnv(VecEnv):
         if done.any():
             self._finished_errors.append(error[done])
             self._finished_touched.append(self.touched[done])
+            self._finished_joint_start.append(self.joint_start[done])
+            self.joint_start[done] = False
             if self.pose is not None:
                 self._finished_pose.append(np.stack([
                     position_error[done],
@@ -313,6 +317,8 @@ class ReachingEnv(VecEnv):
         self._finished_errors.clear()
         self._finished_touched.clear()
         self._finished_pose.clear()
+        self._finished_joint_start.clear()
+        self.joint_start[:] = False
         self.touched[:] = False
         self._finished_resets = 0
 
@@ -330,6 +336,14 @@ class ReachingEnv(VecEnv):
         touched = np.concatenate(self._finished_touched) if self._finished_touched else np.empty(0, dtype=bool)
         self._finished_touched = []
         return touched
+
+    def drain_joint_starts(self) -> np.ndarray:
+        """Per rollout ended since the last call (same order as :meth:`drain_finished`), whether it
+        started at uniform joint angles (``start_joint_share``): such a start may lie anywhere in
+        joint space, so the curriculum's 1 cm rule does not count it."""
+        joint = np.concatenate(self._finished_joint_start) if self._finished_joint_start else np.empty(0, dtype=bool)
+        self._finished_joint_start = []
+        return joint
 
     def drain_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """For poses: per rollout ended since the last call (same order as :meth:`drain_finished`),
@@ -372,6 +386,7 @@ class ReachingEnv(VecEnv):
             high = np.where(self.bounded, self.upper, self.home + np.pi)
             state = self.world.reset(joint, self.rng.uniform(low, high, (len(joint), self.num_actions)))
             self.interface.reset(state, joint)
+            self.joint_start[joint] = True
         self.starts_home += len(home)
         self.starts_random += len(random)
         self.starts_joint += len(joint)

@@ -615,6 +615,13 @@ def finetune_suite(
     })
     out.mkdir(parents=True, exist_ok=True)
     run = Run(tuned, suite_text, out, echo, tables=False)
+    # PPO continues where training left it: the optimiser's moments and the adaptive learning rate
+    # too (a fresh Adam at the suite's initial rate undid the policy within 25 updates).
+    saved = torch.load(checkpoint, weights_only=False, map_location="cpu")
+    run.learner.alg.load(saved, {"optimizer": True}, strict=True)
+    run.learner._multi_tensor_adam()
+    echo(f"fine-tuning from {checkpoint} (iteration {saved.get('iter')}), learning rate "
+         f"{run.learner.alg.learning_rate:.2e}")
     try:
         run.learner.export_jit(out / "policy_before.pt")
         summary = run.train()

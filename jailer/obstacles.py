@@ -18,6 +18,12 @@ robot's obstacles, each link sees the one with the smallest gap.
 Clamping for the policy input: the network sees d_i with its length clamped to ``observe_clip``
 (direction kept), so an obstacle across the workspace does not dominate the input; a robot with no
 active obstacle at all sees every d_i as (0, 0, ``observe_clip``), the same as "far above".
+
+Options beyond the paper (issue 14; every default leaves the paper's setting as it was):
+
+* ``blocking_share``: that share of the obstacles is placed across the straight start–goal
+  segment (:func:`blocking_candidates`) instead of uniformly, still under the clearance rule; most
+  uniform obstacles never block the path from start to goal.
 """
 
 from __future__ import annotations
@@ -51,11 +57,25 @@ class ObstacleConfig(BaseModel):
     friction: float = Field(1.0, ge=0, description="lateral friction of the obstacle bodies in evaluation")
     max_attempts: int = Field(200, ge=1, le=100_000, description="placement rounds before giving up")
     placement: Region | None = Field(None, description="where obstacle centres are drawn; default: the workspace")
+    blocking_share: float = Field(0.0, ge=0, le=1, description="share of the obstacles placed across the straight "
+                                                               "start-goal segment (0: the paper's uniform placement)")
+    blocking_t: tuple[float, float] = Field((0.25, 0.75), description="range of the fraction t of the segment "
+                                                                      "at which a blocking centre is drawn")
+    blocking_offset: float = Field(0.04, ge=0, description="m, largest distance of a blocking centre from the "
+                                                           "segment; below radius, so the sphere crosses it")
+    blocking_tries: int = Field(8, ge=1, le=1000, description="blocking candidates per obstacle before it falls "
+                                                              "back to uniform placement")
 
     @model_validator(mode="after")
     def _counts(self) -> "ObstacleConfig":
         if self.count_min > self.count_max:
             raise ValueError(f"count_min ({self.count_min}) must not exceed count_max ({self.count_max})")
+        low, high = self.blocking_t
+        if not 0.0 <= low <= high <= 1.0:
+            raise ValueError(f"blocking_t must be a range within [0, 1] (got {list(self.blocking_t)})")
+        if self.blocking_offset >= self.radius:
+            raise ValueError(f"blocking_offset ({self.blocking_offset:g} m) must be below radius ({self.radius:g} m), "
+                             "or a blocking sphere could miss the segment")
         return self
 
 
@@ -84,6 +104,41 @@ def clearance_ok(
     return ok
 
 
+def segment_distance(points: np.ndarray, starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """Distance of points (N, K, 3) from their robot's straight start–goal segment (N, 3); (N, K)."""
+    a, b = starts[:, None], goals[:, None]
+    ab = b - a
+    length2 = np.sum(ab * ab, axis=-1)
+    t = np.clip(np.sum((points - a) * ab, axis=-1) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    return np.linalg.norm(points - (a + t[..., None] * ab), axis=-1)
+
+
+def crosses_segment(centers: np.ndarray, radius: float, starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """Whether each sphere (N, K, 3) of ``radius`` meets its robot's start–goal segment; (N, K)."""
+    return segment_distance(centers, starts, goals) < radius
+
+
+def blocking_candidates(
+    rng: np.random.Generator, cfg: ObstacleConfig, starts: np.ndarray, goals: np.ndarray, slots: int
+) -> np.ndarray:
+    """``cfg.blocking_tries`` candidate centres (N, slots, tries, 3) across each start–goal segment:
+    the point at a fraction t of the segment, t uniform in ``cfg.blocking_t``, moved perpendicular to
+    the segment by a distance uniform over the disc of radius ``cfg.blocking_offset`` (< the obstacle
+    radius, so every candidate sphere crosses the segment). The draws do not depend on the geometry."""
+    n, tries = len(goals), cfg.blocking_tries
+    low, high = cfg.blocking_t
+    t = rng.uniform(low, high, size=(n, slots, tries))
+    direction = rng.normal(size=(n, slots, tries, 3))
+    distance = cfg.blocking_offset * np.sqrt(rng.random((n, slots, tries)))
+    axis = goals - starts
+    length = np.linalg.norm(axis, axis=-1, keepdims=True)
+    unit = (axis / np.where(length > 1e-12, length, 1.0))[:, None, None]
+    across = direction - np.sum(direction * unit, axis=-1, keepdims=True) * unit
+    norm = np.linalg.norm(across, axis=-1, keepdims=True)
+    across = np.where(norm > 1e-12, across / np.where(norm > 1e-12, norm, 1.0), 0.0)
+    return starts[:, None, None] + t[..., None] * axis[:, None, None] + distance[..., None] * across
+
+
 def place_obstacles(
     rng: np.random.Generator,
     cfg: ObstacleConfig,
@@ -93,9 +148,16 @@ def place_obstacles(
     goals: np.ndarray,
     start_spheres: np.ndarray | None = None,
     sphere_radii: np.ndarray | None = None,
+    blocking: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Obstacle centres (N, count_max, 3) uniform in ``region``, each slot resampled until it keeps
     the clearance (see :func:`clearance_ok`); returns the centres and the active mask (N, count_max).
+
+    Blocking slots (``blocking``, (N, count_max) bool; by default each active slot with probability
+    ``cfg.blocking_share``) take the first of their :func:`blocking_candidates` that keeps the
+    clearance, so they cross the straight start–goal segment; a slot none of whose candidates does
+    (a short segment, an arm lying along it) falls back to the uniform draw. The uniform draws come
+    first, so with no blocking slot the generator is used exactly as by the paper's placement.
 
     Inactive slots hold the centre of the region's first sample (they are never used). Raises
     :class:`ObstaclePlacementError` when some slot still fails after ``cfg.max_attempts`` rounds.
@@ -103,6 +165,17 @@ def place_obstacles(
     n, k = len(goals), cfg.count_max
     active = np.arange(k)[None, :] < np.asarray(counts)[:, None]
     centers = region.sample(rng, n * k).reshape(n, k, 3)
+    if blocking is None and cfg.blocking_share > 0:
+        blocking = rng.random((n, k)) < cfg.blocking_share
+    if blocking is not None and (blocking & active).any():
+        candidates = blocking_candidates(rng, cfg, start_points, goals, k)
+        tries = cfg.blocking_tries
+        flat = candidates.reshape(n, k * tries, 3)
+        ok = clearance_ok(flat, cfg.radius, cfg.clearance, start_points, goals, start_spheres,
+                          sphere_radii).reshape(n, k, tries)
+        placed = blocking & active & ok.any(axis=-1)
+        first = np.argmax(ok, axis=-1)
+        centers[placed] = np.take_along_axis(candidates, first[..., None, None], axis=2)[:, :, 0][placed]
     for _ in range(cfg.max_attempts):
         bad = active & ~clearance_ok(centers, cfg.radius, cfg.clearance, start_points, goals, start_spheres,
                                      sphere_radii)

@@ -14,10 +14,12 @@ from conftest import ROOT
 from jailer.obstacles import (
     ObstacleConfig,
     ObstaclePlacementError,
+    crosses_segment,
     link_obstacle_vectors,
     obstacle_penalty,
     observed_vectors,
     place_obstacles,
+    segment_distance,
 )
 from jailer.policy import LayerwiseMLPModel, widen_inputs
 from jailer.sim import BulletWorld, ObstacleBodies
@@ -233,3 +235,84 @@ def test_an_obstacle_policy_runs_the_obstacle_free_protocol(tmp_path, capsys):
     result = eval_task(suite, str(run), str(tmp_path / "sweep" / "smoke_obstacles-s7.csv"), 2)
     assert result["table1"]["trials"] == 2
     assert [row["obstacles"] for row in result["table2"]] == [1, 3]
+
+
+# --- issue 14: blocking placement, penetration, nearest-obstacle inputs ---------------------------
+
+def test_blocking_placement_crosses_the_segment_and_keeps_the_clearance():
+    """Many seeded draws: every obstacle keeps the clearance from start, goal and arm; a blocking
+    obstacle lies within blocking_offset of the segment, at a fraction in blocking_t, so its sphere
+    crosses it; where every candidate keeps the clearance (segments of 0.52 m and more, no arm), every
+    blocking slot is one; and without a blocking slot the placement is the paper's, draw for draw."""
+    cfg = ObstacleConfig(blocking_share=1.0)
+    rng = np.random.default_rng(3)
+    n = 3000
+    starts, goals = R4.sample(rng, n), R4.sample(rng, n)
+    counts = rng.integers(1, 4, size=n)
+    reach = cfg.radius + cfg.clearance
+    centers, active = place_obstacles(np.random.default_rng(4), cfg, R4, counts, starts, goals)
+    c = centers[active]
+    owner = np.repeat(np.arange(n), counts)
+    assert (np.linalg.norm(c - starts[owner], axis=-1) >= reach).all()
+    assert (np.linalg.norm(c - goals[owner], axis=-1) >= reach).all()
+    long = np.linalg.norm(goals - starts, axis=-1) >= 2 * reach / (1 - 2 * cfg.blocking_t[0])
+    assert long.sum() > 1000
+    sel = active & long[:, None]
+    distance = segment_distance(centers, starts, goals)
+    assert (distance[sel] <= cfg.blocking_offset + 1e-12).all()
+    assert crosses_segment(centers, cfg.radius, starts, goals)[sel].all()
+    axis = goals - starts
+    t = np.sum((centers - starts[:, None]) * axis[:, None], axis=-1) / np.sum(axis * axis, axis=-1)[:, None]
+    assert (t[sel] >= cfg.blocking_t[0] - 1e-9).all() and (t[sel] <= cfg.blocking_t[1] + 1e-9).all()
+    # With the arm's link spheres some candidates fail the clearance; those slots fall back, but
+    # most long segments are still blocked and the clearance from every link sphere holds.
+    spheres = R4.sample(rng, n * 2).reshape(n, 2, 3)
+    radii = np.array([0.05, 0.04])
+    centers, active = place_obstacles(np.random.default_rng(5), cfg, R4, counts, starts, goals, spheres, radii)
+    gaps = np.linalg.norm(centers[active][:, None] - spheres[owner], axis=-1) - radii
+    assert (gaps >= reach).all()
+    assert crosses_segment(centers, cfg.radius, starts, goals)[active & long[:, None]].mean() > 0.9
+    # Half the slots blocking: about half of the long segments' obstacles cross them.
+    half, _ = place_obstacles(np.random.default_rng(6), ObstacleConfig(blocking_share=0.5), R4, counts, starts,
+                              goals)
+    assert 0.45 < crosses_segment(half, cfg.radius, starts, goals)[active & long[:, None]].mean() < 0.65
+    # No blocking slot (share 0, or an explicit mask without one): the paper's placement exactly.
+    paper = place_obstacles(np.random.default_rng(7), ObstacleConfig(), R4, counts, starts, goals)
+    masked = place_obstacles(np.random.default_rng(7), cfg, R4, counts, starts, goals,
+                             blocking=np.zeros((n, 3), bool))
+    np.testing.assert_array_equal(paper[0], masked[0])
+
+
+def test_blocking_settings_are_checked():
+    with pytest.raises(ValueError, match="blocking_offset"):
+        ObstacleConfig(blocking_offset=0.08)
+    with pytest.raises(ValueError, match="blocking_t"):
+        ObstacleConfig(blocking_t=(0.8, 0.2))
+
+
+def test_default_obstacle_environment_is_unchanged():
+    """The paper's obstacle setting (every issue-14 option at its default) steps exactly as it did
+    before them: observations, rewards, dones, time-outs and obstacle draws of 60 steps against a
+    reference made with the code of main before issue 14 (tests/data/obstacle_env_reference.npz)."""
+    from jailer.env import EnvConfig, ReachingEnv, RewardConfig
+    from jailer.robots import get_robot
+
+    reference = np.load(ROOT / "tests" / "data" / "obstacle_env_reference.npz")
+    env = ReachingEnv(get_robot("jaco"), EnvConfig(num_robots=6, workers=0, rollout_s=0.25), RewardConfig(), R4,
+                      seed=3, obstacles=ObstacleConfig(), obstacle_region=R4)
+    gen = torch.Generator().manual_seed(5)
+    try:
+        observations = [env.get_observations()["policy"].numpy()]
+        rewards, dones, time_outs, centers = [], [], [], []
+        for _ in range(60):
+            obs, reward, done, extras = env.step(torch.randn(6, 6, generator=gen))
+            observations.append(obs["policy"].numpy())
+            rewards.append(reward.numpy())
+            dones.append(done.numpy())
+            time_outs.append(extras["time_outs"].numpy())
+            centers.append(env.scene.centers.copy())
+    finally:
+        env.close()
+    for name, values in (("observations", observations), ("rewards", rewards), ("dones", dones),
+                         ("time_outs", time_outs), ("centers", centers)):
+        np.testing.assert_array_equal(np.stack(values), reference[name], err_msg=name)

@@ -138,8 +138,12 @@ class Run:
         eval_cfg = suite.env.model_copy(
             update={"num_robots": ev.num_robots, "rollout_s": ev.rollout_s, "workers": min(suite.env.workers, ev.num_robots)}
         )
+        # Evaluation rollouts last their full length (a penetration ends none of them), so every
+        # evaluation scores the same goals; the entries are counted (sphere_collision_rate).
+        eval_obstacles = (None if suite.obstacles is None else
+                          suite.obstacles.model_copy(update={"end_rollout_on_penetration": False}))
         self.eval_env = ReachingEnv(self.robot, eval_cfg, suite.reward, suite.regions[-1], seed=ev.seed,
-                                    obstacles=suite.obstacles, obstacle_region=placement, pose=suite.pose)
+                                    obstacles=eval_obstacles, obstacle_region=placement, pose=suite.pose)
         self.rule = CurriculumRule(len(suite.regions), suite.curriculum.threshold_cm / 100,
                                    suite.curriculum.window_rollouts)
         if suite.training.init_from is not None:

@@ -24,6 +24,8 @@ Options beyond the paper (issue 14; every default leaves the paper's setting as 
 * ``blocking_share``: that share of the obstacles is placed across the straight start–goal
   segment (:func:`blocking_candidates`) instead of uniformly, still under the clearance rule; most
   uniform obstacles never block the path from start to goal.
+* ``penetration_penalty`` and ``end_rollout_on_penetration``: what happens in training when a link
+  sphere enters an obstacle (see :class:`jailer.env.ReachingEnv`).
 """
 
 from __future__ import annotations
@@ -65,6 +67,10 @@ class ObstacleConfig(BaseModel):
                                                            "segment; below radius, so the sphere crosses it")
     blocking_tries: int = Field(8, ge=1, le=1000, description="blocking candidates per obstacle before it falls "
                                                               "back to uniform placement")
+    penetration_penalty: float = Field(0.0, ge=0, description="one-off penalty on the step a link sphere enters an "
+                                                              "obstacle (training)")
+    end_rollout_on_penetration: bool = Field(False, description="a link sphere entering an obstacle ends the "
+                                                                "training rollout (a termination)")
 
     @model_validator(mode="after")
     def _counts(self) -> "ObstacleConfig":

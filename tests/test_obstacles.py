@@ -290,6 +290,73 @@ def test_blocking_settings_are_checked():
         ObstacleConfig(blocking_t=(0.8, 0.2))
 
 
+def _penetration_env(jaco, **options):
+    from jailer.env import EnvConfig, ReachingEnv, RewardConfig
+
+    cfg = ObstacleConfig(count_min=1, count_max=1, **options)
+    return cfg, ReachingEnv(jaco, EnvConfig(num_robots=3, workers=0, rollout_s=1.0), RewardConfig(), R4, seed=1,
+                            obstacles=cfg, obstacle_region=R4)
+
+
+def _put_obstacles(env, jaco, gaps):
+    """Obstacle of robot i beyond its hand's link sphere, away from the rest of the arm, at the given
+    gap (m) from the hand sphere; checks that the hand is the link nearest to it."""
+    hand = len(jaco.link_spheres) - 1
+    spheres = env.state.link_spheres
+    for i, gap in enumerate(gaps):
+        out = spheres[i, hand] - spheres[i, :hand].mean(axis=0)
+        out /= np.linalg.norm(out)
+        env.scene.centers[i, 0] = spheres[i, hand] + out * (jaco.link_spheres[hand].radius + env.scene.cfg.radius
+                                                            + gap)
+    env.scene.update(env.state, env.sphere_radii)
+    np.testing.assert_allclose(env.scene.gap.min(axis=-1), gaps, atol=1e-9)
+
+
+def test_penetration_ends_the_rollout_exactly_when_a_link_sphere_enters(jaco):
+    """Robot 0's hand sphere is 2 cm inside its obstacle, robot 1's 2 cm clear of it, robot 2's far:
+    only robot 0's rollout ends, as a termination (no time-out), with the one-off penalty; its new
+    obstacle keeps the clearance, so the next steps are free again."""
+    cfg, env = _penetration_env(jaco, penetration_penalty=2.0, end_rollout_on_penetration=True)
+    try:
+        _put_obstacles(env, jaco, [-0.02, 0.02, 0.5])
+        goal = env.goal.copy()
+        _, reward, done, extras = env.step(torch.zeros(3, 6))
+        assert done.tolist() == [1, 0, 0] and extras["time_outs"].tolist() == [0.0, 0.0, 0.0]
+        assert env.last_terms["penetration"].tolist() == [-2.0, 0.0, 0.0]
+        np.testing.assert_allclose(reward.numpy(), sum(env.last_terms.values()), rtol=1e-6)
+        assert env.rollout.tolist() == [1, 0, 0] and env.episode_length_buf.tolist() == [0, 1, 1]
+        assert not np.allclose(env.goal[0], goal[0]) and np.allclose(env.goal[1:], goal[1:])
+        assert (env.scene.gap[0] >= cfg.clearance - 1e-9).all()
+        assert env.drain_touched().tolist() == [True]
+        for _ in range(5):
+            _, _, done, _ = env.step(torch.zeros(3, 6))
+            assert not done.any() and not env.last_terms["penetration"].any()
+    finally:
+        env.close()
+
+
+def test_penetration_penalty_is_paid_once_per_entry(jaco):
+    """Without the termination the penalty is paid on the step of entry only; staying inside costs
+    only the obstacle term, and leaving and entering again pays it again."""
+    _, env = _penetration_env(jaco, penetration_penalty=1.0)
+    try:
+        _put_obstacles(env, jaco, [-0.02, 0.5, 0.5])
+        paid = []
+        for _ in range(3):
+            _, _, done, _ = env.step(torch.zeros(3, 6))
+            assert not done.any()
+            paid.append(env.last_terms["penetration"].tolist())
+        assert paid == [[-1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+        assert (env.last_terms["obstacle"][0] < -0.1).all()
+        _put_obstacles(env, jaco, [0.5, 0.5, 0.5])
+        env.step(torch.zeros(3, 6))
+        _put_obstacles(env, jaco, [-0.01, 0.5, 0.5])
+        env.step(torch.zeros(3, 6))
+        assert env.last_terms["penetration"].tolist() == [-1.0, 0.0, 0.0]
+    finally:
+        env.close()
+
+
 def test_default_obstacle_environment_is_unchanged():
     """The paper's obstacle setting (every issue-14 option at its default) steps exactly as it did
     before them: observations, rewards, dones, time-outs and obstacle draws of 60 steps against a

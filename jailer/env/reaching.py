@@ -130,6 +130,13 @@ class ReachingEnv(VecEnv):
       the three-point distance, the rollout error (curriculum, success@1cm) the mean point distance,
       and :meth:`drain_pose` gives each finished rollout's position and orientation errors. The
       reset rule keeps the position distance.
+    * With obstacles, a robot *penetrates* on the step at which one of its link spheres is inside a
+      (virtual) obstacle, gap < 0, while none was at the step before. ``penetration_penalty`` adds
+      the reward term ``penetration`` = −penalty on exactly those steps; with
+      ``end_rollout_on_penetration`` such a step also ends the rollout as a termination (``done``
+      without the time-out bootstrap). Like every ended rollout it gets a new goal and new obstacles,
+      placed clear of the arm as it stands, so the arm is free again; its end-of-rollout error counts
+      for the curriculum as a reset's does.
     """
 
     RESET_GROWTH_MARGIN = 0.05
@@ -193,6 +200,7 @@ class ReachingEnv(VecEnv):
         self._finished_pose: list[np.ndarray] = []
         self._finished_resets = 0
         self.touched = np.zeros(self.num_envs, dtype=bool)
+        self.inside = np.zeros(self.num_envs, dtype=bool)
         self.step_count = 0
         self.rollout = np.zeros(self.num_envs, dtype=np.int64)
         self._listeners: list[Callable[[Transition], None]] = []
@@ -229,17 +237,26 @@ class ReachingEnv(VecEnv):
             if rc.joint_limit_weight > 0 else None,
             posture_deviation(state.q, self.home, self.bounded) if rc.posture_weight > 0 else None,
         )
+        penetrated = np.zeros(self.num_envs, dtype=bool)
         if self.scene is not None:
+            ocfg = self.scene.cfg
             self.scene.update(state, self.sphere_radii)
-            psi = obstacle_penalty(self.scene.gap, self.scene.cfg.d_max)
-            terms["obstacle"] = -self.scene.cfg.lambda_obs * psi.sum(axis=-1)
-            self.touched |= (self.scene.gap < 0).any(axis=-1)
+            psi = obstacle_penalty(self.scene.gap, ocfg.d_max)
+            terms["obstacle"] = -ocfg.lambda_obs * psi.sum(axis=-1)
+            inside = (self.scene.gap < 0).any(axis=-1)
+            entered = inside & ~self.inside
+            self.inside = inside
+            self.touched |= inside
+            if ocfg.penetration_penalty > 0:
+                terms["penetration"] = -ocfg.penetration_penalty * entered
+            if ocfg.end_rollout_on_penetration:
+                penetrated = entered
         reward = total_reward(terms)
 
         self.episode_length_buf += 1
         far = position_error > np.maximum(self.env_cfg.reset_distance, self.initial_error + self.RESET_GROWTH_MARGIN)
-        time_out = (self.episode_length_buf.numpy() >= self.max_episode_length) & ~far
-        done = far | time_out
+        time_out = (self.episode_length_buf.numpy() >= self.max_episode_length) & ~far & ~penetrated
+        done = far | time_out | penetrated
         self.step_count += 1
         if self._listeners:
             transition = Transition(
@@ -262,6 +279,7 @@ class ReachingEnv(VecEnv):
                     position_error[done],
                     orientation_error_deg(self.goal_orientation[done], state.end_effector_orientation[done])], axis=-1))
             self.touched[done] = False
+            self.inside[done] = False
             self._finished_resets += int(far.sum())
             if far.any():
                 ids = np.flatnonzero(far)
@@ -313,6 +331,7 @@ class ReachingEnv(VecEnv):
         self._finished_touched.clear()
         self._finished_pose.clear()
         self.touched[:] = False
+        self.inside[:] = False
         self._finished_resets = 0
 
     def drain_finished(self) -> tuple[np.ndarray, int]:

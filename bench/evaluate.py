@@ -135,7 +135,7 @@ def check_policy_export(policy_file: str | Path, suite, what: str = "--policy") 
     path = Path(policy_file)
     robot = get_robot(suite.robot)
     obstacles, pose = suite.obstacles is not None, suite.pose is not None
-    width = observation_size(robot, obstacles, pose)
+    width = observation_size(robot, suite.obstacles, pose)
     inputs = ("with obstacle inputs" if obstacles else
               "with pose inputs" if pose else "without obstacle inputs")
     expected = f"suite '{suite.name}' ({suite.robot}, {robot.num_joints} joints, {inputs}) gives {width}"

@@ -63,6 +63,14 @@ def observation_layout(robot: Robot, suite: Suite) -> list[dict]:
                        "meaning": ("per link sphere, the vector from its surface to the nearest obstacle's "
                                    f"surface (xyz), length clipped to {clip:g} m; (0, 0, {clip:g}) without "
                                    "an obstacle")})
+        if suite.obstacles.observe_centers:
+            layout.append({"name": "obstacle_centers", "size": 4 * len(robot.link_spheres), "unit": "m",
+                           "links": [s.link for s in robot.link_spheres],
+                           "meaning": ("per link sphere, four values: the vector from its centre to "
+                                       "the centre of the obstacle its d is taken to (xyz), its length "
+                                       "clipped to the link sphere's radius + the obstacle's + "
+                                       f"{clip:g} m, then that obstacle's radius; (0, 0, that length) and "
+                                       "the obstacle radius without an obstacle")})
     offset = 0
     for segment in layout:
         segment["offset"] = offset
@@ -73,7 +81,7 @@ def observation_layout(robot: Robot, suite: Suite) -> list[dict]:
 def policy_contract(suite: Suite, suite_text: str) -> dict:
     """What the exported network takes and returns, in the suite's setting (JSON-ready)."""
     robot = get_robot(suite.robot)
-    width = observation_size(robot, suite.obstacles is not None, suite.pose is not None)
+    width = observation_size(robot, suite.obstacles, suite.pose is not None)
     return {
         "format": "jailer-bench policy contract",
         "version": CONTRACT_VERSION,

@@ -122,7 +122,7 @@ class Run:
         placement = suite.obstacle_region if suite.obstacles is not None else None
         spec = EnvSpec(self.robot, suite.env, suite.reward, suite.regions[0], suite.obstacles, placement, suite.pose)
         if suite.ppo.overlap:
-            size = observation_size(self.robot, suite.obstacles is not None, suite.pose is not None)
+            size = observation_size(self.robot, suite.obstacles, suite.pose is not None)
             n = suite.env.num_robots
             obs = TensorDict({"policy": torch.zeros(n, size)}, batch_size=[n])
             self.learner = Learner(obs, EnvShape(n, self.robot.num_joints), ppo_train_cfg(suite))
@@ -162,13 +162,15 @@ class Run:
     def _transfer(self, path: Path) -> None:
         """Start from a trained policy's actor and critic (not its optimiser or iteration). A
         reaching policy's first layer is widened (:func:`jailer.policy.widen_inputs`) for the d_i
-        inputs of an obstacle suite, or for the δp_k inputs of a pose suite; these start with the
-        normaliser spread of the clipped d_i (clip/3), or of the policy's own δx entries."""
+        inputs of an obstacle suite (and the nearest obstacles' centres and radii with
+        ``obstacles.observe_centers``), or for the δp_k inputs of a pose suite; these start with the
+        normaliser spread of the clipped d_i (clip/3), or of the policy's own δx entries. The new
+        weights are zero, so the widened network starts as the reaching policy."""
         if not path.is_file():
             raise SuiteError(f"training.init_from: no checkpoint at {path}")
         loaded = torch.load(path, weights_only=False, map_location="cpu")
         obstacles, pose = self.suite.obstacles is not None, self.suite.pose is not None
-        wanted = observation_size(self.robot, obstacles, pose)
+        wanted = observation_size(self.robot, self.suite.obstacles, pose)
         widened = False
         for key in ("actor_state_dict", "critic_state_dict"):
             state = loaded[key]

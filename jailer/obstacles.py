@@ -26,6 +26,8 @@ Options beyond the paper (issue 14; every default leaves the paper's setting as 
   uniform obstacles never block the path from start to goal.
 * ``penetration_penalty`` and ``end_rollout_on_penetration``: what happens in training when a link
   sphere enters an obstacle (see :class:`jailer.env.ReachingEnv`).
+* ``observe_centers``: each link also sees its nearest obstacle's centre relative to the link
+  sphere's centre and its radius (:func:`observed_centers`), as the RMP2 peer's policy does.
 """
 
 from __future__ import annotations
@@ -59,18 +61,20 @@ class ObstacleConfig(BaseModel):
     friction: float = Field(1.0, ge=0, description="lateral friction of the obstacle bodies in evaluation")
     max_attempts: int = Field(200, ge=1, le=100_000, description="placement rounds before giving up")
     placement: Region | None = Field(None, description="where obstacle centres are drawn; default: the workspace")
-    blocking_share: float = Field(0.0, ge=0, le=1, description="share of the obstacles placed across the straight "
-                                                               "start-goal segment (0: the paper's uniform placement)")
-    blocking_t: tuple[float, float] = Field((0.25, 0.75), description="range of the fraction t of the segment "
-                                                                      "at which a blocking centre is drawn")
-    blocking_offset: float = Field(0.04, ge=0, description="m, largest distance of a blocking centre from the "
-                                                           "segment; below radius, so the sphere crosses it")
-    blocking_tries: int = Field(8, ge=1, le=1000, description="blocking candidates per obstacle before it falls "
-                                                              "back to uniform placement")
-    penetration_penalty: float = Field(0.0, ge=0, description="one-off penalty on the step a link sphere enters an "
-                                                              "obstacle (training)")
-    end_rollout_on_penetration: bool = Field(False, description="a link sphere entering an obstacle ends the "
-                                                                "training rollout (a termination)")
+    blocking_share: float = Field(0.0, ge=0, le=1, description="share of the obstacles placed across the "
+                                  "straight start-goal segment (0: the paper's uniform placement)")
+    blocking_t: tuple[float, float] = Field((0.25, 0.75), description="range of the fraction t of the "
+                                            "segment at which a blocking centre is drawn")
+    blocking_offset: float = Field(0.04, ge=0, description="m, largest distance of a blocking centre from "
+                                   "the segment; below radius, so the sphere crosses it")
+    blocking_tries: int = Field(8, ge=1, le=1000, description="blocking candidates per obstacle before it "
+                                "falls back to uniform placement")
+    penetration_penalty: float = Field(0.0, ge=0, description="one-off penalty on the step a link sphere "
+                                       "enters an obstacle (training)")
+    end_rollout_on_penetration: bool = Field(False, description="a link sphere entering an obstacle ends "
+                                             "the training rollout (a termination)")
+    observe_centers: bool = Field(False, description="the policy also sees, per link sphere, the nearest "
+                                  "obstacle's centre relative to it and its radius")
 
     @model_validator(mode="after")
     def _counts(self) -> "ObstacleConfig":
@@ -80,9 +84,15 @@ class ObstacleConfig(BaseModel):
         if not 0.0 <= low <= high <= 1.0:
             raise ValueError(f"blocking_t must be a range within [0, 1] (got {list(self.blocking_t)})")
         if self.blocking_offset >= self.radius:
-            raise ValueError(f"blocking_offset ({self.blocking_offset:g} m) must be below radius ({self.radius:g} m), "
-                             "or a blocking sphere could miss the segment")
+            raise ValueError(f"blocking_offset ({self.blocking_offset:g} m) must be below radius "
+                             f"({self.radius:g} m), or a blocking sphere could miss the segment")
         return self
+
+    @property
+    def inputs_per_link(self) -> int:
+        """Policy inputs per link sphere: d_i (3), plus the nearest centre and radius (4) with
+        ``observe_centers``."""
+        return 3 + 4 * self.observe_centers
 
 
 def sample_counts(rng: np.random.Generator, cfg: ObstacleConfig, n: int) -> np.ndarray:
@@ -204,9 +214,22 @@ def link_obstacle_vectors(
 ) -> tuple[np.ndarray, np.ndarray]:
     """d_i = p_i − l_i (eq. 3, sphere form) from each link sphere (N, L, 3) to the nearest active
     obstacle (N, K, 3); returns d (N, L, 3) and the signed gap (N, L), +inf without obstacles."""
+    d, gap, _ = nearest_obstacles(sphere_centers, sphere_radii, obstacle_centers, obstacle_radius, active)
+    return d, gap
+
+
+def nearest_obstacles(
+    sphere_centers: np.ndarray,
+    sphere_radii: np.ndarray,
+    obstacle_centers: np.ndarray,
+    obstacle_radius: float,
+    active: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`link_obstacle_vectors` and, per link sphere, the offset o − c (N, L, 3) from its
+    centre to the centre of the obstacle it sees (zero without obstacles)."""
     n, links = sphere_centers.shape[:2]
     if obstacle_centers.shape[1] == 0:
-        return np.zeros((n, links, 3)), np.full((n, links), np.inf)
+        return np.zeros((n, links, 3)), np.full((n, links), np.inf), np.zeros((n, links, 3))
     offset = obstacle_centers[:, None, :, :] - sphere_centers[:, :, None, :]
     distance = np.linalg.norm(offset, axis=-1)
     gap = distance - np.asarray(sphere_radii)[None, :, None] - obstacle_radius
@@ -219,7 +242,7 @@ def link_obstacle_vectors(
     safe = np.where(distance_min > 1e-9, distance_min, 1.0)
     direction = np.where((distance_min > 1e-9)[..., None], offset_min / safe[..., None], FAR_DIRECTION)
     d = np.where(np.isfinite(gap_min), gap_min, 0.0)[..., None] * direction
-    return d, gap_min
+    return d, gap_min, np.where(np.isfinite(gap_min)[..., None], offset_min, 0.0)
 
 
 def observed_vectors(d: np.ndarray, gap: np.ndarray, clip: float) -> np.ndarray:
@@ -229,6 +252,20 @@ def observed_vectors(d: np.ndarray, gap: np.ndarray, clip: float) -> np.ndarray:
     scale = np.where(length > clip, clip / np.maximum(length, 1e-12), 1.0)
     clamped = d * scale
     return np.where(np.isfinite(gap)[..., None], clamped, clip * FAR_DIRECTION)
+
+
+def observed_centers(
+    offset: np.ndarray, gap: np.ndarray, sphere_radii: np.ndarray, obstacle_radius: float, clip: float
+) -> np.ndarray:
+    """The policy's view of the nearest obstacle per link sphere (N, L, 4): the offset o − c from
+    the link sphere's centre to the obstacle's centre and the obstacle's radius. The offset is
+    clamped like d_i: to the length r_l + r_o + ``clip`` (direction kept), the distance at which d_i
+    reaches its own clamp; without an obstacle it is (0, 0, r_l + r_o + clip), "far above"."""
+    reach = np.asarray(sphere_radii, dtype=float)[None, :, None] + obstacle_radius + clip
+    length = np.linalg.norm(offset, axis=-1, keepdims=True)
+    clamped = offset * np.where(length > reach, reach / np.maximum(length, 1e-12), 1.0)
+    seen = np.where(np.isfinite(gap)[..., None], clamped, reach * FAR_DIRECTION)
+    return np.concatenate([seen, np.full(gap.shape + (1,), float(obstacle_radius))], axis=-1)
 
 
 def with_radii(centers: np.ndarray, radii: np.ndarray) -> np.ndarray:

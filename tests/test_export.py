@@ -82,3 +82,30 @@ def test_observation_layout_matches_the_environment(exported):
     if suite.obstacles is not None:
         d = layout["d"]
         assert d["offset"] + d["size"] == obs.shape[1]
+
+
+def test_contract_of_a_suite_with_centre_inputs_places_them_after_d():
+    """With obstacles.observe_centers the contract adds a 24-value segment after d, four values per
+    link sphere, whose fourth is the obstacle radius, where the environment puts it."""
+    from bench.export import policy_contract
+    from bench.suite import parse_suite
+    from jailer.env import ReachingEnv
+    from jailer.robots import get_robot
+
+    text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text()
+    text = text.replace("clearance: 0.05}", "clearance: 0.05, observe_centers: true}")
+    suite = parse_suite(text)
+    contract = policy_contract(suite, text)
+    layout = {s["name"]: s for s in contract["observation"]}
+    assert contract["input"]["shape"] == ["batch", 60]
+    centres = layout["obstacle_centers"]
+    assert (layout["d"]["offset"], centres["offset"], centres["size"]) == (18, 36, 24)
+    env = ReachingEnv(get_robot("jaco"), suite.env.model_copy(update={"num_robots": 2}), suite.reward,
+                      suite.regions[0], seed=0, obstacles=suite.obstacles,
+                      obstacle_region=suite.obstacle_region)
+    try:
+        obs = env.get_observations()["policy"].numpy()
+    finally:
+        env.close()
+    centers = obs[:, 36:].reshape(2, 6, 4)
+    np.testing.assert_allclose(centers[..., 3], 0.08, rtol=1e-6)

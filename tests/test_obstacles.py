@@ -16,7 +16,9 @@ from jailer.obstacles import (
     ObstaclePlacementError,
     crosses_segment,
     link_obstacle_vectors,
+    nearest_obstacles,
     obstacle_penalty,
+    observed_centers,
     observed_vectors,
     place_obstacles,
     segment_distance,
@@ -268,13 +270,14 @@ def test_blocking_placement_crosses_the_segment_and_keeps_the_clearance():
     # most long segments are still blocked and the clearance from every link sphere holds.
     spheres = R4.sample(rng, n * 2).reshape(n, 2, 3)
     radii = np.array([0.05, 0.04])
-    centers, active = place_obstacles(np.random.default_rng(5), cfg, R4, counts, starts, goals, spheres, radii)
+    centers, active = place_obstacles(np.random.default_rng(5), cfg, R4, counts, starts, goals, spheres,
+                                      radii)
     gaps = np.linalg.norm(centers[active][:, None] - spheres[owner], axis=-1) - radii
     assert (gaps >= reach).all()
     assert crosses_segment(centers, cfg.radius, starts, goals)[active & long[:, None]].mean() > 0.9
     # Half the slots blocking: about half of the long segments' obstacles cross them.
-    half, _ = place_obstacles(np.random.default_rng(6), ObstacleConfig(blocking_share=0.5), R4, counts, starts,
-                              goals)
+    half, _ = place_obstacles(np.random.default_rng(6), ObstacleConfig(blocking_share=0.5), R4, counts,
+                              starts, goals)
     assert 0.45 < crosses_segment(half, cfg.radius, starts, goals)[active & long[:, None]].mean() < 0.65
     # No blocking slot (share 0, or an explicit mask without one): the paper's placement exactly.
     paper = place_obstacles(np.random.default_rng(7), ObstacleConfig(), R4, counts, starts, goals)
@@ -290,12 +293,67 @@ def test_blocking_settings_are_checked():
         ObstacleConfig(blocking_t=(0.8, 0.2))
 
 
+def test_nearest_obstacle_inputs_match_hand_geometry():
+    """Link sphere r = 5 cm at the origin, obstacles of 8 cm: the input is o − c, clamped to
+    r_l + r_o + clip = 0.43 m with its direction kept, then r_o; without an obstacle (0, 0, 0.43)."""
+    link = np.zeros((1, 1, 3))
+    radii = np.array([0.05])
+
+    def seen(centers, active=None):
+        centers = np.asarray(centers, float).reshape(1, -1, 3)
+        active = np.ones(centers.shape[:2], bool) if active is None else np.asarray(active).reshape(1, -1)
+        _, gap, offset = nearest_obstacles(link, radii, centers, 0.08, active)
+        return observed_centers(offset, gap, radii, 0.08, 0.3)[0, 0]
+
+    np.testing.assert_allclose(seen([(0.2, 0.0, 0.0)]), [0.2, 0.0, 0.0, 0.08], atol=1e-12)
+    np.testing.assert_allclose(seen([(0.0, 0.3, 0.4)]), [0.0, 0.3 * 0.86, 0.4 * 0.86, 0.08], atol=1e-12)
+    np.testing.assert_allclose(seen([(0.06, 0.0, 0.0)]), [0.06, 0.0, 0.0, 0.08], atol=1e-12)  # inside
+    np.testing.assert_allclose(seen([(0.5, 0, 0), (0, -0.2, 0)]), [0.0, -0.2, 0.0, 0.08], atol=1e-12)
+    np.testing.assert_allclose(seen([(0.5, 0, 0), (0, -0.2, 0)], [True, False]), [0.43, 0, 0, 0.08],
+                               atol=1e-12)
+    np.testing.assert_allclose(seen([(0.5, 0, 0)], [False]), [0.0, 0.0, 0.43, 0.08], atol=1e-12)
+
+
+def test_observation_with_centers_matches_a_sphere_placed_at_a_known_position(jaco):
+    """In the environment, an obstacle 20 cm above the hand's link sphere is what the hand sees:
+    d along +z of length 0.2 − r_hand − 0.08 and the centre input (0, 0, 0.2, 0.08)."""
+    from jailer.env import EnvConfig, ReachingEnv, RewardConfig, observation_size
+
+    cfg = ObstacleConfig(count_min=1, count_max=1, observe_centers=True)
+    env = ReachingEnv(jaco, EnvConfig(num_robots=2, workers=0, rollout_s=1.0), RewardConfig(), R4, seed=0,
+                      obstacles=cfg, obstacle_region=R4)
+    try:
+        links = len(jaco.link_spheres)
+        assert observation_size(jaco, cfg) == 18 + 7 * links == 60
+        hand = links - 1
+        r_hand = jaco.link_spheres[hand].radius
+        env.scene.centers[0, 0] = env.state.link_spheres[0, hand] + [0.0, 0.0, 0.2]
+        env.scene.update(env.state, env.sphere_radii)
+        obs = env.get_observations()["policy"].numpy()
+        assert obs.shape == (2, 60)
+        d = obs[0, 18:18 + 3 * links].reshape(links, 3)
+        centers = obs[0, 18 + 3 * links:].reshape(links, 4)
+        np.testing.assert_allclose(d[hand], [0.0, 0.0, 0.2 - r_hand - 0.08], atol=1e-6)
+        np.testing.assert_allclose(centers[hand], [0.0, 0.0, 0.2, 0.08], atol=1e-6)
+        # One obstacle: every link sees it, its offset clamped to r_l + 0.08 + 0.3 m.
+        offset = env.scene.centers[0, 0] - env.state.link_spheres[0]
+        reach = env.sphere_radii + 0.08 + 0.3
+        length = np.linalg.norm(offset, axis=-1)
+        assert (length > reach).any() and (length < reach).any()
+        expected = offset * np.minimum(1.0, reach / length)[:, None]
+        np.testing.assert_allclose(centers[:, :3], expected, atol=1e-6)
+        np.testing.assert_allclose(centers[:, 3], 0.08)
+    finally:
+        env.close()
+
+
 def _penetration_env(jaco, **options):
     from jailer.env import EnvConfig, ReachingEnv, RewardConfig
 
     cfg = ObstacleConfig(count_min=1, count_max=1, **options)
-    return cfg, ReachingEnv(jaco, EnvConfig(num_robots=3, workers=0, rollout_s=1.0), RewardConfig(), R4, seed=1,
-                            obstacles=cfg, obstacle_region=R4)
+    env = ReachingEnv(jaco, EnvConfig(num_robots=3, workers=0, rollout_s=1.0), RewardConfig(), R4, seed=1,
+                      obstacles=cfg, obstacle_region=R4)
+    return cfg, env
 
 
 def _put_obstacles(env, jaco, gaps):
@@ -306,8 +364,8 @@ def _put_obstacles(env, jaco, gaps):
     for i, gap in enumerate(gaps):
         out = spheres[i, hand] - spheres[i, :hand].mean(axis=0)
         out /= np.linalg.norm(out)
-        env.scene.centers[i, 0] = spheres[i, hand] + out * (jaco.link_spheres[hand].radius + env.scene.cfg.radius
-                                                            + gap)
+        distance = jaco.link_spheres[hand].radius + env.scene.cfg.radius + gap
+        env.scene.centers[i, 0] = spheres[i, hand] + out * distance
     env.scene.update(env.state, env.sphere_radii)
     np.testing.assert_allclose(env.scene.gap.min(axis=-1), gaps, atol=1e-9)
 
@@ -365,8 +423,8 @@ def test_default_obstacle_environment_is_unchanged():
     from jailer.robots import get_robot
 
     reference = np.load(ROOT / "tests" / "data" / "obstacle_env_reference.npz")
-    env = ReachingEnv(get_robot("jaco"), EnvConfig(num_robots=6, workers=0, rollout_s=0.25), RewardConfig(), R4,
-                      seed=3, obstacles=ObstacleConfig(), obstacle_region=R4)
+    env = ReachingEnv(get_robot("jaco"), EnvConfig(num_robots=6, workers=0, rollout_s=0.25), RewardConfig(),
+                      R4, seed=3, obstacles=ObstacleConfig(), obstacle_region=R4)
     gen = torch.Generator().manual_seed(5)
     try:
         observations = [env.get_observations()["policy"].numpy()]
@@ -383,3 +441,52 @@ def test_default_obstacle_environment_is_unchanged():
     for name, values in (("observations", observations), ("rewards", rewards), ("dones", dones),
                          ("time_outs", time_outs), ("centers", centers)):
         np.testing.assert_array_equal(np.stack(values), reference[name], err_msg=name)
+
+
+def test_widened_network_with_centre_inputs_starts_as_the_reaching_policy(tmp_path):
+    """The transfer path of ``bench run`` (Run._transfer) for a suite with observe_centers: the
+    reaching policy's actor and critic get 42 new input columns (d_i and the centres and radii of
+    six links), all zero, so the widened networks compute what the reaching ones do whatever the
+    obstacle inputs; the export takes the suite's 60 inputs and runs the obstacle protocol."""
+    from bench.evaluate import check_policy_export, run_trials
+    from bench.runner import Run
+    from bench.suite import parse_suite
+    from bench.tables import controller_params, obstacle_trials
+    from jailer.robots import get_robot
+
+    text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text().replace(
+        "obstacles: {count_min: 1, count_max: 3, radius: 0.08, clearance: 0.05}",
+        "obstacles: {count_min: 1, count_max: 3, radius: 0.08, clearance: 0.05, observe_centers: true}")
+    suite = parse_suite(text)
+    assert suite.obstacles.observe_centers
+    run = Run(suite, text, tmp_path / "run", echo=lambda _: None)
+    try:
+        checkpoint = torch.load(ROOT / "results" / "policies" / "jaco_reach" / "best.pt", weights_only=False)
+        alg = run.learner.alg
+        alg.eval_mode()
+        obs = torch.randn(64, 60)
+        obs[:, 18:] *= 0.3
+        for key, widened in (("actor_state_dict", alg.actor), ("critic_state_dict", alg.critic)):
+            weight = widened.state_dict()["mlp.0.weight"]
+            assert weight.shape == (128, 60) and not weight[:, 18:].any()
+            original = _actor(18) if key == "actor_state_dict" else _critic(18)
+            original.load_state_dict(checkpoint[key])
+            original.eval()
+            with torch.no_grad():
+                a = original(TensorDict({"policy": obs[:, :18]}, batch_size=[64]))
+                b = widened(TensorDict({"policy": obs}, batch_size=[64]))
+            torch.testing.assert_close(a, b)
+        policy = tmp_path / "policy.pt"
+        run.learner.export_jit(policy)
+    finally:
+        run.close()
+    check_policy_export(policy, suite)
+    protocol = suite.protocol.model_copy(update={"max_time_s": 0.3})
+    frame = run_trials(get_robot("jaco"), "policy", controller_params(suite, "policy", policy),
+                       obstacle_trials(suite, 2, 2), protocol)
+    assert len(frame) == 2 and np.isfinite(frame["final_error_cm"]).all()
+
+
+def _critic(obs_dim: int) -> LayerwiseMLPModel:
+    obs = TensorDict({"policy": torch.zeros(1, obs_dim)}, batch_size=[1])
+    return LayerwiseMLPModel(obs, {"critic": ["policy"]}, "critic", 1, obs_normalization=True)

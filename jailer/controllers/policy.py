@@ -9,7 +9,7 @@ import numpy as np
 import torch
 
 from jailer.env import observe
-from jailer.obstacles import ObstacleConfig, link_obstacle_vectors, observed_vectors
+from jailer.obstacles import ObstacleConfig, nearest_obstacles, observed_centers, observed_vectors
 from jailer.robots import Robot
 from jailer.sim import BulletWorld, SimState
 
@@ -18,7 +18,9 @@ class PolicyController:
     """Runs a TorchScript export of the policy (``policy.pt`` of a run folder).
 
     Input: s = [δx, q, q̇] as the environment builds it, or with ``obstacles`` (an obstacle-aware
-    policy) s = [δx, q, q̇, d_1 … d_n] from the world's obstacle bodies and link spheres; output:
+    policy) s = [δx, q, q̇, d_1 … d_n] from the world's obstacle bodies and link spheres, followed
+    by the nearest obstacles' centres and radii if the policy was trained with
+    ``obstacles.observe_centers``; output:
     q̇_d in units of the joint velocity limits, scaled here to rad/s. The simulator clips and
     integrates it (eq. 1).
 
@@ -64,14 +66,18 @@ class PolicyController:
         return replace(state, q=q, end_effector=turn(state.end_effector)), turn(goal)
 
     def command(self, state: SimState, goal: np.ndarray, world: BulletWorld) -> np.ndarray:
-        vectors = None
-        if self.obstacles is not None:
-            d, gap = link_obstacle_vectors(state.link_spheres, world.sphere_radii, world.obstacle_centers,
-                                           self.obstacles.radius, world.obstacle_active)
-            vectors = observed_vectors(d, gap, self.obstacles.observe_clip)
+        vectors = centers = None
+        cfg = self.obstacles
+        if cfg is not None:
+            d, gap, offset = nearest_obstacles(state.link_spheres, world.sphere_radii, world.obstacle_centers,
+                                               cfg.radius, world.obstacle_active)
+            vectors = observed_vectors(d, gap, cfg.observe_clip)
+            if cfg.observe_centers:
+                centers = observed_centers(offset, gap, world.sphere_radii, cfg.radius, cfg.observe_clip)
         if self.azimuth_offset:
             state, goal = self._turned(state, goal)
-        obs = torch.as_tensor(observe(self.robot, goal, state, vectors), dtype=torch.float32)
+        obs = torch.as_tensor(observe(self.robot, goal, state, vectors, obstacle_centers=centers),
+                              dtype=torch.float32)
         with torch.inference_mode():
             action = self.policy(obs).numpy().astype(np.float64)
         return action * self.velocity_limits

@@ -14,8 +14,8 @@ from rsl_rl.env import VecEnv
 from jailer.env.config import EnvConfig, RewardConfig
 from jailer.env.reward import joint_limit_proximity, posture_deviation, reward_terms, total_reward
 from jailer.obstacles import (
-    ObstacleConfig, link_obstacle_vectors, obstacle_penalty, observed_vectors, place_obstacles, sample_counts,
-    with_radii,
+    ObstacleConfig, nearest_obstacles, obstacle_penalty, observed_centers, observed_vectors, place_obstacles,
+    sample_counts, with_radii,
 )
 from jailer.pose import PoseConfig, orientation_error_deg, pose_distance, sample_goal_orientations, three_point_delta
 from jailer.robots import Robot
@@ -61,11 +61,19 @@ def merge_transitions(parts: list[Transition]) -> Transition:
     return Transition(step=first.step, reward_terms=terms, **{name: join(name) for name in names})
 
 
-def observation_size(robot: Robot, with_obstacles: bool = False, with_pose: bool = False) -> int:
+def observation_size(
+    robot: Robot, with_obstacles: bool | ObstacleConfig | None = False, with_pose: bool = False
+) -> int:
     """3 (δx) + one value per bounded joint + sin and cos per continuous joint + n (q̇), plus
-    9 (δp_1, δp_2, δp_3) for poses and 3 per link sphere (d_i) with obstacles."""
+    9 (δp_1, δp_2, δp_3) for poses and, with obstacles, per link sphere 3 (d_i) or, for an
+    :class:`ObstacleConfig` that says so, its :attr:`~ObstacleConfig.inputs_per_link` (``True``:
+    the paper's d_i only)."""
     base = 3 + robot.num_joints + sum(robot.continuous) + robot.num_joints
-    return base + 9 * with_pose + 3 * len(robot.link_spheres) * with_obstacles
+    if isinstance(with_obstacles, ObstacleConfig):
+        per_link = with_obstacles.inputs_per_link
+    else:
+        per_link = 3 if with_obstacles else 0
+    return base + 9 * with_pose + per_link * len(robot.link_spheres)
 
 
 def observe(
@@ -74,11 +82,14 @@ def observe(
     state: SimState,
     link_vectors: np.ndarray | None = None,
     pose_delta: np.ndarray | None = None,
+    obstacle_centers: np.ndarray | None = None,
 ) -> np.ndarray:
     """The policy input s = [δx, q, q̇] (paper, Sec. II-A), continuous joints as sin and cos; for
     poses s = [δx, q, q̇, δp_1, δp_2, δp_3] with ``pose_delta`` (N, 3, 3) of
     :func:`jailer.pose.three_point_delta`; with obstacles s = [δx, q, q̇, d_1 … d_n],
-    ``link_vectors`` (N, n, 3) as the policy sees them (:func:`jailer.obstacles.observed_vectors`)."""
+    ``link_vectors`` (N, n, 3) as the policy sees them (:func:`jailer.obstacles.observed_vectors`),
+    followed by ``obstacle_centers`` (N, n, 4) when given (:func:`jailer.obstacles.observed_centers`:
+    per link the nearest obstacle's centre relative to the link sphere's, and its radius)."""
     continuous = np.asarray(robot.continuous)
     q = state.q
     parts = [goal - state.end_effector, q[:, ~continuous], np.sin(q[:, continuous]), np.cos(q[:, continuous]),
@@ -87,26 +98,36 @@ def observe(
         parts.append(pose_delta.reshape(len(q), 9))
     if link_vectors is not None:
         parts.append(link_vectors.reshape(len(q), -1))
+    if obstacle_centers is not None:
+        parts.append(obstacle_centers.reshape(len(q), -1))
     return np.concatenate(parts, axis=-1)
 
 
 @dataclass
 class ObstacleScene:
     """The obstacles of every robot (centres (N, K, 3), active slots (N, K)) and what the links see
-    of them: d_i (N, L, 3) and the signed gaps (N, L); see :mod:`jailer.obstacles`."""
+    of them: d_i (N, L, 3), the signed gaps (N, L) and the offsets from each link sphere's centre to
+    its nearest obstacle's (N, L, 3); see :mod:`jailer.obstacles`."""
 
     cfg: ObstacleConfig
     centers: np.ndarray
     active: np.ndarray
     d: np.ndarray
     gap: np.ndarray
+    offset: np.ndarray | None = None
 
     def update(self, state: SimState, sphere_radii: np.ndarray) -> None:
-        self.d, self.gap = link_obstacle_vectors(state.link_spheres, sphere_radii, self.centers, self.cfg.radius,
-                                                 self.active)
+        self.d, self.gap, self.offset = nearest_obstacles(state.link_spheres, sphere_radii, self.centers,
+                                                          self.cfg.radius, self.active)
 
     def observed(self) -> np.ndarray:
         return observed_vectors(self.d, self.gap, self.cfg.observe_clip)
+
+    def observed_centers(self, sphere_radii: np.ndarray) -> np.ndarray | None:
+        """The nearest-obstacle inputs (N, L, 4) with ``observe_centers``, else None."""
+        if not self.cfg.observe_centers:
+            return None
+        return observed_centers(self.offset, self.gap, sphere_radii, self.cfg.radius, self.cfg.observe_clip)
 
     def as_spheres(self) -> np.ndarray:
         """(N, K, 4) centre and radius, radius 0 for unused slots (the logging layout)."""
@@ -411,5 +432,7 @@ class ReachingEnv(VecEnv):
         scene.update(self.state, self.sphere_radii)
 
     def _observe(self) -> np.ndarray:
-        return observe(self.robot, self.goal, self.measured, None if self.scene is None else self.scene.observed(),
-                       None if self.pose is None else self._pose_delta(self.measured))
+        scene = self.scene
+        return observe(self.robot, self.goal, self.measured, None if scene is None else scene.observed(),
+                       None if self.pose is None else self._pose_delta(self.measured),
+                       None if scene is None else scene.observed_centers(self.sphere_radii))

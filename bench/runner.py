@@ -144,6 +144,7 @@ class Run:
                           suite.obstacles.model_copy(update={"end_rollout_on_penetration": False}))
         self.eval_env = ReachingEnv(self.robot, eval_cfg, suite.reward, suite.regions[-1], seed=ev.seed,
                                     obstacles=eval_obstacles, obstacle_region=placement, pose=suite.pose)
+        self._terminates = suite.obstacles is not None and suite.obstacles.end_rollout_on_penetration
         self.rule = CurriculumRule(len(suite.regions), suite.curriculum.threshold_cm / 100,
                                    suite.curriculum.window_rollouts)
         if suite.training.init_from is not None:
@@ -326,6 +327,7 @@ class Run:
                     "region": region_before + 1,
                     "rollouts_ended": len(outcome.errors),
                     "resets_to_home": outcome.resets,
+                    **({"rollouts_penetrated": outcome.penetrations} if self._terminates else {}),
                     "window_mean_error_cm": float("nan") if mean_err is None else 100 * mean_err,
                     "window_success_at_1cm": reading.success_at_1cm or 0.0,
                     "learning_rate": self.learner.alg.learning_rate,

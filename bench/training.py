@@ -115,13 +115,15 @@ class RolloutOutcome:
     """What one collected rollout tells the curriculum and the training log: the end-of-rollout
     errors (m) of the rollouts that ended in it, in the order they ended (by step, then arm), how
     many ended by a reset to home, whether each entered a (virtual) obstacle, the mean of each
-    reward term over the arms at the rollout's last step, and the seconds the learner waited."""
+    reward term over the arms at the rollout's last step, the seconds the learner waited, and how
+    many rollouts a penetration ended (not among the errors; ``obstacles.end_rollout_on_penetration``)."""
 
     errors: np.ndarray
     resets: int
     touched: np.ndarray
     reward_terms: dict[str, float]
     wait_s: float
+    penetrations: int = 0
 
 
 def _terms_mean(terms: dict[str, np.ndarray]) -> dict[str, float]:
@@ -152,7 +154,9 @@ class SyncTrainer:
         errors, resets = env.drain_finished()
         touched = env.drain_touched()
         env.drain_pose()
-        return RolloutOutcome(errors, resets, touched, _terms_mean(env.last_terms), time.perf_counter() - start)
+        waited = time.perf_counter() - start
+        return RolloutOutcome(errors, resets, touched, _terms_mean(env.last_terms), waited,
+                              env.drain_penetrations())
 
     def update(self) -> dict[str, float]:
         with torch.inference_mode():
@@ -217,6 +221,7 @@ class CollectedBlock:
     busy_s: float = 0.0
     cpu_s: float = 0.0
     transitions: list[Transition] | None = None
+    penetrations: int = 0
 
 
 COLLECTOR_NICE = 10
@@ -302,7 +307,7 @@ def _collect(env: ReachingEnv, actor: torch.nn.Module, steps: int) -> CollectedB
     env.drain_pose()
     return CollectedBlock(observations, actions, log_prob, rewards, dones, time_outs, errors, resets, touched,
                           {k: np.asarray(v).copy() for k, v in env.last_terms.items()}, time.perf_counter() - start,
-                          time.process_time() - start_cpu)
+                          time.process_time() - start_cpu, penetrations=env.drain_penetrations())
 
 
 def _in_step_order(blocks: list[tuple[int, CollectedBlock]], values: list[np.ndarray]) -> np.ndarray:
@@ -402,7 +407,8 @@ class OverlapTrainer:
         terms = {k: np.concatenate([b.reward_terms[k] for b in blocks]) for k in blocks[0].reward_terms}
         self.last_busy_s = [b.busy_s for b in blocks]
         self.last_cpu_s = [b.cpu_s for b in blocks]
-        return RolloutOutcome(errors, sum(b.resets for b in blocks), touched, _terms_mean(terms), waited)
+        return RolloutOutcome(errors, sum(b.resets for b in blocks), touched, _terms_mean(terms), waited,
+                              sum(b.penetrations for b in blocks))
 
     def _assemble(self, blocks: list[CollectedBlock]) -> _Rollout:
         """The blocks joined along the arm axis; their transitions go to the listeners."""

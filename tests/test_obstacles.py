@@ -373,7 +373,8 @@ def _put_obstacles(env, jaco, gaps):
 def test_penetration_ends_the_rollout_exactly_when_a_link_sphere_enters(jaco):
     """Robot 0's hand sphere is 2 cm inside its obstacle, robot 1's 2 cm clear of it, robot 2's far:
     only robot 0's rollout ends, as a termination (no time-out), with the one-off penalty; its new
-    obstacle keeps the clearance, so the next steps are free again."""
+    obstacle keeps the clearance, so the next steps are free again. The cut-short rollout stays out
+    of the curriculum's errors."""
     cfg, env = _penetration_env(jaco, penetration_penalty=2.0, end_rollout_on_penetration=True)
     try:
         _put_obstacles(env, jaco, [-0.02, 0.02, 0.5])
@@ -385,10 +386,26 @@ def test_penetration_ends_the_rollout_exactly_when_a_link_sphere_enters(jaco):
         assert env.rollout.tolist() == [1, 0, 0] and env.episode_length_buf.tolist() == [0, 1, 1]
         assert not np.allclose(env.goal[0], goal[0]) and np.allclose(env.goal[1:], goal[1:])
         assert (env.scene.gap[0] >= cfg.clearance - 1e-9).all()
-        assert env.drain_touched().tolist() == [True]
+        # The cut-short rollout is counted, not put in the curriculum's window of end-of-rollout errors.
+        assert env.drain_penetrations() == 1 and env.drain_penetrations() == 0
+        assert len(env.drain_finished()[0]) == 0 and len(env.drain_touched()) == 0
         for _ in range(5):
             _, _, done, _ = env.step(torch.zeros(3, 6))
             assert not done.any() and not env.last_terms["penetration"].any()
+    finally:
+        env.close()
+
+
+def test_the_overlapped_collection_counts_the_penetrations(jaco):
+    """A collection worker's block reports the rollouts a penetration ended (a termination)."""
+    from bench.training import _collect
+
+    _, env = _penetration_env(jaco, end_rollout_on_penetration=True)
+    try:
+        _put_obstacles(env, jaco, [-0.02, 0.5, 0.5])
+        block = _collect(env, _actor(36), 1)
+        assert block.penetrations == 1 and block.dones[0].tolist() == [True, False, False]
+        assert block.time_outs[0].tolist() == [0.0, 0.0, 0.0] and len(block.errors) == 0
     finally:
         env.close()
 

@@ -156,8 +156,9 @@ class ReachingEnv(VecEnv):
       the reward term ``penetration`` = −penalty on exactly those steps; with
       ``end_rollout_on_penetration`` such a step also ends the rollout as a termination (``done``
       without the time-out bootstrap). Like every ended rollout it gets a new goal and new obstacles,
-      placed clear of the arm as it stands, so the arm is free again; its end-of-rollout error counts
-      for the curriculum as a reset's does.
+      placed clear of the arm as it stands, so the arm is free again. Its error is that of a reach cut
+      short, not of the arm's precision, so it stays out of :meth:`drain_finished` (the curriculum's
+      window) and :meth:`drain_touched`; :meth:`drain_penetrations` counts such rollouts.
     """
 
     RESET_GROWTH_MARGIN = 0.05
@@ -220,6 +221,7 @@ class ReachingEnv(VecEnv):
         self._finished_touched: list[np.ndarray] = []
         self._finished_pose: list[np.ndarray] = []
         self._finished_resets = 0
+        self._finished_penetrations = 0
         self.touched = np.zeros(self.num_envs, dtype=bool)
         self.inside = np.zeros(self.num_envs, dtype=bool)
         self.step_count = 0
@@ -293,15 +295,18 @@ class ReachingEnv(VecEnv):
                 listener(transition)
         self.rollout += done
         if done.any():
-            self._finished_errors.append(error[done])
-            self._finished_touched.append(self.touched[done])
+            cut = penetrated & ~far
+            ended = done & ~cut
+            self._finished_errors.append(error[ended])
+            self._finished_touched.append(self.touched[ended])
             if self.pose is not None:
-                self._finished_pose.append(np.stack([
-                    position_error[done],
-                    orientation_error_deg(self.goal_orientation[done], state.end_effector_orientation[done])], axis=-1))
+                orientation = orientation_error_deg(self.goal_orientation[ended],
+                                                    state.end_effector_orientation[ended])
+                self._finished_pose.append(np.stack([position_error[ended], orientation], axis=-1))
             self.touched[done] = False
             self.inside[done] = False
             self._finished_resets += int(far.sum())
+            self._finished_penetrations += int(cut.sum())
             if far.any():
                 ids = np.flatnonzero(far)
                 state = self.world.reset(ids, np.tile(self.home, (len(ids), 1)))
@@ -354,6 +359,7 @@ class ReachingEnv(VecEnv):
         self.touched[:] = False
         self.inside[:] = False
         self._finished_resets = 0
+        self._finished_penetrations = 0
 
     def drain_finished(self) -> tuple[np.ndarray, int]:
         """End-of-rollout errors ‖δx‖ (m) of the rollouts that ended since the last call, and how
@@ -362,6 +368,12 @@ class ReachingEnv(VecEnv):
         resets = self._finished_resets
         self._finished_errors, self._finished_resets = [], 0
         return errors, resets
+
+    def drain_penetrations(self) -> int:
+        """How many rollouts a penetration has ended since the last call (``end_rollout_on_penetration``;
+        they are not in :meth:`drain_finished`)."""
+        count, self._finished_penetrations = self._finished_penetrations, 0
+        return count
 
     def drain_touched(self) -> np.ndarray:
         """Per rollout ended since the last call (same order as :meth:`drain_finished`), whether a

@@ -109,6 +109,8 @@ def _eval(args: argparse.Namespace) -> int:
         raise SuiteError(f"--controller {args.controller!r}: allowed: {', '.join(sorted(CONTROLLERS))}")
     if args.obstacles is not None and suite.obstacles is None:
         raise SuiteError(f"{args.suite}: --obstacles needs a suite with an 'obstacles' section")
+    if args.blocking and not args.obstacles:
+        raise SuiteError("--blocking needs --obstacles N with N of at least 1")
     policy = Path(args.policy) if args.policy else Path(suite.output) / "policy.pt"
     if args.controller == "policy":
         if not policy.exists():
@@ -120,6 +122,8 @@ def _eval(args: argparse.Namespace) -> int:
         n = suite.protocol.trials
     else:
         n = suite.protocol.obstacle_trials
+        if args.blocking and suite.protocol.blocking_trials:
+            n = suite.protocol.blocking_trials
         if n == 0:
             raise SuiteError(f"{args.suite}: field 'protocol.obstacle_trials' is 0; give --trials N")
     out = Path(args.out) if args.out else Path("results") / "eval"
@@ -131,11 +135,12 @@ def _eval(args: argparse.Namespace) -> int:
     if args.obstacles is None:
         trials = make_trials(robot, suite.regions[-1], n, suite.protocol.seed)
     else:
-        trials = obstacle_trials(suite, args.obstacles, n)
+        trials = obstacle_trials(suite, args.obstacles, n, blocking=args.blocking)
     frame = run_trials(robot, args.controller, controller_params(suite, args.controller, policy), trials,
                        suite.protocol, suite.env.dt, log_dir=Path(args.log) if args.log else None,
                        suite_text=text, region=len(suite.regions))
     stem = f"{suite.name}-{args.controller}" + ("" if args.obstacles is None else f"-{args.obstacles}obstacles")
+    stem += "-blocking" if args.blocking else ""
     write_csv(frame, out / f"{stem}.csv")
     row = table_row(frame)
     line = (
@@ -196,13 +201,15 @@ def _tables(args: argparse.Namespace) -> int:
     if "2" in which:
         table2_suite, _ = load_suite(tables.ROOT / tables.TABLE2_SUITE)
         table2_trials = args.trials or table2_suite.protocol.obstacle_trials
-        counts = table2_suite.protocol.obstacle_counts
-        tables.check_replace(tables.RESULTS / "table2.csv", len(table2) * len(counts), table2_trials,
+        blocking_trials = (args.trials or table2_suite.protocol.blocking_trials
+                           if table2_suite.protocol.blocking_trials else 0)
+        sets = tables.table2_sets(table2_suite.protocol.obstacle_counts, table2_trials, blocking_trials)
+        tables.check_replace(tables.RESULTS / "table2.csv", len(table2) * len(sets), table2_trials,
                              force=args.force)
         for entry in table2:
-            for count in counts:
-                tables.check_replace(eval_dir / f"table2-{entry.controller}-{count}.csv", table2_trials,
-                                     force=args.force)
+            for placement, count, size in sets:
+                stem = tables.table2_csv_stem(entry.controller, count, placement)
+                tables.check_replace(eval_dir / f"{stem}.csv", size, force=args.force)
     if "robots" in which:
         tables.check_replace(tables.RESULTS / f"{tables.ROBOTS_STEM}.csv", len(robot_rows), goals,
                              column="goals_per_robot", force=args.force)
@@ -213,7 +220,7 @@ def _tables(args: argparse.Namespace) -> int:
             if entry not in table2:
                 print(f"skipped: {entry.controller}: no committed policy at {entry.policy_file}", flush=True)
         rows = tables.table2_rows(table2_suite, table2, table2_trials, table2_suite.protocol.obstacle_counts,
-                                  eval_dir, echo=_echo)
+                                  eval_dir, echo=_echo, blocking_n=blocking_trials)
         tables.write_table2(rows, tables.RESULTS)
         print((tables.RESULTS / "table2.md").read_text())
     if "robots" in which:
@@ -378,6 +385,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--log", help="folder for MCAP logs of every step of every trial")
     p.add_argument("--obstacles", type=_count(0, 64),
                    help="Table II trials with this many static obstacles (obstacle suites)")
+    p.add_argument("--blocking", action="store_true",
+                   help="with --obstacles: Table II's blocking trials (the first obstacle crosses the "
+                        "straight start-goal segment)")
     p.set_defaults(func=_eval)
     p = sub.add_parser("tables", help="regenerate Tables I and II next to the paper's numbers")
     p.add_argument("--table", choices=("1", "2", "robots", "all"), default="all",

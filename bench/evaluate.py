@@ -31,7 +31,14 @@ from bench.logging import RolloutLogger, StepRecord
 from bench.suite import ProtocolConfig
 from jailer.controllers import make_controller
 from jailer.env import ReachingEnv
-from jailer.obstacles import ObstacleConfig, link_obstacle_vectors, place_obstacles, with_radii
+from jailer.obstacles import (
+    ObstacleConfig,
+    ObstaclePlacementError,
+    crosses_segment,
+    link_obstacle_vectors,
+    place_obstacles,
+    with_radii,
+)
 from jailer.robots import Robot, get_robot
 from jailer.sim import BulletWorld, InterfaceConfig, ObstacleBodies, RobotInterface, TorqueWorld, solve_inverse_kinematics
 from jailer.workspaces import Region
@@ -186,6 +193,10 @@ class Trials:
                       cut(self.obstacles), cut(self.obstacle_active), self.obstacle_cfg)
 
 
+BLOCKING_ROUNDS = 50
+"""Rounds of new start/goal pairs :func:`make_trials` draws for blocking trials before it gives up."""
+
+
 def make_trials(
     robot: Robot,
     region: Region,
@@ -195,6 +206,7 @@ def make_trials(
     obstacle_count: int = 0,
     placement: Region | None = None,
     turned_starts: bool = False,
+    blocking: bool = False,
 ) -> Trials:
     """Draw ``n`` (start, goal) pairs uniformly in ``region`` and solve each start by damped least
     squares IK (see :func:`jailer.sim.solve_inverse_kinematics`).
@@ -205,9 +217,51 @@ def make_trials(
 
     With ``obstacles``, each trial also gets exactly ``obstacle_count`` spheres uniform in
     ``placement``, clear of the start point, the goal and the start configuration's link spheres
-    by ``obstacles.clearance`` (the training rule, :func:`jailer.obstacles.place_obstacles`).
+    by ``obstacles.clearance`` (the training rule, :func:`jailer.obstacles.place_obstacles`; the
+    paper's uniform placement whatever the suite's ``blocking_share``). ``blocking``: the first
+    obstacle of each trial is placed across the straight start–goal segment instead (the other
+    ones stay uniform); a pair for which no blocking centre keeps the clearance (a short segment,
+    an arm lying along it) is dropped, and new pairs are drawn from the same generator until ``n``
+    trials have a blocking obstacle.
     """
     rng = np.random.default_rng(seed)
+    if obstacles is None:
+        return Trials(*_solve_starts(robot, region, n, rng, turned_starts)[:4], seed)
+    if blocking and obstacle_count < 1:
+        raise ValueError("blocking trials need at least one obstacle")
+    cfg = obstacles.model_copy(update={"count_max": obstacle_count, "count_min": obstacle_count,
+                                       "blocking_share": 0.0})
+    radii = np.array([s.radius for s in robot.link_spheres])
+    parts = []
+    have = 0
+    for _ in range(BLOCKING_ROUNDS if blocking else 1):
+        m = n - have
+        start_points, start_q, goals, residual, spheres = _solve_starts(robot, region, m, rng, turned_starts)
+        mask = None
+        if blocking:
+            mask = np.zeros((m, obstacle_count), dtype=bool)
+            mask[:, 0] = True
+        centers, active = place_obstacles(rng, cfg, placement or region, np.full(m, obstacle_count),
+                                          start_points, goals, spheres, radii, blocking=mask)
+        keep = np.ones(m, dtype=bool)
+        if blocking:
+            keep = crosses_segment(centers[:, :1], cfg.radius, start_points, goals)[:, 0]
+        parts.append(tuple(a[keep] for a in (start_points, start_q, goals, residual, centers, active)))
+        have += int(keep.sum())
+        if have == n:
+            break
+    else:
+        raise ObstaclePlacementError(f"could not draw {n} trials whose first obstacle crosses the start-goal "
+                                     f"segment in {BLOCKING_ROUNDS} rounds (found {have}); lower "
+                                     "obstacles.radius or obstacles.clearance, or protocol.blocking_trials")
+    joined = [np.concatenate(column) for column in zip(*parts)]
+    return Trials(*joined[:4], seed, joined[4], joined[5], cfg)
+
+
+def _solve_starts(robot: Robot, region: Region, n: int, rng: np.random.Generator, turned_starts: bool
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``n`` start points and goals uniform in ``region``, the IK start configurations, their
+    residuals and their link-sphere centres (see :func:`make_trials`)."""
     start_points = region.sample(rng, n)
     goals = region.sample(rng, n)
     start_q = np.empty((n, robot.num_joints))
@@ -230,13 +284,7 @@ def make_trials(
             spheres[a:b] = world.read().link_spheres
         finally:
             world.close()
-    if obstacles is None:
-        return Trials(start_points, start_q, goals, residual, seed)
-    cfg = obstacles.model_copy(update={"count_max": obstacle_count, "count_min": obstacle_count})
-    radii = np.array([s.radius for s in robot.link_spheres])
-    centers, active = place_obstacles(rng, cfg, placement or region, np.full(n, obstacle_count), start_points, goals,
-                                      spheres, radii)
-    return Trials(start_points, start_q, goals, residual, seed, centers, active, cfg)
+    return start_points, start_q, goals, residual, spheres
 
 
 def _run_batch(task: tuple) -> dict[str, np.ndarray]:
@@ -481,8 +529,10 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
 
 def table2_row(frame: pd.DataFrame) -> dict[str, float]:
     """The Table II figures of one controller's obstacle trials: collision-free fraction, force
-    ratio mean ± std over contact events, final error and success@1cm."""
+    ratio mean ± std over contact events, final error and success@1cm, over all trials and over
+    the collision-free ones ('free': the precision of the trials that avoided every obstacle)."""
     events = frame.attrs.get("contact_events", pd.DataFrame(columns=["force_ratio"]))
+    clear = frame[~frame["collided"].astype(bool)]
     ratio = events["force_ratio"].dropna()
     n = len(frame)
     free = int((~frame["collided"]).sum())
@@ -499,6 +549,8 @@ def table2_row(frame: pd.DataFrame) -> dict[str, float]:
         "avg_error_cm": float(frame["final_error_cm"].mean()),
         "median_error_cm": float(frame["final_error_cm"].median()),
         "success_at_1cm": float(frame["success"].mean()),
+        "avg_error_free_cm": float(clear["final_error_cm"].mean()) if len(clear) else float("nan"),
+        "success_at_1cm_free": float(clear["success"].mean()) if len(clear) else float("nan"),
         "settled_fraction": float(frame["settled"].mean()),
     }
 

@@ -451,19 +451,30 @@ class Run:
         )
 
     def _table2(self) -> list[dict]:
-        """Table II for this run's policy beside the committed reference rows' controllers, on the
-        suite's obstacle trials: ``table2.csv``/``.md`` and per-trial CSVs under ``eval/``."""
+        """Table II for this run's policy beside the committed rows' controllers (a committed
+        obstacle-aware policy as ``<row>_committed``), on the suite's obstacle trials and its
+        blocking trials (``protocol.blocking_trials``): ``table2.csv``/``.md`` and per-trial CSVs
+        under ``eval/``."""
+        from dataclasses import replace
+
         from bench.tables import TABLE2, Entry, table2_rows, write_table2
 
         protocol = self.suite.protocol
         own = Entry("policy_obstacles", str((self.out / "suite.yaml").resolve()), "policy",
                     str((self.out / "policy.pt").resolve()))
-        entries = [own, *(e for e in TABLE2 if e.controller != own.controller and
-                          (e.policy_file is None or Path(e.policy_file).exists()))]
-        self.echo(f"Table II: {', '.join(e.controller for e in entries)} on {protocol.obstacle_trials} trials for each "
-                  f"of {list(protocol.obstacle_counts)} obstacles…")
+
+        def committed(entry: Entry) -> bool:
+            policy = entry.policy_file
+            return policy is None or (Path(policy).exists()
+                                      and Path(policy).resolve() != Path(own.policy_file))
+
+        entries = [own, *(replace(e, controller=f"{e.controller}_committed") if e.controller == own.controller
+                          else e for e in TABLE2 if committed(e))]
+        blocking = f" and {protocol.blocking_trials} blocking trials" if protocol.blocking_trials else ""
+        self.echo(f"Table II: {', '.join(e.controller for e in entries)} on {protocol.obstacle_trials} trials"
+                  f"{blocking} for each of {list(protocol.obstacle_counts)} obstacles…")
         rows = table2_rows(self.suite, entries, protocol.obstacle_trials, protocol.obstacle_counts,
-                           self.out / "eval", echo=self.echo)
+                           self.out / "eval", echo=self.echo, blocking_n=protocol.blocking_trials)
         write_table2(rows, self.out)
         return rows
 

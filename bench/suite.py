@@ -154,6 +154,8 @@ class ProtocolConfig(_Frozen):
     obstacle_trials: int = Field(350, ge=0, le=MAX_TRIALS, description="Table II: trials per obstacle count "
                                                                        "(suites with obstacles)")
     obstacle_counts: tuple[Annotated[int, Field(ge=0, le=64)], ...] = Field((1, 2, 3), min_length=1)
+    blocking_trials: int = Field(0, ge=0, le=MAX_TRIALS, description="Table II: trials per obstacle count "
+                                 "whose first obstacle crosses the straight start-goal segment (0: none)")
     interface: InterfaceConfig | None = Field(None, description="robot interface of the trials (reference mode, "
                                                                 "filter, gains, noise, latency); default: ideal")
 

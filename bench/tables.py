@@ -285,11 +285,22 @@ def write_seed_table(stats: pd.DataFrame, stem: Path, figures: tuple[str, ...], 
 # --- Table II: obstacle avoidance ----------------------------------------------------------------
 
 TABLE2_SUITE = "suites/jaco_obstacles.yaml"
+# An obstacle-aware policy is run with the suite of its own run folder, which says which inputs it takes
+# (the committed results/policies/jaco_obstacles/ was trained with the paper's setting, now
+# suites/jaco_obstacles_paper.yaml). A row whose policy is not committed is skipped.
 TABLE2 = (
-    Entry("policy_obstacles", "suites/jaco_obstacles.yaml", "policy", "results/policies/jaco_obstacles/policy.pt"),
+    Entry("policy_obstacles", "results/policies/jaco_obstacles/suite.yaml", "policy",
+          "results/policies/jaco_obstacles/policy.pt"),
+    Entry("policy_obstacles_paper", "results/policies/jaco_obstacles_paper/suite.yaml", "policy",
+          "results/policies/jaco_obstacles_paper/policy.pt"),
     Entry("policy", "suites/jaco_reach.yaml", "policy", "results/policies/jaco_reach/policy.pt"),
     Entry("osc_a", "suites/jaco_reach.yaml", "osc_a"),
 )
+PLACEMENTS = ("random", "blocking")
+"""Table II trial sets: the paper's uniform obstacles (the main rows), and trials whose first
+obstacle crosses the straight start–goal segment (``protocol.blocking_trials`` per count)."""
+BLOCKING_SEED_OFFSET = 1000
+"""Blocking trials with k obstacles are seeded by the protocol's seed + k + this offset."""
 PAPER_TABLE2 = {
     1: {"collision_free": 0.954, "force_ratio_mean": 0.27, "force_ratio_std": 0.08},
     2: {"collision_free": 0.917, "force_ratio_mean": 0.41, "force_ratio_std": 0.14},
@@ -302,10 +313,26 @@ REGRESSION2_CONTROLLERS = ("policy_obstacles",)
 REGRESSION2_TOLERANCES = {"collision_free": 0.06, "force_ratio_mean": 0.15, "avg_error_cm": 0.3}
 
 
-def obstacle_trials(suite: Suite, count: int, n: int) -> Trials:
-    """The seeded Table II trials with ``count`` obstacles (seed: the protocol's seed + count)."""
-    return make_trials(get_robot(suite.robot), suite.regions[-1], n, suite.protocol.seed + count, suite.obstacles,
-                       count, suite.obstacle_region)
+def obstacle_trials(suite: Suite, count: int, n: int, blocking: bool = False) -> Trials:
+    """The seeded Table II trials with ``count`` obstacles, uniform (seed: the protocol's seed +
+    count) or, with ``blocking``, the first one across the straight start–goal segment (seed + count
+    + :data:`BLOCKING_SEED_OFFSET`; see :func:`bench.evaluate.make_trials`)."""
+    seed = suite.protocol.seed + count + (BLOCKING_SEED_OFFSET if blocking else 0)
+    return make_trials(get_robot(suite.robot), suite.regions[-1], n, seed, suite.obstacles, count,
+                       suite.obstacle_region, blocking=blocking)
+
+
+def table2_sets(counts: tuple[int, ...], n: int, blocking_n: int = 0) -> list[tuple[str, int, int]]:
+    """The Table II trial sets as (placement, obstacle count, trials): every count with ``n``
+    uniform trials, then, if ``blocking_n``, every count of at least one obstacle with that many
+    blocking trials."""
+    sets = [("random", count, n) for count in counts]
+    return sets + [("blocking", count, blocking_n) for count in counts if blocking_n and count >= 1]
+
+
+def table2_csv_stem(controller: str, count: int, placement: str) -> str:
+    """Per-trial CSV name of a Table II row (the random rows keep their names)."""
+    return f"table2-{controller}-{count}" + ("" if placement == "random" else f"-{placement}")
 
 
 def table2_rows(
@@ -315,12 +342,14 @@ def table2_rows(
     counts: tuple[int, ...],
     eval_dir: Path | None = None,
     echo=print,
+    blocking_n: int = 0,
 ) -> list[dict]:
-    """Evaluate every entry on the Table II trials of ``suite`` for each obstacle count; one row
-    per (controller, count). Per-trial and per-contact-event CSVs go to ``eval_dir``."""
+    """Evaluate every entry on the Table II trials of ``suite`` for each obstacle count (and, with
+    ``blocking_n``, on that many blocking trials per count); one row per (controller, count,
+    placement). Per-trial and per-contact-event CSVs go to ``eval_dir``."""
     rows = []
-    for count in counts:
-        trials = obstacle_trials(suite, count, n)
+    for placement, count, size in table2_sets(counts, n, blocking_n):
+        trials = obstacle_trials(suite, count, size, blocking=placement == "blocking")
         for entry in entries:
             entry_suite, text = load_suite(ROOT / entry.suite_file)
             policy = ROOT / entry.policy_file if entry.policy_file else None
@@ -330,54 +359,95 @@ def table2_rows(
             start = time.time()
             frame = run_trials(get_robot(entry_suite.robot), entry.kind, params, trials, suite.protocol,
                                entry_suite.env.dt)
-            row = {"controller": entry.controller, "obstacles": count, **table2_row(frame),
+            row = {"controller": entry.controller, "obstacles": count, "placement": placement,
+                   **table2_row(frame),
                    "eval_wall_time_s": round(time.time() - start, 1), "suite": entry.suite_file,
                    "suite_hash": suite_hash(text)}
             rows.append(row)
             if eval_dir is not None:
                 eval_dir.mkdir(parents=True, exist_ok=True)
-                write_csv(frame, eval_dir / f"table2-{entry.controller}-{count}.csv")
-                contacts = eval_dir / f"table2-{entry.controller}-{count}-contacts.csv"
-                write_csv(frame.attrs["contact_events"], contacts)
-            echo(f"{entry.controller}, {count} obstacle(s): collision-free {row['collision_free']:.1%}, force ratio "
-                 f"{_fmt(row['force_ratio_mean'], '.2f')} ± {_fmt(row['force_ratio_std'], '.2f')}, average error "
+                stem = table2_csv_stem(entry.controller, count, placement)
+                write_csv(frame, eval_dir / f"{stem}.csv")
+                write_csv(frame.attrs["contact_events"], eval_dir / f"{stem}-contacts.csv")
+            where = "" if placement == "random" else f" ({placement})"
+            ratio = f"{_fmt(row['force_ratio_mean'], '.2f')} ± {_fmt(row['force_ratio_std'], '.2f')}"
+            echo(f"{entry.controller}, {count} obstacle(s){where}: collision-free "
+                 f"{row['collision_free']:.1%}, force ratio {ratio}, average error "
                  f"{row['avg_error_cm']:.2f} cm, success@1cm {row['success_at_1cm']:.1%} "
                  f"({row['eval_wall_time_s']:.0f} s for {row['trials']} trials)")
     return rows
 
 
 def write_table2(rows: list[dict], out: Path) -> pd.DataFrame:
-    """table2.csv (one row per controller and obstacle count) and table2.md, the paper's figures beside ours."""
+    """table2.csv (one row per controller, obstacle count and placement) and table2.md: the
+    paper's random placement as the main table with the paper's figures beside ours, then the
+    blocking trials (no paper figures: the paper has none)."""
     commit = git_commit(ROOT)[:12]
-    records = [{**row, **{f"paper_{k}": v for k, v in PAPER_TABLE2.get(row["obstacles"], {}).items()},
-                "git_commit": commit} for row in rows]
+    records = []
+    for row in rows:
+        row = {"placement": "random", **row}
+        paper = PAPER_TABLE2.get(row["obstacles"], {}) if row["placement"] == "random" else {}
+        records.append({**row, **{f"paper_{k}": v for k, v in paper.items()}, "git_commit": commit})
     frame = pd.DataFrame(records)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(frame, out / "table2.csv")
+    main = [r for r in records if r["placement"] == "random"]
+    blocking = [r for r in records if r["placement"] == "blocking"]
+    first = (main or blocking)[0]
     lines = [
         "# Table II: Jaco obstacle avoidance in simulation, region R4 (ours beside the paper's)",
         "",
-        f"Trials: {rows[0]['trials']} per obstacle count, shared by the controllers (seed of `{TABLE2_SUITE}` "
+        f"Trials: {first['trials']} per obstacle count, shared by the controllers (seed of `{TABLE2_SUITE}` "
         f"protocol + count); obstacles are static spheres of 8 cm; git commit {commit}. Force ratio: F_n / F_t "
-        "per contact event (see the README); with friction μ = 1 a sliding contact gives exactly 1.",
+        "per contact event (see the README); with friction μ = 1 a sliding contact gives exactly 1. "
+        "Error columns over the collision-free trials are marked 'free'.",
         "",
-        "| controller | obstacles | collision-free (95 % CI) | paper | force ratio | paper | contact events "
-        "| avg error (cm) | success@1cm |",
-        "|---|---|---|---|---|---|---|---|---|",
+        *_table2_lines(main, paper=True),
+        "",
+        "The paper reports only the obstacle-aware policy's rows; its average error stayed below 1 cm.",
+        "",
     ]
-    for r in records:
-        # The paper's figures belong to its obstacle-aware policy; the reference rows have none.
-        paper = PAPER_TABLE2.get(r["obstacles"], {}) if r["controller"] == "policy_obstacles" else {}
-        lines.append(
-            f"| {r['controller']} | {r['obstacles']} | {r['collision_free']:.1%} ({r['collision_free_ci95_low']:.1%}–"
-            f"{r['collision_free_ci95_high']:.1%}) | {_fmt(paper.get('collision_free', NAN), '.1%')} "
-            f"| {_fmt(r['force_ratio_mean'], '.2f')} ± {_fmt(r['force_ratio_std'], '.2f')} "
-            f"| {_fmt(paper.get('force_ratio_mean', NAN), '.2f')} ± {_fmt(paper.get('force_ratio_std', NAN), '.2f')} "
-            f"| {r['contact_events']} | {r['avg_error_cm']:.2f} | {r['success_at_1cm']:.1%} |"
-        )
-    lines += ["", "The paper reports only the obstacle-aware policy's rows; its average error stayed below 1 cm.", ""]
+    if blocking:
+        lines += [
+            "## Blocking trials: the first obstacle crosses the straight start–goal segment",
+            "",
+            f"Trials: {blocking[0]['trials']} per obstacle count (seed of the protocol + count + "
+            f"{BLOCKING_SEED_OFFSET}); the other obstacles are placed as in the main rows. The paper has no "
+            "such trials.",
+            "",
+            *_table2_lines(blocking, paper=False),
+            "",
+        ]
     atomic_write_text(out / "table2.md", "\n".join(lines))
     return frame
+
+
+def _table2_lines(records: list[dict], paper: bool) -> list[str]:
+    """The Markdown rows of Table II records, with the paper's columns if ``paper``."""
+    cells = ["controller", "obstacles", "collision-free (95 % CI)", "paper", "force ratio", "paper",
+             "contact events", "avg error (cm)", "success@1cm", "avg error free (cm)", "success@1cm free"]
+    if not paper:
+        cells = [c for c in cells if c != "paper"]
+    lines = ["| " + " | ".join(cells) + " |", "|" + "---|" * len(cells)]
+    for r in records:
+        # The paper's figures belong to its obstacle-aware policy; the reference rows have none.
+        aware = r["controller"].startswith("policy_obstacles")
+        theirs = PAPER_TABLE2.get(r["obstacles"], {}) if aware else {}
+        free = (f"{_fmt(r.get('avg_error_free_cm', NAN), '.2f')} | "
+                f"{_fmt(r.get('success_at_1cm_free', NAN), '.1%')}")
+        collision_free = (f"{r['collision_free']:.1%} ({r['collision_free_ci95_low']:.1%}–"
+                          f"{r['collision_free_ci95_high']:.1%})")
+        ratio = f"{_fmt(r['force_ratio_mean'], '.2f')} ± {_fmt(r['force_ratio_std'], '.2f')}"
+        row = [r["controller"], str(r["obstacles"]), collision_free]
+        if paper:
+            row.append(_fmt(theirs.get("collision_free", NAN), ".1%"))
+        row.append(ratio)
+        if paper:
+            row.append(f"{_fmt(theirs.get('force_ratio_mean', NAN), '.2f')} ± "
+                       f"{_fmt(theirs.get('force_ratio_std', NAN), '.2f')}")
+        row += [str(r["contact_events"]), f"{r['avg_error_cm']:.2f}", f"{r['success_at_1cm']:.1%}", free]
+        lines.append("| " + " | ".join(row) + " |")
+    return lines
 
 
 def regression2_figures(trials: int = REGRESSION2_TRIALS) -> dict:

@@ -507,3 +507,56 @@ def test_widened_network_with_centre_inputs_starts_as_the_reaching_policy(tmp_pa
 def _critic(obs_dim: int) -> LayerwiseMLPModel:
     obs = TensorDict({"policy": torch.zeros(1, obs_dim)}, batch_size=[1])
     return LayerwiseMLPModel(obs, {"critic": ["policy"]}, "critic", 1, obs_normalization=True)
+
+
+def test_blocking_trials_cross_the_segment_and_keep_the_clearance(jaco):
+    """Table II's blocking trials: every trial's first obstacle crosses the straight start–goal
+    segment, every obstacle keeps the clearance from start, goal and the start configuration's link
+    spheres."""
+    from bench.suite import load_suite
+    from bench.tables import obstacle_trials
+
+    suite, _ = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
+    cfg = suite.obstacles
+    trials = obstacle_trials(suite, 2, 24, blocking=True)
+    assert len(trials) == 24 and trials.obstacle_active.all()
+    assert crosses_segment(trials.obstacles[:, :1], cfg.radius, trials.start_points, trials.goals).all()
+    world = BulletWorld(jaco, len(trials), spacing=0.0, link_spheres=True)
+    try:
+        spheres = world.reset(np.arange(len(trials)), trials.start_q).link_spheres
+    finally:
+        world.close()
+    reach = cfg.radius + cfg.clearance
+    c = trials.obstacles
+    assert (np.linalg.norm(c - trials.start_points[:, None], axis=-1) >= reach).all()
+    assert (np.linalg.norm(c - trials.goals[:, None], axis=-1) >= reach).all()
+    radii = np.array([s.radius for s in jaco.link_spheres])
+    gaps = np.linalg.norm(c[:, :, None] - spheres[:, None], axis=-1) - radii
+    assert (gaps >= reach - 1e-6).all()
+    uniform = obstacle_trials(suite, 2, 8)
+    assert not crosses_segment(uniform.obstacles, cfg.radius, uniform.start_points, uniform.goals).all()
+
+
+def test_table2_has_blocking_rows_beside_the_main_rows(tmp_path):
+    """With blocking trials, Table II gets a row per controller and count on them, marked by the
+    placement column, with their own per-trial CSVs and a section of their own in table2.md."""
+    import pandas as pd
+
+    from bench.suite import load_suite
+    from bench.tables import Entry, table2_rows, write_table2
+
+    suite, _ = load_suite(ROOT / "suites" / "smoke_obstacles.yaml")
+    suite = suite.model_copy(update={"protocol": suite.protocol.model_copy(update={"max_time_s": 0.5})})
+    entries = [Entry("osc_a", "suites/jaco_reach.yaml", "osc_a")]
+    rows = table2_rows(suite, entries, 2, (1, 3), tmp_path / "eval", echo=lambda _: None, blocking_n=2)
+    assert [(r["placement"], r["obstacles"]) for r in rows] == [("random", 1), ("random", 3), ("blocking", 1),
+                                                                 ("blocking", 3)]
+    write_table2(rows, tmp_path)
+    table = pd.read_csv(tmp_path / "table2.csv")
+    assert table["placement"].tolist() == ["random", "random", "blocking", "blocking"]
+    assert table["paper_collision_free"].notna().tolist() == [True, True, False, False]
+    assert {"avg_error_free_cm", "success_at_1cm_free"} <= set(table.columns)
+    assert (tmp_path / "eval" / "table2-osc_a-3-blocking.csv").exists()
+    assert (tmp_path / "eval" / "table2-osc_a-3.csv").exists()
+    text = (tmp_path / "table2.md").read_text()
+    assert text.index("| osc_a | 3 |") < text.index("## Blocking trials") < text.rindex("| osc_a | 3 |")

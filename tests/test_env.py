@@ -201,7 +201,7 @@ def test_every_shipped_suite_steps(path):
         assert suite.regions[0].contains(env.goal).all()
         for _ in range(10):
             obs, reward, _, _ = env.step(torch.zeros(2, robot.num_joints))
-        assert obs["policy"].shape == (2, observation_size(robot, suite.obstacles is not None))
+        assert obs["policy"].shape == (2, observation_size(robot, suite.obstacles))
         assert torch.isfinite(obs["policy"]).all() and torch.isfinite(reward).all()
     finally:
         env.close()

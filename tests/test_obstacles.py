@@ -512,11 +512,12 @@ def _critic(obs_dim: int) -> LayerwiseMLPModel:
 def test_blocking_trials_cross_the_segment_and_keep_the_clearance(jaco):
     """Table II's blocking trials: every trial's first obstacle crosses the straight start–goal
     segment, every obstacle keeps the clearance from start, goal and the start configuration's link
-    spheres."""
+    spheres; the uniform trials (the main rows) are the same for our suite and the paper's."""
     from bench.suite import load_suite
     from bench.tables import obstacle_trials
 
     suite, _ = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
+    paper, _ = load_suite(ROOT / "suites" / "jaco_obstacles_paper.yaml")
     cfg = suite.obstacles
     trials = obstacle_trials(suite, 2, 24, blocking=True)
     assert len(trials) == 24 and trials.obstacle_active.all()
@@ -533,7 +534,9 @@ def test_blocking_trials_cross_the_segment_and_keep_the_clearance(jaco):
     radii = np.array([s.radius for s in jaco.link_spheres])
     gaps = np.linalg.norm(c[:, :, None] - spheres[:, None], axis=-1) - radii
     assert (gaps >= reach - 1e-6).all()
-    uniform = obstacle_trials(suite, 2, 8)
+    uniform, theirs = obstacle_trials(suite, 2, 8), obstacle_trials(paper, 2, 8)
+    np.testing.assert_array_equal(uniform.obstacles, theirs.obstacles)
+    np.testing.assert_array_equal(uniform.start_q, theirs.start_q)
     assert not crosses_segment(uniform.obstacles, cfg.radius, uniform.start_points, uniform.goals).all()
 
 

@@ -208,10 +208,12 @@ def test_counts_below_their_minimum_are_one_line_usage_errors(argv, capsys, tmp_
      "the policy takes 17 inputs, but suite 'jaco_reach' (jaco"),
     ("jaco_reach", "results/policies/jaco_obstacles/policy.pt",
      "takes 36 inputs, but suite 'jaco_reach' (jaco, 6 joints, without obstacle inputs) gives 18"),
-    ("jaco_obstacles", "results/policies/jaco_reach/policy.pt",
-     "takes 18 inputs, but suite 'jaco_obstacles' (jaco, 6 joints, with obstacle inputs) gives 36"),
+    ("jaco_obstacles_paper", "results/policies/jaco_reach/policy.pt",
+     "takes 18 inputs, but suite 'jaco_obstacles_paper' (jaco, 6 joints, with obstacle inputs) gives 36"),
+    ("jaco_obstacles", "results/policies/jaco_obstacles/policy.pt",
+     "takes 36 inputs, but suite 'jaco_obstacles' (jaco, 6 joints, with obstacle inputs) gives 60"),
 ], ids=["random-bytes", "checkpoint-not-export", "baxter-on-jaco", "obstacle-policy-on-reaching",
-        "reaching-policy-on-obstacles"])
+        "reaching-policy-on-obstacles", "paper-obstacle-policy-on-centre-inputs"])
 def test_eval_checks_the_policy_before_any_trial(suite, policy, expected, tmp_path, capsys):
     if policy == "random bytes":
         (tmp_path / "random.pt").write_bytes(os.urandom(4096))
@@ -219,7 +221,7 @@ def test_eval_checks_the_policy_before_any_trial(suite, policy, expected, tmp_pa
     out = tmp_path / "out"
     argv = ["eval", str(ROOT / "suites" / f"{suite}.yaml"), "--controller", "policy", "--policy",
             str(ROOT / policy), "--trials", "1000", "--out", str(out), "--log", str(tmp_path / "logs")]
-    if suite == "jaco_obstacles":
+    if suite.startswith("jaco_obstacles"):
         argv += ["--obstacles", "1"]
     assert main(argv) == 2
     err = _one_line_error(capsys.readouterr().err)

@@ -189,6 +189,36 @@ def test_obstacle_run_writes_table2(obstacle_run):
     assert (obstacle_run / "table2.md").read_text().startswith("# Table II")
 
 
+@pytest.mark.slow
+def test_our_obstacle_options_train_overlapped_and_fill_table2(tmp_path):
+    """suites/jaco_obstacles.yaml's options on the smoke scale, collection overlapped with the update:
+    the run starts from the reaching policy with 60 inputs, logs the penetration term and the rollouts
+    it ended, and its Table II has blocking rows for every controller."""
+    import yaml
+
+    ours = yaml.safe_load((ROOT / "suites" / "jaco_obstacles.yaml").read_text())
+    text = SMOKE_OBSTACLES.read_text().replace("workers: 0, dt", "workers: 2, dt")
+    text = text.replace("num_learning_epochs: 2}", "num_learning_epochs: 2, overlap: true}")
+    text = text.replace("obstacle_trials: 4, obstacle_counts: [1, 3]}",
+                        "obstacle_trials: 2, obstacle_counts: [1], blocking_trials: 2}")
+    names = ("blocking_share", "penetration_penalty", "end_rollout_on_penetration", "observe_centers")
+    options = {k: ours["obstacles"][k] for k in names}
+    section = {"count_min": 1, "count_max": 3, "radius": 0.08, "clearance": 0.05, **options}
+    text = text.replace("obstacles: {count_min: 1, count_max: 3, radius: 0.08, clearance: 0.05}",
+                        "obstacles: " + yaml.safe_dump(section, default_flow_style=True))
+    suite_file = tmp_path / "ours.yaml"
+    suite_file.write_text(text)
+    out = tmp_path / "run"
+    assert main(["run", str(suite_file), "--out", str(out)]) == 0
+    first = torch.load(out / "checkpoints" / "model_5.pt", weights_only=False)["actor_state_dict"]
+    assert first["mlp.0.weight"].shape == (128, 60)
+    log = pd.read_csv(out / "train_log.csv")
+    assert {"reward_penetration", "rollouts_penetrated", "reward_obstacle"} <= set(log.columns)
+    table = pd.read_csv(out / "table2.csv")
+    assert sorted(set(zip(table["placement"], table["obstacles"]))) == [("blocking", 1), ("random", 1)]
+    assert set(table[table["placement"] == "blocking"]["controller"]) == set(table["controller"])
+
+
 def test_finetune_continues_from_a_checkpoint_in_the_deployment_setting(tmp_path):
     text = SMOKE.read_text().replace(
         "env: {num_robots: 8, workers: 0, dt: 0.01, substeps: 1, rollout_s: 0.5, reset_distance: 0.8}",

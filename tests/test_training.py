@@ -189,6 +189,22 @@ def test_obstacle_run_writes_table2(obstacle_run):
     assert (obstacle_run / "table2.md").read_text().startswith("# Table II")
 
 
+def test_obstacle_suite_of_main_gives_the_same_numbers(obstacle_run):
+    """Every issue-14 option at its default: suites/smoke_obstacles.yaml trains and evaluates exactly as
+    with the code of main before those options (tests/data/smoke_obstacles_main: its training log
+    without wall times, its Fig. 3 evaluations and its Table II per-trial and per-event CSVs)."""
+    reference = ROOT / "tests" / "data" / "smoke_obstacles_main"
+    log = pd.read_csv(obstacle_run / "train_log.csv").drop(columns=["wall_time_s"])
+    pd.testing.assert_frame_equal(log, pd.read_csv(reference / "train_log.csv"), check_exact=True)
+    pd.testing.assert_frame_equal(pd.read_csv(obstacle_run / "curriculum_eval.csv"),
+                                  pd.read_csv(reference / "curriculum_eval.csv"), check_exact=True)
+    files = sorted(reference.glob("table2-*.csv"))
+    assert len(files) == 12
+    for path in files:
+        pd.testing.assert_frame_equal(pd.read_csv(obstacle_run / "eval" / path.name), pd.read_csv(path),
+                                      check_exact=True, obj=path.name)
+
+
 @pytest.mark.slow
 def test_our_obstacle_options_train_overlapped_and_fill_table2(tmp_path):
     """suites/jaco_obstacles.yaml's options on the smoke scale, collection overlapped with the update:

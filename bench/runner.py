@@ -311,7 +311,7 @@ class Run:
             st.iteration += 1
             outcome = self.trainer.collect()
             region_before = cur.region
-            reading = self.rule.observe(cur, outcome.errors)
+            reading = self.rule.observe(cur, outcome.curriculum_errors)
             event, mean_err = reading.event, reading.mean_error
             if event == "advance":
                 self.trainer.set_region(suite.regions[cur.region])
@@ -621,6 +621,9 @@ def finetune_suite(
 
     steps = updates * suite.env.num_robots * suite.ppo.num_steps_per_env
     tuned = suite.model_copy(update={
+        # The real robot cannot be put back at a start: fine-tuning chains sequential goals only.
+        "env": suite.env.model_copy(update={"start_home_share": 0.0, "start_random_share": 0.0,
+                                            "start_joint_share": 0.0}),
         "reward": suite.reward.model_copy(update={"lambda_eff": suite.reward.lambda_eff / 2}),
         "curriculum": suite.curriculum.model_copy(update={"regions": (suite.regions[-1],)}),
         "training": suite.training.model_copy(update={
@@ -631,6 +634,13 @@ def finetune_suite(
     })
     out.mkdir(parents=True, exist_ok=True)
     run = Run(tuned, suite_text, out, echo, tables=False)
+    # PPO continues where training left it: the optimiser's moments and the adaptive learning rate
+    # too (a fresh Adam at the suite's initial rate undid the policy within 25 updates).
+    saved = torch.load(checkpoint, weights_only=False, map_location="cpu")
+    run.learner.alg.load(saved, {"optimizer": True}, strict=True)
+    run.learner._multi_tensor_adam()
+    echo(f"fine-tuning from {checkpoint} (iteration {saved.get('iter')}), learning rate "
+         f"{run.learner.alg.learning_rate:.2e}")
     try:
         run.learner.export_jit(out / "policy_before.pt")
         summary = run.train()

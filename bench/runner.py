@@ -122,7 +122,7 @@ class Run:
         placement = suite.obstacle_region if suite.obstacles is not None else None
         spec = EnvSpec(self.robot, suite.env, suite.reward, suite.regions[0], suite.obstacles, placement, suite.pose)
         if suite.ppo.overlap:
-            size = observation_size(self.robot, suite.obstacles is not None, suite.pose is not None)
+            size = observation_size(self.robot, suite.obstacles, suite.pose is not None)
             n = suite.env.num_robots
             obs = TensorDict({"policy": torch.zeros(n, size)}, batch_size=[n])
             self.learner = Learner(obs, EnvShape(n, self.robot.num_joints), ppo_train_cfg(suite))
@@ -138,8 +138,13 @@ class Run:
         eval_cfg = suite.env.model_copy(
             update={"num_robots": ev.num_robots, "rollout_s": ev.rollout_s, "workers": min(suite.env.workers, ev.num_robots)}
         )
+        # Evaluation rollouts last their full length (a penetration ends none of them), so every
+        # evaluation scores the same goals; the entries are counted (sphere_collision_rate).
+        eval_obstacles = (None if suite.obstacles is None else
+                          suite.obstacles.model_copy(update={"end_rollout_on_penetration": False}))
         self.eval_env = ReachingEnv(self.robot, eval_cfg, suite.reward, suite.regions[-1], seed=ev.seed,
-                                    obstacles=suite.obstacles, obstacle_region=placement, pose=suite.pose)
+                                    obstacles=eval_obstacles, obstacle_region=placement, pose=suite.pose)
+        self._terminates = suite.obstacles is not None and suite.obstacles.end_rollout_on_penetration
         self.rule = CurriculumRule(len(suite.regions), suite.curriculum.threshold_cm / 100,
                                    suite.curriculum.window_rollouts)
         if suite.training.init_from is not None:
@@ -158,13 +163,15 @@ class Run:
     def _transfer(self, path: Path) -> None:
         """Start from a trained policy's actor and critic (not its optimiser or iteration). A
         reaching policy's first layer is widened (:func:`jailer.policy.widen_inputs`) for the d_i
-        inputs of an obstacle suite, or for the δp_k inputs of a pose suite; these start with the
-        normaliser spread of the clipped d_i (clip/3), or of the policy's own δx entries."""
+        inputs of an obstacle suite (and the nearest obstacles' centres and radii with
+        ``obstacles.observe_centers``), or for the δp_k inputs of a pose suite; these start with the
+        normaliser spread of the clipped d_i (clip/3), or of the policy's own δx entries. The new
+        weights are zero, so the widened network starts as the reaching policy."""
         if not path.is_file():
             raise SuiteError(f"training.init_from: no checkpoint at {path}")
         loaded = torch.load(path, weights_only=False, map_location="cpu")
         obstacles, pose = self.suite.obstacles is not None, self.suite.pose is not None
-        wanted = observation_size(self.robot, obstacles, pose)
+        wanted = observation_size(self.robot, self.suite.obstacles, pose)
         widened = False
         for key in ("actor_state_dict", "critic_state_dict"):
             state = loaded[key]
@@ -320,6 +327,7 @@ class Run:
                     "region": region_before + 1,
                     "rollouts_ended": len(outcome.errors),
                     "resets_to_home": outcome.resets,
+                    **({"rollouts_penetrated": outcome.penetrations} if self._terminates else {}),
                     "window_mean_error_cm": float("nan") if mean_err is None else 100 * mean_err,
                     "window_success_at_1cm": reading.success_at_1cm or 0.0,
                     "learning_rate": self.learner.alg.learning_rate,
@@ -443,19 +451,30 @@ class Run:
         )
 
     def _table2(self) -> list[dict]:
-        """Table II for this run's policy beside the committed reference rows' controllers, on the
-        suite's obstacle trials: ``table2.csv``/``.md`` and per-trial CSVs under ``eval/``."""
+        """Table II for this run's policy beside the committed rows' controllers (a committed
+        obstacle-aware policy as ``<row>_committed``), on the suite's obstacle trials and its
+        blocking trials (``protocol.blocking_trials``): ``table2.csv``/``.md`` and per-trial CSVs
+        under ``eval/``."""
+        from dataclasses import replace
+
         from bench.tables import TABLE2, Entry, table2_rows, write_table2
 
         protocol = self.suite.protocol
         own = Entry("policy_obstacles", str((self.out / "suite.yaml").resolve()), "policy",
                     str((self.out / "policy.pt").resolve()))
-        entries = [own, *(e for e in TABLE2 if e.controller != own.controller and
-                          (e.policy_file is None or Path(e.policy_file).exists()))]
-        self.echo(f"Table II: {', '.join(e.controller for e in entries)} on {protocol.obstacle_trials} trials for each "
-                  f"of {list(protocol.obstacle_counts)} obstacles…")
+
+        def committed(entry: Entry) -> bool:
+            policy = entry.policy_file
+            return policy is None or (Path(policy).exists()
+                                      and Path(policy).resolve() != Path(own.policy_file))
+
+        entries = [own, *(replace(e, controller=f"{e.controller}_committed") if e.controller == own.controller
+                          else e for e in TABLE2 if committed(e))]
+        blocking = f" and {protocol.blocking_trials} blocking trials" if protocol.blocking_trials else ""
+        self.echo(f"Table II: {', '.join(e.controller for e in entries)} on {protocol.obstacle_trials} trials"
+                  f"{blocking} for each of {list(protocol.obstacle_counts)} obstacles…")
         rows = table2_rows(self.suite, entries, protocol.obstacle_trials, protocol.obstacle_counts,
-                           self.out / "eval", echo=self.echo)
+                           self.out / "eval", echo=self.echo, blocking_n=protocol.blocking_trials)
         write_table2(rows, self.out)
         return rows
 

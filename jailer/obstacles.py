@@ -18,6 +18,16 @@ robot's obstacles, each link sees the one with the smallest gap.
 Clamping for the policy input: the network sees d_i with its length clamped to ``observe_clip``
 (direction kept), so an obstacle across the workspace does not dominate the input; a robot with no
 active obstacle at all sees every d_i as (0, 0, ``observe_clip``), the same as "far above".
+
+Options beyond the paper (issue 14; every default leaves the paper's setting as it was):
+
+* ``blocking_share``: that share of the obstacles is placed across the straight start–goal
+  segment (:func:`blocking_candidates`) instead of uniformly, still under the clearance rule; most
+  uniform obstacles never block the path from start to goal.
+* ``penetration_penalty`` and ``end_rollout_on_penetration``: what happens in training when a link
+  sphere enters an obstacle (see :class:`jailer.env.ReachingEnv`).
+* ``observe_centers``: each link also sees its nearest obstacle's centre relative to the link
+  sphere's centre and its radius (:func:`observed_centers`), as the RMP2 peer's policy does.
 """
 
 from __future__ import annotations
@@ -51,12 +61,38 @@ class ObstacleConfig(BaseModel):
     friction: float = Field(1.0, ge=0, description="lateral friction of the obstacle bodies in evaluation")
     max_attempts: int = Field(200, ge=1, le=100_000, description="placement rounds before giving up")
     placement: Region | None = Field(None, description="where obstacle centres are drawn; default: the workspace")
+    blocking_share: float = Field(0.0, ge=0, le=1, description="share of the obstacles placed across the "
+                                  "straight start-goal segment (0: the paper's uniform placement)")
+    blocking_t: tuple[float, float] = Field((0.25, 0.75), description="range of the fraction t of the "
+                                            "segment at which a blocking centre is drawn")
+    blocking_offset: float = Field(0.04, ge=0, description="m, largest distance of a blocking centre from "
+                                   "the segment; below radius, so the sphere crosses it")
+    blocking_tries: int = Field(8, ge=1, le=1000, description="blocking candidates per obstacle before it "
+                                "falls back to uniform placement")
+    penetration_penalty: float = Field(0.0, ge=0, description="one-off penalty on the step a link sphere "
+                                       "enters an obstacle (training)")
+    end_rollout_on_penetration: bool = Field(False, description="a link sphere entering an obstacle ends "
+                                             "the training rollout (a termination)")
+    observe_centers: bool = Field(False, description="the policy also sees, per link sphere, the nearest "
+                                  "obstacle's centre relative to it and its radius")
 
     @model_validator(mode="after")
     def _counts(self) -> "ObstacleConfig":
         if self.count_min > self.count_max:
             raise ValueError(f"count_min ({self.count_min}) must not exceed count_max ({self.count_max})")
+        low, high = self.blocking_t
+        if not 0.0 <= low <= high <= 1.0:
+            raise ValueError(f"blocking_t must be a range within [0, 1] (got {list(self.blocking_t)})")
+        if self.blocking_offset >= self.radius:
+            raise ValueError(f"blocking_offset ({self.blocking_offset:g} m) must be below radius "
+                             f"({self.radius:g} m), or a blocking sphere could miss the segment")
         return self
+
+    @property
+    def inputs_per_link(self) -> int:
+        """Policy inputs per link sphere: d_i (3), plus the nearest centre and radius (4) with
+        ``observe_centers``."""
+        return 3 + 4 * self.observe_centers
 
 
 def sample_counts(rng: np.random.Generator, cfg: ObstacleConfig, n: int) -> np.ndarray:
@@ -84,6 +120,41 @@ def clearance_ok(
     return ok
 
 
+def segment_distance(points: np.ndarray, starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """Distance of points (N, K, 3) from their robot's straight start–goal segment (N, 3); (N, K)."""
+    a, b = starts[:, None], goals[:, None]
+    ab = b - a
+    length2 = np.sum(ab * ab, axis=-1)
+    t = np.clip(np.sum((points - a) * ab, axis=-1) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    return np.linalg.norm(points - (a + t[..., None] * ab), axis=-1)
+
+
+def crosses_segment(centers: np.ndarray, radius: float, starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """Whether each sphere (N, K, 3) of ``radius`` meets its robot's start–goal segment; (N, K)."""
+    return segment_distance(centers, starts, goals) < radius
+
+
+def blocking_candidates(
+    rng: np.random.Generator, cfg: ObstacleConfig, starts: np.ndarray, goals: np.ndarray, slots: int
+) -> np.ndarray:
+    """``cfg.blocking_tries`` candidate centres (N, slots, tries, 3) across each start–goal segment:
+    the point at a fraction t of the segment, t uniform in ``cfg.blocking_t``, moved perpendicular to
+    the segment by a distance uniform over the disc of radius ``cfg.blocking_offset`` (< the obstacle
+    radius, so every candidate sphere crosses the segment). The draws do not depend on the geometry."""
+    n, tries = len(goals), cfg.blocking_tries
+    low, high = cfg.blocking_t
+    t = rng.uniform(low, high, size=(n, slots, tries))
+    direction = rng.normal(size=(n, slots, tries, 3))
+    distance = cfg.blocking_offset * np.sqrt(rng.random((n, slots, tries)))
+    axis = goals - starts
+    length = np.linalg.norm(axis, axis=-1, keepdims=True)
+    unit = (axis / np.where(length > 1e-12, length, 1.0))[:, None, None]
+    across = direction - np.sum(direction * unit, axis=-1, keepdims=True) * unit
+    norm = np.linalg.norm(across, axis=-1, keepdims=True)
+    across = np.where(norm > 1e-12, across / np.where(norm > 1e-12, norm, 1.0), 0.0)
+    return starts[:, None, None] + t[..., None] * axis[:, None, None] + distance[..., None] * across
+
+
 def place_obstacles(
     rng: np.random.Generator,
     cfg: ObstacleConfig,
@@ -93,9 +164,16 @@ def place_obstacles(
     goals: np.ndarray,
     start_spheres: np.ndarray | None = None,
     sphere_radii: np.ndarray | None = None,
+    blocking: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Obstacle centres (N, count_max, 3) uniform in ``region``, each slot resampled until it keeps
     the clearance (see :func:`clearance_ok`); returns the centres and the active mask (N, count_max).
+
+    Blocking slots (``blocking``, (N, count_max) bool; by default each active slot with probability
+    ``cfg.blocking_share``) take the first of their :func:`blocking_candidates` that keeps the
+    clearance, so they cross the straight start–goal segment; a slot none of whose candidates does
+    (a short segment, an arm lying along it) falls back to the uniform draw. The uniform draws come
+    first, so with no blocking slot the generator is used exactly as by the paper's placement.
 
     Inactive slots hold the centre of the region's first sample (they are never used). Raises
     :class:`ObstaclePlacementError` when some slot still fails after ``cfg.max_attempts`` rounds.
@@ -103,6 +181,17 @@ def place_obstacles(
     n, k = len(goals), cfg.count_max
     active = np.arange(k)[None, :] < np.asarray(counts)[:, None]
     centers = region.sample(rng, n * k).reshape(n, k, 3)
+    if blocking is None and cfg.blocking_share > 0:
+        blocking = rng.random((n, k)) < cfg.blocking_share
+    if blocking is not None and (blocking & active).any():
+        candidates = blocking_candidates(rng, cfg, start_points, goals, k)
+        tries = cfg.blocking_tries
+        flat = candidates.reshape(n, k * tries, 3)
+        ok = clearance_ok(flat, cfg.radius, cfg.clearance, start_points, goals, start_spheres,
+                          sphere_radii).reshape(n, k, tries)
+        placed = blocking & active & ok.any(axis=-1)
+        first = np.argmax(ok, axis=-1)
+        centers[placed] = np.take_along_axis(candidates, first[..., None, None], axis=2)[:, :, 0][placed]
     for _ in range(cfg.max_attempts):
         bad = active & ~clearance_ok(centers, cfg.radius, cfg.clearance, start_points, goals, start_spheres,
                                      sphere_radii)
@@ -125,9 +214,22 @@ def link_obstacle_vectors(
 ) -> tuple[np.ndarray, np.ndarray]:
     """d_i = p_i − l_i (eq. 3, sphere form) from each link sphere (N, L, 3) to the nearest active
     obstacle (N, K, 3); returns d (N, L, 3) and the signed gap (N, L), +inf without obstacles."""
+    d, gap, _ = nearest_obstacles(sphere_centers, sphere_radii, obstacle_centers, obstacle_radius, active)
+    return d, gap
+
+
+def nearest_obstacles(
+    sphere_centers: np.ndarray,
+    sphere_radii: np.ndarray,
+    obstacle_centers: np.ndarray,
+    obstacle_radius: float,
+    active: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`link_obstacle_vectors` and, per link sphere, the offset o − c (N, L, 3) from its
+    centre to the centre of the obstacle it sees (zero without obstacles)."""
     n, links = sphere_centers.shape[:2]
     if obstacle_centers.shape[1] == 0:
-        return np.zeros((n, links, 3)), np.full((n, links), np.inf)
+        return np.zeros((n, links, 3)), np.full((n, links), np.inf), np.zeros((n, links, 3))
     offset = obstacle_centers[:, None, :, :] - sphere_centers[:, :, None, :]
     distance = np.linalg.norm(offset, axis=-1)
     gap = distance - np.asarray(sphere_radii)[None, :, None] - obstacle_radius
@@ -140,7 +242,7 @@ def link_obstacle_vectors(
     safe = np.where(distance_min > 1e-9, distance_min, 1.0)
     direction = np.where((distance_min > 1e-9)[..., None], offset_min / safe[..., None], FAR_DIRECTION)
     d = np.where(np.isfinite(gap_min), gap_min, 0.0)[..., None] * direction
-    return d, gap_min
+    return d, gap_min, np.where(np.isfinite(gap_min)[..., None], offset_min, 0.0)
 
 
 def observed_vectors(d: np.ndarray, gap: np.ndarray, clip: float) -> np.ndarray:
@@ -150,6 +252,20 @@ def observed_vectors(d: np.ndarray, gap: np.ndarray, clip: float) -> np.ndarray:
     scale = np.where(length > clip, clip / np.maximum(length, 1e-12), 1.0)
     clamped = d * scale
     return np.where(np.isfinite(gap)[..., None], clamped, clip * FAR_DIRECTION)
+
+
+def observed_centers(
+    offset: np.ndarray, gap: np.ndarray, sphere_radii: np.ndarray, obstacle_radius: float, clip: float
+) -> np.ndarray:
+    """The policy's view of the nearest obstacle per link sphere (N, L, 4): the offset o − c from
+    the link sphere's centre to the obstacle's centre and the obstacle's radius. The offset is
+    clamped like d_i: to the length r_l + r_o + ``clip`` (direction kept), the distance at which d_i
+    reaches its own clamp; without an obstacle it is (0, 0, r_l + r_o + clip), "far above"."""
+    reach = np.asarray(sphere_radii, dtype=float)[None, :, None] + obstacle_radius + clip
+    length = np.linalg.norm(offset, axis=-1, keepdims=True)
+    clamped = offset * np.where(length > reach, reach / np.maximum(length, 1e-12), 1.0)
+    seen = np.where(np.isfinite(gap)[..., None], clamped, reach * FAR_DIRECTION)
+    return np.concatenate([seen, np.full(gap.shape + (1,), float(obstacle_radius))], axis=-1)
 
 
 def with_radii(centers: np.ndarray, radii: np.ndarray) -> np.ndarray:

@@ -14,10 +14,14 @@ from conftest import ROOT
 from jailer.obstacles import (
     ObstacleConfig,
     ObstaclePlacementError,
+    crosses_segment,
     link_obstacle_vectors,
+    nearest_obstacles,
     obstacle_penalty,
+    observed_centers,
     observed_vectors,
     place_obstacles,
+    segment_distance,
 )
 from jailer.policy import LayerwiseMLPModel, widen_inputs
 from jailer.sim import BulletWorld, ObstacleBodies
@@ -233,3 +237,329 @@ def test_an_obstacle_policy_runs_the_obstacle_free_protocol(tmp_path, capsys):
     result = eval_task(suite, str(run), str(tmp_path / "sweep" / "smoke_obstacles-s7.csv"), 2)
     assert result["table1"]["trials"] == 2
     assert [row["obstacles"] for row in result["table2"]] == [1, 3]
+
+
+# --- issue 14: blocking placement, penetration, nearest-obstacle inputs ---------------------------
+
+def test_blocking_placement_crosses_the_segment_and_keeps_the_clearance():
+    """Many seeded draws: every obstacle keeps the clearance from start, goal and arm; a blocking
+    obstacle lies within blocking_offset of the segment, at a fraction in blocking_t, so its sphere
+    crosses it; where every candidate keeps the clearance (segments of 0.52 m and more, no arm), every
+    blocking slot is one; and without a blocking slot the placement is the paper's, draw for draw."""
+    cfg = ObstacleConfig(blocking_share=1.0)
+    rng = np.random.default_rng(3)
+    n = 3000
+    starts, goals = R4.sample(rng, n), R4.sample(rng, n)
+    counts = rng.integers(1, 4, size=n)
+    reach = cfg.radius + cfg.clearance
+    centers, active = place_obstacles(np.random.default_rng(4), cfg, R4, counts, starts, goals)
+    c = centers[active]
+    owner = np.repeat(np.arange(n), counts)
+    assert (np.linalg.norm(c - starts[owner], axis=-1) >= reach).all()
+    assert (np.linalg.norm(c - goals[owner], axis=-1) >= reach).all()
+    long = np.linalg.norm(goals - starts, axis=-1) >= 2 * reach / (1 - 2 * cfg.blocking_t[0])
+    assert long.sum() > 1000
+    sel = active & long[:, None]
+    distance = segment_distance(centers, starts, goals)
+    assert (distance[sel] <= cfg.blocking_offset + 1e-12).all()
+    assert crosses_segment(centers, cfg.radius, starts, goals)[sel].all()
+    axis = goals - starts
+    t = np.sum((centers - starts[:, None]) * axis[:, None], axis=-1) / np.sum(axis * axis, axis=-1)[:, None]
+    assert (t[sel] >= cfg.blocking_t[0] - 1e-9).all() and (t[sel] <= cfg.blocking_t[1] + 1e-9).all()
+    # With the arm's link spheres some candidates fail the clearance; those slots fall back, but
+    # most long segments are still blocked and the clearance from every link sphere holds.
+    spheres = R4.sample(rng, n * 2).reshape(n, 2, 3)
+    radii = np.array([0.05, 0.04])
+    centers, active = place_obstacles(np.random.default_rng(5), cfg, R4, counts, starts, goals, spheres,
+                                      radii)
+    gaps = np.linalg.norm(centers[active][:, None] - spheres[owner], axis=-1) - radii
+    assert (gaps >= reach).all()
+    assert crosses_segment(centers, cfg.radius, starts, goals)[active & long[:, None]].mean() > 0.9
+    # Half the slots blocking: about half of the long segments' obstacles cross them.
+    half, _ = place_obstacles(np.random.default_rng(6), ObstacleConfig(blocking_share=0.5), R4, counts,
+                              starts, goals)
+    assert 0.45 < crosses_segment(half, cfg.radius, starts, goals)[active & long[:, None]].mean() < 0.65
+    # No blocking slot (share 0, or an explicit mask without one): the paper's placement exactly.
+    paper = place_obstacles(np.random.default_rng(7), ObstacleConfig(), R4, counts, starts, goals)
+    masked = place_obstacles(np.random.default_rng(7), cfg, R4, counts, starts, goals,
+                             blocking=np.zeros((n, 3), bool))
+    np.testing.assert_array_equal(paper[0], masked[0])
+
+
+def test_blocking_settings_are_checked():
+    with pytest.raises(ValueError, match="blocking_offset"):
+        ObstacleConfig(blocking_offset=0.08)
+    with pytest.raises(ValueError, match="blocking_t"):
+        ObstacleConfig(blocking_t=(0.8, 0.2))
+
+
+def test_nearest_obstacle_inputs_match_hand_geometry():
+    """Link sphere r = 5 cm at the origin, obstacles of 8 cm: the input is o − c, clamped to
+    r_l + r_o + clip = 0.43 m with its direction kept, then r_o; without an obstacle (0, 0, 0.43)."""
+    link = np.zeros((1, 1, 3))
+    radii = np.array([0.05])
+
+    def seen(centers, active=None):
+        centers = np.asarray(centers, float).reshape(1, -1, 3)
+        active = np.ones(centers.shape[:2], bool) if active is None else np.asarray(active).reshape(1, -1)
+        _, gap, offset = nearest_obstacles(link, radii, centers, 0.08, active)
+        return observed_centers(offset, gap, radii, 0.08, 0.3)[0, 0]
+
+    np.testing.assert_allclose(seen([(0.2, 0.0, 0.0)]), [0.2, 0.0, 0.0, 0.08], atol=1e-12)
+    np.testing.assert_allclose(seen([(0.0, 0.3, 0.4)]), [0.0, 0.3 * 0.86, 0.4 * 0.86, 0.08], atol=1e-12)
+    np.testing.assert_allclose(seen([(0.06, 0.0, 0.0)]), [0.06, 0.0, 0.0, 0.08], atol=1e-12)  # inside
+    np.testing.assert_allclose(seen([(0.5, 0, 0), (0, -0.2, 0)]), [0.0, -0.2, 0.0, 0.08], atol=1e-12)
+    np.testing.assert_allclose(seen([(0.5, 0, 0), (0, -0.2, 0)], [True, False]), [0.43, 0, 0, 0.08],
+                               atol=1e-12)
+    np.testing.assert_allclose(seen([(0.5, 0, 0)], [False]), [0.0, 0.0, 0.43, 0.08], atol=1e-12)
+
+
+def test_observation_with_centers_matches_a_sphere_placed_at_a_known_position(jaco):
+    """In the environment, an obstacle 20 cm above the hand's link sphere is what the hand sees:
+    d along +z of length 0.2 − r_hand − 0.08 and the centre input (0, 0, 0.2, 0.08)."""
+    from jailer.env import EnvConfig, ReachingEnv, RewardConfig, observation_size
+
+    cfg = ObstacleConfig(count_min=1, count_max=1, observe_centers=True)
+    env = ReachingEnv(jaco, EnvConfig(num_robots=2, workers=0, rollout_s=1.0), RewardConfig(), R4, seed=0,
+                      obstacles=cfg, obstacle_region=R4)
+    try:
+        links = len(jaco.link_spheres)
+        assert observation_size(jaco, cfg) == 18 + 7 * links == 60
+        hand = links - 1
+        r_hand = jaco.link_spheres[hand].radius
+        env.scene.centers[0, 0] = env.state.link_spheres[0, hand] + [0.0, 0.0, 0.2]
+        env.scene.update(env.state, env.sphere_radii)
+        obs = env.get_observations()["policy"].numpy()
+        assert obs.shape == (2, 60)
+        d = obs[0, 18:18 + 3 * links].reshape(links, 3)
+        centers = obs[0, 18 + 3 * links:].reshape(links, 4)
+        np.testing.assert_allclose(d[hand], [0.0, 0.0, 0.2 - r_hand - 0.08], atol=1e-6)
+        np.testing.assert_allclose(centers[hand], [0.0, 0.0, 0.2, 0.08], atol=1e-6)
+        # One obstacle: every link sees it, its offset clamped to r_l + 0.08 + 0.3 m.
+        offset = env.scene.centers[0, 0] - env.state.link_spheres[0]
+        reach = env.sphere_radii + 0.08 + 0.3
+        length = np.linalg.norm(offset, axis=-1)
+        assert (length > reach).any() and (length < reach).any()
+        expected = offset * np.minimum(1.0, reach / length)[:, None]
+        np.testing.assert_allclose(centers[:, :3], expected, atol=1e-6)
+        np.testing.assert_allclose(centers[:, 3], 0.08)
+    finally:
+        env.close()
+
+
+def _penetration_env(jaco, **options):
+    from jailer.env import EnvConfig, ReachingEnv, RewardConfig
+
+    cfg = ObstacleConfig(count_min=1, count_max=1, **options)
+    env = ReachingEnv(jaco, EnvConfig(num_robots=3, workers=0, rollout_s=1.0), RewardConfig(), R4, seed=1,
+                      obstacles=cfg, obstacle_region=R4)
+    return cfg, env
+
+
+def _put_obstacles(env, jaco, gaps):
+    """Obstacle of robot i beyond its hand's link sphere, away from the rest of the arm, at the given
+    gap (m) from the hand sphere; checks that the hand is the link nearest to it."""
+    hand = len(jaco.link_spheres) - 1
+    spheres = env.state.link_spheres
+    for i, gap in enumerate(gaps):
+        out = spheres[i, hand] - spheres[i, :hand].mean(axis=0)
+        out /= np.linalg.norm(out)
+        distance = jaco.link_spheres[hand].radius + env.scene.cfg.radius + gap
+        env.scene.centers[i, 0] = spheres[i, hand] + out * distance
+    env.scene.update(env.state, env.sphere_radii)
+    np.testing.assert_allclose(env.scene.gap.min(axis=-1), gaps, atol=1e-9)
+
+
+def test_penetration_ends_the_rollout_exactly_when_a_link_sphere_enters(jaco):
+    """Robot 0's hand sphere is 2 cm inside its obstacle, robot 1's 2 cm clear of it, robot 2's far:
+    only robot 0's rollout ends, as a termination (no time-out), with the one-off penalty; its new
+    obstacle keeps the clearance, so the next steps are free again. The cut-short rollout stays out
+    of the curriculum's errors."""
+    cfg, env = _penetration_env(jaco, penetration_penalty=2.0, end_rollout_on_penetration=True)
+    try:
+        _put_obstacles(env, jaco, [-0.02, 0.02, 0.5])
+        goal = env.goal.copy()
+        _, reward, done, extras = env.step(torch.zeros(3, 6))
+        assert done.tolist() == [1, 0, 0] and extras["time_outs"].tolist() == [0.0, 0.0, 0.0]
+        assert env.last_terms["penetration"].tolist() == [-2.0, 0.0, 0.0]
+        np.testing.assert_allclose(reward.numpy(), sum(env.last_terms.values()), rtol=1e-6)
+        assert env.rollout.tolist() == [1, 0, 0] and env.episode_length_buf.tolist() == [0, 1, 1]
+        assert not np.allclose(env.goal[0], goal[0]) and np.allclose(env.goal[1:], goal[1:])
+        assert (env.scene.gap[0] >= cfg.clearance - 1e-9).all()
+        # The cut-short rollout is counted, not put in the curriculum's window of end-of-rollout errors.
+        assert env.drain_penetrations() == 1 and env.drain_penetrations() == 0
+        assert len(env.drain_finished()[0]) == 0 and len(env.drain_touched()) == 0
+        for _ in range(5):
+            _, _, done, _ = env.step(torch.zeros(3, 6))
+            assert not done.any() and not env.last_terms["penetration"].any()
+    finally:
+        env.close()
+
+
+def test_the_overlapped_collection_counts_the_penetrations(jaco):
+    """A collection worker's block reports the rollouts a penetration ended (a termination)."""
+    from bench.training import _collect
+
+    _, env = _penetration_env(jaco, end_rollout_on_penetration=True)
+    try:
+        _put_obstacles(env, jaco, [-0.02, 0.5, 0.5])
+        block = _collect(env, _actor(36), 1)
+        assert block.penetrations == 1 and block.dones[0].tolist() == [True, False, False]
+        assert block.time_outs[0].tolist() == [0.0, 0.0, 0.0] and len(block.errors) == 0
+    finally:
+        env.close()
+
+
+def test_penetration_penalty_is_paid_once_per_entry(jaco):
+    """Without the termination the penalty is paid on the step of entry only; staying inside costs
+    only the obstacle term, and leaving and entering again pays it again."""
+    _, env = _penetration_env(jaco, penetration_penalty=1.0)
+    try:
+        _put_obstacles(env, jaco, [-0.02, 0.5, 0.5])
+        paid = []
+        for _ in range(3):
+            _, _, done, _ = env.step(torch.zeros(3, 6))
+            assert not done.any()
+            paid.append(env.last_terms["penetration"].tolist())
+        assert paid == [[-1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+        assert (env.last_terms["obstacle"][0] < -0.1).all()
+        _put_obstacles(env, jaco, [0.5, 0.5, 0.5])
+        env.step(torch.zeros(3, 6))
+        _put_obstacles(env, jaco, [-0.01, 0.5, 0.5])
+        env.step(torch.zeros(3, 6))
+        assert env.last_terms["penetration"].tolist() == [-1.0, 0.0, 0.0]
+    finally:
+        env.close()
+
+
+def test_default_obstacle_environment_is_unchanged():
+    """The paper's obstacle setting (every issue-14 option at its default) steps exactly as it did
+    before them: observations, rewards, dones, time-outs and obstacle draws of 60 steps against a
+    reference made with the code of main before issue 14 (tests/data/obstacle_env_reference.npz)."""
+    from jailer.env import EnvConfig, ReachingEnv, RewardConfig
+    from jailer.robots import get_robot
+
+    reference = np.load(ROOT / "tests" / "data" / "obstacle_env_reference.npz")
+    env = ReachingEnv(get_robot("jaco"), EnvConfig(num_robots=6, workers=0, rollout_s=0.25), RewardConfig(),
+                      R4, seed=3, obstacles=ObstacleConfig(), obstacle_region=R4)
+    gen = torch.Generator().manual_seed(5)
+    try:
+        observations = [env.get_observations()["policy"].numpy()]
+        rewards, dones, time_outs, centers = [], [], [], []
+        for _ in range(60):
+            obs, reward, done, extras = env.step(torch.randn(6, 6, generator=gen))
+            observations.append(obs["policy"].numpy())
+            rewards.append(reward.numpy())
+            dones.append(done.numpy())
+            time_outs.append(extras["time_outs"].numpy())
+            centers.append(env.scene.centers.copy())
+    finally:
+        env.close()
+    for name, values in (("observations", observations), ("rewards", rewards), ("dones", dones),
+                         ("time_outs", time_outs), ("centers", centers)):
+        np.testing.assert_array_equal(np.stack(values), reference[name], err_msg=name)
+
+
+def test_widened_network_with_centre_inputs_starts_as_the_reaching_policy(tmp_path):
+    """The transfer path of ``bench run`` (Run._transfer) for a suite with observe_centers: the
+    reaching policy's actor and critic get 42 new input columns (d_i and the centres and radii of
+    six links), all zero, so the widened networks compute what the reaching ones do whatever the
+    obstacle inputs; the export takes the suite's 60 inputs and runs the obstacle protocol."""
+    from bench.evaluate import check_policy_export, run_trials
+    from bench.runner import Run
+    from bench.suite import parse_suite
+    from bench.tables import controller_params, obstacle_trials
+    from jailer.robots import get_robot
+
+    text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text().replace(
+        "obstacles: {count_min: 1, count_max: 3, radius: 0.08, clearance: 0.05}",
+        "obstacles: {count_min: 1, count_max: 3, radius: 0.08, clearance: 0.05, observe_centers: true}")
+    suite = parse_suite(text)
+    assert suite.obstacles.observe_centers
+    run = Run(suite, text, tmp_path / "run", echo=lambda _: None)
+    try:
+        checkpoint = torch.load(ROOT / "results" / "policies" / "jaco_reach" / "best.pt", weights_only=False)
+        alg = run.learner.alg
+        alg.eval_mode()
+        obs = torch.randn(64, 60)
+        obs[:, 18:] *= 0.3
+        for key, widened in (("actor_state_dict", alg.actor), ("critic_state_dict", alg.critic)):
+            weight = widened.state_dict()["mlp.0.weight"]
+            assert weight.shape == (128, 60) and not weight[:, 18:].any()
+            original = _actor(18) if key == "actor_state_dict" else _critic(18)
+            original.load_state_dict(checkpoint[key])
+            original.eval()
+            with torch.no_grad():
+                a = original(TensorDict({"policy": obs[:, :18]}, batch_size=[64]))
+                b = widened(TensorDict({"policy": obs}, batch_size=[64]))
+            torch.testing.assert_close(a, b)
+        policy = tmp_path / "policy.pt"
+        run.learner.export_jit(policy)
+    finally:
+        run.close()
+    check_policy_export(policy, suite)
+    protocol = suite.protocol.model_copy(update={"max_time_s": 0.3})
+    frame = run_trials(get_robot("jaco"), "policy", controller_params(suite, "policy", policy),
+                       obstacle_trials(suite, 2, 2), protocol)
+    assert len(frame) == 2 and np.isfinite(frame["final_error_cm"]).all()
+
+
+def _critic(obs_dim: int) -> LayerwiseMLPModel:
+    obs = TensorDict({"policy": torch.zeros(1, obs_dim)}, batch_size=[1])
+    return LayerwiseMLPModel(obs, {"critic": ["policy"]}, "critic", 1, obs_normalization=True)
+
+
+def test_blocking_trials_cross_the_segment_and_keep_the_clearance(jaco):
+    """Table II's blocking trials: every trial's first obstacle crosses the straight start–goal
+    segment, every obstacle keeps the clearance from start, goal and the start configuration's link
+    spheres; the uniform trials (the main rows) are the same for our suite and the paper's."""
+    from bench.suite import load_suite
+    from bench.tables import obstacle_trials
+
+    suite, _ = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
+    paper, _ = load_suite(ROOT / "suites" / "jaco_obstacles_paper.yaml")
+    cfg = suite.obstacles
+    trials = obstacle_trials(suite, 2, 24, blocking=True)
+    assert len(trials) == 24 and trials.obstacle_active.all()
+    assert crosses_segment(trials.obstacles[:, :1], cfg.radius, trials.start_points, trials.goals).all()
+    world = BulletWorld(jaco, len(trials), spacing=0.0, link_spheres=True)
+    try:
+        spheres = world.reset(np.arange(len(trials)), trials.start_q).link_spheres
+    finally:
+        world.close()
+    reach = cfg.radius + cfg.clearance
+    c = trials.obstacles
+    assert (np.linalg.norm(c - trials.start_points[:, None], axis=-1) >= reach).all()
+    assert (np.linalg.norm(c - trials.goals[:, None], axis=-1) >= reach).all()
+    radii = np.array([s.radius for s in jaco.link_spheres])
+    gaps = np.linalg.norm(c[:, :, None] - spheres[:, None], axis=-1) - radii
+    assert (gaps >= reach - 1e-6).all()
+    uniform, theirs = obstacle_trials(suite, 2, 8), obstacle_trials(paper, 2, 8)
+    np.testing.assert_array_equal(uniform.obstacles, theirs.obstacles)
+    np.testing.assert_array_equal(uniform.start_q, theirs.start_q)
+    assert not crosses_segment(uniform.obstacles, cfg.radius, uniform.start_points, uniform.goals).all()
+
+
+def test_table2_has_blocking_rows_beside_the_main_rows(tmp_path):
+    """With blocking trials, Table II gets a row per controller and count on them, marked by the
+    placement column, with their own per-trial CSVs and a section of their own in table2.md."""
+    import pandas as pd
+
+    from bench.suite import load_suite
+    from bench.tables import Entry, table2_rows, write_table2
+
+    suite, _ = load_suite(ROOT / "suites" / "smoke_obstacles.yaml")
+    suite = suite.model_copy(update={"protocol": suite.protocol.model_copy(update={"max_time_s": 0.5})})
+    entries = [Entry("osc_a", "suites/jaco_reach.yaml", "osc_a")]
+    rows = table2_rows(suite, entries, 2, (1, 3), tmp_path / "eval", echo=lambda _: None, blocking_n=2)
+    assert [(r["placement"], r["obstacles"]) for r in rows] == [("random", 1), ("random", 3), ("blocking", 1),
+                                                                 ("blocking", 3)]
+    write_table2(rows, tmp_path)
+    table = pd.read_csv(tmp_path / "table2.csv")
+    assert table["placement"].tolist() == ["random", "random", "blocking", "blocking"]
+    assert table["paper_collision_free"].notna().tolist() == [True, True, False, False]
+    assert {"avg_error_free_cm", "success_at_1cm_free"} <= set(table.columns)
+    assert (tmp_path / "eval" / "table2-osc_a-3-blocking.csv").exists()
+    assert (tmp_path / "eval" / "table2-osc_a-3.csv").exists()
+    text = (tmp_path / "table2.md").read_text()
+    assert text.index("| osc_a | 3 |") < text.index("## Blocking trials") < text.rindex("| osc_a | 3 |")

@@ -177,7 +177,9 @@ def test_obstacle_run_writes_table2(obstacle_run):
                 "avg_error_cm", "success_at_1cm", "paper_collision_free", "paper_force_ratio_mean",
                 "paper_force_ratio_std"}
     assert required <= set(table.columns)
-    assert set(table["controller"]) == {"policy_obstacles", "policy", "osc_a"}
+    # This run's policy, the committed obstacle-aware one (renamed, it is another policy), the references.
+    assert set(table["controller"]) == {"policy_obstacles", "policy_obstacles_committed", "policy", "osc_a"}
+    assert set(table["placement"]) == {"random"}        # the smoke suite has no blocking trials
     assert sorted(set(table["obstacles"])) == [1, 3]
     assert (table["trials"] == 4).all() and table["collision_free"].between(0, 1).all()
     paper = table.set_index(["controller", "obstacles"]).loc[("policy_obstacles", 3)]
@@ -185,6 +187,52 @@ def test_obstacle_run_writes_table2(obstacle_run):
     trials = pd.read_csv(obstacle_run / "eval" / "table2-policy_obstacles-1.csv")
     assert {"collided", "contact_steps", "final_error_cm"} <= set(trials.columns) and len(trials) == 4
     assert (obstacle_run / "table2.md").read_text().startswith("# Table II")
+
+
+def test_obstacle_suite_of_main_gives_the_same_numbers(obstacle_run):
+    """Every issue-14 option at its default: suites/smoke_obstacles.yaml trains and evaluates exactly as
+    with the code of main before those options (tests/data/smoke_obstacles_main: its training log
+    without wall times, its Fig. 3 evaluations and its Table II per-trial and per-event CSVs)."""
+    reference = ROOT / "tests" / "data" / "smoke_obstacles_main"
+    log = pd.read_csv(obstacle_run / "train_log.csv").drop(columns=["wall_time_s"])
+    pd.testing.assert_frame_equal(log, pd.read_csv(reference / "train_log.csv"), check_exact=True)
+    pd.testing.assert_frame_equal(pd.read_csv(obstacle_run / "curriculum_eval.csv"),
+                                  pd.read_csv(reference / "curriculum_eval.csv"), check_exact=True)
+    files = sorted(reference.glob("table2-*.csv"))
+    assert len(files) == 12
+    for path in files:
+        pd.testing.assert_frame_equal(pd.read_csv(obstacle_run / "eval" / path.name), pd.read_csv(path),
+                                      check_exact=True, obj=path.name)
+
+
+@pytest.mark.slow
+def test_our_obstacle_options_train_overlapped_and_fill_table2(tmp_path):
+    """suites/jaco_obstacles.yaml's options on the smoke scale, collection overlapped with the update:
+    the run starts from the reaching policy with 60 inputs, logs the penetration term and the rollouts
+    it ended, and its Table II has blocking rows for every controller."""
+    import yaml
+
+    ours = yaml.safe_load((ROOT / "suites" / "jaco_obstacles.yaml").read_text())
+    text = SMOKE_OBSTACLES.read_text().replace("workers: 0, dt", "workers: 2, dt")
+    text = text.replace("num_learning_epochs: 2}", "num_learning_epochs: 2, overlap: true}")
+    text = text.replace("obstacle_trials: 4, obstacle_counts: [1, 3]}",
+                        "obstacle_trials: 2, obstacle_counts: [1], blocking_trials: 2}")
+    names = ("blocking_share", "penetration_penalty", "end_rollout_on_penetration", "observe_centers")
+    options = {k: ours["obstacles"][k] for k in names}
+    section = {"count_min": 1, "count_max": 3, "radius": 0.08, "clearance": 0.05, **options}
+    text = text.replace("obstacles: {count_min: 1, count_max: 3, radius: 0.08, clearance: 0.05}",
+                        "obstacles: " + yaml.safe_dump(section, default_flow_style=True))
+    suite_file = tmp_path / "ours.yaml"
+    suite_file.write_text(text)
+    out = tmp_path / "run"
+    assert main(["run", str(suite_file), "--out", str(out)]) == 0
+    first = torch.load(out / "checkpoints" / "model_5.pt", weights_only=False)["actor_state_dict"]
+    assert first["mlp.0.weight"].shape == (128, 60)
+    log = pd.read_csv(out / "train_log.csv")
+    assert {"reward_penetration", "rollouts_penetrated", "reward_obstacle"} <= set(log.columns)
+    table = pd.read_csv(out / "table2.csv")
+    assert sorted(set(zip(table["placement"], table["obstacles"]))) == [("blocking", 1), ("random", 1)]
+    assert set(table[table["placement"] == "blocking"]["controller"]) == set(table["controller"])
 
 
 def test_finetune_continues_from_a_checkpoint_in_the_deployment_setting(tmp_path):

@@ -229,6 +229,7 @@ class CollectedBlock:
     cpu_s: float = 0.0
     transitions: list[Transition] | None = None
     penetrations: int = 0
+    ended: np.ndarray | None = None
 
 
 COLLECTOR_NICE = 10
@@ -296,6 +297,7 @@ def _collect(env: ReachingEnv, actor: torch.nn.Module, steps: int) -> CollectedB
     log_prob = np.empty((steps, n), dtype=np.float32)
     rewards = np.empty((steps, n), dtype=np.float32)
     dones = np.empty((steps, n), dtype=bool)
+    ended = np.empty((steps, n), dtype=bool)
     time_outs = np.empty((steps, n), dtype=np.float32)
     actor.train()
     with torch.inference_mode():
@@ -307,6 +309,7 @@ def _collect(env: ReachingEnv, actor: torch.nn.Module, steps: int) -> CollectedB
             next_obs, reward, done, extras = env.step(action)
             check_nan(next_obs, reward, done)
             rewards[t], dones[t], time_outs[t] = reward.numpy(), done.numpy().astype(bool), extras["time_outs"].numpy()
+            ended[t] = env.last_ended
             obs = next_obs["policy"]
     observations[steps] = obs.numpy()
     errors, resets = env.drain_finished()
@@ -315,15 +318,16 @@ def _collect(env: ReachingEnv, actor: torch.nn.Module, steps: int) -> CollectedB
     return CollectedBlock(observations, actions, log_prob, rewards, dones, time_outs, errors, resets, touched,
                           {k: np.asarray(v).copy() for k, v in env.last_terms.items()}, env.drain_joint_starts(),
                           time.perf_counter() - start, time.process_time() - start_cpu,
-                          penetrations=env.drain_penetrations())
+                          penetrations=env.drain_penetrations(), ended=ended)
 
 
 def _in_step_order(blocks: list[tuple[int, CollectedBlock]], values: list[np.ndarray]) -> np.ndarray:
     """Per-rollout values of several blocks (each in its environment's order: by step, then arm)
-    in the order one environment of all the arms would give: by step, then arm."""
+    in the order one environment of all the arms would give: by step, then arm. Only rollouts
+    that ended with an error count (``ReachingEnv.last_ended``: not those a penetration cut)."""
     steps, arms = [], []
     for start, block in blocks:
-        t, r = np.nonzero(block.dones)
+        t, r = np.nonzero(block.ended)
         steps.append(t)
         arms.append(r + start)
     order = np.lexsort((np.concatenate(arms), np.concatenate(steps)))

@@ -381,6 +381,7 @@ def test_penetration_ends_the_rollout_exactly_when_a_link_sphere_enters(jaco):
         goal = env.goal.copy()
         _, reward, done, extras = env.step(torch.zeros(3, 6))
         assert done.tolist() == [1, 0, 0] and extras["time_outs"].tolist() == [0.0, 0.0, 0.0]
+        assert env.last_ended.tolist() == [False, False, False]
         assert env.last_terms["penetration"].tolist() == [-2.0, 0.0, 0.0]
         np.testing.assert_allclose(reward.numpy(), sum(env.last_terms.values()), rtol=1e-6)
         assert env.rollout.tolist() == [1, 0, 0] and env.episode_length_buf.tolist() == [0, 1, 1]
@@ -398,7 +399,7 @@ def test_penetration_ends_the_rollout_exactly_when_a_link_sphere_enters(jaco):
 
 def test_the_overlapped_collection_counts_the_penetrations(jaco):
     """A collection worker's block reports the rollouts a penetration ended (a termination)."""
-    from bench.training import _collect
+    from bench.training import _collect, _in_step_order
 
     _, env = _penetration_env(jaco, end_rollout_on_penetration=True)
     try:
@@ -406,6 +407,8 @@ def test_the_overlapped_collection_counts_the_penetrations(jaco):
         block = _collect(env, _actor(36), 1)
         assert block.penetrations == 1 and block.dones[0].tolist() == [True, False, False]
         assert block.time_outs[0].tolist() == [0.0, 0.0, 0.0] and len(block.errors) == 0
+        assert block.ended[0].tolist() == [False, False, False]
+        assert len(_in_step_order([(0, block)], [block.errors])) == 0
     finally:
         env.close()
 

@@ -159,13 +159,17 @@ def test_blocks_errors_come_in_the_order_one_environment_gives():
     """Rollouts that end in two blocks of arms are ordered by step, then by arm, over all arms."""
 
     class Block:
-        def __init__(self, dones):
-            self.dones = np.asarray(dones, dtype=bool)
+        def __init__(self, ended):
+            self.ended = np.asarray(ended, dtype=bool)
 
     first = Block([[1, 0], [0, 1]])     # arms 0, 1: arm 0 ends at step 0, arm 1 at step 1
     second = Block([[0, 1], [1, 0]])    # arms 2, 3: arm 3 ends at step 0, arm 2 at step 1
     values = [np.array([10.0, 11.0]), np.array([23.0, 22.0])]
     np.testing.assert_array_equal(_in_step_order([(0, first), (2, second)], values), [10.0, 23.0, 11.0, 22.0])
+    # A rollout a penetration cut short (done, but no error drained) takes no place in the order.
+    cut = Block([[0, 0], [1, 0]])       # arms 2, 3: arm 3 was cut at step 0, arm 2 ends at step 1
+    np.testing.assert_array_equal(_in_step_order([(0, first), (2, cut)], [values[0], np.array([22.0])]),
+                                  [10.0, 11.0, 22.0])
 
 
 def test_curriculum_rule_advances_on_a_full_window_below_the_threshold():

@@ -226,6 +226,7 @@ class ReachingEnv(VecEnv):
         self._finished_penetrations = 0
         self.touched = np.zeros(self.num_envs, dtype=bool)
         self.inside = np.zeros(self.num_envs, dtype=bool)
+        self.last_ended = np.zeros(self.num_envs, dtype=bool)
         self.step_count = 0
         self.rollout = np.zeros(self.num_envs, dtype=np.int64)
         self._listeners: list[Callable[[Transition], None]] = []
@@ -296,9 +297,10 @@ class ReachingEnv(VecEnv):
             for listener in self._listeners:
                 listener(transition)
         self.rollout += done
+        cut = penetrated & ~far
+        ended = done & ~cut
+        self.last_ended = ended
         if done.any():
-            cut = penetrated & ~far
-            ended = done & ~cut
             self._finished_errors.append(error[ended])
             self._finished_touched.append(self.touched[ended])
             self._finished_joint_start.append(self.joint_start[ended])

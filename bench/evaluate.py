@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import multiprocessing as mp
 import os
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -334,9 +335,12 @@ def _run_batch(task: tuple) -> dict[str, np.ndarray]:
                 link_spheres=None if scene is None else with_radii(state.link_spheres, world.sphere_radii),
                 contact_points=None if scene is None else world.contact.point,
             ))
+    started = time.perf_counter()
     try:
-        return _simulate(world, controller, start_q, goals, protocol, dt, record_every,
-                         on_step if logger is not None else None, interface)
+        result = _simulate(world, controller, start_q, goals, protocol, dt, record_every,
+                           on_step if logger is not None else None, interface)
+        result["worker_s"] = time.perf_counter() - started
+        return result
     finally:
         if logger is not None:
             logger.close()
@@ -454,6 +458,22 @@ def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: f
     }
 
 
+@dataclass(frozen=True)
+class TrialJob:
+    """One controller on one set of trials: the arguments of :func:`run_trials`."""
+
+    robot: Robot
+    kind: str
+    params: dict
+    trials: Trials
+    protocol: ProtocolConfig
+    dt: float = 0.01
+    record_every: int = 0
+    log_dir: Path | None = None
+    suite_text: str = ""
+    region: int = 0
+
+
 def run_trials(
     robot: Robot,
     kind: str,
@@ -470,28 +490,62 @@ def run_trials(
     run concurrently in ``protocol.workers`` processes (0: in this process). With ``log_dir`` every
     step of every trial goes to ``<log_dir>/<kind>-trials-<first>-<last>.mcap``, the trial index
     as the rollout number."""
+    job = TrialJob(robot, kind, params, trials, protocol, dt, record_every, log_dir, suite_text, region)
+    return run_jobs([job], protocol.workers)[0]
+
+
+def run_jobs(jobs: list[TrialJob], workers: int) -> list[pd.DataFrame]:
+    """The frames of :func:`run_trials` for several jobs (the rows of a table), their batches run
+    by one pool of ``workers`` processes (0 or 1: in this process). Starting the processes (each
+    imports torch, pybullet and the controllers: seconds, more on a busy machine) happens once for
+    the whole table instead of once per row, and no worker waits for a row's last batch while
+    batches of other rows are left. A batch's numbers do not depend on the process that runs it
+    (every batch builds a world of its own: a world restored to a snapshot and reused did not give
+    a new world's numbers once its arms had touched obstacles), so each
+    frame is the one :func:`run_trials` gives for its job alone. ``frame.attrs["worker_s"]``: the
+    seconds the job's batches took in their workers."""
+    tasks, owner = [], []
+    for j, job in enumerate(jobs):
+        for task in _batch_tasks(job):
+            tasks.append(task)
+            owner.append(j)
+    if workers <= 1 or len(tasks) <= 1:
+        parts = [_run_batch(task) for task in tasks]
+    else:
+        with mp.get_context("spawn").Pool(min(workers, len(tasks)), initializer=_own_process_group) as pool:
+            parts = pool.map(_run_batch, tasks, chunksize=1)
+    return [_trial_frame([p for p, o in zip(parts, owner) if o == j], job) for j, job in enumerate(jobs)]
+
+
+def _batch_tasks(job: TrialJob) -> list[tuple]:
+    """The :func:`_run_batch` tasks of a job: its trials in batches of ``protocol.batch``."""
+    trials, protocol = job.trials, job.protocol
     tasks = []
     for a in range(0, len(trials), protocol.batch):
         b = min(a + protocol.batch, len(trials))
-        log = None if log_dir is None else (Path(log_dir) / f"{kind}-trials-{a:04d}-{b - 1:04d}.mcap", suite_text, a, region)
+        log = None
+        if job.log_dir is not None:
+            log = (Path(job.log_dir) / f"{job.kind}-trials-{a:04d}-{b - 1:04d}.mcap", job.suite_text, a, job.region)
         scene = None
         if trials.obstacles is not None:
             scene = (trials.obstacles[a:b], trials.obstacle_active[a:b], trials.obstacle_cfg)
-        tasks.append((robot.name, kind, params, trials.start_q[a:b], trials.goals[a:b], scene, protocol, dt,
-                      record_every, log))
-    if protocol.workers <= 1:
-        parts = [_run_batch(task) for task in tasks]
-    else:
-        with mp.get_context("spawn").Pool(protocol.workers, initializer=_own_process_group) as pool:
-            parts = pool.map(_run_batch, tasks, chunksize=1)
-    columns = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k not in ("trajectory", "events")}
+        tasks.append((job.robot.name, job.kind, job.params, trials.start_q[a:b], trials.goals[a:b], scene, protocol,
+                      job.dt, job.record_every, log))
+    return tasks
+
+
+def _trial_frame(parts: list[dict], job: TrialJob) -> pd.DataFrame:
+    """One row per trial from a job's batch results, in trial order."""
+    columns = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]
+               if k not in ("trajectory", "events", "worker_s")}
     frame = pd.DataFrame(columns)
     frame.insert(0, "trial", np.arange(len(frame)))
     frame["final_error_cm"] = 100 * frame.pop("final_error_m")
     offsets = np.cumsum([0] + [len(p["final_error_m"]) for p in parts[:-1]])
     events = np.concatenate([p["events"] + [off, 0, 0, 0, 0] for p, off in zip(parts, offsets)])
-    frame.attrs["contact_events"] = contact_event_frame(events, dt)
-    if record_every:
+    frame.attrs["contact_events"] = contact_event_frame(events, job.dt)
+    frame.attrs["worker_s"] = float(sum(p["worker_s"] for p in parts))
+    if job.record_every:
         frame.attrs["trajectory"] = np.concatenate([p["trajectory"] for p in parts])
     return frame
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench.evaluate import Trials, make_trials, run_trials, table2_row, table_row
+from bench.evaluate import TrialJob, Trials, make_trials, run_jobs, run_trials, table2_row, table_row
 from bench.io import atomic_write_text, write_csv
 from bench.logging.writer import git_commit
 from bench.suite import Suite, SuiteError, load_suite, suite_hash
@@ -346,35 +346,49 @@ def table2_rows(
 ) -> list[dict]:
     """Evaluate every entry on the Table II trials of ``suite`` for each obstacle count (and, with
     ``blocking_n``, on that many blocking trials per count); one row per (controller, count,
-    placement). Per-trial and per-contact-event CSVs go to ``eval_dir``."""
+    placement). Per-trial and per-contact-event CSVs go to ``eval_dir``.
+
+    Every row's batches run in one pool of ``protocol.workers`` processes
+    (:func:`bench.evaluate.run_jobs`): the numbers are those of one :func:`run_trials` per row.
+    ``eval_wall_time_s`` is the wall time of the whole table, ``eval_worker_s`` the seconds the
+    row's batches took in the workers."""
+    sets = table2_sets(counts, n, blocking_n)
+    trial_sets = [obstacle_trials(suite, count, size, blocking=placement == "blocking")
+                  for placement, count, size in sets]
+    prepared = []
+    for entry in entries:
+        entry_suite, text = load_suite(ROOT / entry.suite_file)
+        policy = ROOT / entry.policy_file if entry.policy_file else None
+        if policy is not None and not policy.exists():
+            raise FileNotFoundError(f"{entry.controller}: no policy at {policy}")
+        prepared.append((entry, entry_suite, text, controller_params(entry_suite, entry.kind, policy)))
+    jobs, labels = [], []
+    for (placement, count, _), trials in zip(sets, trial_sets):
+        for entry, entry_suite, text, params in prepared:
+            jobs.append(TrialJob(get_robot(entry_suite.robot), entry.kind, params, trials, suite.protocol,
+                                 entry_suite.env.dt))
+            labels.append((placement, count, entry, text))
+    start = time.time()
+    frames = run_jobs(jobs, suite.protocol.workers)
+    wall = round(time.time() - start, 1)
     rows = []
-    for placement, count, size in table2_sets(counts, n, blocking_n):
-        trials = obstacle_trials(suite, count, size, blocking=placement == "blocking")
-        for entry in entries:
-            entry_suite, text = load_suite(ROOT / entry.suite_file)
-            policy = ROOT / entry.policy_file if entry.policy_file else None
-            if policy is not None and not policy.exists():
-                raise FileNotFoundError(f"{entry.controller}: no policy at {policy}")
-            params = controller_params(entry_suite, entry.kind, policy)
-            start = time.time()
-            frame = run_trials(get_robot(entry_suite.robot), entry.kind, params, trials, suite.protocol,
-                               entry_suite.env.dt)
-            row = {"controller": entry.controller, "obstacles": count, "placement": placement,
-                   **table2_row(frame),
-                   "eval_wall_time_s": round(time.time() - start, 1), "suite": entry.suite_file,
-                   "suite_hash": suite_hash(text)}
-            rows.append(row)
-            if eval_dir is not None:
-                eval_dir.mkdir(parents=True, exist_ok=True)
-                stem = table2_csv_stem(entry.controller, count, placement)
-                write_csv(frame, eval_dir / f"{stem}.csv")
-                write_csv(frame.attrs["contact_events"], eval_dir / f"{stem}-contacts.csv")
-            where = "" if placement == "random" else f" ({placement})"
-            ratio = f"{_fmt(row['force_ratio_mean'], '.2f')} ± {_fmt(row['force_ratio_std'], '.2f')}"
-            echo(f"{entry.controller}, {count} obstacle(s){where}: collision-free "
-                 f"{row['collision_free']:.1%}, force ratio {ratio}, average error "
-                 f"{row['avg_error_cm']:.2f} cm, success@1cm {row['success_at_1cm']:.1%} "
-                 f"({row['eval_wall_time_s']:.0f} s for {row['trials']} trials)")
+    for (placement, count, entry, text), frame in zip(labels, frames):
+        row = {"controller": entry.controller, "obstacles": count, "placement": placement, **table2_row(frame),
+               "eval_wall_time_s": wall, "eval_worker_s": round(frame.attrs["worker_s"], 1),
+               "suite": entry.suite_file, "suite_hash": suite_hash(text)}
+        rows.append(row)
+        if eval_dir is not None:
+            eval_dir.mkdir(parents=True, exist_ok=True)
+            stem = table2_csv_stem(entry.controller, count, placement)
+            write_csv(frame, eval_dir / f"{stem}.csv")
+            write_csv(frame.attrs["contact_events"], eval_dir / f"{stem}-contacts.csv")
+        where = "" if placement == "random" else f" ({placement})"
+        ratio = f"{_fmt(row['force_ratio_mean'], '.2f')} ± {_fmt(row['force_ratio_std'], '.2f')}"
+        echo(f"{entry.controller}, {count} obstacle(s){where}: collision-free "
+             f"{row['collision_free']:.1%}, force ratio {ratio}, average error "
+             f"{row['avg_error_cm']:.2f} cm, success@1cm {row['success_at_1cm']:.1%} "
+             f"({row['eval_worker_s']:.0f} worker-s for {row['trials']} trials)")
+    echo(f"Table II: {sum(len(t) for t in trial_sets) * len(prepared)} trials in {wall:.0f} s")
     return rows
 
 

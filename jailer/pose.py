@@ -38,8 +38,16 @@ class PoseConfig(BaseModel):
 def rotate(quaternions: np.ndarray, vectors: np.ndarray) -> np.ndarray:
     """Rotate ``vectors`` (..., 3) by unit quaternions (..., 4)."""
     xyz, w = quaternions[..., :3], quaternions[..., 3:]
-    t = 2.0 * np.cross(xyz, vectors)
-    return vectors + w * t + np.cross(xyz, t)
+    t = 2.0 * _cross(xyz, vectors)
+    return vectors + w * t + _cross(xyz, t)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of 3-vectors (..., 3), the same products and differences in the same order (so
+    the same bits), without its argument handling, which dominated the simulator's state reads."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:

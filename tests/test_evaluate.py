@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench.evaluate import _simulate, make_trials, run_trials, table_row, wilson_interval
+from bench.evaluate import TrialJob, _simulate, make_trials, run_jobs, run_trials, table_row, wilson_interval
 from bench.suite import Baselines, ProtocolConfig
 from jailer.controllers import make_controller
 from jailer.sim import BulletWorld, TorqueWorld, solve_inverse_kinematics
@@ -100,6 +100,20 @@ def test_trials_are_paired_and_independent_of_batching(jaco):
     serial = run_trials(jaco, "osc_a", params, a, PROTOCOL)
     parallel = run_trials(jaco, "osc_a", params, a, PROTOCOL.model_copy(update={"workers": 2, "batch": 2}))
     pd.testing.assert_frame_equal(serial, parallel)
+
+
+def test_one_pool_for_several_rows_gives_each_rows_own_numbers(jaco):
+    """Table rows run as jobs of one pool (their batches interleaved over the workers) give the
+    frames that each row's own run_trials gives."""
+    trials = make_trials(jaco, R4, 4, seed=5)
+    protocol = PROTOCOL.model_copy(update={"batch": 2})
+    jobs = [TrialJob(jaco, "osc_a", {"gains": Baselines().osc_a}, trials, protocol),
+            TrialJob(jaco, "osc_v", {"gains": Baselines().osc_v}, trials, protocol)]
+    pooled = run_jobs(jobs, workers=2)
+    for job, frame in zip(jobs, pooled):
+        alone = run_trials(job.robot, job.kind, job.params, job.trials, protocol)
+        pd.testing.assert_frame_equal(frame, alone)
+        assert frame.attrs["worker_s"] > 0
 
 
 def test_table_row_and_wilson_interval():

@@ -243,6 +243,7 @@ class BulletWorld:
         self.obstacle_centers = np.zeros((self.num_robots, spec.slots, 3))
         self.obstacle_active = np.zeros((self.num_robots, spec.slots), dtype=bool)
         self._obstacle_owner = {int(b): i for i, row in enumerate(bodies) for b in row}
+        self._robot_of_body = {int(b): i for i, b in enumerate(self.bodies)}
 
     @staticmethod
     def _parking(base: np.ndarray, slot: int) -> np.ndarray:
@@ -273,19 +274,35 @@ class BulletWorld:
         self.contact = sample
 
     def _accumulate_contacts(self, sample: ContactSample) -> None:
+        """Add this substep's robot-obstacle contact points to ``sample``.
+
+        One query for the whole world (a query per robot cost a Python loop over every robot at
+        every substep). Points come in the order of the world's contact manifolds, as the per-robot
+        queries gave them, so every sum is taken in the same order; a point whose body A is the
+        obstacle is read from the robot's side (its position on B; the friction directions only
+        change sign, which leaves ‖f₁ê₁ + f₂ê₂‖ as it is)."""
         deepest = np.zeros(self.num_robots)
-        for i, body in enumerate(self.bodies):
-            for point in self.client.getContactPoints(bodyA=body):
-                other, distance = point[2], point[8]
-                if self._obstacle_owner.get(other) != i or distance > 0.0:
-                    continue
+        robot_of, owner = self._robot_of_body, self._obstacle_owner
+        per_robot: dict[int, list] = {}
+        for point in pybullet.getContactPoints(physicsClientId=self._cid):
+            a, b, distance = point[1], point[2], point[8]
+            if distance > 0.0:
+                continue
+            i = robot_of.get(a)
+            if i is not None and owner.get(b) == i:
+                per_robot.setdefault(i, []).append((point, 5))
+            elif (i := robot_of.get(b)) is not None and owner.get(a) == i:
+                per_robot.setdefault(i, []).append((point, 6))
+        for i, points in per_robot.items():
+            for point, on_robot in points:
+                distance = point[8]
                 friction = point[10] * np.asarray(point[11]) + point[12] * np.asarray(point[13])
                 sample.normal[i] += point[9]
                 sample.tangential[i] += float(np.linalg.norm(friction))
                 sample.touching[i] = True
                 if distance <= deepest[i]:
                     deepest[i] = distance
-                    sample.point[i] = np.asarray(point[5]) - self.base_positions[i]
+                    sample.point[i] = np.asarray(point[on_robot]) - self.base_positions[i]
 
     def reset(self, ids: np.ndarray, q: np.ndarray) -> SimState:
         """Place robots ``ids`` at angles ``q`` (len(ids), n) at rest, with q_d = q."""
@@ -332,33 +349,26 @@ class BulletWorld:
 
     def read(self) -> SimState:
         """Batch read of q, q̇ and the end-effector position of every robot (and, when tracked,
-        of the link-sphere centres: link frame position + R · the sphere's offset)."""
-        n = len(self.joint_indices)
-        q = np.empty((self.num_robots, n))
-        q_dot = np.empty((self.num_robots, n))
-        ee = np.empty((self.num_robots, 3))
-        ee_orientation = np.empty((self.num_robots, 4))
+        of the link-sphere centres: link frame position + R · the sphere's offset). The pybullet
+        replies of all robots are gathered first and turned into arrays at once."""
         joint_states, link_state, link_states = pybullet.getJointStates, pybullet.getLinkState, pybullet.getLinkStates
         cid, joints = self._cid, self.joint_indices
+        states = [joint_states(body, joints, physicsClientId=cid) for body in self.bodies]
+        q = np.array([[s[0] for s in robot] for robot in states], dtype=float).reshape(self.num_robots, len(joints))
+        q_dot = np.array([[s[1] for s in robot] for robot in states], dtype=float).reshape(q.shape)
         if not self.track_link_spheres:
-            for i, body in enumerate(self.bodies):
-                states = joint_states(body, joints, physicsClientId=cid)
-                q[i] = [s[0] for s in states]
-                q_dot[i] = [s[1] for s in states]
-                link = link_state(body, self.end_effector_index, computeForwardKinematics=True, physicsClientId=cid)
-                ee[i], ee_orientation[i] = link[4], link[5]
-            return SimState(q=q, q_dot=q_dot, end_effector=ee - self.base_positions,
-                            end_effector_orientation=ee_orientation)
+            ee = [link_state(body, self.end_effector_index, computeForwardKinematics=True, physicsClientId=cid)
+                  for body in self.bodies]
+            position = np.array([link[4] for link in ee], dtype=float).reshape(self.num_robots, 3)
+            orientation = np.array([link[5] for link in ee], dtype=float).reshape(self.num_robots, 4)
+            return SimState(q=q, q_dot=q_dot, end_effector=position - self.base_positions,
+                            end_effector_orientation=orientation)
         links = [self.end_effector_index, *self.sphere_links]
-        positions = np.empty((self.num_robots, len(links), 3))
-        orientations = np.empty((self.num_robots, len(links), 4))
-        for i, body in enumerate(self.bodies):
-            states = joint_states(body, joints, physicsClientId=cid)
-            q[i] = [s[0] for s in states]
-            q_dot[i] = [s[1] for s in states]
-            for k, link in enumerate(link_states(body, links, computeForwardKinematics=True, physicsClientId=cid)):
-                positions[i, k] = link[4]
-                orientations[i, k] = link[5]
+        replies = [link_states(body, links, computeForwardKinematics=True, physicsClientId=cid) for body in self.bodies]
+        positions = np.array([[link[4] for link in robot] for robot in replies], dtype=float)
+        orientations = np.array([[link[5] for link in robot] for robot in replies], dtype=float)
+        positions = positions.reshape(self.num_robots, len(links), 3)
+        orientations = orientations.reshape(self.num_robots, len(links), 4)
         positions -= self.base_positions[:, None]
         spheres = positions[:, 1:] + rotate(orientations[:, 1:], np.broadcast_to(self.sphere_offsets, positions[:, 1:].shape))
         return SimState(q=q, q_dot=q_dot, end_effector=positions[:, 0], end_effector_orientation=orientations[:, 0],

@@ -36,6 +36,9 @@ reward:
   distance_weight: 0.2
   velocity_weight: 0.005
   action_excess_weight: 0.0
+  joint_limit_weight: 0.2
+  joint_limit_margin: 0.2
+  posture_weight: 0.02
 ppo:
   num_steps_per_env: 32
   learning_rate: 0.001
@@ -49,6 +52,7 @@ ppo:
   init_std: 0.5
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
+  overlap: true
 # 4 M robot-steps (about 20 min here), all of them spent: a first run that stopped as soon as the full
 # box passed the 1 cm rule (1.14 M steps, every region passed) left best.pt chosen from two evaluations,
 # and that policy drove 9 of 32 arms from home into the s1 and e0 joint limits, where they stayed

@@ -53,10 +53,10 @@ ppo:
   num_steps_per_env: 32
   learning_rate: 0.001
   schedule: adaptive
-  desired_kl: 0.01
+  desired_kl: 0.02
   gamma: 0.99
   lam: 0.95
-  entropy_coef: 0.005
+  entropy_coef: 0.0
   num_learning_epochs: 5
   num_mini_batches: 4
   init_std: 0.5
@@ -66,18 +66,23 @@ ppo:
 # Unlike the reaching suite the run does not stop when R4 passes (the transferred policy passes the
 # regions quickly); it trains for the whole budget and keeps the checkpoint whose R4 evaluation has the
 # highest success@1cm minus the fraction of rollouts in which a link sphere entered an obstacle.
-# The exploration noise is raised back to 0.25 (the reaching policy ended near 0.14).
-# Budget for about an hour with collection overlapped with the update (ppo.overlap) at about 10 k env-steps/s:
-# 24 M steps are 40 min of training; the evaluations (every 200 iterations = 0.82 M steps, 4 regions x
-# 32 arms x 2 goals x 10 s each) take most of the rest.
+# The exploration noise is raised to 0.2 (the reaching policy ended near 0.14). A first run of these options
+# with the reaching suite's entropy_coef 0.005, desired_kl 0.01 and transfer_std 0.25 (README, Table II)
+# left its link spheres entering obstacles in 41 % of the R4 evaluation rollouts after 5.5 M steps, as at
+# the start: the adaptive learning rate sat at rsl-rl's floor of 1e-5 (the KL stayed above twice the
+# target) while the entropy bonus raised the action std from 0.21 to 0.35. Here the entropy bonus is off
+# and the KL target doubled.
+# Budget: 16 M steps, about 30 min with collection overlapped with the update (ppo.overlap) at about
+# 9-10 k env-steps/s, plus the evaluations (every 200 iterations = 0.82 M steps, 4 regions x 32 arms x
+# 2 goals x 10 s each).
 training:
-  max_env_steps: 24000000
+  max_env_steps: 16000000
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10
   stop_when_final_region_passes: false
   init_from: results/policies/jaco_reach/best.pt
-  transfer_std: 0.25
+  transfer_std: 0.2
 evaluation: {num_robots: 32, rollouts_per_robot: 2, rollout_s: 10.0, seed: 12345, final_rollouts_per_robot: 4}
 # The paper's evaluation protocol (Table I): trials uniform in R4, start by IK, run until the arm
 # settles (|q_dot| < 0.02 rad/s held 0.5 s) or 30 s pass. Table II's main rows are the paper's uniform

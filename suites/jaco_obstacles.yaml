@@ -58,7 +58,7 @@ ppo:
   num_steps_per_env: 32
   learning_rate: 0.001
   schedule: adaptive
-  desired_kl: 0.02
+  desired_kl: 0.08
   gamma: 0.99
   lam: 0.95
   entropy_coef: 0.001
@@ -78,7 +78,11 @@ ppo:
 # target) while the entropy bonus raised the action std from 0.21 to 0.35. A second run without the
 # entropy bonus and with the KL target doubled collapsed the std to 0.09 within 0.8 M steps and still
 # entered obstacles in 44 % of the rollouts at 2.3 M steps. Here: a small entropy bonus (0.001), the
-# doubled KL target, and the wider obstacle zone above.
+# doubled KL target, and the wider obstacle zone above: after 2.9 M steps it entered obstacles in 44 % of
+# the R4 evaluation rollouts as well. In all three the actor's first-layer weights on the obstacle
+# inputs stayed at 4 % of those on the reaching inputs (mean |w| 0.005 against 0.125): the KL budget of
+# each update went to the reaching inputs, the learning rate at 1e-5 to 1e-4. Here the KL target is
+# 0.08, so the adaptive learning rate can settle higher.
 # Budget: 12 M steps, about 25 min with collection overlapped with the update (ppo.overlap) at about
 # 9 k env-steps/s, plus the evaluations (every 200 iterations = 0.82 M steps, 4 regions x 32 arms x
 # 2 goals x 10 s each).

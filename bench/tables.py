@@ -286,8 +286,9 @@ def write_seed_table(stats: pd.DataFrame, stem: Path, figures: tuple[str, ...], 
 
 TABLE2_SUITE = "suites/jaco_obstacles.yaml"
 # An obstacle-aware policy is run with the suite of its own run folder, which says which inputs it takes
-# (the committed results/policies/jaco_obstacles/ was trained with the paper's setting, now
-# suites/jaco_obstacles_paper.yaml). A row whose policy is not committed is skipped.
+# (results/policies/jaco_obstacles/: our setting, suites/jaco_obstacles.yaml;
+# results/policies/jaco_obstacles_paper/: the paper's, suites/jaco_obstacles_paper.yaml). A row whose
+# policy is not committed is skipped.
 TABLE2 = (
     Entry("policy_obstacles", "results/policies/jaco_obstacles/suite.yaml", "policy",
           "results/policies/jaco_obstacles/policy.pt"),

@@ -3,8 +3,7 @@
 # results/policies/jaco_reach/) is widened for the obstacle inputs (new first-layer weights zero, so it
 # starts as the reaching policy) and trained on the same curriculum with 1-3 virtual spheres of 8 cm per
 # robot, redrawn at every rollout at least 5 cm from the start point, the goal and the arm's link spheres,
-# with the paper's obstacle term -lambda_obs * sum_i max(0, 1 - g_i / d_max) (paper: d_max = 5 cm,
-# lambda_obs = 0.1; here 15 cm and 0.2, see below).
+# with the paper's obstacle term -lambda_obs * sum_i max(0, 1 - g_i / 5 cm), lambda_obs = 0.1.
 # What the paper's setting did not teach (shared/notes/obstacle-facts.md, issue 14): its policy entered
 # obstacles as often after 8 M steps as at the start, and Table II put it no safer than the plain reaching
 # policy. Three changes, each a named option of obstacles: below:
@@ -15,11 +14,7 @@
 # - end_rollout_on_penetration with penetration_penalty 5: a link sphere entering an obstacle ends the
 #   rollout as a termination, as in the RMP2 peer. The per-step reward is positive (about 0.5-2), so the
 #   lost continuation, of order 1 / (1 - gamma) steps, is the main price; the one-off 5 makes the step of
-#   entry negative whatever the reaching terms.
-# - d_max 15 cm, lambda_obs 0.2: the paper's 5 cm zone warns a link about 0.1 s before contact at the
-#   speeds the reaching policy moves at (entries come 0.2-1 s into a rollout, median 0.4 s), too late to
-#   turn; the wider zone gives the shaped term a gradient before the arm is committed (lambda_obs 1.0
-#   with the 5 cm zone cost precision, see the paper suite).
+#   entry negative whatever the reaching terms. lambda_obs stays 0.1: 1.0 cost precision (see the paper suite).
 # - observe_centers: each link also sees its nearest obstacle's centre (relative to the link sphere) and
 #   radius, as the peer's policy does: 60 inputs instead of 36.
 name: jaco_obstacles
@@ -58,10 +53,10 @@ ppo:
   num_steps_per_env: 32
   learning_rate: 0.001
   schedule: adaptive
-  desired_kl: 0.08
+  desired_kl: 0.01
   gamma: 0.99
   lam: 0.95
-  entropy_coef: 0.001
+  entropy_coef: 0.005
   num_learning_epochs: 5
   num_mini_batches: 4
   init_std: 0.5
@@ -71,29 +66,26 @@ ppo:
 # Unlike the reaching suite the run does not stop when R4 passes (the transferred policy passes the
 # regions quickly); it trains for the whole budget and keeps the checkpoint whose R4 evaluation has the
 # highest success@1cm minus the fraction of rollouts in which a link sphere entered an obstacle.
-# The exploration noise is raised to 0.2 (the reaching policy ended near 0.14). A first run of these options
-# with the reaching suite's entropy_coef 0.005, desired_kl 0.01 and transfer_std 0.25 (README, Table II)
-# left its link spheres entering obstacles in 41 % of the R4 evaluation rollouts after 5.5 M steps, as at
-# the start: the adaptive learning rate sat at rsl-rl's floor of 1e-5 (the KL stayed above twice the
-# target) while the entropy bonus raised the action std from 0.21 to 0.35. A second run without the
-# entropy bonus and with the KL target doubled collapsed the std to 0.09 within 0.8 M steps and still
-# entered obstacles in 44 % of the rollouts at 2.3 M steps. Here: a small entropy bonus (0.001), the
-# doubled KL target, and the wider obstacle zone above: after 2.9 M steps it entered obstacles in 44 % of
-# the R4 evaluation rollouts as well. In all three the actor's first-layer weights on the obstacle
-# inputs stayed at 4 % of those on the reaching inputs (mean |w| 0.005 against 0.125): the KL budget of
-# each update went to the reaching inputs, the learning rate at 1e-5 to 1e-4. Here the KL target is
-# 0.08, so the adaptive learning rate can settle higher.
-# Budget: 12 M steps, about 25 min with collection overlapped with the update (ppo.overlap) at about
-# 9 k env-steps/s, plus the evaluations (every 200 iterations = 0.82 M steps, 4 regions x 32 arms x
-# 2 goals x 10 s each).
+# The exploration noise is raised back to 0.25 (the reaching policy ended near 0.14).
+# The committed run (results/policies/jaco_obstacles/) was stopped at 5.5 M steps: its link spheres still
+# entered obstacles in 41-45 % of the R4 evaluation rollouts, as at the start, and in 42-47 % of the
+# training rollouts; best.pt is iteration 800. Three variants, each stopped when its entry rate had not
+# moved (README, Table II): no entropy bonus with desired_kl 0.02 (std 0.21 -> 0.09, 44 % at 2.5 M steps);
+# then entropy 0.001 with a 15 cm obstacle zone (d_max) and lambda_obs 0.2 (44 % at 2.9 M); then
+# desired_kl 0.08 (learning rate up to 2e-3, R4 success@1cm 100 % -> 47 %, entries 39-43 % at 2.5 M).
+# In each the actor's first-layer weights on the obstacle inputs stayed near 4 % of those on the
+# reaching inputs.
+# Budget for about an hour with collection overlapped with the update (ppo.overlap) at about 10 k env-steps/s:
+# 24 M steps are 40 min of training; the evaluations (every 200 iterations = 0.82 M steps, 4 regions x
+# 32 arms x 2 goals x 10 s each) take most of the rest.
 training:
-  max_env_steps: 12000000
+  max_env_steps: 24000000
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10
   stop_when_final_region_passes: false
   init_from: results/policies/jaco_reach/best.pt
-  transfer_std: 0.2
+  transfer_std: 0.25
 evaluation: {num_robots: 32, rollouts_per_robot: 2, rollout_s: 10.0, seed: 12345, final_rollouts_per_robot: 4}
 # The paper's evaluation protocol (Table I): trials uniform in R4, start by IK, run until the arm
 # settles (|q_dot| < 0.02 rad/s held 0.5 s) or 30 s pass. Table II's main rows are the paper's uniform
@@ -112,8 +104,8 @@ obstacles:
   count_max: 3
   radius: 0.08
   clearance: 0.05
-  lambda_obs: 0.2
-  d_max: 0.15
+  lambda_obs: 0.1
+  d_max: 0.05
   observe_clip: 0.3
   friction: 1.0
   blocking_share: 0.5

@@ -1,5 +1,5 @@
 # The paper's own obstacle setting (Sec. III-C, Table II), kept beside suites/jaco_obstacles.yaml (ours):
-# suites/jaco_obstacles.yaml as it was before issue 14. The committed policy results/policies/jaco_obstacles/
+# suites/jaco_obstacles.yaml as it was before issue 14. The committed policy results/policies/jaco_obstacles_paper/
 # was trained with these settings (from the first committed reaching policy). Table II's main rows use the
 # same trials for both suites.
 # Obstacle-aware Jaco reaching: the reaching policy of

@@ -206,11 +206,11 @@ def test_counts_below_their_minimum_are_one_line_usage_errors(argv, capsys, tmp_
     ("jaco_reach", "results/policies/jaco_reach/best.pt", "not a TorchScript policy export"),
     ("jaco_reach", "results/policies/baxter_box/policy.pt",
      "the policy takes 17 inputs, but suite 'jaco_reach' (jaco"),
-    ("jaco_reach", "results/policies/jaco_obstacles/policy.pt",
+    ("jaco_reach", "results/policies/jaco_obstacles_paper/policy.pt",
      "takes 36 inputs, but suite 'jaco_reach' (jaco, 6 joints, without obstacle inputs) gives 18"),
     ("jaco_obstacles_paper", "results/policies/jaco_reach/policy.pt",
      "takes 18 inputs, but suite 'jaco_obstacles_paper' (jaco, 6 joints, with obstacle inputs) gives 36"),
-    ("jaco_obstacles", "results/policies/jaco_obstacles/policy.pt",
+    ("jaco_obstacles", "results/policies/jaco_obstacles_paper/policy.pt",
      "takes 36 inputs, but suite 'jaco_obstacles' (jaco, 6 joints, with obstacle inputs) gives 60"),
 ], ids=["random-bytes", "checkpoint-not-export", "baxter-on-jaco", "obstacle-policy-on-reaching",
         "reaching-policy-on-obstacles", "paper-obstacle-policy-on-centre-inputs"])

@@ -1,11 +1,22 @@
-# Obstacle-aware Jaco reaching (paper, Sec. III-C, Table II): the reaching policy of
-# suites/jaco_reach.yaml (committed under results/policies/jaco_reach/) is widened for the link-obstacle
-# vectors d_1..d_6 (new first-layer weights zero, so it starts as the reaching policy) and trained on the
-# same curriculum with 1-3 virtual spheres of 8 cm per robot, redrawn at every rollout at least 5 cm from
-# the start point, the goal and the arm's link spheres, uniform in the workspace.
-# Reward: the reaching suite's plus the paper's obstacle term -lambda_obs * sum_i max(0, 1 - g_i / 5 cm)
-# with the paper's lambda_obs = 0.1. A run with 1.0 lost precision fast (training success@1cm 90 % -> 50 %
-# within 1.2 M steps, R4 evaluation 89 % -> 75 %) without entering obstacles any less.
+# Obstacle-aware Jaco reaching, our setting (Table II; the paper's own, Sec. III-C, is
+# suites/jaco_obstacles_paper.yaml). As there, the reaching policy of suites/jaco_reach.yaml (committed under
+# results/policies/jaco_reach/) is widened for the obstacle inputs (new first-layer weights zero, so it
+# starts as the reaching policy) and trained on the same curriculum with 1-3 virtual spheres of 8 cm per
+# robot, redrawn at every rollout at least 5 cm from the start point, the goal and the arm's link spheres,
+# with the paper's obstacle term -lambda_obs * sum_i max(0, 1 - g_i / 5 cm), lambda_obs = 0.1.
+# What the paper's setting did not teach (shared/notes/obstacle-facts.md, issue 14): its policy entered
+# obstacles as often after 8 M steps as at the start, and Table II put it no safer than the plain reaching
+# policy. Three changes, each a named option of obstacles: below:
+# - blocking_share 0.5: half the obstacles are placed across the straight start-goal segment (uniform
+#   obstacles rarely block the way), half stay uniform as in the paper's placement (Table II's main rows);
+#   with 1-3 obstacles a rollout has a blocking one with probability 1/2, 3/4, 7/8 (a short segment falls
+#   back to uniform placement).
+# - end_rollout_on_penetration with penetration_penalty 5: a link sphere entering an obstacle ends the
+#   rollout as a termination, as in the RMP2 peer. The per-step reward is positive (about 0.5-2), so the
+#   lost continuation, of order 1 / (1 - gamma) steps, is the main price; the one-off 5 makes the step of
+#   entry negative whatever the reaching terms. lambda_obs stays 0.1: 1.0 cost precision (see the paper suite).
+# - observe_centers: each link also sees its nearest obstacle's centre (relative to the link sphere) and
+#   radius, as the peer's policy does: 60 inputs instead of 36.
 name: jaco_obstacles
 robot: jaco
 seed: 0
@@ -19,7 +30,11 @@ curriculum:
     - {shape: partial_torus, major_radius: 0.45, minor_radius: 0.20, angle_deg: 120, center: [0, 0, 0.2755]}
     - {shape: partial_torus, major_radius: 0.45, minor_radius: 0.30, angle_deg: 120, center: [0, 0, 0.2755]}
     - {shape: partial_torus, major_radius: 0.45, minor_radius: 0.30, angle_deg: 180, center: [0, 0, 0.2755]}
-env: {num_robots: 128, workers: 2, dt: 0.01, substeps: 1, rollout_s: 8.0, reset_distance: 0.8}
+# Starts and reward as in suites/jaco_reach.yaml, whose committed policy this run starts from: a tenth of
+# the rollouts start at home and three tenths at rest at an IK solution in the region (the others chain),
+# and the joint-limit term is kept (the transferred policy was trained with it).
+env: {num_robots: 128, workers: 2, dt: 0.01, substeps: 1, rollout_s: 8.0, reset_distance: 0.8,
+      start_home_share: 0.1, start_random_share: 0.3}
 # The paper's eq. 2 (lambda_err = 20) plus named extras: exp(-20 |dx|^2) is nearly flat inside 5 cm,
 # so a sharp precision kernel exp(-1000 |dx|^2) is added; lambda_eff is lowered from 0.005 to 0.0005
 # (at 0.005 runs collapsed to joints parked at their limits); a small L2 distance term gives a gradient
@@ -32,6 +47,8 @@ reward:
   distance_weight: 0.2
   velocity_weight: 0.005
   action_excess_weight: 0.0
+  joint_limit_weight: 0.2
+  joint_limit_margin: 0.2
 ppo:
   num_steps_per_env: 32
   learning_rate: 0.001
@@ -45,22 +62,31 @@ ppo:
   init_std: 0.5
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
+  overlap: true
 # Unlike the reaching suite the run does not stop when R4 passes (the transferred policy passes the
 # regions quickly); it trains for the whole budget and keeps the checkpoint whose R4 evaluation has the
 # highest success@1cm minus the fraction of rollouts in which a link sphere entered an obstacle.
 # The exploration noise is raised back to 0.25 (the reaching policy ended near 0.14).
+# Budget for about an hour with collection overlapped with the update (ppo.overlap) at about 10 k env-steps/s:
+# 24 M steps are 40 min of training; the evaluations (every 200 iterations = 0.82 M steps, 4 regions x
+# 32 arms x 2 goals x 10 s each) take most of the rest.
 training:
-  max_env_steps: 8000000
-  checkpoint_interval: 50
-  eval_interval: 100
+  max_env_steps: 24000000
+  checkpoint_interval: 100
+  eval_interval: 200
   progress_interval: 10
   stop_when_final_region_passes: false
   init_from: results/policies/jaco_reach/best.pt
   transfer_std: 0.25
 evaluation: {num_robots: 32, rollouts_per_robot: 2, rollout_s: 10.0, seed: 12345, final_rollouts_per_robot: 4}
 # The paper's evaluation protocol (Table I): trials uniform in R4, start by IK, run until the arm
-# settles (|q_dot| < 0.02 rad/s held 0.5 s) or 30 s pass.
-protocol: {trials: 1000, seed: 2024, max_time_s: 30.0, settle_speed: 0.02, settle_hold_s: 0.5, batch: 50, workers: 2}
+# settles (|q_dot| < 0.02 rad/s held 0.5 s) or 30 s pass. Table II's main rows are the paper's uniform
+# obstacles (the same trials as suites/jaco_obstacles_paper.yaml); blocking_trials adds 200 trials per
+# obstacle count whose first obstacle crosses the straight start-goal segment (uniform obstacles do in
+# under 5 % of the trials), enough to tell a large difference between the controllers (95 % intervals
+# of about +-6 points).
+protocol: {trials: 1000, seed: 2024, max_time_s: 30.0, settle_speed: 0.02, settle_hold_s: 0.5, batch: 50, workers: 2,
+           blocking_trials: 200}
 # OSC gains of the Appendix's controllers, tuned once on 50 trials of another seed (see the README).
 baselines:
   osc_v: {kappa_p: 2.0, k_d: 20.0, alpha: 0.5}
@@ -74,3 +100,7 @@ obstacles:
   d_max: 0.05
   observe_clip: 0.3
   friction: 1.0
+  blocking_share: 0.5
+  penetration_penalty: 5.0
+  end_rollout_on_penetration: true
+  observe_centers: true

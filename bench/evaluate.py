@@ -494,7 +494,8 @@ def run_trials(
     return run_jobs([job], protocol.workers)[0]
 
 
-def run_jobs(jobs: list[TrialJob], workers: int) -> list[pd.DataFrame]:
+def run_jobs(jobs: list[TrialJob], workers: int, progress: Callable[[int, int], None] | None = None
+             ) -> list[pd.DataFrame]:
     """The frames of :func:`run_trials` for several jobs (the rows of a table), their batches run
     by one pool of ``workers`` processes (0 or 1: in this process). Starting the processes (each
     imports torch, pybullet and the controllers: seconds, more on a busy machine) happens once for
@@ -503,17 +504,25 @@ def run_jobs(jobs: list[TrialJob], workers: int) -> list[pd.DataFrame]:
     (every batch builds a world of its own: a world restored to a snapshot and reused did not give
     a new world's numbers once its arms had touched obstacles), so each
     frame is the one :func:`run_trials` gives for its job alone. ``frame.attrs["worker_s"]``: the
-    seconds the job's batches took in their workers."""
+    seconds the job's batches took in their workers. ``progress(done, total)`` is called as the
+    batches finish (in task order)."""
     tasks, owner = [], []
     for j, job in enumerate(jobs):
         for task in _batch_tasks(job):
             tasks.append(task)
             owner.append(j)
+    parts = []
     if workers <= 1 or len(tasks) <= 1:
-        parts = [_run_batch(task) for task in tasks]
+        for task in tasks:
+            parts.append(_run_batch(task))
+            if progress is not None:
+                progress(len(parts), len(tasks))
     else:
         with mp.get_context("spawn").Pool(min(workers, len(tasks)), initializer=_own_process_group) as pool:
-            parts = pool.map(_run_batch, tasks, chunksize=1)
+            for part in pool.imap(_run_batch, tasks, chunksize=1):
+                parts.append(part)
+                if progress is not None:
+                    progress(len(parts), len(tasks))
     return [_trial_frame([p for p, o in zip(parts, owner) if o == j], job) for j, job in enumerate(jobs)]
 
 

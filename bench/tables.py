@@ -370,7 +370,17 @@ def table2_rows(
                                  entry_suite.env.dt))
             labels.append((placement, count, entry, text))
     start = time.time()
-    frames = run_jobs(jobs, suite.protocol.workers)
+    total_trials = sum(len(t) for t in trial_sets) * len(prepared)
+    echo(f"Table II: {len(jobs)} rows, {total_trials} trials in batches of {suite.protocol.batch} "
+         f"on {max(1, suite.protocol.workers)} worker(s)…")
+
+    def progress(done: int, total: int) -> None:
+        if done == total or done % max(1, total // 20) == 0:
+            elapsed = time.time() - start
+            echo(f"Table II: {done}/{total} batches, {elapsed / 60:.1f} min elapsed, "
+                 f"about {elapsed / done * (total - done) / 60:.1f} min left")
+
+    frames = run_jobs(jobs, suite.protocol.workers, progress)
     wall = round(time.time() - start, 1)
     rows = []
     for (placement, count, entry, text), frame in zip(labels, frames):

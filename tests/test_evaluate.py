@@ -109,7 +109,9 @@ def test_one_pool_for_several_rows_gives_each_rows_own_numbers(jaco):
     protocol = PROTOCOL.model_copy(update={"batch": 2})
     jobs = [TrialJob(jaco, "osc_a", {"gains": Baselines().osc_a}, trials, protocol),
             TrialJob(jaco, "osc_v", {"gains": Baselines().osc_v}, trials, protocol)]
-    pooled = run_jobs(jobs, workers=2)
+    calls = []
+    pooled = run_jobs(jobs, workers=2, progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(k, 4) for k in range(1, 5)]
     for job, frame in zip(jobs, pooled):
         alone = run_trials(job.robot, job.kind, job.params, job.trials, protocol)
         pd.testing.assert_frame_equal(frame, alone)

@@ -152,6 +152,9 @@ class Run:
         self.state = TrainingState()
         self.stop_requested = False
         self.stop_signal: str | None = None
+        self.loop_exited = threading.Event()
+        """Set when the training loop has ended (budget, final region or a stop): what is left is
+        bounded work (checkpoint, export, evaluation), which the stop watchdog does not time."""
         self.train_rows: list[dict] = []
         self.eval_rows: list[dict] = []
         self.validation_rows: list[dict] = []
@@ -370,10 +373,13 @@ class Run:
             if self.stop_requested:
                 self.echo(f"{self.stop_signal}: stopping after iteration {st.iteration}; checkpointing, exporting "
                           "and evaluating best.pt (Ctrl-C again to abort)")
+        self.loop_exited.set()
         self._close_log()
-        if not self.eval_rows or self.eval_rows[-1]["iteration"] != st.iteration:
+        # A stop skips the evaluations of the last iteration: best.pt is chosen among those done.
+        if not self.stop_requested and (not self.eval_rows or self.eval_rows[-1]["iteration"] != st.iteration):
             self._evaluate()
-        if self._validates() and (not self.validation_rows or self.validation_rows[-1]["iteration"] != st.iteration):
+        if (not self.stop_requested and self._validates()
+                and (not self.validation_rows or self.validation_rows[-1]["iteration"] != st.iteration)):
             self._validate()
         self._checkpoint()
         return self._finish()
@@ -557,16 +563,17 @@ class Run:
 
 
 STOP_GRACE_S = float(os.environ.get("JAILER_BENCH_STOP_GRACE_S", "60"))
-"""Seconds a run may take to stop cleanly after the first SIGINT or SIGTERM before it is aborted
-(the last checkpoint and the closed logs are what it leaves)."""
+"""Seconds the training loop may take to end after the first SIGINT or SIGTERM before the run is
+aborted (the last checkpoint and the closed logs are what it leaves); the checkpoint, export and
+evaluation of ``best.pt`` that follow the loop are not timed."""
 
 
 def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, echo=print, tables: bool = True) -> dict:
     """Train ``suite`` into ``out``. The first SIGINT (Ctrl-C) or SIGTERM stops training after the
     current iteration and still checkpoints, exports and evaluates ``best.pt`` (the summary says
     ``stopped_early``; an obstacle suite's Table II is left to ``bench tables``). Further SIGTERMs
-    are ignored, a second SIGINT aborts, and a stop that takes longer than :data:`STOP_GRACE_S`
-    (one endless iteration, say) is aborted: the run leaves its last checkpoint."""
+    are ignored, a second SIGINT aborts, and a stop whose training loop does not end within
+    :data:`STOP_GRACE_S` (one endless iteration, say) is aborted: the run leaves its last checkpoint."""
     run = Run(suite, suite_text, out, echo, tables)
     main_thread = threading.main_thread()
     in_main_thread = threading.current_thread() is main_thread   # a Ray task may run elsewhere
@@ -584,7 +591,7 @@ def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, ec
     def watchdog() -> None:
         """After the grace period, interrupt the main thread with a real SIGINT (which also breaks
         a blocking wait on a worker); the handler above turns it into KeyboardInterrupt."""
-        if not finished.wait(STOP_GRACE_S):
+        if not run.loop_exited.wait(STOP_GRACE_S) and not finished.is_set():
             run.stop_timed_out = True
             signal.pthread_kill(main_thread.ident, signal.SIGINT)
 

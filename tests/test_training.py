@@ -338,6 +338,38 @@ def test_a_stop_that_hangs_is_aborted_after_the_grace_period(tmp_path):
     assert time.time() - started < 30
 
 
+def test_the_work_after_a_stopped_loop_is_not_cut_by_the_grace_period(tmp_path):
+    """The grace period times only the end of the training loop: a final evaluation of best.pt that
+    takes longer than it (16 arms, 60 s rollouts) still runs to the end, and the run exits 0."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    suite = tmp_path / "long_final.yaml"
+    suite.write_text(SMOKE.read_text().replace("max_env_steps: 1280", "max_env_steps: 100000000").replace(
+        "eval_interval: 5", "eval_interval: 100000").replace(
+        "evaluation: {num_robots: 4, rollouts_per_robot: 1, rollout_s: 0.5",
+        "evaluation: {num_robots: 16, rollouts_per_robot: 1, rollout_s: 60.0"))
+    out = tmp_path / "run"
+    env = {**os.environ, "JAILER_BENCH_STOP_GRACE_S": "2"}
+    proc = subprocess.Popen([sys.executable, "-m", "bench", "run", str(suite), "--out", str(out)], cwd=ROOT,
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    for line in proc.stdout:
+        if line.startswith("it "):
+            break
+    started = time.time()
+    os.killpg(proc.pid, signal.SIGTERM)
+    rest = proc.communicate(timeout=300)[0]
+    assert proc.returncode == 0, rest
+    assert time.time() - started > 2.0, "the final evaluation was shorter than the grace period: no test"
+    assert "aborted" not in rest and "Traceback" not in rest, rest
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stopped_early"] is True and summary["final_evaluation"]["rollouts"] > 0
+
+
 def test_resume_accepts_a_comment_only_edit_of_the_suite(smoke_run, tmp_path, capsys):
     edited = tmp_path / "smoke.yaml"
     edited.write_text("# a comment added after training\n" + SMOKE.read_text().replace("seed: 7", "seed: 7   # same"))

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 import time
 from pathlib import Path
@@ -75,7 +76,8 @@ def _run(args: argparse.Namespace) -> int:
     with claim_run_folder(out, resume=args.resume, force=args.force, what=what, echo=_echo):
         from bench.runner import run_suite
 
-        run_suite(suite, text, out, resume=args.resume, echo=_echo, tables=not args.no_tables)
+        run_suite(suite, text, out, resume=args.resume, echo=_echo, tables=not args.no_tables,
+                  held_signals=args.held_signals)
     return 0
 
 
@@ -270,9 +272,9 @@ def _seed_table(tables, args: argparse.Namespace, eval_dir: Path) -> int:
 def _table1(tables, trials: int, eval_dir: Path, only: list[str] | None = None) -> None:
     """Table I: every row evaluated on the shared trials, or with ``only`` just those rows, the
     others kept from results/table1.csv (each row carries the git commit and hashes it was made with)."""
-    from bench.io import write_csv
-
     import pandas as pd
+
+    from bench.io import write_csv
 
     kept = {}
     previous = tables.RESULTS / "table1.csv"
@@ -441,11 +443,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, held_signals: list[int] | None = None) -> int:
+    """``held_signals``: SIGINT/SIGTERM numbers that ``python -m bench`` held while it started (the
+    list goes on filling until ``bench run`` installs its own handlers; other commands get the
+    default handlers back and exit 130 if a signal came)."""
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # --help (0) or a usage error (2, already reported in one line)
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
+    args.held_signals = held_signals if held_signals is not None else []
+    if held_signals is not None and args.func is not _run:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        if held_signals:
+            print("interrupted", file=sys.stderr)
+            return 130
     try:
         return args.func(args)
     except SuiteError as exc:

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import hashlib
 import multiprocessing as mp
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -40,8 +39,16 @@ from jailer.obstacles import (
     place_obstacles,
     with_radii,
 )
+from jailer.processes import leave_stop_signals_to_parent, stop_signals_blocked
 from jailer.robots import Robot, get_robot
-from jailer.sim import BulletWorld, InterfaceConfig, ObstacleBodies, RobotInterface, TorqueWorld, solve_inverse_kinematics
+from jailer.sim import (
+    BulletWorld,
+    InterfaceConfig,
+    ObstacleBodies,
+    RobotInterface,
+    TorqueWorld,
+    solve_inverse_kinematics,
+)
 from jailer.workspaces import Region
 
 SUCCESS_RADIUS_M = 0.01
@@ -518,7 +525,9 @@ def run_jobs(jobs: list[TrialJob], workers: int, progress: Callable[[int, int], 
             if progress is not None:
                 progress(len(parts), len(tasks))
     else:
-        with mp.get_context("spawn").Pool(min(workers, len(tasks)), initializer=_own_process_group) as pool:
+        with stop_signals_blocked():
+            pool = mp.get_context("spawn").Pool(min(workers, len(tasks)), initializer=leave_stop_signals_to_parent)
+        with pool:
             for part in pool.imap(_run_batch, tasks, chunksize=1):
                 parts.append(part)
                 if progress is not None:
@@ -557,13 +566,6 @@ def _trial_frame(parts: list[dict], job: TrialJob) -> pd.DataFrame:
     if job.record_every:
         frame.attrs["trajectory"] = np.concatenate([p["trajectory"] for p in parts])
     return frame
-
-
-def _own_process_group() -> None:
-    """Protocol workers leave Ctrl-C and a SIGTERM to the process group to the process that
-    started them: they move to a process group of their own (the pool still ends them with a
-    SIGTERM of its own, which ignoring the signal would turn into a hang at the pool's exit)."""
-    os.setpgrp()
 
 
 def contact_event_frame(events: np.ndarray, dt: float) -> pd.DataFrame:

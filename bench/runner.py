@@ -568,12 +568,15 @@ aborted (the last checkpoint and the closed logs are what it leaves); the checkp
 evaluation of ``best.pt`` that follow the loop are not timed."""
 
 
-def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, echo=print, tables: bool = True) -> dict:
+def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, echo=print, tables: bool = True,
+              held_signals: list[int] | None = None) -> dict:
     """Train ``suite`` into ``out``. The first SIGINT (Ctrl-C) or SIGTERM stops training after the
     current iteration and still checkpoints, exports and evaluates ``best.pt`` (the summary says
     ``stopped_early``; an obstacle suite's Table II is left to ``bench tables``). Further SIGTERMs
     are ignored, a second SIGINT aborts, and a stop whose training loop does not end within
-    :data:`STOP_GRACE_S` (one endless iteration, say) is aborted: the run leaves its last checkpoint."""
+    :data:`STOP_GRACE_S` (one endless iteration, say) is aborted: the run leaves its last checkpoint.
+    ``held_signals`` (from ``python -m bench``) holds signals that came while the run started; the
+    first of them stops the run before its first iteration."""
     run = Run(suite, suite_text, out, echo, tables)
     main_thread = threading.main_thread()
     in_main_thread = threading.current_thread() is main_thread   # a Ray task may run elsewhere
@@ -596,6 +599,12 @@ def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, ec
             signal.pthread_kill(main_thread.ident, signal.SIGINT)
 
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)} if in_main_thread else {}
+    if held_signals and not run.stop_requested:     # came while the run started: stop at once
+        run.stop_signal = signal.Signals(held_signals[0]).name
+        run.stop_requested = True
+        echo(f"{run.stop_signal} while the run started: stopping before training; checkpointing, exporting and "
+             "evaluating best.pt")
+        threading.Thread(target=watchdog, daemon=True).start()
     try:
         return run.train(resume=resume)
     except KeyboardInterrupt:

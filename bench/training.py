@@ -37,7 +37,6 @@ import copy
 import itertools
 import multiprocessing as mp
 import os
-import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -53,6 +52,7 @@ from tensordict import TensorDict
 from jailer.env import EnvConfig, ReachingEnv, RewardConfig, Transition, merge_transitions
 from jailer.obstacles import ObstacleConfig
 from jailer.pose import PoseConfig
+from jailer.processes import ignore_stop_signals, stop_signals_blocked
 from jailer.robots import Robot
 from jailer.workspaces import Region
 
@@ -248,8 +248,7 @@ def _collect_worker(conn: Connection, spec: EnvSpec, actor: torch.nn.Module, env
     """A collection worker: builds its block's environment, then serves ``collect``, ``restart``
     and ``close``. Signals are the learner's to handle (it stops the run and then this worker), so
     SIGINT and SIGTERM are ignored here."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    ignore_stop_signals()
     os.nice(COLLECTOR_NICE)
     torch.set_num_threads(1)
     torch.manual_seed(torch_seed)
@@ -379,7 +378,8 @@ class OverlapTrainer:
             parent, child = ctx.Pipe()
             proc = ctx.Process(target=_collect_worker, args=(child, block_spec, actor, env_seed, torch_seed),
                                daemon=True)
-            proc.start()
+            with stop_signals_blocked():
+                proc.start()
             child.close()
             self._conns.append(parent)
             self._procs.append(proc)

@@ -258,9 +258,9 @@ def test_protocol_workers_leave_the_group_signals_to_the_run_and_still_end_with_
     import multiprocessing as mp
     import os
 
-    from bench.evaluate import _own_process_group
+    from jailer.processes import leave_stop_signals_to_parent
 
-    with mp.get_context("spawn").Pool(2, initializer=_own_process_group) as pool:
+    with mp.get_context("spawn").Pool(2, initializer=leave_stop_signals_to_parent) as pool:
         seen = pool.map(_worker_view, range(8), chunksize=1)
     assert all(group == pid and group != os.getpgrp() for pid, group, _ in seen)
     assert all(default for _, _, default in seen)

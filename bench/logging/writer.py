@@ -48,7 +48,6 @@ import math
 import os
 import pickle
 import queue
-import signal
 import struct
 import subprocess
 import sys
@@ -76,6 +75,7 @@ from bench.logging.records import (
     decode_step,
     step_schema,
 )
+from jailer.processes import ignore_stop_signals, stop_signals_blocked
 from jailer.robots import Robot
 
 TF_TOPIC = "/tf"
@@ -585,8 +585,7 @@ def writer_process_main() -> None:
     stdout. Ctrl-C and SIGTERM are ignored: the caller decides when to stop (a signal to the
     process group reaches this process too).
     """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    ignore_stop_signals()
     stdin, stdout = sys.stdin.buffer, sys.stdout.buffer
 
     def status(kind: str, detail: str) -> None:
@@ -633,18 +632,19 @@ class _ProcessBackend:
         root = str(Path(__file__).resolve().parents[2])
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
-        self._process = subprocess.Popen(
-            [
-                sys.executable,
-                "-c",
-                "from bench.logging.writer import writer_process_main; writer_process_main()",
-            ],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            bufsize=0,
-            env=env,
-            close_fds=True,
-        )
+        with stop_signals_blocked():
+            self._process = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-c",
+                    "from bench.logging.writer import writer_process_main; writer_process_main()",
+                ],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                bufsize=0,
+                env=env,
+                close_fds=True,
+            )
         self._stdin = self._process.stdin.fileno()
         self._queue_size = queue_size
         self._sized = False

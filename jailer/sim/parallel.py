@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import multiprocessing as mp
-import signal
 import time
 from multiprocessing.connection import Connection
 
 import numpy as np
 
+from jailer.processes import ignore_stop_signals, stop_signals_blocked
 from jailer.robots import Robot
 from jailer.sim.world import BulletWorld, SimState
-
 
 SPIN_S = 0.005
 
@@ -21,8 +20,7 @@ def _serve(conn: Connection, robot: Robot, num_robots: int, kwargs: dict) -> Non
     next command comes within a millisecond, and a blocked process takes about that long to wake.
     Ctrl-C and SIGTERM are the learner's to handle (it stops a run after the current iteration), so
     the worker ignores both and ends when the learner closes the pipe."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    ignore_stop_signals()
     world = BulletWorld(robot, num_robots, **kwargs)
     conn.send(("ready", world.read()))
     try:
@@ -69,7 +67,8 @@ class ParallelWorld:
         for a, b in self.blocks[1:]:
             parent, child = ctx.Pipe()
             proc = ctx.Process(target=_serve, args=(child, robot, b - a, kwargs), daemon=True)
-            proc.start()
+            with stop_signals_blocked():
+                proc.start()
             child.close()
             self._conns.append(parent)
             self._procs.append(proc)

@@ -1,0 +1,44 @@
+"""SIGINT and SIGTERM around child processes. A Ctrl-C or a SIGTERM to the process group reaches
+every process of a run at once; only the parent acts on it (it stops the run, then its children).
+A child started by ``spawn`` or as a subprocess imports its packages for seconds before its own
+code can ignore the signals, so the parent starts children with both signals blocked: the child
+inherits the blocked mask across fork and exec and unblocks them only once it has set them aside
+(:func:`ignore_stop_signals`, :func:`leave_stop_signals_to_parent`)."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+from collections.abc import Iterator
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def stop_signals_blocked() -> Iterator[None]:
+    """Block SIGINT and SIGTERM in this thread while child processes start; a signal that arrives
+    meanwhile is delivered to this process when the block ends, not lost."""
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def ignore_stop_signals() -> None:
+    """In a child that its parent stops (simulation workers, the log writer): ignore SIGINT and
+    SIGTERM, then unblock them; a signal held while the child started is dropped."""
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+
+
+def leave_stop_signals_to_parent() -> None:
+    """In a pool worker: move to a process group of its own (a signal to the run's group no longer
+    reaches it), drop a signal held while it started, and restore the default actions, so that the
+    pool can still end it with a SIGTERM of its own (ignoring that would hang the pool's exit)."""
+    os.setpgrp()
+    ignore_stop_signals()
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)

@@ -134,6 +134,22 @@ class ObstacleScene:
         return with_radii(self.centers, np.where(self.active, self.cfg.radius, 0.0))
 
 
+@dataclass(frozen=True)
+class StepArrays:
+    """One control step of every robot: the observation after the step (a new rollout's first
+    where one ended), the reward, ``terminated`` (the reset-to-home rule, or a penetration that ends
+    the rollout), ``truncated`` (the rollout's time is up), the rollout error ‖δx‖ (m; poses: the
+    mean point distance) before any reset and, with :attr:`ReachingEnv.keep_final_observations`,
+    the observation of the step's own state, whose rows for the rollouts that ended are their last."""
+
+    observation: np.ndarray
+    reward: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    error: np.ndarray
+    final_observation: np.ndarray | None = None
+
+
 class ReachingEnv(VecEnv):
     """Goal reaching with sequential goals and no resets between rollouts.
 
@@ -229,6 +245,9 @@ class ReachingEnv(VecEnv):
         self.last_ended = np.zeros(self.num_envs, dtype=bool)
         self.step_count = 0
         self.rollout = np.zeros(self.num_envs, dtype=np.int64)
+        self.keep_final_observations = False
+        """Give :attr:`StepArrays.final_observation` on steps where a rollout ends (the Gymnasium
+        vector form's ``final_obs``); off on the rsl-rl path, which does not use it."""
         self._listeners: list[Callable[[Transition], None]] = []
 
     def add_listener(self, listener: Callable[[Transition], None]) -> None:
@@ -243,7 +262,24 @@ class ReachingEnv(VecEnv):
         return TensorDict({"policy": torch.as_tensor(self._observe(), dtype=torch.float32)}, batch_size=[self.num_envs])
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        action = actions.detach().cpu().numpy().astype(np.float64)
+        result = self.step_arrays(actions.detach().cpu().numpy().astype(np.float64))
+        done = result.terminated | result.truncated
+        extras = {
+            "time_outs": torch.as_tensor(result.truncated, dtype=torch.float32),
+            "log": {f"/reward/{k}": float(v.mean()) for k, v in self.last_terms.items()},
+        }
+        return (
+            TensorDict({"policy": torch.as_tensor(result.observation, dtype=torch.float32)},
+                       batch_size=[self.num_envs]),
+            torch.as_tensor(result.reward, dtype=torch.float32),
+            torch.as_tensor(done, dtype=torch.long),
+            extras,
+        )
+
+    def step_arrays(self, action: np.ndarray) -> StepArrays:
+        """One control step of every robot from actions a (N, n) in units of the joint velocity
+        limits; the numpy core of :meth:`step`, shared with the Gymnasium forms
+        (:mod:`jailer.env.gym`)."""
         q_dot_desired = action * self.velocity_limits
         q_reference = self.interface.reference(np.clip(q_dot_desired, -self.velocity_limits, self.velocity_limits),
                                                self.env_cfg.dt)
@@ -297,6 +333,9 @@ class ReachingEnv(VecEnv):
             for listener in self._listeners:
                 listener(transition)
         self.rollout += done
+        final = None
+        if self.keep_final_observations and done.any():
+            final = self._observe(self.interface.preview(state))
         cut = penetrated & ~far
         ended = done & ~cut
         self.last_ended = ended
@@ -332,16 +371,7 @@ class ReachingEnv(VecEnv):
         self.q_dot_prev = state.q_dot.copy()
         self.last_terms = terms
         self.last_action = action
-        extras = {
-            "time_outs": torch.as_tensor(time_out, dtype=torch.float32),
-            "log": {f"/reward/{k}": float(v.mean()) for k, v in terms.items()},
-        }
-        return (
-            self.get_observations(),
-            torch.as_tensor(reward, dtype=torch.float32),
-            torch.as_tensor(done, dtype=torch.long),
-            extras,
-        )
+        return StepArrays(self._observe(), reward, far | penetrated, time_out, error, final)
 
     # --- curriculum and bookkeeping ---------------------------------------------------------
     def set_region(self, region: Region) -> None:
@@ -349,9 +379,11 @@ class ReachingEnv(VecEnv):
         self.region = region
 
     def restart(self, seed: int | None = None) -> None:
-        """All robots to home, fresh goals, rollout clocks at zero (for evaluation runs)."""
+        """All robots to home, fresh goals, rollout clocks at zero (for evaluation runs); with
+        ``seed`` the goal and sensor-noise generators restart as a new environment's would."""
         if seed is not None:
             self.rng = np.random.default_rng(seed)
+            self.interface.rng = np.random.default_rng([seed, 1])
         self.state = self.world.reset(np.arange(self.num_envs), np.tile(self.home, (self.num_envs, 1)))
         self.measured = self.interface.reset(self.state)
         self.q_dot_prev = self.state.q_dot.copy()
@@ -472,8 +504,10 @@ class ReachingEnv(VecEnv):
         scene.centers[ids], scene.active[ids] = centers, active
         scene.update(self.state, self.sphere_radii)
 
-    def _observe(self) -> np.ndarray:
+    def _observe(self, measured: SimState | None = None) -> np.ndarray:
+        """The policy input of every robot from ``measured`` (default: the current measurement)."""
         scene = self.scene
-        return observe(self.robot, self.goal, self.measured, None if scene is None else scene.observed(),
-                       None if self.pose is None else self._pose_delta(self.measured),
+        measured = self.measured if measured is None else measured
+        return observe(self.robot, self.goal, measured, None if scene is None else scene.observed(),
+                       None if self.pose is None else self._pose_delta(measured),
                        None if scene is None else scene.observed_centers(self.sphere_radii))

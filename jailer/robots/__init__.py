@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from jailer.robots.base import LinkSphere, Robot, package_share_dir
+from jailer.robots.base import LinkSphere, Robot, chain_length, package_share_dir
 from jailer.robots.baxter import baxter_right_arm
 from jailer.robots.gen3 import kinova_gen3
 from jailer.robots.jaco import jaco_j2s6s200
@@ -28,4 +28,4 @@ def get_robot(name: str) -> Robot:
         raise KeyError(f"unknown robot {name!r}; registered: {sorted(ROBOTS)}") from None
 
 
-__all__ = ["ROBOTS", "LinkSphere", "Robot", "get_robot", "package_share_dir"]
+__all__ = ["ROBOTS", "LinkSphere", "Robot", "chain_length", "get_robot", "package_share_dir"]

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from importlib import metadata, resources
 from pathlib import Path
+from xml.etree import ElementTree
 
 BUNDLED = "jailer"
 """The ``urdf_package`` of a robot whose URDF ships with this package, in ``jailer/robots/urdf``."""
@@ -98,3 +100,20 @@ def bundled_urdf_dir() -> Path:
 
 
 INF = math.inf
+
+
+@functools.cache
+def chain_length(robot: Robot) -> float:
+    """Sum of the joint offsets (m) on the URDF's chain from its root link to the end-effector link:
+    no posture puts the end effector farther than this from the base."""
+    tree = ElementTree.parse(robot.urdf_file)
+    parent_of = {}
+    for joint in tree.getroot().findall("joint"):
+        origin = joint.find("origin")
+        xyz = [float(v) for v in origin.get("xyz", "0 0 0").split()] if origin is not None else [0.0] * 3
+        parent_of[joint.find("child").get("link")] = (joint.find("parent").get("link"), math.hypot(*xyz))
+    total, link = 0.0, robot.end_effector_link
+    while link in parent_of:
+        link, length = parent_of[link]
+        total += length
+    return total

@@ -90,6 +90,14 @@ class RobotInterface:
         self.filtered_q = cfg.filter_beta * self.filtered_q + (1.0 - cfg.filter_beta) * delayed.q
         return self.latest()
 
+    def preview(self, state: SimState) -> SimState:
+        """What :meth:`measure` would return for ``state``, without its sensor noise and without
+        advancing the latency buffer or the filter (the last observation of a rollout that ends
+        on this step; exact for an interface without noise)."""
+        delayed = self._buffer[1] if self.cfg.latency_steps else state
+        beta = self.cfg.filter_beta
+        return replace(delayed, q=beta * self.filtered_q + (1.0 - beta) * delayed.q)
+
     def latest(self) -> SimState:
         delayed = self._buffer[0]
         return replace(delayed, q=self.filtered_q.copy())

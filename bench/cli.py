@@ -99,14 +99,17 @@ def _eval(args: argparse.Namespace) -> int:
     checked before the first trial is simulated."""
     suite, text = load_suite(args.suite)
     _position_only(suite, args.suite, "bench eval")
-    from bench.evaluate import check_policy_export, make_trials, run_trials, table2_row, table_row
+    from bench.evaluate import (
+        check_controller, check_policy_export, file_stem, make_trials, run_trials, table2_row, table_row,
+    )
     from bench.io import write_csv
     from bench.tables import controller_params, obstacle_trials
-    from jailer.controllers import CONTROLLERS
+    from jailer.controllers import is_plugin
     from jailer.robots import get_robot
 
-    if args.controller not in CONTROLLERS:
-        raise SuiteError(f"--controller {args.controller!r}: allowed: {', '.join(sorted(CONTROLLERS))}")
+    robot = get_robot(suite.robot)
+    if is_plugin(args.controller):
+        check_controller(args.controller, robot, controller_params(suite, args.controller, None))
     if args.obstacles is not None and suite.obstacles is None:
         raise SuiteError(f"{args.suite}: --obstacles needs a suite with an 'obstacles' section")
     if args.blocking and not args.obstacles:
@@ -130,7 +133,6 @@ def _eval(args: argparse.Namespace) -> int:
     check_writable(out, "--out")
     if args.log:
         check_writable(args.log, "--log")
-    robot = get_robot(suite.robot)
     start = time.time()
     if args.obstacles is None:
         trials = make_trials(robot, suite.regions[-1], n, suite.protocol.seed)
@@ -139,7 +141,7 @@ def _eval(args: argparse.Namespace) -> int:
     frame = run_trials(robot, args.controller, controller_params(suite, args.controller, policy), trials,
                        suite.protocol, suite.env.dt, log_dir=Path(args.log) if args.log else None,
                        suite_text=text, region=len(suite.regions))
-    stem = f"{suite.name}-{args.controller}" + ("" if args.obstacles is None else f"-{args.obstacles}obstacles")
+    stem = f"{suite.name}-{file_stem(args.controller)}" + ("" if args.obstacles is None else f"-{args.obstacles}obstacles")
     stem += "-blocking" if args.blocking else ""
     write_csv(frame, out / f"{stem}.csv")
     row = table_row(frame)
@@ -377,7 +379,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_finetune)
     p = sub.add_parser("eval", help="run the paper's evaluation protocol for one controller")
     p.add_argument("suite")
-    p.add_argument("--controller", required=True, help="policy, osc_v or osc_a")
+    p.add_argument("--controller", required=True,
+                   help="policy, osc_v, osc_a, an entry point of jailer_bench.controllers or package.module:Class "
+                        "(a plug-in, built as Class(robot=..., dt=...); see jailer/controllers/base.py)")
     p.add_argument("--trials", type=TRIALS, help="number of trials (default: the suite's protocol.trials, or "
                                                  "protocol.obstacle_trials with --obstacles)")
     p.add_argument("--policy", help="TorchScript policy export (default: <suite output>/policy.pt)")

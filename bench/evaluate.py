@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import multiprocessing as mp
 import os
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -130,6 +131,30 @@ def sequential_evaluation(suite, policy_file: str | Path, robots: int, goals_per
 
 
 # --- the paper's evaluation protocol (Table I) ---------------------------------------------------
+
+
+def check_controller(spec: str, robot: Robot, params: dict, what: str = "--controller") -> None:
+    """Raise a one-line :class:`bench.suite.SuiteError` unless ``spec`` names a controller (see
+    :func:`jailer.controllers.resolve_controller`) that can be built for ``robot`` with ``params``:
+    checked once, before any trial."""
+    from bench.suite import SuiteError
+    from jailer.controllers import ControllerSpecError, resolve_controller
+
+    try:
+        cls = resolve_controller(spec)
+    except ControllerSpecError as exc:
+        raise SuiteError(f"{what} {exc}") from None
+    try:
+        cls(robot=robot, **params)
+    except Exception as exc:  # noqa: BLE001 - whatever the user's constructor raises, it cannot run the trials
+        shown = ", ".join(["robot=…", *(f"{k}=…" for k in params)])
+        reason = (str(exc).strip().splitlines() or [""])[0][:160]
+        raise SuiteError(f"{what} {spec!r}: {cls.__name__}({shown}) raised {type(exc).__name__}: {reason}") from None
+
+
+def file_stem(spec: str) -> str:
+    """A controller spec as a file-name part (``pkg.module:Class`` → ``pkg.module-Class``)."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", spec)
 
 
 def check_policy_export(policy_file: str | Path, suite, what: str = "--policy") -> None:
@@ -473,7 +498,8 @@ def run_trials(
     tasks = []
     for a in range(0, len(trials), protocol.batch):
         b = min(a + protocol.batch, len(trials))
-        log = None if log_dir is None else (Path(log_dir) / f"{kind}-trials-{a:04d}-{b - 1:04d}.mcap", suite_text, a, region)
+        log = None if log_dir is None else (Path(log_dir) / f"{file_stem(kind)}-trials-{a:04d}-{b - 1:04d}.mcap",
+                                            suite_text, a, region)
         scene = None
         if trials.obstacles is not None:
             scene = (trials.obstacles[a:b], trials.obstacle_active[a:b], trials.obstacle_cfg)

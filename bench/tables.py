@@ -71,8 +71,10 @@ TRIAL_SUITE = "suites/jaco_reach.yaml"
 
 
 def controller_params(suite: Suite, kind: str, policy_file: str | Path | None) -> dict:
-    """Constructor parameters of a registered controller, taken from the suite (a policy of a
-    suite with obstacles is given the obstacle inputs)."""
+    """Constructor parameters of a controller besides ``robot``, taken from the suite (a policy of a
+    suite with obstacles is given the obstacle inputs; a plug-in gets the control period ``dt``)."""
+    if kind not in ("policy", "osc_v", "osc_a"):
+        return {"dt": suite.env.dt}
     if kind == "policy":
         if policy_file is None:
             raise ValueError("the policy controller needs a policy file")

@@ -1,0 +1,1 @@
+"""Worked examples of using the benchmark from outside the package (see the README)."""

@@ -1,0 +1,82 @@
+"""Controllers and policies from outside the package: plug-in specs, entry points, ONNX policies."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+from conftest import ROOT
+
+from bench.cli import main
+from jailer.controllers import ENTRY_POINT_GROUP, ControllerSpecError, resolve_controller
+
+REACH = str(ROOT / "suites" / "jaco_reach.yaml")
+DLS = "examples.dls_controller:DampedLeastSquares"
+
+
+def _one_line_error(text: str) -> str:
+    assert "Traceback" not in text and len(text.strip().splitlines()) == 1, text
+    return text
+
+
+@pytest.fixture
+def project_path(monkeypatch):
+    """The project's root on the import path, as when ``python -m bench`` runs there (protocol
+    workers are spawned with the same path)."""
+    monkeypatch.syspath_prepend(str(ROOT))
+
+
+def test_the_dls_example_runs_through_bench_eval(project_path, tmp_path, capsys):
+    out = tmp_path / "eval"
+    assert main(["eval", REACH, "--controller", DLS, "--trials", "4", "--out", str(out)]) == 0
+    frame = pd.read_csv(out / "jaco_reach-examples.dls_controller-DampedLeastSquares.csv")
+    assert len(frame) == 4 and frame["success"].all() and frame["settled"].all()
+    assert f"{DLS} on 4 trials of R4" in capsys.readouterr().out
+
+
+@pytest.fixture
+def broken_module(tmp_path, monkeypatch):
+    (tmp_path / "my_controllers.py").write_text(
+        "class NeedsGains:\n    control_mode = 'velocity'\n"
+        "    def __init__(self, robot, dt, gains):\n        pass\n"
+        "    def reset(self, state, goal):\n        pass\n"
+        "    def command(self, state, goal, world):\n        return None\n"
+        "class NoMode:\n    def reset(self, state, goal):\n        pass\n"
+        "class NoCommand:\n    control_mode = 'torque'\n    def reset(self, state, goal):\n        pass\n"
+        "INSTANCE = NoMode()\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+
+
+@pytest.mark.parametrize(("spec", "expected"), [
+    ("no_such_package.module:Controller", "no module named 'no_such_package'"),
+    ("examples.dls_controller:Missing", "module examples.dls_controller has no attribute 'Missing'"),
+    ("my_controllers:NoMode", "NoMode is not a controller: its control_mode must be 'velocity' or 'torque'"),
+    ("my_controllers:NoCommand", "NoCommand is not a controller: it has no command method"),
+    ("my_controllers:INSTANCE", "is a NoMode, not a controller class"),
+    ("my_controllers:NeedsGains", "NeedsGains(robot=…, dt=…) raised TypeError"),
+    ("not_a_controller", ("not a registered controller (osc_a, osc_v, policy), nor an entry point of "
+                         "jailer_bench.controllers")),
+], ids=["missing-module", "missing-class", "no-control-mode", "no-command", "not-a-class", "bad-constructor",
+        "unknown-name"])
+def test_bad_controller_specs_get_one_line_and_exit_2(spec, expected, project_path, broken_module, tmp_path,
+                                                      capsys):
+    out = tmp_path / "out"
+    assert main(["eval", REACH, "--controller", spec, "--trials", "4", "--out", str(out)]) == 2
+    err = _one_line_error(capsys.readouterr().err)
+    assert err.startswith("error: --controller ") and expected in err, err
+    assert not out.exists()
+
+
+def test_entry_points_of_the_group_name_controllers(project_path, tmp_path, monkeypatch):
+    dist = tmp_path / "my_plugin-1.0.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: my-plugin\nVersion: 1.0\n")
+    (dist / "entry_points.txt").write_text(f"[{ENTRY_POINT_GROUP}]\ndls = {DLS}\nbroken = examples.nothing:X\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    from examples.dls_controller import DampedLeastSquares
+
+    assert resolve_controller("dls") is DampedLeastSquares
+    with pytest.raises(ControllerSpecError, match="entry point examples.nothing:X of jailer_bench.controllers"):
+        resolve_controller("broken")
+    with pytest.raises(ControllerSpecError, match=r"\(broken, dls\)"):
+        resolve_controller("other")

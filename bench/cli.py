@@ -117,7 +117,8 @@ def _eval(args: argparse.Namespace) -> int:
     policy = Path(args.policy) if args.policy else Path(suite.output) / "policy.pt"
     if args.controller == "policy":
         if not policy.exists():
-            raise SuiteError(f"{policy}: no policy export; give --policy FILE (a run folder's policy.pt)")
+            raise SuiteError(f"{policy}: no policy export; give --policy FILE (a run folder's policy.pt or an "
+                             "ONNX file)")
         check_policy_export(policy, suite, "--policy" if args.policy else "policy")
     if args.trials is not None:
         n = args.trials
@@ -384,7 +385,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "(a plug-in, built as Class(robot=..., dt=...); see jailer/controllers/base.py)")
     p.add_argument("--trials", type=TRIALS, help="number of trials (default: the suite's protocol.trials, or "
                                                  "protocol.obstacle_trials with --obstacles)")
-    p.add_argument("--policy", help="TorchScript policy export (default: <suite output>/policy.pt)")
+    p.add_argument("--policy", help="policy export, TorchScript (.pt) or ONNX (.onnx, any learner's; needs "
+                                    "onnxruntime) (default: <suite output>/policy.pt)")
     p.add_argument("--out", help="folder for the per-trial CSV (default: results/eval)")
     p.add_argument("--log", help="folder for MCAP logs of every step of every trial")
     p.add_argument("--obstacles", type=_count(0, 64),

@@ -158,8 +158,8 @@ def file_stem(spec: str) -> str:
 
 
 def check_policy_export(policy_file: str | Path, suite, what: str = "--policy") -> None:
-    """Raise a one-line :class:`bench.suite.SuiteError` unless ``policy_file`` is a TorchScript
-    policy export that takes ``suite``'s observation (its robot, with the obstacle or pose inputs
+    """Raise a one-line :class:`bench.suite.SuiteError` unless ``policy_file`` is a TorchScript or
+    ONNX policy that takes ``suite``'s observation (its robot, with the obstacle or pose inputs
     the suite has) and returns one q̇_d per joint: checked on a zero observation before any trial."""
     from bench.suite import SuiteError
     from jailer.env import observation_size
@@ -173,6 +173,9 @@ def check_policy_export(policy_file: str | Path, suite, what: str = "--policy") 
     expected = f"suite '{suite.name}' ({suite.robot}, {robot.num_joints} joints, {inputs}) gives {width}"
     if not path.is_file():
         raise SuiteError(f"{what} {path}: no such policy file")
+    if path.suffix == ".onnx":
+        _check_onnx_policy(path, width, robot.num_joints, expected, what)
+        return
     try:
         module = torch.jit.load(str(path), map_location="cpu")
     except Exception as exc:  # noqa: BLE001 - torch raises RuntimeError, ValueError, pickle errors, … for foreign files
@@ -193,6 +196,41 @@ def check_policy_export(policy_file: str | Path, suite, what: str = "--policy") 
         shape = tuple(action.shape[1:]) if isinstance(action, torch.Tensor) else type(action).__name__
         raise SuiteError(f"{what} {path}: the policy returns {shape} per observation, "
                          f"robot {suite.robot} needs ({robot.num_joints},)")
+
+
+def _check_onnx_policy(path: Path, width: int, joints: int, expected: str, what: str) -> None:
+    """:func:`check_policy_export` for an ONNX file: one input (batch, ``width``) with a free batch
+    axis, one output of ``joints`` actions per observation."""
+    from bench.suite import SuiteError
+
+    try:
+        import onnxruntime
+    except ImportError:
+        raise SuiteError(f"{what} {path}: ONNX policies need onnxruntime: pip install jailer-bench[onnx]") from None
+    try:
+        session = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    except Exception as exc:  # noqa: BLE001 - onnxruntime raises its own exception types for foreign files
+        reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:120]
+        raise SuiteError(f"{what} {path}: not an ONNX model onnxruntime can run: {reason}") from None
+    inputs = session.get_inputs()
+    if len(inputs) != 1 or len(inputs[0].shape) != 2:
+        shapes = ", ".join(f"{i.name} {i.shape}" for i in inputs)
+        raise SuiteError(f"{what} {path}: a policy has one input of shape (batch, observation); this one has {shapes}")
+    batch, declared = inputs[0].shape
+    if isinstance(declared, int) and declared != width:
+        raise SuiteError(f"{what} {path}: the policy takes {declared} inputs, but {expected}; "
+                         "was it trained for another robot or with other inputs?")
+    if isinstance(batch, int):
+        raise SuiteError(f"{what} {path}: the batch axis is fixed at {batch}; the protocol runs many arms at once, "
+                         "so export it with a dynamic batch axis")
+    try:
+        action = session.run(None, {inputs[0].name: np.zeros((2, width), dtype=np.float32)})[0]
+    except Exception as exc:  # noqa: BLE001 - whatever the graph raises, it cannot take the observation
+        raise SuiteError(f"{what} {path}: the policy does not accept the observation: {expected} "
+                         f"({type(exc).__name__})") from None
+    if action.shape != (2, joints):
+        raise SuiteError(f"{what} {path}: the policy returns {tuple(action.shape[1:])} per observation, "
+                         f"the robot needs ({joints},)")
 
 
 @dataclass(frozen=True)

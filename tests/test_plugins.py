@@ -80,3 +80,47 @@ def test_entry_points_of_the_group_name_controllers(project_path, tmp_path, monk
         resolve_controller("broken")
     with pytest.raises(ControllerSpecError, match=r"\(broken, dls\)"):
         resolve_controller("other")
+
+
+POLICIES = ROOT / "results" / "policies"
+
+
+def test_an_onnx_policy_gives_the_torchscript_exports_table_row(tmp_path):
+    frames = []
+    for export in ("policy.pt", "policy.onnx"):
+        out = tmp_path / export
+        assert main(["eval", REACH, "--controller", "policy", "--policy", str(POLICIES / "jaco_reach" / export),
+                     "--trials", "4", "--out", str(out)]) == 0
+        frames.append(pd.read_csv(out / "jaco_reach-policy.csv"))
+    torchscript, onnx = frames
+    assert (torchscript["success"] == onnx["success"]).all()
+    assert (torchscript["final_error_cm"] - onnx["final_error_cm"]).abs().max() < 0.05
+
+
+def _fixed_batch_onnx(path, width: int) -> None:
+    import torch
+
+    torch.onnx.export(torch.nn.Linear(width, 6), (torch.zeros(1, width),), str(path), input_names=["obs"],
+                      dynamo=False)
+
+
+@pytest.mark.parametrize(("policy", "expected"), [
+    ("results/policies/baxter_box/policy.onnx",
+     "the policy takes 17 inputs, but suite 'jaco_reach' (jaco, 6 joints, without obstacle inputs) gives 18"),
+    ("results/policies/jaco_obstacles/policy.onnx", "takes 36 inputs, but suite 'jaco_reach'"),
+    ("random bytes", "not an ONNX model onnxruntime can run"),
+    ("fixed batch", "the batch axis is fixed at 1"),
+], ids=["baxter-on-jaco", "obstacle-policy-on-reaching", "random-bytes", "fixed-batch"])
+def test_onnx_policies_that_do_not_fit_get_one_line_and_exit_2(policy, expected, tmp_path, capsys):
+    if policy == "random bytes":
+        policy = tmp_path / "random.onnx"
+        policy.write_bytes(b"\x08\x07 not a model" * 50)
+    elif policy == "fixed batch":
+        policy = tmp_path / "fixed.onnx"
+        _fixed_batch_onnx(policy, 18)
+    out = tmp_path / "out"
+    assert main(["eval", REACH, "--controller", "policy", "--policy", str(ROOT / policy), "--trials", "4",
+                 "--out", str(out)]) == 2
+    err = _one_line_error(capsys.readouterr().err)
+    assert err.startswith("error: --policy ") and expected in err, err
+    assert not out.exists()

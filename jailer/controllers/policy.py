@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -14,8 +15,38 @@ from jailer.robots import Robot
 from jailer.sim import BulletWorld, SimState
 
 
+def load_policy(policy_file: str | Path) -> Callable[[np.ndarray], np.ndarray]:
+    """The deterministic policy of an export as a function from observations (N, n_obs) to actions
+    (N, n) in units of the joint velocity limits: TorchScript (``policy.pt``) or, for a ``.onnx``
+    file, ONNX run by onnxruntime on one CPU thread (the optional extra ``onnx``) with its single
+    input taking the float32 observation, whatever learner exported it."""
+    path = Path(policy_file)
+    if path.suffix == ".onnx":
+        import onnxruntime
+
+        options = onnxruntime.SessionOptions()
+        options.intra_op_num_threads = options.inter_op_num_threads = 1
+        session = onnxruntime.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        name = session.get_inputs()[0].name
+
+        def run_onnx(obs: np.ndarray) -> np.ndarray:
+            return session.run(None, {name: obs.astype(np.float32)})[0].astype(np.float64)
+
+        return run_onnx
+    module = torch.jit.load(str(path), map_location="cpu")
+    module.eval()
+
+    def run_torchscript(obs: np.ndarray) -> np.ndarray:
+        with torch.inference_mode():
+            return module(torch.as_tensor(obs, dtype=torch.float32)).numpy().astype(np.float64)
+
+    return run_torchscript
+
+
 class PolicyController:
-    """Runs a TorchScript export of the policy (``policy.pt`` of a run folder).
+    """Runs an export of the policy: TorchScript (``policy.pt`` of a run folder) or ONNX
+    (``policy.onnx``, or any learner's network exported with one (batch, n_obs) input; see
+    :func:`load_policy`).
 
     Input: s = [δx, q, q̇] as the environment builds it, or with ``obstacles`` (an obstacle-aware
     policy) s = [δx, q, q̇, d_1 … d_n] from the world's obstacle bodies and link spheres, followed
@@ -43,8 +74,7 @@ class PolicyController:
         self.azimuth_offset = azimuth_offset
         self.offset = None
         self.obstacles = ObstacleConfig(**obstacles) if isinstance(obstacles, dict) else obstacles
-        self.policy = torch.jit.load(str(policy_file), map_location="cpu")
-        self.policy.eval()
+        self.policy = load_policy(policy_file)
         self.velocity_limits = np.asarray(robot.velocity_limits)
 
     def reset(self, state: SimState, goal: np.ndarray) -> None:
@@ -76,8 +106,5 @@ class PolicyController:
                 centers = observed_centers(offset, gap, world.sphere_radii, cfg.radius, cfg.observe_clip)
         if self.azimuth_offset:
             state, goal = self._turned(state, goal)
-        obs = torch.as_tensor(observe(self.robot, goal, state, vectors, obstacle_centers=centers),
-                              dtype=torch.float32)
-        with torch.inference_mode():
-            action = self.policy(obs).numpy().astype(np.float64)
+        action = self.policy(observe(self.robot, goal, state, vectors, obstacle_centers=centers))
         return action * self.velocity_limits

@@ -183,6 +183,8 @@ def _tables(args: argparse.Namespace) -> int:
         return 0
     eval_dir = tables.RESULTS / "eval"
     check_writable(eval_dir, "results folder")
+    if args.add:
+        return _add(tables, args, eval_dir)
     if args.seed_runs:
         return _seed_table(tables, args, eval_dir)
     table1_trials = args.trials or 1000
@@ -236,6 +238,63 @@ def _tables(args: argparse.Namespace) -> int:
             raise SuiteError("no committed policy for any row of the robots table")
         tables.write_robot_table(rows, tables.RESULTS)
         print((tables.RESULTS / f"{tables.ROBOTS_STEM}.md").read_text())
+    return 0
+
+
+def _add(tables, args: argparse.Namespace, eval_dir: Path) -> int:
+    """``tables --add NAME=SPEC``: every spec is checked, then each is evaluated on the tables' shared
+    trials and its rows go to table1_added.csv / table2_added.csv and the tables' added sections; the
+    committed rows and CSVs are left as they are."""
+    import pandas as pd
+
+    from bench.io import write_csv
+
+    if args.table == "robots" or args.seed_runs or args.controllers or args.update_regression:
+        raise SuiteError("--add goes with --table 1, 2 or all only (not robots, --seed-runs, --controllers or "
+                         "--update-regression)")
+    which = {"1", "2"} if args.table == "all" else {args.table}
+    added = []
+    for text in args.add:
+        name, spec = tables.parse_added(text)
+        if name in [n for n, _, _ in added]:
+            raise SuiteError(f"--add {name}: given twice")
+        added.append((name, spec, tables.added_entries(name, spec, which)))
+
+    def committed_trials(table: str, default: int) -> int:
+        path = tables.RESULTS / f"table{table}.csv"
+        return int(pd.read_csv(path)["trials"].max()) if path.exists() else default
+
+    table1 = [(spec, e["1"]) for _, spec, e in added if "1" in e]
+    table2 = [(spec, e["2"]) for _, spec, e in added if "2" in e]
+    n1 = args.trials or committed_trials("1", 1000)
+    for _, entry in table1:
+        tables.check_replace(eval_dir / f"table1-{entry.controller}.csv", n1, force=args.force)
+    if table2:
+        suite2, _ = load_suite(tables.ROOT / tables.TABLE2_SUITE)
+        n2 = args.trials or committed_trials("2", suite2.protocol.obstacle_trials)
+        blocking = (args.trials or suite2.protocol.blocking_trials) if suite2.protocol.blocking_trials else 0
+        for _, entry in table2:
+            for placement, count, size in tables.table2_sets(suite2.protocol.obstacle_counts, n2, blocking):
+                tables.check_replace(eval_dir / f"{tables.table2_csv_stem(entry.controller, count, placement)}.csv",
+                                     size, force=args.force)
+    if table1:
+        suite, _, trials = tables.shared_trials(n1)
+        rows = []
+        for spec, entry in table1:
+            frame, row = tables.evaluate_entry(entry, trials, suite)
+            write_csv(frame, eval_dir / f"table1-{entry.controller}.csv")
+            rows.append({**row, "spec": spec})
+            print(f"{entry.controller} (added): success@1cm {row['success_at_1cm']:.1%}, average error "
+                  f"{row['avg_error_cm']:.2f} cm, completion {row['completion_time_mean_s']:.1f} s "
+                  f"({row['eval_wall_time_s']:.0f} s for {row['trials']} trials)", flush=True)
+        tables.add_rows(tables.RESULTS, "1", rows)
+        print((tables.RESULTS / "table1.md").read_text())
+    if table2:
+        rows = tables.table2_rows(suite2, [e for _, e in table2], n2, suite2.protocol.obstacle_counts, eval_dir,
+                                  echo=_echo, blocking_n=blocking)
+        specs = {e.controller: spec for spec, e in table2}
+        tables.add_rows(tables.RESULTS, "2", [{**r, "spec": specs[r["controller"]]} for r in rows])
+        print((tables.RESULTS / "table2.md").read_text())
     return 0
 
 
@@ -410,6 +469,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed-runs", nargs="+", metavar="RUN",
                    help="run folders of one suite trained with different seeds: Table I of each policy.pt, "
                         "with mean, std and 95 %% CI across seeds (results/table1_seeds.*)")
+    p.add_argument("--add", action="append", metavar="NAME=SPEC",
+                   help="evaluate your controller (package.module:Class, an entry point of jailer_bench.controllers) "
+                        "or policy file (.pt, .onnx) on the shared trials and add its rows, marked as not from "
+                        "the paper, to Table I and II (results/table1_added.csv, table2_added.csv); the committed "
+                        "rows are kept as they are; repeatable")
     p.add_argument("--force", action="store_true",
                    help="replace tables and per-trial CSVs even when they hold more trials or rows than "
                         "the new ones")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -153,21 +154,9 @@ def write_table1(rows: list[dict], out: Path) -> pd.DataFrame:
         f"Trials: {rows[0]['trials']} shared start/goal pairs per controller (seed of `{TRIAL_SUITE}` protocol); "
         f"git commit {commit}.",
         "",
-        "| controller | success@1cm (95 % CI) | paper | avg error (cm) | paper | completion time (s) | paper | settled "
-        "| success@5 / 2 / 0.5 cm | p95 / p99 error (cm) | trials > 5 cm |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        *TABLE1_HEADER,
     ]
-    for r in records:
-        tail = (f"{_fmt(r.get('success_at_5cm'), '.1%')} / {_fmt(r.get('success_at_2cm'), '.1%')} / "
-                f"{_fmt(r.get('success_at_0_5cm'), '.1%')} | {_fmt(r.get('p95_error_cm'), '.2f')} / "
-                f"{_fmt(r.get('p99_error_cm'), '.2f')} | {_fmt(r.get('trials_above_5cm'), '.0f')}")
-        lines.append(
-            f"| {r['controller']} | {r['success_at_1cm']:.1%} ({r['success_ci95_low']:.1%}–{r['success_ci95_high']:.1%}) "
-            f"| {_fmt(r['paper_success_at_1cm'], '.1%')} | {r['avg_error_cm']:.2f} | {_fmt(r['paper_avg_error_cm'], '.1f')} "
-            f"| {_fmt(r['completion_time_mean_s'], '.1f')} ± {_fmt(r['completion_time_std_s'], '.1f')} "
-            f"| {_fmt(r['paper_completion_time_mean_s'], '.1f')} ± {_fmt(r['paper_completion_time_std_s'], '.1f')} "
-            f"| {r['settled_fraction']:.1%} | {tail} |"
-        )
+    lines += [_table1_line(r) for r in records]
     lines += [
         "",
         "policy_360: the same policy over the full torus (every azimuth, R4's radii; starts solved turned), run "
@@ -176,7 +165,130 @@ def write_table1(rows: list[dict], out: Path) -> pd.DataFrame:
         "Suite hashes: " + ", ".join(f"{r['controller']} `{r['suite_hash']}`" for r in records), "",
     ]
     atomic_write_text(out / "table1.md", "\n".join(lines))
+    write_added_section(out, "1")
     return frame
+
+
+TABLE1_HEADER = (
+    "| controller | success@1cm (95 % CI) | paper | avg error (cm) | paper | completion time (s) | paper | settled "
+    "| success@5 / 2 / 0.5 cm | p95 / p99 error (cm) | trials > 5 cm |",
+    "|---|---|---|---|---|---|---|---|---|---|---|",
+)
+
+
+def _table1_line(r: dict, label: str | None = None) -> str:
+    """One Markdown row of Table I (the paper's columns '–' where a record has none)."""
+    tail = (f"{_fmt(r.get('success_at_5cm'), '.1%')} / {_fmt(r.get('success_at_2cm'), '.1%')} / "
+            f"{_fmt(r.get('success_at_0_5cm'), '.1%')} | {_fmt(r.get('p95_error_cm'), '.2f')} / "
+            f"{_fmt(r.get('p99_error_cm'), '.2f')} | {_fmt(r.get('trials_above_5cm'), '.0f')}")
+    return (
+        f"| {label or r['controller']} | {r['success_at_1cm']:.1%} ({r['success_ci95_low']:.1%}–"
+        f"{r['success_ci95_high']:.1%}) | {_fmt(r.get('paper_success_at_1cm', NAN), '.1%')} | {r['avg_error_cm']:.2f} "
+        f"| {_fmt(r.get('paper_avg_error_cm', NAN), '.1f')} "
+        f"| {_fmt(r['completion_time_mean_s'], '.1f')} ± {_fmt(r['completion_time_std_s'], '.1f')} "
+        f"| {_fmt(r.get('paper_completion_time_mean_s', NAN), '.1f')} ± "
+        f"{_fmt(r.get('paper_completion_time_std_s', NAN), '.1f')} | {r['settled_fraction']:.1%} | {tail} |"
+    )
+
+
+# --- rows added with `bench tables --add NAME=SPEC` --------------------------------------------
+
+ADDED_MARKER = "## Rows added with `bench tables --add` (not from the paper)"
+"""The added rows' section of table1.md / table2.md: everything above it is the committed table, which
+an added row never rewrites; their figures are in ``table1_added.csv`` / ``table2_added.csv``."""
+
+
+def added_csv(out: Path, table: str) -> Path:
+    return out / f"table{table}_added.csv"
+
+
+def add_rows(out: Path, table: str, rows: list[dict]) -> None:
+    """Put ``rows`` into ``table{table}_added.csv`` (replacing earlier rows of the same names) and
+    rewrite the added section of the table's Markdown."""
+    path = added_csv(out, table)
+    names = {r["controller"] for r in rows}
+    kept = [r for r in pd.read_csv(path).to_dict("records") if r["controller"] not in names] if path.exists() else []
+    commit = git_commit(ROOT)[:12]
+    write_csv(pd.DataFrame(kept + [{**r, "from_paper": False, "git_commit": commit} for r in rows]), path)
+    write_added_section(out, table)
+
+
+ADDED_NAME = re.compile(r"[A-Za-z0-9_.-]+")
+
+
+def parse_added(text: str) -> tuple[str, str]:
+    """``NAME=SPEC`` of ``--add``: a new row name (not a committed row's) and its spec."""
+    name, sep, spec = text.partition("=")
+    if not sep or not spec or not ADDED_NAME.fullmatch(name):
+        raise SuiteError(f"--add {text!r}: give NAME=SPEC, NAME of letters, digits, '_', '.' or '-' and SPEC a "
+                         "controller (package.module:Class, an entry point or a registered name) or a policy file "
+                         "(.pt or .onnx)")
+    committed = {e.controller for e in TABLE1 + TABLE2}
+    if name in committed:
+        raise SuiteError(f"--add {name}: the tables already have a committed row of that name; choose another")
+    return name, spec
+
+
+def added_entries(name: str, spec: str, tables: set[str]) -> dict[str, Entry]:
+    """The entries a ``--add NAME=SPEC`` puts into ``tables`` ("1", "2"), checked before any trial:
+    a controller goes into both (in Table II it does not see the obstacles, as OSC-A); a policy
+    into Table I if it takes the reaching observation, and into Table II with obstacle inputs if it
+    takes the obstacle suite's observation, else obstacle-blind as the reaching policy's row.
+    Raises a one-line :class:`SuiteError` for a spec that fits no asked table."""
+    from bench.evaluate import check_controller, check_policy_export
+
+    what = f"--add {name}:"
+    reach, _ = load_suite(ROOT / TRIAL_SUITE)
+    if Path(spec).suffix not in (".pt", ".onnx") and not Path(spec).is_file():
+        if spec == "policy":
+            raise SuiteError(f"{what} 'policy': give the policy file itself (.pt or .onnx)")
+        check_controller(spec, get_robot(reach.robot), controller_params(reach, spec, None), what)
+        return {t: Entry(name, TRIAL_SUITE, spec) for t in sorted(tables)}
+    policy = str(Path(spec).resolve())
+    problems = {}
+    for suite_file in (TRIAL_SUITE, TABLE2_SUITE):
+        try:
+            check_policy_export(policy, load_suite(ROOT / suite_file)[0], what)
+        except SuiteError as exc:
+            problems[suite_file] = exc
+    entries = {}
+    if "1" in tables and TRIAL_SUITE not in problems:
+        entries["1"] = Entry(name, TRIAL_SUITE, "policy", policy)
+    if "2" in tables and (TABLE2_SUITE not in problems or TRIAL_SUITE not in problems):
+        entries["2"] = Entry(name, TABLE2_SUITE if TABLE2_SUITE not in problems else TRIAL_SUITE, "policy", policy)
+    if not entries:
+        raise problems[TRIAL_SUITE if "1" in tables else TABLE2_SUITE]
+    return entries
+
+
+def write_added_section(out: Path, table: str) -> None:
+    """table{table}.md up to :data:`ADDED_MARKER` as it is, then the added rows of its CSV, if any."""
+    md, path = out / f"table{table}.md", added_csv(out, table)
+    if not path.exists():
+        return
+    text = md.read_text() if md.exists() else ""
+    committed = text.split(f"\n{ADDED_MARKER}\n")[0].rstrip("\n") + "\n" if text.strip() else ""
+    rows = pd.read_csv(path).to_dict("records")
+    if not rows:
+        atomic_write_text(md, committed)
+        return
+    note = ("Each evaluated with `bench tables --add NAME=SPEC` on the table's shared, seeded trials (with "
+            "`--trials N`, the trials `bench tables --trials N` draws); the paper has no figure for them.")
+    lines = ["", ADDED_MARKER, "", note, ""]
+    if table == "1":
+        lines += [*TABLE1_HEADER, *(_table1_line(r, f"{r['controller']} (added)") for r in rows)]
+    else:
+        for placement in PLACEMENTS:
+            part = [{**r, "added": True} for r in rows if r.get("placement", "random") == placement]
+            if part:
+                lines += [f"{placement} obstacles:" if placement == "random" else "blocking trials:", "",
+                          *_table2_lines(part, paper=False), ""]
+    lines += ["", "| added row | spec | trials | git commit |", "|---|---|---|---|"]
+    seen = {}
+    for r in rows:
+        seen.setdefault(r["controller"], r)
+    lines += [f"| {r['controller']} | `{r['spec']}` | {r['trials']} | {r['git_commit']} |" for r in seen.values()]
+    atomic_write_text(md, committed + "\n".join(lines) + "\n")
 
 
 def regression_figures(trials: int = REGRESSION_TRIALS) -> dict:
@@ -421,6 +533,7 @@ def write_table2(rows: list[dict], out: Path) -> pd.DataFrame:
             "",
         ]
     atomic_write_text(out / "table2.md", "\n".join(lines))
+    write_added_section(out, "2")
     return frame
 
 
@@ -432,15 +545,16 @@ def _table2_lines(records: list[dict], paper: bool) -> list[str]:
         cells = [c for c in cells if c != "paper"]
     lines = ["| " + " | ".join(cells) + " |", "|" + "---|" * len(cells)]
     for r in records:
-        # The paper's figures belong to its obstacle-aware policy; the reference rows have none.
-        aware = r["controller"].startswith("policy_obstacles")
+        # The paper's figures belong to its obstacle-aware policy; the reference and added rows have none.
+        aware = r["controller"].startswith("policy_obstacles") and not r.get("added")
         theirs = PAPER_TABLE2.get(r["obstacles"], {}) if aware else {}
         free = (f"{_fmt(r.get('avg_error_free_cm', NAN), '.2f')} | "
                 f"{_fmt(r.get('success_at_1cm_free', NAN), '.1%')}")
         collision_free = (f"{r['collision_free']:.1%} ({r['collision_free_ci95_low']:.1%}–"
                           f"{r['collision_free_ci95_high']:.1%})")
         ratio = f"{_fmt(r['force_ratio_mean'], '.2f')} ± {_fmt(r['force_ratio_std'], '.2f')}"
-        row = [r["controller"], str(r["obstacles"]), collision_free]
+        label = f"{r['controller']} (added)" if r.get("added") else r["controller"]
+        row = [label, str(r["obstacles"]), collision_free]
         if paper:
             row.append(_fmt(theirs.get("collision_free", NAN), ".1%"))
         row.append(ratio)

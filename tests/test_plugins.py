@@ -124,3 +124,65 @@ def test_onnx_policies_that_do_not_fit_get_one_line_and_exit_2(policy, expected,
     err = _one_line_error(capsys.readouterr().err)
     assert err.startswith("error: --policy ") and expected in err, err
     assert not out.exists()
+
+
+@pytest.fixture
+def results_copy(tmp_path, monkeypatch):
+    """A copy of the committed tables standing in for results/ (suites and policies stay the project's)."""
+    import shutil
+
+    from bench import tables
+
+    results = tmp_path / "results"
+    results.mkdir()
+    for name in ("table1.csv", "table1.md", "table2.csv", "table2.md"):
+        shutil.copy(ROOT / "results" / name, results / name)
+    monkeypatch.setattr(tables, "RESULTS", results)
+    return results
+
+
+def test_tables_add_puts_a_controller_and_an_onnx_policy_beside_the_committed_rows(project_path, results_copy):
+    before = {name: (results_copy / name).read_bytes() for name in ("table1.csv", "table1.md", "table2.csv")}
+    argv = ["tables", "--table", "1", "--trials", "3", "--add", f"dls={DLS}",
+            "--add", f"mine={POLICIES / 'jaco_reach' / 'policy.onnx'}"]
+    assert main(argv) == 0
+    assert main(argv[:-2]) == 0           # adding a name again replaces its row
+    assert {name: (results_copy / name).read_bytes() for name in before} == before | {
+        "table1.md": (results_copy / "table1.md").read_bytes()}
+    text = (results_copy / "table1.md").read_text()
+    assert text.startswith(before["table1.md"].decode().rstrip("\n") + "\n")
+    assert text.count("| dls (added) | 100.0%") == 1 and "| mine (added) |" in text
+    assert "## Rows added with `bench tables --add` (not from the paper)" in text
+    added = pd.read_csv(results_copy / "table1_added.csv")
+    assert sorted(added["controller"]) == ["dls", "mine"] and not added["from_paper"].any()
+    assert (added["trials"] == 3).all()
+    assert len(pd.read_csv(results_copy / "eval" / "table1-dls.csv")) == 3
+
+
+@pytest.mark.parametrize(("add", "expected"), [
+    ("dls", "--add 'dls': give NAME=SPEC"),
+    ("osc_a=examples.dls_controller:DampedLeastSquares", "--add osc_a: the tables already have a committed row"),
+    ("mine=examples.dls_controller:Missing",
+     "--add mine: 'examples.dls_controller:Missing': module examples.dls_controller has no attribute 'Missing'"),
+    ("mine=results/policies/baxter_box/policy.onnx", "the policy takes 17 inputs, but suite 'jaco_reach'"),
+], ids=["no-spec", "committed-name", "missing-class", "wrong-input-size"])
+def test_bad_add_specs_get_one_line_and_exit_2(add, expected, project_path, results_copy, capsys):
+    before = sorted(p.name for p in results_copy.iterdir())
+    assert main(["tables", "--table", "1", "--trials", "3", "--add", add]) == 2
+    err = _one_line_error(capsys.readouterr().err)
+    assert expected in err, err
+    assert sorted(p.name for p in results_copy.iterdir()) == before
+
+
+@pytest.mark.slow
+def test_tables_add_puts_a_controller_into_table_2_for_every_obstacle_count(project_path, results_copy):
+    before = (results_copy / "table2.csv").read_bytes()
+    assert main(["tables", "--table", "2", "--trials", "2", "--add", f"dls={DLS}"]) == 0
+    assert (results_copy / "table2.csv").read_bytes() == before
+    added = pd.read_csv(results_copy / "table2_added.csv")
+    assert sorted(zip(added["placement"], added["obstacles"])) == [("blocking", 1), ("blocking", 2),
+                                                                    ("blocking", 3), ("random", 1), ("random", 2),
+                                                                    ("random", 3)]
+    text = (results_copy / "table2.md").read_text()
+    assert text.startswith((ROOT / "results" / "table2.md").read_text().rstrip("\n") + "\n")
+    assert text.count("| dls (added) |") == 6

@@ -11,6 +11,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 HEADLINES = {
     "ratio_env_over_bare": "env steps/s over a bare pybullet loop",
+    "ratio_vector_over_vecenv": "Gymnasium vector form over the rsl-rl VecEnv (steps/s)",
+    "single_arm_steps_per_s": "Gymnasium single-arm steps/s",
     "env_steps_per_s": "env steps/s",
     "bare_loop_steps_per_s": "bare pybullet loop steps/s",
     "training_env_steps_per_s": "training env-steps/s (PPO)",

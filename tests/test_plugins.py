@@ -186,3 +186,23 @@ def test_tables_add_puts_a_controller_into_table_2_for_every_obstacle_count(proj
     text = (results_copy / "table2.md").read_text()
     assert text.startswith((ROOT / "results" / "table2.md").read_text().rstrip("\n") + "\n")
     assert text.count("| dls (added) |") == 6
+
+
+@pytest.mark.slow
+def test_the_sb3_example_exports_a_policy_that_bench_accepts(project_path, tmp_path):
+    pytest.importorskip("stable_baselines3")
+    import numpy as np
+    import onnxruntime
+
+    from bench.evaluate import check_policy_export
+    from bench.suite import load_suite
+    from examples.sb3_reach import train
+
+    path = train(REACH, region=1, steps=1024, envs=2, seed=0, out=tmp_path)
+    check_policy_export(path, load_suite(REACH)[0])
+    obs = np.random.default_rng(0).normal(0.0, 0.5, (5, 18)).astype(np.float32)
+    session = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    actions = session.run(None, {"obs": obs})[0]
+    assert actions.shape == (5, 6) and np.all(np.abs(actions) <= 1.0)
+    assert main(["eval", REACH, "--controller", "policy", "--policy", str(path), "--trials", "2",
+                 "--out", str(tmp_path / "eval")]) == 0

@@ -101,14 +101,17 @@ def _eval(args: argparse.Namespace) -> int:
     checked before the first trial is simulated."""
     suite, text = load_suite(args.suite)
     _position_only(suite, args.suite, "bench eval")
-    from bench.evaluate import check_policy_export, make_trials, run_trials, table2_row, table_row
+    from bench.evaluate import (
+        check_controller, check_policy_export, file_stem, make_trials, run_trials, table2_row, table_row,
+    )
     from bench.io import write_csv
     from bench.tables import controller_params, obstacle_trials
-    from jailer.controllers import CONTROLLERS
+    from jailer.controllers import is_plugin
     from jailer.robots import get_robot
 
-    if args.controller not in CONTROLLERS:
-        raise SuiteError(f"--controller {args.controller!r}: allowed: {', '.join(sorted(CONTROLLERS))}")
+    robot = get_robot(suite.robot)
+    if is_plugin(args.controller):
+        check_controller(args.controller, robot, controller_params(suite, args.controller, None))
     if args.obstacles is not None and suite.obstacles is None:
         raise SuiteError(f"{args.suite}: --obstacles needs a suite with an 'obstacles' section")
     if args.blocking and not args.obstacles:
@@ -116,7 +119,8 @@ def _eval(args: argparse.Namespace) -> int:
     policy = Path(args.policy) if args.policy else Path(suite.output) / "policy.pt"
     if args.controller == "policy":
         if not policy.exists():
-            raise SuiteError(f"{policy}: no policy export; give --policy FILE (a run folder's policy.pt)")
+            raise SuiteError(f"{policy}: no policy export; give --policy FILE (a run folder's policy.pt or an "
+                             "ONNX file)")
         check_policy_export(policy, suite, "--policy" if args.policy else "policy")
     if args.trials is not None:
         n = args.trials
@@ -132,7 +136,6 @@ def _eval(args: argparse.Namespace) -> int:
     check_writable(out, "--out")
     if args.log:
         check_writable(args.log, "--log")
-    robot = get_robot(suite.robot)
     start = time.time()
     if args.obstacles is None:
         trials = make_trials(robot, suite.regions[-1], n, suite.protocol.seed)
@@ -141,7 +144,7 @@ def _eval(args: argparse.Namespace) -> int:
     frame = run_trials(robot, args.controller, controller_params(suite, args.controller, policy), trials,
                        suite.protocol, suite.env.dt, log_dir=Path(args.log) if args.log else None,
                        suite_text=text, region=len(suite.regions))
-    stem = f"{suite.name}-{args.controller}" + ("" if args.obstacles is None else f"-{args.obstacles}obstacles")
+    stem = f"{suite.name}-{file_stem(args.controller)}" + ("" if args.obstacles is None else f"-{args.obstacles}obstacles")
     stem += "-blocking" if args.blocking else ""
     write_csv(frame, out / f"{stem}.csv")
     row = table_row(frame)
@@ -182,6 +185,8 @@ def _tables(args: argparse.Namespace) -> int:
         return 0
     eval_dir = tables.RESULTS / "eval"
     check_writable(eval_dir, "results folder")
+    if args.add:
+        return _add(tables, args, eval_dir)
     if args.seed_runs:
         return _seed_table(tables, args, eval_dir)
     table1_trials = args.trials or 1000
@@ -235,6 +240,63 @@ def _tables(args: argparse.Namespace) -> int:
             raise SuiteError("no committed policy for any row of the robots table")
         tables.write_robot_table(rows, tables.RESULTS)
         print((tables.RESULTS / f"{tables.ROBOTS_STEM}.md").read_text())
+    return 0
+
+
+def _add(tables, args: argparse.Namespace, eval_dir: Path) -> int:
+    """``tables --add NAME=SPEC``: every spec is checked, then each is evaluated on the tables' shared
+    trials and its rows go to table1_added.csv / table2_added.csv and the tables' added sections; the
+    committed rows and CSVs are left as they are."""
+    import pandas as pd
+
+    from bench.io import write_csv
+
+    if args.table == "robots" or args.seed_runs or args.controllers or args.update_regression:
+        raise SuiteError("--add goes with --table 1, 2 or all only (not robots, --seed-runs, --controllers or "
+                         "--update-regression)")
+    which = {"1", "2"} if args.table == "all" else {args.table}
+    added = []
+    for text in args.add:
+        name, spec = tables.parse_added(text)
+        if name in [n for n, _, _ in added]:
+            raise SuiteError(f"--add {name}: given twice")
+        added.append((name, spec, tables.added_entries(name, spec, which)))
+
+    def committed_trials(table: str, default: int) -> int:
+        path = tables.RESULTS / f"table{table}.csv"
+        return int(pd.read_csv(path)["trials"].max()) if path.exists() else default
+
+    table1 = [(spec, e["1"]) for _, spec, e in added if "1" in e]
+    table2 = [(spec, e["2"]) for _, spec, e in added if "2" in e]
+    n1 = args.trials or committed_trials("1", 1000)
+    for _, entry in table1:
+        tables.check_replace(eval_dir / f"table1-{entry.controller}.csv", n1, force=args.force)
+    if table2:
+        suite2, _ = load_suite(tables.ROOT / tables.TABLE2_SUITE)
+        n2 = args.trials or committed_trials("2", suite2.protocol.obstacle_trials)
+        blocking = (args.trials or suite2.protocol.blocking_trials) if suite2.protocol.blocking_trials else 0
+        for _, entry in table2:
+            for placement, count, size in tables.table2_sets(suite2.protocol.obstacle_counts, n2, blocking):
+                tables.check_replace(eval_dir / f"{tables.table2_csv_stem(entry.controller, count, placement)}.csv",
+                                     size, force=args.force)
+    if table1:
+        suite, _, trials = tables.shared_trials(n1)
+        rows = []
+        for spec, entry in table1:
+            frame, row = tables.evaluate_entry(entry, trials, suite)
+            write_csv(frame, eval_dir / f"table1-{entry.controller}.csv")
+            rows.append({**row, "spec": spec})
+            print(f"{entry.controller} (added): success@1cm {row['success_at_1cm']:.1%}, average error "
+                  f"{row['avg_error_cm']:.2f} cm, completion {row['completion_time_mean_s']:.1f} s "
+                  f"({row['eval_wall_time_s']:.0f} s for {row['trials']} trials)", flush=True)
+        tables.add_rows(tables.RESULTS, "1", rows)
+        print((tables.RESULTS / "table1.md").read_text())
+    if table2:
+        rows = tables.table2_rows(suite2, [e for _, e in table2], n2, suite2.protocol.obstacle_counts, eval_dir,
+                                  echo=_echo, blocking_n=blocking)
+        specs = {e.controller: spec for spec, e in table2}
+        tables.add_rows(tables.RESULTS, "2", [{**r, "spec": specs[r["controller"]]} for r in rows])
+        print((tables.RESULTS / "table2.md").read_text())
     return 0
 
 
@@ -379,10 +441,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_finetune)
     p = sub.add_parser("eval", help="run the paper's evaluation protocol for one controller")
     p.add_argument("suite")
-    p.add_argument("--controller", required=True, help="policy, osc_v or osc_a")
+    p.add_argument("--controller", required=True,
+                   help="policy, osc_v, osc_a, an entry point of jailer_bench.controllers or package.module:Class "
+                        "(a plug-in, built as Class(robot=..., dt=...); see jailer/controllers/base.py)")
     p.add_argument("--trials", type=TRIALS, help="number of trials (default: the suite's protocol.trials, or "
                                                  "protocol.obstacle_trials with --obstacles)")
-    p.add_argument("--policy", help="TorchScript policy export (default: <suite output>/policy.pt)")
+    p.add_argument("--policy", help="policy export, TorchScript (.pt) or ONNX (.onnx, any learner's; needs "
+                                    "onnxruntime) (default: <suite output>/policy.pt)")
     p.add_argument("--out", help="folder for the per-trial CSV (default: results/eval)")
     p.add_argument("--log", help="folder for MCAP logs of every step of every trial")
     p.add_argument("--obstacles", type=_count(0, 64),
@@ -406,6 +471,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed-runs", nargs="+", metavar="RUN",
                    help="run folders of one suite trained with different seeds: Table I of each policy.pt, "
                         "with mean, std and 95 %% CI across seeds (results/table1_seeds.*)")
+    p.add_argument("--add", action="append", metavar="NAME=SPEC",
+                   help="evaluate your controller (package.module:Class, an entry point of jailer_bench.controllers) "
+                        "or policy file (.pt, .onnx) on the shared trials and add its rows, marked as not from "
+                        "the paper, to Table I and II (results/table1_added.csv, table2_added.csv); the committed "
+                        "rows are kept as they are; repeatable")
     p.add_argument("--force", action="store_true",
                    help="replace tables and per-trial CSVs even when they hold more trials or rows than "
                         "the new ones")

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import multiprocessing as mp
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -140,9 +141,33 @@ def sequential_evaluation(suite, policy_file: str | Path, robots: int, goals_per
 # --- the paper's evaluation protocol (Table I) ---------------------------------------------------
 
 
+def check_controller(spec: str, robot: Robot, params: dict, what: str = "--controller") -> None:
+    """Raise a one-line :class:`bench.suite.SuiteError` unless ``spec`` names a controller (see
+    :func:`jailer.controllers.resolve_controller`) that can be built for ``robot`` with ``params``:
+    checked once, before any trial."""
+    from bench.suite import SuiteError
+    from jailer.controllers import ControllerSpecError, resolve_controller
+
+    try:
+        cls = resolve_controller(spec)
+    except ControllerSpecError as exc:
+        raise SuiteError(f"{what} {exc}") from None
+    try:
+        cls(robot=robot, **params)
+    except Exception as exc:  # noqa: BLE001 - whatever the user's constructor raises, it cannot run the trials
+        shown = ", ".join(["robot=…", *(f"{k}=…" for k in params)])
+        reason = (str(exc).strip().splitlines() or [""])[0][:160]
+        raise SuiteError(f"{what} {spec!r}: {cls.__name__}({shown}) raised {type(exc).__name__}: {reason}") from None
+
+
+def file_stem(spec: str) -> str:
+    """A controller spec as a file-name part (``pkg.module:Class`` → ``pkg.module-Class``)."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", spec)
+
+
 def check_policy_export(policy_file: str | Path, suite, what: str = "--policy") -> None:
-    """Raise a one-line :class:`bench.suite.SuiteError` unless ``policy_file`` is a TorchScript
-    policy export that takes ``suite``'s observation (its robot, with the obstacle or pose inputs
+    """Raise a one-line :class:`bench.suite.SuiteError` unless ``policy_file`` is a TorchScript or
+    ONNX policy that takes ``suite``'s observation (its robot, with the obstacle or pose inputs
     the suite has) and returns one q̇_d per joint: checked on a zero observation before any trial."""
     from bench.suite import SuiteError
     from jailer.env import observation_size
@@ -156,6 +181,9 @@ def check_policy_export(policy_file: str | Path, suite, what: str = "--policy") 
     expected = f"suite '{suite.name}' ({suite.robot}, {robot.num_joints} joints, {inputs}) gives {width}"
     if not path.is_file():
         raise SuiteError(f"{what} {path}: no such policy file")
+    if path.suffix == ".onnx":
+        _check_onnx_policy(path, width, robot.num_joints, expected, what)
+        return
     try:
         module = torch.jit.load(str(path), map_location="cpu")
     except Exception as exc:  # noqa: BLE001 - torch raises RuntimeError, ValueError, pickle errors, … for foreign files
@@ -176,6 +204,41 @@ def check_policy_export(policy_file: str | Path, suite, what: str = "--policy") 
         shape = tuple(action.shape[1:]) if isinstance(action, torch.Tensor) else type(action).__name__
         raise SuiteError(f"{what} {path}: the policy returns {shape} per observation, "
                          f"robot {suite.robot} needs ({robot.num_joints},)")
+
+
+def _check_onnx_policy(path: Path, width: int, joints: int, expected: str, what: str) -> None:
+    """:func:`check_policy_export` for an ONNX file: one input (batch, ``width``) with a free batch
+    axis, one output of ``joints`` actions per observation."""
+    from bench.suite import SuiteError
+
+    try:
+        import onnxruntime
+    except ImportError:
+        raise SuiteError(f"{what} {path}: ONNX policies need onnxruntime: pip install jailer-bench[onnx]") from None
+    try:
+        session = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    except Exception as exc:  # noqa: BLE001 - onnxruntime raises its own exception types for foreign files
+        reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:120]
+        raise SuiteError(f"{what} {path}: not an ONNX model onnxruntime can run: {reason}") from None
+    inputs = session.get_inputs()
+    if len(inputs) != 1 or len(inputs[0].shape) != 2:
+        shapes = ", ".join(f"{i.name} {i.shape}" for i in inputs)
+        raise SuiteError(f"{what} {path}: a policy has one input of shape (batch, observation); this one has {shapes}")
+    batch, declared = inputs[0].shape
+    if isinstance(declared, int) and declared != width:
+        raise SuiteError(f"{what} {path}: the policy takes {declared} inputs, but {expected}; "
+                         "was it trained for another robot or with other inputs?")
+    if isinstance(batch, int):
+        raise SuiteError(f"{what} {path}: the batch axis is fixed at {batch}; the protocol runs many arms at once, "
+                         "so export it with a dynamic batch axis")
+    try:
+        action = session.run(None, {inputs[0].name: np.zeros((2, width), dtype=np.float32)})[0]
+    except Exception as exc:  # noqa: BLE001 - whatever the graph raises, it cannot take the observation
+        raise SuiteError(f"{what} {path}: the policy does not accept the observation: {expected} "
+                         f"({type(exc).__name__})") from None
+    if action.shape != (2, joints):
+        raise SuiteError(f"{what} {path}: the policy returns {tuple(action.shape[1:])} per observation, "
+                         f"the robot needs ({joints},)")
 
 
 @dataclass(frozen=True)
@@ -543,7 +606,8 @@ def _batch_tasks(job: TrialJob) -> list[tuple]:
         b = min(a + protocol.batch, len(trials))
         log = None
         if job.log_dir is not None:
-            log = (Path(job.log_dir) / f"{job.kind}-trials-{a:04d}-{b - 1:04d}.mcap", job.suite_text, a, job.region)
+            log = (Path(job.log_dir) / f"{file_stem(job.kind)}-trials-{a:04d}-{b - 1:04d}.mcap", job.suite_text, a,
+                   job.region)
         scene = None
         if trials.obstacles is not None:
             scene = (trials.obstacles[a:b], trials.obstacle_active[a:b], trials.obstacle_cfg)

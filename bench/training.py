@@ -383,8 +383,12 @@ class OverlapTrainer:
             child.close()
             self._conns.append(parent)
             self._procs.append(proc)
-        for conn in self._conns:
-            self._receive(conn)
+        try:
+            for conn in self._conns:
+                self._receive(conn)
+        except BaseException:
+            self.close()        # the others ignore SIGTERM: left running, they would hang the exit
+            raise
 
     # --- the pipeline -----------------------------------------------------------------------
     def _receive(self, conn: Connection):

@@ -11,6 +11,7 @@ import contextlib
 import os
 import signal
 from collections.abc import Iterator
+from multiprocessing import resource_tracker
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -18,7 +19,11 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 @contextlib.contextmanager
 def stop_signals_blocked() -> Iterator[None]:
     """Block SIGINT and SIGTERM in this thread while child processes start; a signal that arrives
-    meanwhile is delivered to this process when the block ends, not lost."""
+    meanwhile is delivered to this process when the block ends, not lost. multiprocessing's
+    resource tracker is started first: starting it unblocks both signals in the calling thread
+    (``resource_tracker.ensure_running``), which let the first spawned child of a run start
+    unblocked and die of a SIGTERM to the group."""
+    resource_tracker.ensure_running()
     previous = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     try:
         yield

@@ -24,7 +24,11 @@ curriculum:
     - {shape: annular_cylinder, inner_radius: 0.45, outer_radius: 0.75, height: 0.3, angle_deg: 80, center: [0, 0, 0.35]}
     - {shape: annular_cylinder, inner_radius: 0.45, outer_radius: 0.85, height: 0.5, angle_deg: 80, center: [0, 0, 0.30]}
     - {shape: annular_cylinder, inner_radius: 0.45, outer_radius: 0.85, height: 0.5, angle_deg: 120, center: [0, 0, 0.30]}
-env: {num_robots: 128, workers: 2, dt: 0.01, substeps: 1, rollout_s: 8.0, reset_distance: 0.8}
+# As for the Baxter (issue 13): 20 % home and 30 % IK starts, a joint-limit term, and a small L1 pull
+# to the home posture, so that the seventh joint's null space does not drift and the arm comes to
+# rest (the first run's protocol trials never settled under 0.02 rad/s).
+env: {num_robots: 128, workers: 2, dt: 0.01, substeps: 1, rollout_s: 8.0, reset_distance: 0.8,
+      start_home_share: 0.2, start_random_share: 0.3}
 reward:
   lambda_err: 20.0
   lambda_eff: 0.0005
@@ -33,6 +37,9 @@ reward:
   distance_weight: 0.2
   velocity_weight: 0.005
   action_excess_weight: 0.0
+  joint_limit_weight: 0.2
+  joint_limit_margin: 0.2
+  posture_weight: 0.02
 ppo:
   num_steps_per_env: 32
   learning_rate: 0.001
@@ -46,12 +53,16 @@ ppo:
   init_std: 0.5
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
+  overlap: true
 training:
-  max_env_steps: 12000000
+  max_env_steps: 20000000
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10
-  stop_when_final_region_passes: true
+  stop_when_final_region_passes: false
+  validation_trials: 200
+  validation_seed: 4711
+  validation_interval: 600
 evaluation: {num_robots: 32, rollouts_per_robot: 2, rollout_s: 10.0, seed: 12345, final_rollouts_per_robot: 4}
 # The paper's evaluation protocol (Table I): trials uniform in R4, start by IK, run until the arm
 # settles (|q_dot| < 0.02 rad/s held 0.5 s) or 30 s pass.

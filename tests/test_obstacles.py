@@ -225,7 +225,8 @@ def test_an_obstacle_policy_runs_the_obstacle_free_protocol(tmp_path, capsys):
     from bench.sweep import eval_task
 
     suite = str(ROOT / "suites" / "smoke_obstacles.yaml")
-    policy = ROOT / "results" / "policies" / "jaco_obstacles" / "policy.pt"
+    # The paper-setting policy: the smoke suite gives the d_i inputs only (36), as it was trained with.
+    policy = ROOT / "results" / "policies" / "jaco_obstacles_paper" / "policy.pt"
     assert main(["eval", suite, "--controller", "policy", "--policy", str(policy), "--trials", "2",
                  "--out", str(tmp_path / "eval")]) == 0
     assert "policy on 2 trials of R2" in capsys.readouterr().out

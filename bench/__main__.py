@@ -16,7 +16,13 @@ def _main() -> int:
         signal.signal(signum, hold)
     from bench.cli import main
 
-    return main(held_signals=held)
+    code = main(held_signals=held)
+    # The work is done and written. The interpreter's shutdown puts Python-level handlers back to
+    # the default action and then tears down torch and the rest for up to a second: a signal then
+    # would end a finished command as killed (-15, -2). Ignored handlers are left as they are.
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.SIG_IGN)
+    return code
 
 
 raise SystemExit(_main())

@@ -582,14 +582,18 @@ def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, ec
     in_main_thread = threading.current_thread() is main_thread   # a Ray task may run elsewhere
     finished = threading.Event()
 
+    def begin_stop(signum: int) -> None:
+        """The first stop: set the flag (the loop reports it) and start the watchdog."""
+        run.stop_signal = signal.Signals(signum).name
+        run.stop_requested = True
+        threading.Thread(target=watchdog, daemon=True).start()
+
     def request_stop(signum, frame) -> None:
         """Only sets the flag (the loop reports the stop); a second Ctrl-C aborts."""
         if run.stop_requested and signum == signal.SIGINT:
             raise KeyboardInterrupt
         if not run.stop_requested:
-            run.stop_signal = signal.Signals(signum).name
-            run.stop_requested = True
-            threading.Thread(target=watchdog, daemon=True).start()
+            begin_stop(signum)
 
     def watchdog() -> None:
         """After the grace period, interrupt the main thread with a real SIGINT (which also breaks
@@ -600,11 +604,9 @@ def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, ec
 
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)} if in_main_thread else {}
     if held_signals and not run.stop_requested:     # came while the run started: stop at once
-        run.stop_signal = signal.Signals(held_signals[0]).name
-        run.stop_requested = True
+        begin_stop(held_signals[0])
         echo(f"{run.stop_signal} while the run started: stopping before training; checkpointing, exporting and "
              "evaluating best.pt")
-        threading.Thread(target=watchdog, daemon=True).start()
     try:
         return run.train(resume=resume)
     except KeyboardInterrupt:

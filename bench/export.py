@@ -58,11 +58,20 @@ def observation_layout(robot: Robot, suite: Suite) -> list[dict]:
                                    "xyz each")})
     if suite.obstacles is not None:
         clip = suite.obstacles.observe_clip
-        layout.append({"name": "d", "size": 3 * len(robot.link_spheres), "unit": "m",
-                       "links": [s.link for s in robot.link_spheres],
-                       "meaning": ("per link sphere, the vector from its surface to the nearest obstacle's "
-                                   f"surface (xyz), length clipped to {clip:g} m; (0, 0, {clip:g}) without "
-                                   "an obstacle")})
+        if suite.obstacles.observation == "proximity":
+            reach = suite.obstacles.proximity_range
+            layout.append({"name": "proximity", "size": 3 * len(robot.link_spheres), "unit": "1",
+                           "links": [s.link for s in robot.link_spheres],
+                           "meaning": ("per link sphere, min(2, max(0, 1 - g / " f"{reach:g} m)) times the unit "
+                                       "vector from its centre towards the nearest obstacle's centre (xyz), g the "
+                                       "gap between the two surfaces; zero without an obstacle within "
+                                       f"{reach:g} m")})
+        else:
+            layout.append({"name": "d", "size": 3 * len(robot.link_spheres), "unit": "m",
+                           "links": [s.link for s in robot.link_spheres],
+                           "meaning": ("per link sphere, the vector from its surface to the nearest obstacle's "
+                                       f"surface (xyz), length clipped to {clip:g} m; (0, 0, {clip:g}) without "
+                                       "an obstacle")})
         if suite.obstacles.observe_centers:
             layout.append({"name": "obstacle_centers", "size": 4 * len(robot.link_spheres), "unit": "m",
                            "links": [s.link for s in robot.link_spheres],

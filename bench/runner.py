@@ -37,7 +37,7 @@ from bench.suite import Suite, SuiteError, parsed_suite_hash, suite_hash
 from bench.training import EnvShape, EnvSpec, Learner, OverlapTrainer, SyncTrainer
 from jailer.curriculum import CurriculumRule, CurriculumState
 from jailer.env import ReachingEnv, Transition, observation_size
-from jailer.policy import widen_inputs
+from jailer.policy import train_only_new_inputs, widen_inputs
 from jailer.robots import get_robot
 
 
@@ -183,7 +183,9 @@ class Run:
                 if not (obstacles or pose) or have != observation_size(self.robot):
                     raise SuiteError(f"training.init_from: {path} takes {have} inputs, this suite's policy {wanted}")
                 if obstacles:
-                    extra_std = self.suite.obstacles.observe_clip / 3
+                    # A third of the inputs' range: the d_i clip, or the proximity vectors' 1 at contact.
+                    proximity = self.suite.obstacles.observation == "proximity"
+                    extra_std = (1.0 if proximity else self.suite.obstacles.observe_clip) / 3
                 else:
                     extra_std = float(state["obs_normalizer._std"][0, :3].mean()) if "obs_normalizer._std" in state else 1.0
                 state = widen_inputs(state, wanted - have, extra_std)
@@ -193,6 +195,11 @@ class Run:
         if self.suite.training.transfer_std is not None:
             with torch.no_grad():
                 self.learner.alg.get_policy().distribution.std_param.fill_(self.suite.training.transfer_std)
+        if self.suite.training.transfer_trainable == "new_inputs":
+            if not widened:
+                raise SuiteError(f"training.transfer_trainable: new_inputs needs a policy with fewer inputs than "
+                                 f"this suite's {wanted} (init_from {path} has as many)")
+            train_only_new_inputs(self.learner.alg.get_policy(), observation_size(self.robot))
         inputs = "obstacle" if obstacles else "pose"
         self.echo(f"initialised from {path}" + (f" (first layer widened for the {inputs} inputs)" if widened else ""))
 

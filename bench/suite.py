@@ -120,6 +120,9 @@ class TrainingConfig(_Frozen):
                                                     "obstacles, its first layer is widened (transfer learning)")
     transfer_std: float | None = Field(None, gt=0, le=10,
                                        description="action std to restart exploration at after init_from")
+    transfer_trainable: Literal["all", "new_inputs"] = Field(
+        "all", description="what of the actor trains after init_from widened it: everything, or only its "
+        "first-layer weights on the new inputs (the transferred weights and the action std stay fixed)")
     validation_trials: int = Field(0, ge=0, le=100_000, description="protocol trials from validation_seed that "
                                                                     "select best.pt (position suites; 0: the "
                                                                     "sequential evaluation selects)")

@@ -28,11 +28,17 @@ Options beyond the paper (issue 14; every default leaves the paper's setting as 
   sphere enters an obstacle (see :class:`jailer.env.ReachingEnv`).
 * ``observe_centers``: each link also sees its nearest obstacle's centre relative to the link
   sphere's centre and its radius (:func:`observed_centers`), as the RMP2 peer's policy does.
+* ``observation: proximity``: instead of the clipped d_i each link sees the proximity vector
+  (:func:`proximity_vectors`), ψ-shaped like the penalty and exactly zero when no obstacle is within
+  ``proximity_range``: weights on it change nothing where no obstacle is near, so a transferred
+  reaching policy can learn them without moving what it does elsewhere.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from typing import Literal
+
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from jailer.workspaces import Region
@@ -75,6 +81,11 @@ class ObstacleConfig(BaseModel):
                                              "the training rollout (a termination)")
     observe_centers: bool = Field(False, description="the policy also sees, per link sphere, the nearest "
                                   "obstacle's centre relative to it and its radius")
+    observation: Literal["vectors", "proximity"] = Field(
+        "vectors", description="what each link sees of its nearest obstacle: the paper's clipped d_i "
+        "('vectors'), or the proximity vector max(0, 1 - g / proximity_range) u, zero when nothing is near")
+    proximity_range: float = Field(0.15, gt=0, le=2, description="m, gap at which the proximity vector "
+                                   "starts (observation: proximity)")
 
     @model_validator(mode="after")
     def _counts(self) -> "ObstacleConfig":
@@ -252,6 +263,35 @@ def observed_vectors(d: np.ndarray, gap: np.ndarray, clip: float) -> np.ndarray:
     scale = np.where(length > clip, clip / np.maximum(length, 1e-12), 1.0)
     clamped = d * scale
     return np.where(np.isfinite(gap)[..., None], clamped, clip * FAR_DIRECTION)
+
+
+def proximity_vectors(offset: np.ndarray, gap: np.ndarray, proximity_range: float) -> np.ndarray:
+    """Per link sphere (N, L, 3) the proximity vector min(2, max(0, 1 − g/ρ)) u, with u the unit
+    vector from the link sphere's centre towards its nearest obstacle's and ρ = ``proximity_range``:
+    zero beyond ρ and without obstacles, 1 at contact, up to 2 inside an obstacle (the shape of the
+    penalty ψ_i of eq. 2 with d_max = ρ)."""
+    distance = np.linalg.norm(offset, axis=-1, keepdims=True)
+    direction = np.where(distance > 1e-9, offset / np.maximum(distance, 1e-12), FAR_DIRECTION)
+    finite = np.isfinite(gap)
+    size = np.clip(1.0 - np.where(finite, gap, np.inf) / proximity_range, 0.0, 2.0)
+    return np.where(finite[..., None], size[..., None] * direction, 0.0)
+
+
+def obstacle_inputs(
+    cfg: "ObstacleConfig", d: np.ndarray, gap: np.ndarray, offset: np.ndarray, sphere_radii: np.ndarray
+) -> np.ndarray:
+    """Every obstacle input of the policy (N, L · ``cfg.inputs_per_link``), from
+    :func:`nearest_obstacles`: the per-link vectors of ``cfg.observation`` (d_i clipped, or the
+    proximity vectors) for all links, then with ``observe_centers`` the nearest centres and radii."""
+    n = len(gap)
+    if cfg.observation == "proximity":
+        vectors = proximity_vectors(offset, gap, cfg.proximity_range)
+    else:
+        vectors = observed_vectors(d, gap, cfg.observe_clip)
+    parts = [vectors.reshape(n, -1)]
+    if cfg.observe_centers:
+        parts.append(observed_centers(offset, gap, sphere_radii, cfg.radius, cfg.observe_clip).reshape(n, -1))
+    return np.concatenate(parts, axis=-1)
 
 
 def observed_centers(

@@ -59,3 +59,17 @@ def widen_inputs(state_dict: dict, extra_inputs: int, extra_std: float) -> dict:
         widened["obs_normalizer._std"] = torch.cat(
             [state_dict["obs_normalizer._std"], mean.new_full((1, extra_inputs), extra_std)], dim=1)
     return widened
+
+
+def train_only_new_inputs(actor: torch.nn.Module, old_inputs: int) -> None:
+    """Freeze a widened actor (:func:`widen_inputs`) except its first-layer weights on the inputs
+    after the first ``old_inputs``: the transferred weights, biases and action std keep their
+    values, and training moves only what the new inputs add. With inputs that are zero where they do
+    not matter (the obstacle proximity vectors), the policy stays the transferred one there."""
+    first = actor.mlp[0].weight
+    for parameter in actor.parameters():
+        if parameter is not first:
+            parameter.requires_grad_(False)
+    mask = torch.zeros_like(first)
+    mask[:, old_inputs:] = 1.0
+    first.register_hook(lambda grad: grad * mask)

@@ -10,7 +10,7 @@ import numpy as np
 import torch
 
 from jailer.env import observe
-from jailer.obstacles import ObstacleConfig, nearest_obstacles, observed_centers, observed_vectors
+from jailer.obstacles import ObstacleConfig, nearest_obstacles, obstacle_inputs
 from jailer.robots import Robot
 from jailer.sim import BulletWorld, SimState
 
@@ -96,15 +96,13 @@ class PolicyController:
         return replace(state, q=q, end_effector=turn(state.end_effector)), turn(goal)
 
     def command(self, state: SimState, goal: np.ndarray, world: BulletWorld) -> np.ndarray:
-        vectors = centers = None
+        inputs = None
         cfg = self.obstacles
         if cfg is not None:
             d, gap, offset = nearest_obstacles(state.link_spheres, world.sphere_radii, world.obstacle_centers,
                                                cfg.radius, world.obstacle_active)
-            vectors = observed_vectors(d, gap, cfg.observe_clip)
-            if cfg.observe_centers:
-                centers = observed_centers(offset, gap, world.sphere_radii, cfg.radius, cfg.observe_clip)
+            inputs = obstacle_inputs(cfg, d, gap, offset, world.sphere_radii)
         if self.azimuth_offset:
             state, goal = self._turned(state, goal)
-        action = self.policy(observe(self.robot, goal, state, vectors, obstacle_centers=centers))
+        action = self.policy(observe(self.robot, goal, state, inputs))
         return action * self.velocity_limits

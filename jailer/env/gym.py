@@ -75,8 +75,9 @@ def observation_bounds(robot: Robot, workspace: Region,
             np.ones(2 * n_cont), np.full(robot.num_joints, MAX_JOINT_VELOCITY)]
     if obstacles is not None:
         links = len(robot.link_spheres)
-        low.append(np.full(3 * links, -obstacles.observe_clip))
-        high.append(np.full(3 * links, obstacles.observe_clip))
+        bound = 2.0 if obstacles.observation == "proximity" else obstacles.observe_clip
+        low.append(np.full(3 * links, -bound))
+        high.append(np.full(3 * links, bound))
         if obstacles.observe_centers:
             far = max(s.radius for s in robot.link_spheres) + obstacles.radius + obstacles.observe_clip
             low.append(np.tile([-far, -far, -far, 0.0], links))

@@ -14,7 +14,7 @@ from rsl_rl.env import VecEnv
 from jailer.env.config import EnvConfig, RewardConfig
 from jailer.env.reward import joint_limit_proximity, posture_deviation, reward_terms, total_reward
 from jailer.obstacles import (
-    ObstacleConfig, nearest_obstacles, obstacle_penalty, observed_centers, observed_vectors, place_obstacles,
+    ObstacleConfig, nearest_obstacles, obstacle_inputs, obstacle_penalty, place_obstacles,
     sample_counts, with_radii,
 )
 from jailer.pose import PoseConfig, orientation_error_deg, pose_distance, sample_goal_orientations, three_point_delta
@@ -80,26 +80,22 @@ def observe(
     robot: Robot,
     goal: np.ndarray,
     state: SimState,
-    link_vectors: np.ndarray | None = None,
+    obstacle_inputs: np.ndarray | None = None,
     pose_delta: np.ndarray | None = None,
-    obstacle_centers: np.ndarray | None = None,
 ) -> np.ndarray:
     """The policy input s = [δx, q, q̇] (paper, Sec. II-A), continuous joints as sin and cos; for
     poses s = [δx, q, q̇, δp_1, δp_2, δp_3] with ``pose_delta`` (N, 3, 3) of
-    :func:`jailer.pose.three_point_delta`; with obstacles s = [δx, q, q̇, d_1 … d_n],
-    ``link_vectors`` (N, n, 3) as the policy sees them (:func:`jailer.obstacles.observed_vectors`),
-    followed by ``obstacle_centers`` (N, n, 4) when given (:func:`jailer.obstacles.observed_centers`:
-    per link the nearest obstacle's centre relative to the link sphere's, and its radius)."""
+    :func:`jailer.pose.three_point_delta`; with obstacles s = [δx, q, q̇, d_1 … d_n] with
+    ``obstacle_inputs`` (N, ·) of :func:`jailer.obstacles.obstacle_inputs` (the d_i as the policy
+    sees them, or the proximity vectors, then the nearest centres and radii if the suite says so)."""
     continuous = np.asarray(robot.continuous)
     q = state.q
     parts = [goal - state.end_effector, q[:, ~continuous], np.sin(q[:, continuous]), np.cos(q[:, continuous]),
              state.q_dot]
     if pose_delta is not None:
         parts.append(pose_delta.reshape(len(q), 9))
-    if link_vectors is not None:
-        parts.append(link_vectors.reshape(len(q), -1))
-    if obstacle_centers is not None:
-        parts.append(obstacle_centers.reshape(len(q), -1))
+    if obstacle_inputs is not None:
+        parts.append(obstacle_inputs.reshape(len(q), -1))
     return np.concatenate(parts, axis=-1)
 
 
@@ -120,14 +116,9 @@ class ObstacleScene:
         self.d, self.gap, self.offset = nearest_obstacles(state.link_spheres, sphere_radii, self.centers,
                                                           self.cfg.radius, self.active)
 
-    def observed(self) -> np.ndarray:
-        return observed_vectors(self.d, self.gap, self.cfg.observe_clip)
-
-    def observed_centers(self, sphere_radii: np.ndarray) -> np.ndarray | None:
-        """The nearest-obstacle inputs (N, L, 4) with ``observe_centers``, else None."""
-        if not self.cfg.observe_centers:
-            return None
-        return observed_centers(self.offset, self.gap, sphere_radii, self.cfg.radius, self.cfg.observe_clip)
+    def observed(self, sphere_radii: np.ndarray) -> np.ndarray:
+        """The policy's obstacle inputs (N, ·): :func:`jailer.obstacles.obstacle_inputs`."""
+        return obstacle_inputs(self.cfg, self.d, self.gap, self.offset, sphere_radii)
 
     def as_spheres(self) -> np.ndarray:
         """(N, K, 4) centre and radius, radius 0 for unused slots (the logging layout)."""
@@ -510,6 +501,5 @@ class ReachingEnv(VecEnv):
         """The policy input of every robot from ``measured`` (default: the current measurement)."""
         scene = self.scene
         measured = self.measured if measured is None else measured
-        return observe(self.robot, self.goal, measured, None if scene is None else scene.observed(),
-                       None if self.pose is None else self._pose_delta(measured),
-                       None if scene is None else scene.observed_centers(self.sphere_radii))
+        return observe(self.robot, self.goal, measured, None if scene is None else scene.observed(self.sphere_radii),
+                       None if self.pose is None else self._pose_delta(measured))

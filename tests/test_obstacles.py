@@ -21,9 +21,10 @@ from jailer.obstacles import (
     observed_centers,
     observed_vectors,
     place_obstacles,
+    proximity_vectors,
     segment_distance,
 )
-from jailer.policy import LayerwiseMLPModel, widen_inputs
+from jailer.policy import LayerwiseMLPModel, train_only_new_inputs, widen_inputs
 from jailer.sim import BulletWorld, ObstacleBodies
 from jailer.workspaces import PartialTorus
 
@@ -313,6 +314,96 @@ def test_nearest_obstacle_inputs_match_hand_geometry():
     np.testing.assert_allclose(seen([(0.5, 0, 0), (0, -0.2, 0)], [True, False]), [0.43, 0, 0, 0.08],
                                atol=1e-12)
     np.testing.assert_allclose(seen([(0.5, 0, 0)], [False]), [0.0, 0.0, 0.43, 0.08], atol=1e-12)
+
+
+def test_proximity_vectors_match_hand_geometry():
+    """Link sphere r = 5 cm at the origin, obstacles of 8 cm, range 15 cm: the input is
+    min(2, max(0, 1 − g/0.15)) along the unit vector towards the nearest centre; zero beyond the
+    range and without an obstacle, 1 at contact, growing inside."""
+    link = np.zeros((1, 1, 3))
+    radii = np.array([0.05])
+
+    def seen(centers, active=None):
+        centers = np.asarray(centers, float).reshape(1, -1, 3)
+        active = np.ones(centers.shape[:2], bool) if active is None else np.asarray(active).reshape(1, -1)
+        _, gap, offset = nearest_obstacles(link, radii, centers, 0.08, active)
+        return proximity_vectors(offset, gap, 0.15)[0, 0]
+
+    np.testing.assert_allclose(seen([(0.2, 0.0, 0.0)]), [1 - 0.07 / 0.15, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(seen([(0.0, -0.13, 0.0)]), [0.0, -1.0, 0.0], atol=1e-12)          # contact
+    np.testing.assert_allclose(seen([(0.0, 0.06, 0.08)]), np.array([0.0, 0.6, 0.8]) * (1 + 0.03 / 0.15),
+                               atol=1e-12)                                                     # inside
+    np.testing.assert_allclose(seen([(0.0, 0.0, 0.01)]), [0.0, 0.0, 1.8], atol=1e-12)           # g = −12 cm
+    np.testing.assert_array_equal(seen([(0.3, 0.0, 0.0)]), [0.0, 0.0, 0.0])                     # g = 17 cm
+    np.testing.assert_array_equal(seen([(0.2, 0.0, 0.0)], [False]), [0.0, 0.0, 0.0])
+    np.testing.assert_allclose(seen([(0.3, 0, 0), (0, 0, -0.2)]), [0, 0, -(1 - 0.07 / 0.15)], atol=1e-12)
+
+
+def test_training_only_the_new_inputs_moves_nothing_else(tmp_path):
+    """transfer_trainable: new_inputs (the transfer path of ``bench run``): after optimiser steps
+    of the run's own PPO optimiser, only the actor's first-layer weights on the 18 proximity inputs
+    have changed (the critic trains as usual), so where no obstacle is near (proximity vectors
+    zero) the actor still computes exactly what the reaching policy does."""
+    from bench.runner import Run
+    from bench.suite import parse_suite
+
+    text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text().replace(
+        "obstacles: {count_min: 1, count_max: 3, radius: 0.08, clearance: 0.05}",
+        "obstacles: {count_min: 1, count_max: 3, radius: 0.08, clearance: 0.05, observation: proximity}"
+    ).replace("  init_from: results/policies/jaco_reach/best.pt",
+              "  init_from: results/policies/jaco_reach/best.pt\n  transfer_trainable: new_inputs")
+    suite = parse_suite(text)
+    assert suite.training.transfer_trainable == "new_inputs"
+    run = Run(suite, text, tmp_path / "run", echo=lambda _: None)
+    try:
+        alg = run.learner.alg
+        actor, critic = alg.actor, alg.critic
+        before_actor = {k: v.clone() for k, v in actor.state_dict().items()}
+        before_critic = {k: v.clone() for k, v in critic.state_dict().items()}
+        near = torch.randn(256, 36)
+        far = near.clone()
+        far[:, 18:] = 0.0
+        for _ in range(3):
+            batch = TensorDict({"policy": near}, batch_size=[256])
+            actor(batch, stochastic_output=True)
+            loss = actor.get_output_log_prob(torch.randn(256, 6)).mean() + critic(batch).pow(2).mean()
+            alg.optimizer.zero_grad()
+            loss.backward()
+            alg.optimizer.step()
+        after = actor.state_dict()
+        for key, value in before_actor.items():
+            if key == "mlp.0.weight":
+                torch.testing.assert_close(after[key][:, :18], value[:, :18], rtol=0, atol=0)
+                assert (after[key][:, 18:] - value[:, 18:]).abs().max() > 1e-4
+            elif not key.startswith("obs_normalizer"):
+                torch.testing.assert_close(after[key], value, rtol=0, atol=0, msg=key)
+        assert any((critic.state_dict()[k] - v).abs().max() > 0 for k, v in before_critic.items()
+                   if not k.startswith("obs_normalizer"))
+        reaching = _actor(18)
+        reaching.load_state_dict(torch.load(ROOT / "results" / "policies" / "jaco_reach" / "best.pt",
+                                            weights_only=False)["actor_state_dict"])
+        reaching.eval()
+        actor.eval()
+        with torch.no_grad():
+            a = reaching(TensorDict({"policy": far[:, :18]}, batch_size=[256]))
+            b = actor(TensorDict({"policy": far}, batch_size=[256]))
+            c = actor(TensorDict({"policy": near}, batch_size=[256]))
+        torch.testing.assert_close(a, b)
+        assert (a - c).abs().max() > 1e-4
+    finally:
+        run.close()
+
+
+def test_training_only_the_new_inputs_needs_a_widened_policy(tmp_path, capsys):
+    """new_inputs with a policy that already has the suite's inputs is refused with one line."""
+    text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text().replace(
+        "  init_from: results/policies/jaco_reach/best.pt",
+        "  init_from: results/policies/jaco_obstacles_paper/best.pt\n  transfer_trainable: new_inputs")
+    path = tmp_path / "suite.yaml"
+    path.write_text(text)
+    assert main(["run", str(path), "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert "transfer_trainable" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
 def test_observation_with_centers_matches_a_sphere_placed_at_a_known_position(jaco):

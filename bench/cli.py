@@ -102,7 +102,13 @@ def _eval(args: argparse.Namespace) -> int:
     suite, text = load_suite(args.suite)
     _position_only(suite, args.suite, "bench eval")
     from bench.evaluate import (
-        check_controller, check_policy_export, file_stem, make_trials, run_trials, table2_row, table_row,
+        check_controller,
+        check_policy_export,
+        file_stem,
+        make_trials,
+        run_trials,
+        table2_row,
+        table_row,
     )
     from bench.io import write_csv
     from bench.tables import controller_params, obstacle_trials

@@ -90,7 +90,7 @@ def summarize(errors: np.ndarray, touched: np.ndarray | None = None) -> dict[str
         return {"rollouts": 0, "mean_error_cm": float("nan"), "median_error_cm": float("nan"), "success_at_1cm": 0.0,
                 **extra}
     return {
-        "rollouts": int(len(errors)),
+        "rollouts": len(errors),
         "mean_error_cm": float(100 * errors.mean()),
         "std_error_cm": float(100 * errors.std(ddof=1)) if len(errors) > 1 else float("nan"),
         "median_error_cm": float(100 * np.median(errors)),
@@ -258,7 +258,7 @@ class Trials:
     def __len__(self) -> int:
         return len(self.goals)
 
-    def subset(self, n: int) -> "Trials":
+    def subset(self, n: int) -> Trials:
         cut = (lambda a: None if a is None else a[:n])
         return Trials(self.start_points[:n], self.start_q[:n], self.goals[:n], self.ik_residual[:n], self.seed,
                       cut(self.obstacles), cut(self.obstacle_active), self.obstacle_cfg)
@@ -478,8 +478,8 @@ def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: f
     measured = interface.reset(state)
     velocity_mode = controller.control_mode == "velocity"
     controller.reset(measured, goals)
-    steps = int(round(protocol.max_time_s / dt))
-    hold = max(1, int(round(protocol.settle_hold_s / dt)))
+    steps = round(protocol.max_time_s / dt)
+    hold = max(1, round(protocol.settle_hold_s / dt))
     still = np.zeros(n, dtype=int)
     settled_step = np.full(n, -1)
     final_error = np.full(n, np.nan)
@@ -671,7 +671,7 @@ def table2_row(frame: pd.DataFrame) -> dict[str, float]:
         "collision_free": free / n,
         "collision_free_ci95_low": low,
         "collision_free_ci95_high": high,
-        "contact_events": int(len(events)),
+        "contact_events": len(events),
         "force_ratio_mean": float(ratio.mean()) if len(ratio) else float("nan"),
         "force_ratio_std": float(ratio.std(ddof=1)) if len(ratio) > 1 else float("nan"),
         "force_ratio_median": float(ratio.median()) if len(ratio) else float("nan"),

@@ -55,7 +55,7 @@ def render_rollout(
         rows = rows[-1:]
     else:
         dt = float(np.median(np.diff(log.time_s[rows]))) if len(rows) > 1 else 0.0
-        stride = max(1, int(round(1.0 / (fps * dt)))) if dt > 0 else 1
+        stride = max(1, round(1.0 / (fps * dt))) if dt > 0 else 1
         rows = rows[::stride] if rows[-1] in rows[::stride] else np.r_[rows[::stride], rows[-1]]
     obstacles = None if log.obstacles is None else log.obstacles[rows, robot_index]
     frames = render_frames(
@@ -66,7 +66,7 @@ def render_rollout(
         if out_path.suffix.lower() == ".png":
             images[0].save(tmp)
         else:
-            images[0].save(tmp, save_all=True, append_images=images[1:], duration=int(round(1000 / fps)),
+            images[0].save(tmp, save_all=True, append_images=images[1:], duration=round(1000 / fps),
                            loop=0)
     return out_path
 

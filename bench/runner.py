@@ -128,7 +128,7 @@ class Run:
             self.learner = Learner(obs, EnvShape(n, self.robot.num_joints), ppo_train_cfg(suite))
             self.trainer: SyncTrainer | OverlapTrainer = OverlapTrainer(
                 self.learner, spec, suite.ppo.num_steps_per_env, suite.env.workers, suite.seed,
-                suite.ppo.overlap_weight_clip)
+                suite.ppo.overlap_weight_clip, suite.ppo.noise_correlation)
         else:
             env = ReachingEnv(self.robot, suite.env, suite.reward, suite.regions[0], seed=suite.seed,
                               obstacles=suite.obstacles, obstacle_region=placement, pose=suite.pose)
@@ -288,7 +288,7 @@ class Run:
                 continue
             try:
                 torch.load(path, weights_only=False, map_location="cpu")["infos"]["training_state"]
-            except Exception as exc:     # a truncated or foreign file: try the next one
+            except Exception as exc:  # noqa: BLE001 (a truncated or foreign file: try the next one)
                 self.echo(f"--resume: {path} is not a readable checkpoint ({type(exc).__name__}); trying an older one")
                 continue
             return path

@@ -65,7 +65,7 @@ class Curriculum(_Frozen):
     regions: tuple[Region, ...] = Field(min_length=1)
 
     @model_validator(mode="after")
-    def _nested(self) -> "Curriculum":
+    def _nested(self) -> Curriculum:
         check_nested(self.regions)
         return self
 
@@ -96,11 +96,16 @@ class PPOConfig(_Frozen):
                                              "updates θ_k → θ_{k+1} (bench.training.OverlapTrainer)")
     overlap_weight_clip: float = Field(2.0, gt=0, description="truncation of the importance weight "
                                                               "π_θk / π_θk−1 of overlapped updates")
+    noise_correlation: float = Field(0.0, ge=0, lt=1, description="ρ per control step of the AR(1) process "
+                                     "that drives the exploration noise (overlap only; 0: independent noise)")
 
     @model_validator(mode="after")
-    def _layers(self) -> "PPOConfig":
+    def _layers(self) -> PPOConfig:
         if len(self.activations) != len(self.hidden_dims):
             raise ValueError("activations needs one entry per hidden layer")
+        if self.noise_correlation > 0 and not self.overlap:
+            raise FieldProblem("noise_correlation", "needs overlap: true (the collection workers draw the "
+                                                    f"correlated noise) (got {self.noise_correlation:g})")
         if self.min_std > self.init_std:
             raise FieldProblem("min_std",
                                f"must not exceed init_std ({self.init_std:g}) (got {self.min_std:g})")
@@ -198,7 +203,7 @@ class Suite(_Frozen):
     pose: PoseConfig | None = Field(None, description="reach a position and an orientation (jailer.pose)")
 
     @model_validator(mode="after")
-    def _consistent(self) -> "Suite":
+    def _consistent(self) -> Suite:
         if self.robot not in ROBOTS:
             raise ValueError(f"robot {self.robot!r} is not registered; allowed: {sorted(ROBOTS)}")
         if not self.curriculum.regions[-1].within(self.workspace):

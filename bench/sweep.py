@@ -287,7 +287,7 @@ def _drive(ray, sweep: Sweep, echo, poll_s: float) -> None:
                 task.outputs = ray.get(ref)
                 task.status, task.completions = "done", task.completions + 1
                 durations.append(task.finished - task.started)
-            except Exception as exc:  # a failed run is reported, the sweep goes on
+            except Exception as exc:  # noqa: BLE001 (a failed run is reported, the sweep goes on)
                 task.status = "failed"
                 cause = getattr(exc, "cause", None) or exc
                 task.error = "".join(traceback.format_exception_only(type(cause), cause)).strip()

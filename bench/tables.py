@@ -151,16 +151,16 @@ def write_table1(rows: list[dict], out: Path) -> pd.DataFrame:
     lines = [
         "# Table I: Jaco reaching in simulation, region R4 (ours beside the paper's)",
         "",
-        f"Trials: {rows[0]['trials']} shared start/goal pairs per controller (seed of `{TRIAL_SUITE}` protocol); "
-        f"git commit {commit}.",
+        (f"Trials: {rows[0]['trials']} shared start/goal pairs per controller (seed of `{TRIAL_SUITE}` protocol); "
+         f"git commit {commit}."),
         "",
         *TABLE1_HEADER,
     ]
     lines += [_table1_line(r) for r in records]
     lines += [
         "",
-        "policy_360: the same policy over the full torus (every azimuth, R4's radii; starts solved turned), run "
-        "with the paper's azimuth offset; its trials are drawn from the same seed over 360°.",
+        ("policy_360: the same policy over the full torus (every azimuth, R4's radii; starts solved turned), run "
+         "with the paper's azimuth offset; its trials are drawn from the same seed over 360°."),
         "",
         "Suite hashes: " + ", ".join(f"{r['controller']} `{r['suite_hash']}`" for r in records), "",
     ]
@@ -170,8 +170,8 @@ def write_table1(rows: list[dict], out: Path) -> pd.DataFrame:
 
 
 TABLE1_HEADER = (
-    "| controller | success@1cm (95 % CI) | paper | avg error (cm) | paper | completion time (s) | paper | settled "
-    "| success@5 / 2 / 0.5 cm | p95 / p99 error (cm) | trials > 5 cm |",
+    ("| controller | success@1cm (95 % CI) | paper | avg error (cm) | paper | completion time (s) | paper | settled "
+     "| success@5 / 2 / 0.5 cm | p95 / p99 error (cm) | trials > 5 cm |"),
     "|---|---|---|---|---|---|---|---|---|---|---|",
 )
 
@@ -536,10 +536,10 @@ def write_table2(rows: list[dict], out: Path) -> pd.DataFrame:
     lines = [
         "# Table II: Jaco obstacle avoidance in simulation, region R4 (ours beside the paper's)",
         "",
-        f"Trials: {first['trials']} per obstacle count, shared by the controllers (seed of `{TABLE2_SUITE}` "
-        f"protocol + count); obstacles are static spheres of 8 cm; git commit {commit}. Force ratio: F_n / F_t "
-        "per contact event (see the README); with friction μ = 1 a sliding contact gives exactly 1. "
-        "Error columns over the collision-free trials are marked 'free'.",
+        (f"Trials: {first['trials']} per obstacle count, shared by the controllers (seed of `{TABLE2_SUITE}` "
+         f"protocol + count); obstacles are static spheres of 8 cm; git commit {commit}. Force ratio: F_n / F_t "
+         "per contact event (see the README); with friction μ = 1 a sliding contact gives exactly 1. "
+         "Error columns over the collision-free trials are marked 'free'."),
         "",
         *_table2_lines(main, paper=True),
         "",
@@ -550,9 +550,9 @@ def write_table2(rows: list[dict], out: Path) -> pd.DataFrame:
         lines += [
             "## Blocking trials: the first obstacle crosses the straight start–goal segment",
             "",
-            f"Trials: {blocking[0]['trials']} per obstacle count (seed of the protocol + count + "
-            f"{BLOCKING_SEED_OFFSET}); the other obstacles are placed as in the main rows. The paper has no "
-            "such trials.",
+            (f"Trials: {blocking[0]['trials']} per obstacle count (seed of the protocol + count + "
+             f"{BLOCKING_SEED_OFFSET}); the other obstacles are placed as in the main rows. The paper has no "
+             "such trials."),
             "",
             *_table2_lines(blocking, paper=False),
             "",

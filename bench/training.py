@@ -244,7 +244,39 @@ def _derived_seeds(seed: int, iteration: int, workers: int) -> list[tuple[int, i
     return [tuple(int(v) for v in child.generate_state(2, np.uint32)) for child in children]
 
 
-def _collect_worker(conn: Connection, spec: EnvSpec, actor: torch.nn.Module, env_seed: int, torch_seed: int) -> None:
+class CorrelatedNoise:
+    """Temporally correlated exploration (``ppo.noise_correlation``): the action is μ(s_t) + σ ε_t
+    with ε_t = ρ ε_{t−1} + √(1 − ρ²) ξ_t, ξ_t ~ N(0, I), per arm and joint, restarted from a fresh
+    ξ when a rollout ends. Each ε_t is N(0, I), so every action is still a draw from
+    π(·|s_t) = N(μ(s_t), σ²) and PPO's log-probabilities stand; successive draws are correlated, so
+    over T steps the commanded velocities wander by about σ √(T (1 + ρ)/(1 − ρ)) instead of σ √T:
+    deviations of the hand large enough to go around an obstacle are explored (white noise at
+    σ = 0.25 moves the Jaco's hand about 1 cm off its path in 0.4 s). The same idea as gSDE
+    (Raffin et al. 2021) and pink noise (Eberhard et al. 2023), in its simplest form."""
+
+    def __init__(self, rho: float) -> None:
+        self.rho = rho
+        self.epsilon: torch.Tensor | None = None
+
+    def draw(self, shape: tuple[int, int]) -> torch.Tensor:
+        fresh = torch.randn(shape)
+        if self.epsilon is None:
+            self.epsilon = fresh
+        else:
+            self.epsilon = self.rho * self.epsilon + (1.0 - self.rho**2) ** 0.5 * fresh
+        return self.epsilon
+
+    def restart(self, ended: torch.Tensor) -> None:
+        """Arms whose rollout ended start their next one from a fresh draw."""
+        if self.epsilon is not None and bool(ended.any()):
+            self.epsilon[ended] = torch.randn(int(ended.sum()), self.epsilon.shape[1])
+
+    def reset(self) -> None:
+        self.epsilon = None
+
+
+def _collect_worker(conn: Connection, spec: EnvSpec, actor: torch.nn.Module, env_seed: int, torch_seed: int,
+                    noise_correlation: float = 0.0) -> None:
     """A collection worker: builds its block's environment, then serves ``collect``, ``restart``
     and ``close``. Signals are the learner's to handle (it stops the run and then this worker), so
     SIGINT and SIGTERM are ignored here."""
@@ -254,6 +286,7 @@ def _collect_worker(conn: Connection, spec: EnvSpec, actor: torch.nn.Module, env
     torch.manual_seed(torch_seed)
     env = ReachingEnv(spec.robot, spec.env, spec.reward, spec.region, seed=env_seed, obstacles=spec.obstacles,
                       obstacle_region=spec.obstacle_region, pose=spec.pose)
+    noise = CorrelatedNoise(noise_correlation) if noise_correlation > 0 else None
     recorded: list[Transition] = []
     conn.send(("ready", None))
     try:
@@ -266,7 +299,7 @@ def _collect_worker(conn: Connection, spec: EnvSpec, actor: torch.nn.Module, env
                 if record:
                     env.add_listener(recorded.append)
                 try:
-                    block = _collect(env, actor, steps)
+                    block = _collect(env, actor, steps, noise)
                 finally:
                     if record:
                         env.remove_listener(recorded.append)
@@ -276,6 +309,8 @@ def _collect_worker(conn: Connection, spec: EnvSpec, actor: torch.nn.Module, env
                 env_seed, torch_seed = args
                 torch.manual_seed(torch_seed)
                 env.restart(seed=env_seed)
+                if noise is not None:
+                    noise.reset()
                 conn.send(("ok", None))
             elif command == "close":
                 break
@@ -286,8 +321,10 @@ def _collect_worker(conn: Connection, spec: EnvSpec, actor: torch.nn.Module, env
         conn.close()
 
 
-def _collect(env: ReachingEnv, actor: torch.nn.Module, steps: int) -> CollectedBlock:
-    """Run ``steps`` control steps of ``env`` with the stochastic ``actor`` (rsl-rl's ``act``)."""
+def _collect(env: ReachingEnv, actor: torch.nn.Module, steps: int, noise: CorrelatedNoise | None = None
+             ) -> CollectedBlock:
+    """Run ``steps`` control steps of ``env`` with the stochastic ``actor`` (rsl-rl's ``act``), its
+    noise drawn by ``noise`` if given."""
     start, start_cpu = time.perf_counter(), time.process_time()
     n, a = env.num_envs, env.num_actions
     obs = env.get_observations()["policy"]
@@ -302,13 +339,20 @@ def _collect(env: ReachingEnv, actor: torch.nn.Module, steps: int) -> CollectedB
     with torch.inference_mode():
         for t in range(steps):
             observations[t] = obs.numpy()
-            action = actor(TensorDict({"policy": obs}, batch_size=[n]), stochastic_output=True)
+            batch = TensorDict({"policy": obs}, batch_size=[n])
+            if noise is None:
+                action = actor(batch, stochastic_output=True)
+            else:
+                actor.distribution.update(actor.mlp(actor.get_latent(batch)))
+                action = actor.distribution.mean + actor.distribution.std * noise.draw((n, a))
             log_prob[t] = actor.get_output_log_prob(action).numpy()
             actions[t] = action.numpy()
             next_obs, reward, done, extras = env.step(action)
             check_nan(next_obs, reward, done)
             rewards[t], dones[t], time_outs[t] = reward.numpy(), done.numpy().astype(bool), extras["time_outs"].numpy()
             ended[t] = env.last_ended
+            if noise is not None:
+                noise.restart(done.bool())
             obs = next_obs["policy"]
     observations[steps] = obs.numpy()
     errors, resets = env.drain_finished()
@@ -349,7 +393,7 @@ class OverlapTrainer:
     """Rollout k+1 collected by θ_k in ``workers`` processes while the learner updates on rollout k."""
 
     def __init__(self, learner: Learner, spec: EnvSpec, num_steps: int, workers: int, seed: int,
-                 weight_clip: float = 2.0) -> None:
+                 weight_clip: float = 2.0, noise_correlation: float = 0.0) -> None:
         num_robots = spec.env.num_robots
         workers = max(1, min(workers, num_robots))
         bounds = np.linspace(0, num_robots, workers + 1).round().astype(int)
@@ -376,8 +420,8 @@ class OverlapTrainer:
             block_spec = EnvSpec(spec.robot, spec.env.model_copy(update={"num_robots": b - a, "workers": 1}),
                                  spec.reward, spec.region, spec.obstacles, spec.obstacle_region, spec.pose)
             parent, child = ctx.Pipe()
-            proc = ctx.Process(target=_collect_worker, args=(child, block_spec, actor, env_seed, torch_seed),
-                               daemon=True)
+            proc = ctx.Process(target=_collect_worker,
+                               args=(child, block_spec, actor, env_seed, torch_seed, noise_correlation), daemon=True)
             with stop_signals_blocked():
                 proc.start()
             child.close()

@@ -36,9 +36,9 @@ Options beyond the paper (issue 14; every default leaves the paper's setting as 
 
 from __future__ import annotations
 
-import numpy as np
 from typing import Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from jailer.workspaces import Region
@@ -90,7 +90,7 @@ class ObstacleConfig(BaseModel):
                                    "starts (observation: proximity)")
 
     @model_validator(mode="after")
-    def _counts(self) -> "ObstacleConfig":
+    def _counts(self) -> ObstacleConfig:
         if self.count_min > self.count_max:
             raise ValueError(f"count_min ({self.count_min}) must not exceed count_max ({self.count_max})")
         low, high = self.blocking_t
@@ -284,7 +284,7 @@ def proximity_vectors(offset: np.ndarray, gap: np.ndarray, proximity_range: floa
 
 
 def obstacle_inputs(
-    cfg: "ObstacleConfig", d: np.ndarray, gap: np.ndarray, offset: np.ndarray, sphere_radii: np.ndarray
+    cfg: ObstacleConfig, d: np.ndarray, gap: np.ndarray, offset: np.ndarray, sphere_radii: np.ndarray
 ) -> np.ndarray:
     """Every obstacle input of the policy (N, L · ``cfg.inputs_per_link``), from
     :func:`nearest_obstacles`: the per-link vectors of ``cfg.observation`` (d_i clipped, or the

@@ -7,10 +7,9 @@ layer. The paper names no activation for the third layer; we use ELU, rsl-rl's d
 from __future__ import annotations
 
 import torch
-from tensordict import TensorDict
-
 from rsl_rl.models import MLPModel
 from rsl_rl.utils import resolve_nn_activation
+from tensordict import TensorDict
 
 
 class LayerwiseMLPModel(MLPModel):

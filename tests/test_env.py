@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from conftest import SUITES
 from tensordict import TensorDict
 
-from conftest import SUITES
 from jailer.env import EnvConfig, ReachingEnv, RewardConfig, observation_size, reward_terms, total_reward
 from jailer.workspaces import PartialTorus
 
@@ -157,7 +157,7 @@ def test_listeners_see_every_step_before_the_reset(env, jaco):
 
 
 def test_obstacle_env_observes_d_i_and_pays_the_obstacle_penalty(jaco):
-    from jailer.obstacles import ObstacleConfig, link_obstacle_vectors, obstacle_penalty, observed_vectors
+    from jailer.obstacles import ObstacleConfig, link_obstacle_vectors, observed_vectors, obstacle_penalty
 
     cfg = ObstacleConfig()
     workspace = PartialTorus(major_radius=0.45, minor_radius=0.30, angle_deg=180, center=(0, 0, 0.2755))
@@ -173,7 +173,7 @@ def test_obstacle_env_observes_d_i_and_pays_the_obstacle_penalty(jaco):
         first = env.scene.centers.copy()
         changed = False
         for _ in range(12):
-            _, reward, done, _ = env.step(torch.zeros(4, 6))
+            _, _, done, _ = env.step(torch.zeros(4, 6))
             d, gap = link_obstacle_vectors(env.state.link_spheres, radii, env.scene.centers, cfg.radius,
                                            env.scene.active)
             if not done.any():

@@ -5,14 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import ROOT
 
 from bench.evaluate import TrialJob, _simulate, make_trials, run_jobs, run_trials, table_row, wilson_interval
 from bench.suite import Baselines, ProtocolConfig
 from jailer.controllers import make_controller
 from jailer.sim import BulletWorld, TorqueWorld, solve_inverse_kinematics
 from jailer.workspaces import PartialTorus
-
-from conftest import ROOT
 
 ROOT_POLICY = ROOT / "results" / "policies" / "jaco_reach" / "policy.pt"
 

@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import ROOT
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
 from bench.logging import LogFileError, RolloutLogger, StepRecord, export_parquet, inspect, read_steps, scan
 from bench.logging.reader import inspect_command
 from bench.logging.records import StepLog, decode_step, encode_step
 from bench.logging.writer import ArmKinematics, rotation_matrix
-from conftest import ROOT
 
 ROBOTS, STEPS, ROLLOUT_STEPS, TRANSFORM_EVERY = 3, 40, 10, 2
 ARRAYS = (
@@ -340,9 +340,9 @@ def test_thread_backend_layout_checks_and_encoding(tmp_path, jaco):
     with pytest.raises(ValueError, match="closed"):
         logger.log(record)
     assert_same_steps(read_steps(path), originals)
-    with RolloutLogger(tmp_path / "bad.mcap", jaco, "", {}, backend="thread") as bad:
-        with pytest.raises(ValueError, match="q_dot must have shape"):
-            bad.log(StepRecord(**{**record.__dict__, "q_dot": record.q_dot[:1]}))
+    with RolloutLogger(tmp_path / "bad.mcap", jaco, "", {}, backend="thread") as bad, \
+            pytest.raises(ValueError, match="q_dot must have shape"):
+        bad.log(StepRecord(**{**record.__dict__, "q_dot": record.q_dot[:1]}))
 
 
 def test_replay_writes_an_rrd_with_meshes_goal_trail_and_plots(logged_run, tmp_path, monkeypatch, jaco):

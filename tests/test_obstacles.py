@@ -6,25 +6,25 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from conftest import ROOT
 from tensordict import TensorDict
 
 from bench.cli import main
 from bench.evaluate import ContactEvents, contact_event_frame
-from conftest import ROOT
 from jailer.obstacles import (
     ObstacleConfig,
     ObstaclePlacementError,
     crosses_segment,
     link_obstacle_vectors,
     nearest_obstacles,
-    obstacle_penalty,
     observed_centers,
     observed_vectors,
+    obstacle_penalty,
     place_obstacles,
     proximity_vectors,
     segment_distance,
 )
-from jailer.policy import LayerwiseMLPModel, train_only_new_inputs, widen_inputs
+from jailer.policy import LayerwiseMLPModel, widen_inputs
 from jailer.sim import BulletWorld, ObstacleBodies
 from jailer.workspaces import PartialTorus
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 
 import pytest
 
@@ -59,10 +60,10 @@ def test_figures_have_not_drifted(table):
 
 def test_a_figure_changed_beyond_its_tolerance_is_caught(table):
     committed, measured, _, _ = table
-    key0 = sorted(committed["figures"])[0]
+    key0 = min(committed["figures"])
     for key, tolerance in committed["tolerances"].items():
         value = measured["figures"][key0][key]
-        if value != value:  # NaN (no contact event in these trials): nothing to perturb
+        if math.isnan(value):  # NaN (no contact event in these trials): nothing to perturb
             continue
         changed = copy.deepcopy(committed)
         changed["figures"][key0][key] = value + 2 * tolerance

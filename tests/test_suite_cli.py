@@ -8,12 +8,13 @@ import shutil
 import subprocess
 import sys
 
+import pydantic
 import pytest
 import yaml
+from conftest import ROOT, SUITES
 
 from bench.cli import main
 from bench.suite import SuiteError, load_suite, parse_suite
-from conftest import ROOT, SUITES
 
 POLICIES = ROOT / "results" / "policies"
 
@@ -120,7 +121,7 @@ def test_run_of_a_broken_suite_writes_nothing(tmp_path):
     out = tmp_path / "run"
     result = subprocess.run(
         [sys.executable, "-m", "bench", "run", str(path), "--out", str(out)],
-        capture_output=True, text=True, cwd=ROOT,
+        capture_output=True, text=True, cwd=ROOT, check=False,
     )
     assert result.returncode == 2
     assert "ppo.learning_rate" in result.stderr and "Traceback" not in result.stderr
@@ -138,7 +139,7 @@ def test_missing_file_and_resume_without_checkpoint(tmp_path, capsys):
 
 def test_suite_models_are_frozen():
     suite, _ = load_suite(ROOT / "suites" / "smoke.yaml")
-    with pytest.raises(Exception):
+    with pytest.raises(pydantic.ValidationError):
         suite.seed = 3  # type: ignore[misc]
 
 

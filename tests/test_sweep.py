@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import ROOT
 
 from bench.sweep import seeded_text
 from bench.tables import seed_statistics, t_quantile
-from conftest import ROOT
 
 SMOKE = ROOT / "suites" / "smoke.yaml"
 
@@ -88,7 +89,7 @@ def test_a_failing_run_is_reported_and_its_evaluation_skipped(sweep_folder):
     broken = [t for t in _manifest(folder).values() if t["suite"] == "smoke_broken"]
     train = [t for t in broken if t["kind"] == "train"]
     assert all(t["status"] == "failed" and "init_from" in t["error"] for t in train)
-    assert all("init_from" in open(t["log"]).read() for t in train)
+    assert all("init_from" in Path(t["log"]).read_text() for t in train)
     assert all(t["status"] == "failed" for t in broken if t["kind"] == "eval")
 
 

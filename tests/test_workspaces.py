@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -84,7 +85,7 @@ PAPER_REGIONS = [
 def test_paper_curriculum_is_nested_and_goals_inside_a_region_are_inside_its_superset():
     check_nested(PAPER_REGIONS)
     rng = np.random.default_rng(6)
-    for small, big in zip(PAPER_REGIONS[:-1], PAPER_REGIONS[1:]):
+    for small, big in itertools.pairwise(PAPER_REGIONS):
         assert big.contains(small.sample(rng, 20_000)).all()
         assert not small.contains(big.sample(rng, 20_000)).all()
 

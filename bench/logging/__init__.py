@@ -22,7 +22,7 @@ _READER_NAMES = (
     "to_dataframe",
 )
 
-__all__ = ["LogWriterError", "RolloutLogger", "StepLog", "StepRecord", *_READER_NAMES]
+__all__ = ["LogWriterError", "RolloutLogger", "StepLog", "StepRecord", *_READER_NAMES]  # noqa: PLE0604 (names loaded lazily)
 
 
 def __getattr__(name: str) -> Any:

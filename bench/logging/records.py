@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass, field, fields
-
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -85,7 +84,7 @@ class StepRecord:
     end_effector_orientation: np.ndarray | None = None
 
     @classmethod
-    def from_transition(cls, transition: Transition, time_s: float, region: int) -> "StepRecord":
+    def from_transition(cls, transition: Transition, time_s: float, region: int) -> StepRecord:
         """The record of one :class:`jailer.env.Transition` of the training environment."""
         t = transition
         return cls(

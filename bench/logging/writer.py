@@ -58,10 +58,10 @@ import weakref
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from importlib import metadata as importlib_metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 from mcap.writer import CompressionType, Writer
@@ -297,7 +297,7 @@ def git_commit(folder: Path | None = None) -> str:
         return "unknown"
     try:
         out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=folder, capture_output=True, text=True, timeout=10
+            ["git", "rev-parse", "HEAD"], cwd=folder, capture_output=True, text=True, timeout=10, check=False
         )
     except (OSError, subprocess.SubprocessError):
         return "unknown"
@@ -447,7 +447,7 @@ class _McapRecorder:
     def handle(self, payload: bytes) -> None:
         """Write one encoded step record and whatever it implies on the other channels."""
         record = decode_step(payload)
-        time_ns = max(0, int(round(record.time_s * 1e9)))
+        time_ns = max(0, round(record.time_s * 1e9))
         if self._count == 0:
             self._open_channels(record)
             encoder, translations, rotations = self._static
@@ -600,7 +600,7 @@ def writer_process_main() -> None:
         return
     try:
         recorder = _McapRecorder(pickle.loads(spec_data))
-    except BaseException:
+    except BaseException:  # noqa: BLE001 (kept and raised to the logger's caller)
         status("error", traceback.format_exc())
         return
     status("ready", "")
@@ -612,7 +612,7 @@ def writer_process_main() -> None:
                 recorder.flush()
                 status("flushed", str(recorder.messages))
         recorder.close()
-    except BaseException:
+    except BaseException:  # noqa: BLE001 (kept and raised to the logger's caller)
         recorder.abort()
         status("error", traceback.format_exc())
         return
@@ -750,13 +750,13 @@ class _ThreadBackend:
             if self.error is None:
                 try:
                     self._recorder.handle(payload)
-                except BaseException:
+                except BaseException:  # noqa: BLE001 (kept and raised to the logger's caller)
                     self.error = traceback.format_exc()
                     self._recorder.abort()
         if self.error is None:
             try:
                 self._recorder.close()
-            except BaseException:
+            except BaseException:  # noqa: BLE001 (kept and raised to the logger's caller)
                 self.error = traceback.format_exc()
 
     def check(self) -> None:
@@ -822,7 +822,7 @@ class RolloutLogger:
                 "robot": robot.name,
                 "joints": ",".join(robot.joints),
                 "git_commit": git_commit(),
-                "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
                 "format_version": FORMAT_VERSION,
                 "transform_every": str(transform_every),
                 "jailer_bench_version": package_versions()["jailer-bench"],
@@ -874,7 +874,7 @@ class RolloutLogger:
         self._finalizer.detach()
         self._backend.close()
 
-    def __enter__(self) -> RolloutLogger:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc_info: object) -> None:

@@ -63,7 +63,7 @@ class EnvConfig(_Frozen):
                                                                   "postures included")
 
     @model_validator(mode="after")
-    def _shares(self) -> "EnvConfig":
+    def _shares(self) -> EnvConfig:
         if self.start_home_share + self.start_random_share + self.start_joint_share > 1:
             raise ValueError("start_home_share + start_random_share + start_joint_share must not exceed 1")
         return self

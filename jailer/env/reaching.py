@@ -7,17 +7,27 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 import torch
-from tensordict import TensorDict
-
 from rsl_rl.env import VecEnv
+from tensordict import TensorDict
 
 from jailer.env.config import EnvConfig, RewardConfig
 from jailer.env.reward import joint_limit_proximity, posture_deviation, reward_terms, total_reward
 from jailer.obstacles import (
-    ObstacleConfig, nearest_obstacles, obstacle_inputs, obstacle_penalty, place_obstacles,
-    sample_counts, with_radii,
+    ObstacleConfig,
+    nearest_obstacles,
+    obstacle_inputs,
+    obstacle_penalty,
+    place_obstacles,
+    sample_counts,
+    with_radii,
 )
-from jailer.pose import PoseConfig, orientation_error_deg, pose_distance, sample_goal_orientations, three_point_delta
+from jailer.pose import (
+    PoseConfig,
+    orientation_error_deg,
+    pose_distance,
+    sample_goal_orientations,
+    three_point_delta,
+)
 from jailer.robots import Robot
 from jailer.sim import BulletWorld, RobotInterface, SimState, make_world, solve_inverse_kinematics
 from jailer.workspaces import Region
@@ -191,7 +201,7 @@ class ReachingEnv(VecEnv):
         self.cfg = {"env": cfg.model_dump(), "reward": reward.model_dump()}
         self.num_envs = cfg.num_robots
         self.num_actions = robot.num_joints
-        self.max_episode_length = int(round(cfg.rollout_s / cfg.dt))
+        self.max_episode_length = round(cfg.rollout_s / cfg.dt)
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
         self.velocity_limits = np.asarray(robot.velocity_limits)
         self.home = np.asarray(robot.home, dtype=float)

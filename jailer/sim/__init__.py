@@ -12,11 +12,17 @@ pybullet's joint PD motor with the robot's gains and efforts.
 
 from __future__ import annotations
 
-from jailer.sim.world import (
-    BulletWorld, ContactSample, ObstacleBodies, SimState, TorqueWorld, derived_urdf, solve_inverse_kinematics,
-)
 from jailer.sim.interface import InterfaceConfig, RobotInterface
 from jailer.sim.parallel import ParallelWorld, make_world
+from jailer.sim.world import (
+    BulletWorld,
+    ContactSample,
+    ObstacleBodies,
+    SimState,
+    TorqueWorld,
+    derived_urdf,
+    solve_inverse_kinematics,
+)
 
 __all__ = [
     "BulletWorld", "ContactSample", "InterfaceConfig", "ObstacleBodies", "ParallelWorld", "RobotInterface", "SimState", "TorqueWorld", "derived_urdf", "make_world",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import multiprocessing as mp
 import time
 from multiprocessing.connection import Connection
@@ -60,7 +61,7 @@ class ParallelWorld:
         self.robot = robot
         self.num_robots = num_robots
         bounds = np.linspace(0, num_robots, workers + 1).round().astype(int)
-        self.blocks = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        self.blocks = [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
         ctx = mp.get_context("spawn")
         self._conns: list[Connection] = []
         self._procs = []

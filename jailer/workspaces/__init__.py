@@ -10,7 +10,7 @@ A curriculum is a list of regions R_1 ⊂ R_2 ⊂ … ⊂ R_k (the paper, Sec. I
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -34,7 +34,7 @@ class _Shape(BaseModel):
     def volume(self) -> float:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def within(self, other: "Region") -> bool:  # pragma: no cover - abstract
+    def within(self, other: Region) -> bool:  # pragma: no cover - abstract
         raise NotImplementedError
 
 
@@ -66,7 +66,7 @@ class PartialTorus(_Shape):
     heading_deg: float = 0.0
 
     @model_validator(mode="after")
-    def _ring(self) -> "PartialTorus":
+    def _ring(self) -> PartialTorus:
         if self.minor_radius > self.major_radius:
             raise ValueError("minor_radius must not exceed major_radius (the tube would cross the axis)")
         return self
@@ -100,7 +100,7 @@ class PartialTorus(_Shape):
     def volume(self) -> float:
         return math.pi * self.minor_radius**2 * self.major_radius * math.radians(self.angle_deg)
 
-    def within(self, other: "Region") -> bool:
+    def within(self, other: Region) -> bool:
         if not isinstance(other, PartialTorus):
             return False
         same_axis = np.allclose(self.center, other.center) and math.isclose(self.major_radius, other.major_radius)
@@ -119,7 +119,7 @@ class Box(_Shape):
     size: tuple[Length, Length, Length]
 
     @model_validator(mode="after")
-    def _positive(self) -> "Box":
+    def _positive(self) -> Box:
         if min(self.size) <= 0:
             raise ValueError("every edge of size must be positive")
         return self
@@ -140,7 +140,7 @@ class Box(_Shape):
     def volume(self) -> float:
         return float(np.prod(self.size))
 
-    def within(self, other: "Region") -> bool:
+    def within(self, other: Region) -> bool:
         if not isinstance(other, Box):
             return False
         lo, hi = self._bounds()
@@ -161,7 +161,7 @@ class AnnularCylinder(_Shape):
     heading_deg: float = 0.0
 
     @model_validator(mode="after")
-    def _radii(self) -> "AnnularCylinder":
+    def _radii(self) -> AnnularCylinder:
         if self.inner_radius >= self.outer_radius:
             raise ValueError("inner_radius must be smaller than outer_radius")
         return self
@@ -188,7 +188,7 @@ class AnnularCylinder(_Shape):
     def volume(self) -> float:
         return 0.5 * (self.outer_radius**2 - self.inner_radius**2) * math.radians(self.angle_deg) * self.height
 
-    def within(self, other: "Region") -> bool:
+    def within(self, other: Region) -> bool:
         if not isinstance(other, AnnularCylinder):
             return False
         return (
@@ -201,7 +201,7 @@ class AnnularCylinder(_Shape):
         )
 
 
-Region = Annotated[Union[PartialTorus, Box, AnnularCylinder], Field(discriminator="shape")]
+Region = Annotated[PartialTorus | Box | AnnularCylinder, Field(discriminator="shape")]
 
 
 def check_nested(regions: list[Region] | tuple[Region, ...]) -> None:

@@ -5,12 +5,12 @@ from __future__ import annotations
 import time
 
 import pytest
+from conftest import ROOT
 
 from bench.evaluate import make_trials, run_trials
 from bench.suite import load_suite
 from bench.tables import controller_params
 from jailer.robots import get_robot
-from conftest import ROOT
 
 TRIALS = 100
 POLICY = ROOT / "results" / "policies" / "jaco_reach" / "policy.pt"

@@ -17,9 +17,9 @@ import time
 
 import numpy as np
 import pytest
+from conftest import ROOT
 
 from bench.logging import RolloutLogger, StepRecord
-from conftest import ROOT
 
 ROBOTS = 128
 STEPS = 300

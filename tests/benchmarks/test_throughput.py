@@ -13,13 +13,13 @@ import numpy as np
 import pybullet
 import pytest
 import torch
+from conftest import ROOT
 
 from bench.runner import ppo_train_cfg
 from bench.suite import load_suite
 from jailer.env import EnvConfig, ReachingEnv, RewardConfig
 from jailer.robots import get_robot
 from jailer.sim import BulletWorld
-from conftest import ROOT
 
 ROBOTS = 64
 STEPS = 200

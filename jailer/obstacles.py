@@ -73,8 +73,6 @@ class ObstacleConfig(BaseModel):
                                             "segment at which a blocking centre is drawn")
     blocking_offset: float = Field(0.04, ge=0, description="m, largest distance of a blocking centre from "
                                    "the segment; below radius, so the sphere crosses it")
-    blocking_offset_min: float = Field(0.0, ge=0, description="m, smallest distance of a blocking centre "
-                                       "from the segment")
     blocking_tries: int = Field(8, ge=1, le=1000, description="blocking candidates per obstacle before it "
                                 "falls back to uniform placement")
     penetration_penalty: float = Field(0.0, ge=0, description="one-off penalty on the step a link sphere "
@@ -96,12 +94,9 @@ class ObstacleConfig(BaseModel):
         low, high = self.blocking_t
         if not 0.0 <= low <= high <= 1.0:
             raise ValueError(f"blocking_t must be a range within [0, 1] (got {list(self.blocking_t)})")
-        if self.blocking_offset_min > self.blocking_offset:
-            raise ValueError(f"blocking_offset_min ({self.blocking_offset_min:g} m) must not exceed "
-                             f"blocking_offset ({self.blocking_offset:g} m)")
-        if self.blocking_offset_min >= self.radius:
-            raise ValueError(f"blocking_offset_min ({self.blocking_offset_min:g} m) must be below radius "
-                             f"({self.radius:g} m), or no blocking sphere could cross the segment")
+        if self.blocking_offset >= self.radius:
+            raise ValueError(f"blocking_offset ({self.blocking_offset:g} m) must be below radius "
+                             f"({self.radius:g} m), or a blocking sphere could miss the segment")
         return self
 
     @property
@@ -161,8 +156,7 @@ def blocking_candidates(
     low, high = cfg.blocking_t
     t = rng.uniform(low, high, size=(n, slots, tries))
     direction = rng.normal(size=(n, slots, tries, 3))
-    inner, outer = cfg.blocking_offset_min, cfg.blocking_offset
-    distance = np.sqrt(inner**2 + (outer**2 - inner**2) * rng.random((n, slots, tries)))
+    distance = cfg.blocking_offset * np.sqrt(rng.random((n, slots, tries)))
     axis = goals - starts
     length = np.linalg.norm(axis, axis=-1, keepdims=True)
     unit = (axis / np.where(length > 1e-12, length, 1.0))[:, None, None]

@@ -15,7 +15,7 @@ from tensordict import TensorDict
 from bench.cli import main
 from bench.runner import Run
 from bench.suite import load_suite, parse_suite
-from bench.training import OverlapTrainer, _in_step_order
+from bench.training import CorrelatedNoise, OverlapTrainer, _in_step_order
 from jailer.curriculum import CurriculumRule, CurriculumState
 
 SMOKE = ROOT / "suites" / "smoke.yaml"
@@ -182,3 +182,66 @@ def test_curriculum_rule_advances_on_a_full_window_below_the_threshold():
     assert rule.observe(state, np.array([0.05, 0.0, 0.0, 0.0])).event is None       # mean 1.25 cm
     assert rule.observe(state, np.array([0.0])).event == "final" and state.final_region_passed
     assert rule.observe(state, np.array([0.0])).event is None and state.region == 1
+
+
+def test_correlated_noise_is_standard_normal_with_lag_one_correlation_rho_and_restarts_fresh():
+    """ppo.noise_correlation: every ε_t is N(0, 1) (so each action is a draw from π(·|s_t)), successive
+    draws correlate by ρ, and an arm whose rollout ended starts from a draw independent of its past."""
+    torch.manual_seed(0)
+    noise = CorrelatedNoise(0.9)
+    draws = torch.stack([noise.draw((2000, 3)).clone() for _ in range(60)])   # (t, arm, joint)
+    tail = draws[10:].reshape(-1)
+    assert abs(float(tail.mean())) < 0.02 and abs(float(tail.std()) - 1.0) < 0.02
+    lag1 = float((draws[1:] * draws[:-1]).mean())
+    assert abs(lag1 - 0.9) < 0.02
+    before = noise.draw((2000, 3)).clone()
+    ended = torch.zeros(2000, dtype=torch.bool)
+    ended[:1000] = True
+    noise.restart(ended)
+    after = noise.draw((2000, 3))
+    assert abs(float((after[1000:] * before[1000:]).mean()) - 0.9) < 0.05
+    restarted = (after[:1000] * before[:1000]).mean()
+    assert abs(float(restarted)) < 0.05 and abs(float(after[:1000].std()) - 1.0) < 0.05
+
+
+def test_correlated_noise_needs_the_overlapped_workers(tmp_path, capsys):
+    text = (ROOT / "suites" / "smoke.yaml").read_text()
+    suite = parse_suite(text)
+    assert not suite.ppo.overlap
+    path = tmp_path / "suite.yaml"
+    path.write_text(text.replace("ppo: {", "ppo: {noise_correlation: 0.9, ", 1))
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "ppo.noise_correlation" in err and "overlap" in err and "Traceback" not in err
+
+
+def test_a_worker_with_correlated_noise_acts_mean_plus_std_times_the_noise(jaco):
+    """_collect with CorrelatedNoise: each stored action minus the policy's mean, over its std, is
+    the noise process (lag-1 correlation ρ), and the stored log-probabilities are those of the
+    actions under N(μ, σ²)."""
+    from bench.training import _collect
+    from jailer.env import EnvConfig, ReachingEnv, RewardConfig, observation_size
+    from jailer.policy import LayerwiseMLPModel
+    from jailer.workspaces import PartialTorus
+
+    region = PartialTorus(major_radius=0.45, minor_radius=0.15, angle_deg=90, center=(0, 0, 0.2755))
+    env = ReachingEnv(jaco, EnvConfig(num_robots=64, workers=0, rollout_s=5.0), RewardConfig(), region, seed=0)
+    obs = TensorDict({"policy": torch.zeros(1, observation_size(jaco))}, batch_size=[1])
+    actor = LayerwiseMLPModel(obs, {"actor": ["policy"]}, "actor", 6, obs_normalization=False,
+                              distribution_cfg={"class_name": "GaussianDistribution", "init_std": 0.3})
+    torch.manual_seed(1)
+    try:
+        block = _collect(env, actor, 100, CorrelatedNoise(0.8))
+    finally:
+        env.close()
+    assert not block.dones.any()
+    with torch.no_grad():
+        flat = TensorDict({"policy": torch.from_numpy(block.observations[:100].reshape(6400, -1))},
+                          batch_size=[6400])
+        mean = actor(flat).reshape(100, 64, 6)
+        actor(flat, stochastic_output=True)
+        log_prob = actor.get_output_log_prob(torch.from_numpy(block.actions.reshape(6400, 6))).reshape(100, 64)
+    epsilon = (torch.from_numpy(block.actions) - mean) / 0.3
+    assert abs(float(epsilon.std()) - 1.0) < 0.1
+    assert abs(float((epsilon[1:] * epsilon[:-1]).mean() / epsilon.pow(2).mean()) - 0.8) < 0.05
+    torch.testing.assert_close(log_prob, torch.from_numpy(block.log_prob), atol=1e-4, rtol=1e-5)

@@ -152,6 +152,8 @@ class Run:
         self.state = TrainingState()
         self.stop_requested = False
         self.stop_signal: str | None = None
+        self.stop_timed_out = False
+        """Set by the stop watchdog of :func:`run_suite` when the grace period ran out."""
         self.loop_exited = threading.Event()
         """Set when the training loop has ended (budget, final region or a stop): what is left is
         bounded work (checkpoint, export, evaluation), which the stop watchdog does not time."""
@@ -617,7 +619,7 @@ def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, ec
     try:
         return run.train(resume=resume)
     except KeyboardInterrupt:
-        if getattr(run, "stop_timed_out", False):
+        if run.stop_timed_out:
             echo(f"the stop took longer than {STOP_GRACE_S:g} s: aborted; the run folder keeps its last checkpoint")
         raise
     finally:

@@ -249,10 +249,11 @@ class CorrelatedNoise:
     with ε_t = ρ ε_{t−1} + √(1 − ρ²) ξ_t, ξ_t ~ N(0, I), per arm and joint, restarted from a fresh
     ξ when a rollout ends. Each ε_t is N(0, I), so every action is still a draw from
     π(·|s_t) = N(μ(s_t), σ²) and PPO's log-probabilities stand; successive draws are correlated, so
-    over T steps the commanded velocities wander by about σ √(T (1 + ρ)/(1 − ρ)) instead of σ √T:
-    deviations of the hand large enough to go around an obstacle are explored (white noise at
-    σ = 0.25 moves the Jaco's hand about 1 cm off its path in 0.4 s). The same idea as gSDE
-    (Raffin et al. 2021) and pink noise (Eberhard et al. 2023), in its simplest form."""
+    over T steps the commanded velocities wander by about σ √(T (1 + ρ)/(1 − ρ)) instead of σ √T,
+    so larger deviations from the policy's path are explored (measured on the Jaco, σ = 0.25, 0.42 s:
+    the hand ends a median 0.38 cm off the deterministic path with white noise, 1.0 cm with
+    ρ = 0.95). The same idea as gSDE (Raffin et al. 2021) and pink noise (Eberhard et al. 2023), in
+    its simplest form."""
 
     def __init__(self, rho: float) -> None:
         self.rho = rho

@@ -75,6 +75,19 @@ ppo:
 # desired_kl 0.08 (learning rate up to 2e-3, R4 success@1cm 100 % -> 47 %, entries 39-43 % at 2.5 M).
 # In each the actor's first-layer weights on the obstacle inputs stayed near 4 % of those on the
 # reaching inputs.
+# What the entries are (tools: 3 rollouts of 128 arms of this training environment with best.pt): 82 % are into a
+# blocking obstacle, 69 % are the hand's sphere into one, at a median 0.42 s after the rollout's start; going
+# around needs the hand 9-13 cm off its straight path; in 0.42 s the exploration noise (std 0.25) moves it a median
+# 0.38 cm (90th percentile 0.72 cm) off the deterministic policy's path.
+# Four more variants, each stopped after 0.8-2 M steps with its entries unchanged (README, Table II):
+# - obstacles.observation: proximity with training.transfer_trainable: new_inputs (only the weights on inputs that
+#   are zero when nothing is within 15 cm train): R4 error 0.13 -> 4.1 cm in 400 iterations, entries 41 -> 38 %;
+# - blocking obstacles beside the path instead of across it (centres 6-15 cm from the segment, needing 0-7 cm of
+#   deviation): entries 34-42 % of the training rollouts over 500 iterations;
+# - ppo.noise_correlation: 0.95 (AR(1) exploration noise: the hand's wander in 0.42 s grows to a median 1.0 cm, p90 2.2 cm):
+#   R4 error 0.13 -> 6.7 cm and entries 41 -> 50 % in 400 iterations;
+# - this suite with the synchronous trainer (overlap: false): entries 33-47 %, learning rate at its 1e-5 floor
+#   after 150 iterations as in the overlapped runs, so the overlap is not what stops the learning.
 # Budget for about an hour with collection overlapped with the update (ppo.overlap) at about 10 k env-steps/s:
 # 24 M steps are 40 min of training; the evaluations (every 200 iterations = 0.82 M steps, 4 regions x
 # 32 arms x 2 goals x 10 s each) take most of the rest.

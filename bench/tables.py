@@ -22,7 +22,7 @@ import pandas as pd
 
 from bench.evaluate import TrialJob, Trials, make_trials, run_jobs, run_trials, table2_row, table_row
 from bench.io import atomic_write_text, write_csv
-from bench.logging.writer import git_commit
+from bench.provenance import git_commit
 from bench.suite import Suite, SuiteError, load_suite, suite_hash
 from jailer.robots import get_robot
 

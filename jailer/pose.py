@@ -21,6 +21,8 @@ Quaternions are pybullet's (x, y, z, w).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -56,6 +58,27 @@ def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     bv, bw = b[..., :3], b[..., 3:]
     return np.concatenate([aw * bv + bw * av + np.cross(av, bv), aw * bw - np.sum(av * bv, axis=-1, keepdims=True)],
                           axis=-1)
+
+
+def quaternion_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """URDF fixed-axis roll-pitch-yaw, R = Rz(yaw) Ry(pitch) Rx(roll), as x y z w."""
+    qx = np.array([math.sin(roll / 2), 0.0, 0.0, math.cos(roll / 2)])
+    qy = np.array([0.0, math.sin(pitch / 2), 0.0, math.cos(pitch / 2)])
+    qz = np.array([0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
+    return quaternion_multiply(quaternion_multiply(qz, qy), qx)
+
+
+def rotation_matrix(quaternion: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) x y z w."""
+    x, y, z, w = np.moveaxis(quaternion, -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=-2,
+    )
 
 
 def quaternion_from_rotation_vector(v: np.ndarray) -> np.ndarray:

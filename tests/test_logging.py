@@ -17,10 +17,11 @@ import pytest
 from conftest import ROOT
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
+from bench.kinematics import ArmKinematics
 from bench.logging import LogFileError, RolloutLogger, StepRecord, export_parquet, inspect, read_steps, scan
 from bench.logging.reader import inspect_command
 from bench.logging.records import StepLog, decode_step, encode_step
-from bench.logging.writer import ArmKinematics, rotation_matrix
+from jailer.pose import rotation_matrix
 
 ROBOTS, STEPS, ROLLOUT_STEPS, TRANSFORM_EVERY = 3, 40, 10, 2
 ARRAYS = (

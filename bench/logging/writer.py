@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import fcntl
 import json
-import math
 import os
 import pickle
 import queue
@@ -55,17 +54,16 @@ import threading
 import time
 import traceback
 import weakref
-import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any, Self
 
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
+from bench.kinematics import ArmKinematics, grid_base_positions
 from bench.logging.records import (
     STEP_SCHEMA_NAME,
     STEP_TOPIC,
@@ -75,6 +73,7 @@ from bench.logging.records import (
     decode_step,
     step_schema,
 )
+from bench.provenance import git_commit, package_versions
 from jailer.processes import ignore_stop_signals, stop_signals_blocked
 from jailer.robots import Robot
 
@@ -87,7 +86,6 @@ GOAL_COLOR = (1.0, 0.0, 0.0, 1.0)
 OBSTACLE_COLOR = (0.5, 0.5, 0.5, 0.6)
 FORMAT_VERSION = "1"
 BATCH_WAIT_S = 0.02
-VERSIONED_PACKAGES = ("torch", "rsl-rl-lib", "pybullet", "mcap", "numpy", "foxglove-sdk", "jailer-bench")
 
 
 class LogWriterError(RuntimeError):
@@ -99,211 +97,7 @@ def robot_frame(i: int, link: str) -> str:
     return f"robot_{i}/{link}"
 
 
-def grid_base_positions(num_robots: int, spacing: float = 2.0) -> np.ndarray:
-    """Robot base positions on the square grid :class:`jailer.sim.BulletWorld` uses by default."""
-    side = max(1, math.ceil(math.sqrt(num_robots)))
-    return np.array(
-        [[(i % side) * spacing, (i // side) * spacing, 0.0] for i in range(num_robots)], dtype=float
-    )
-
-
 # --- kinematics -----------------------------------------------------------------------------------
-def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of quaternions (..., 4) in x y z w order."""
-    ax, ay, az, aw = np.moveaxis(a, -1, 0)
-    bx, by, bz, bw = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ],
-        axis=-1,
-    )
-
-
-def quaternion_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """URDF fixed-axis roll-pitch-yaw, R = Rz(yaw) Ry(pitch) Rx(roll), as x y z w."""
-    qx = np.array([math.sin(roll / 2), 0.0, 0.0, math.cos(roll / 2)])
-    qy = np.array([0.0, math.sin(pitch / 2), 0.0, math.cos(pitch / 2)])
-    qz = np.array([0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
-    return quaternion_multiply(quaternion_multiply(qz, qy), qx)
-
-
-def rotation_matrix(quaternion: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) x y z w."""
-    x, y, z, w = np.moveaxis(quaternion, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        axis=-2,
-    )
-
-
-@dataclass(frozen=True)
-class UrdfJoint:
-    """A ``<joint>`` of the URDF: parent → child transform is origin ∘ motion about ``axis``."""
-
-    name: str
-    kind: str
-    parent: str
-    child: str
-    xyz: tuple[float, float, float]
-    quaternion: tuple[float, float, float, float]
-    axis: tuple[float, float, float]
-    q_index: int
-
-
-@dataclass(frozen=True)
-class UrdfVisual:
-    """A ``<visual>`` mesh of a link, with its origin in the link frame."""
-
-    link: str
-    mesh: str
-    xyz: tuple[float, float, float]
-    quaternion: tuple[float, float, float, float]
-    scale: tuple[float, float, float]
-
-
-def _floats(text: str | None, default: tuple[float, ...]) -> tuple[float, ...]:
-    return tuple(float(v) for v in text.split()) if text else default
-
-
-def _origin(element: ET.Element) -> tuple[tuple[float, float, float], tuple[float, ...]]:
-    origin = element.find("origin")
-    xyz = _floats(origin.get("xyz") if origin is not None else None, (0.0, 0.0, 0.0))
-    rpy = _floats(origin.get("rpy") if origin is not None else None, (0.0, 0.0, 0.0))
-    return xyz, tuple(quaternion_from_rpy(*rpy))
-
-
-class ArmKinematics:
-    """The URDF's kinematic tree with each joint's parent → child transform as a function of q.
-
-    Only the top-level ``<joint>`` elements are joints (those inside ``<transmission>`` are not).
-    Revolute and continuous joints rotate about their axis, prismatic ones slide along it; joints
-    that are not among the controlled ``joints`` stay at zero.
-    """
-
-    MOVING = ("revolute", "continuous", "prismatic")
-
-    def __init__(self, urdf_file: Path | str, joints: tuple[str, ...] | list[str]) -> None:
-        self.urdf_file = Path(urdf_file)
-        root = ET.parse(self.urdf_file).getroot()
-        index = {name: i for i, name in enumerate(joints)}
-        self.joints: list[UrdfJoint] = []
-        for element in root.findall("joint"):
-            xyz, quat = _origin(element)
-            name, kind = element.get("name"), element.get("type")
-            if kind not in self.MOVING + ("fixed",):
-                raise ValueError(f"{self.urdf_file}: joint {name} of type {kind} is not supported")
-            axis = element.find("axis")
-            self.joints.append(
-                UrdfJoint(
-                    name=name,
-                    kind=kind,
-                    parent=element.find("parent").get("link"),
-                    child=element.find("child").get("link"),
-                    xyz=xyz,
-                    quaternion=quat,
-                    axis=_floats(axis.get("xyz") if axis is not None else None, (1.0, 0.0, 0.0)),
-                    q_index=index.get(name, -1) if kind in self.MOVING else -1,
-                )
-            )
-        missing = set(joints) - {j.name for j in self.joints if j.q_index >= 0}
-        if missing:
-            raise ValueError(f"{self.urdf_file}: no moving joints named {sorted(missing)}")
-        children = {j.child for j in self.joints}
-        links = [link.get("name") for link in root.findall("link")]
-        roots = [link for link in links if link not in children]
-        if len(roots) != 1:
-            raise ValueError(f"{self.urdf_file}: expected one root link, found {roots}")
-        self.root_link = roots[0]
-        self.links = links
-        self.visuals = [
-            UrdfVisual(
-                link.get("name"),
-                mesh.get("filename"),
-                *_origin(visual),
-                scale=_floats(mesh.get("scale"), (1.0, 1.0, 1.0)),
-            )
-            for link in root.findall("link")
-            for visual in link.findall("visual")
-            if (mesh := visual.find("geometry/mesh")) is not None
-        ]
-        self.moving = np.array([j.q_index >= 0 for j in self.joints])
-        self._xyz = np.array([j.xyz for j in self.joints])
-        self._quat = np.array([j.quaternion for j in self.joints])
-        self._axis = np.array([j.axis for j in self.joints])
-        self._q_index = np.array([j.q_index for j in self.joints])
-        self._prismatic = np.array([j.kind == "prismatic" for j in self.joints])
-        self._slide = np.einsum("jab,jb->ja", rotation_matrix(self._quat), self._axis)
-
-    def joint_transforms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Parent → child translations (N, J, 3) and rotations (N, J, 4, x y z w) of every joint."""
-        q = np.atleast_2d(np.asarray(q, dtype=float))
-        angle = np.zeros((q.shape[0], len(self.joints)))
-        angle[:, self.moving] = q[:, self._q_index[self.moving]]
-        half = np.where(self._prismatic, 0.0, angle)[..., None] / 2
-        motion = np.concatenate([self._axis * np.sin(half), np.cos(half)], axis=-1)
-        rotations = quaternion_multiply(self._quat, motion)
-        translations = np.broadcast_to(self._xyz, (q.shape[0], len(self.joints), 3))
-        if self._prismatic.any():
-            translations = translations + np.where(self._prismatic, angle, 0.0)[..., None] * self._slide
-        return np.array(translations), rotations
-
-    def link_poses(self, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """Every link's (position (N, 3), rotation (N, 4)) in the root link's frame."""
-        translations, rotations = self.joint_transforms(q)
-        n_rob = translations.shape[0]
-        poses = {self.root_link: (np.zeros((n_rob, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (n_rob, 1)))}
-        pending = list(enumerate(self.joints))
-        while pending:
-            rest = []
-            for k, joint in pending:
-                if joint.parent not in poses:
-                    rest.append((k, joint))
-                    continue
-                p, r = poses[joint.parent]
-                position = p + np.einsum("nab,nb->na", rotation_matrix(r), translations[:, k])
-                poses[joint.child] = (position, quaternion_multiply(r, rotations[:, k]))
-            if len(rest) == len(pending):
-                raise ValueError(
-                    f"{self.urdf_file}: joints {[j.name for _, j in rest]} are not connected to the root"
-                )
-            pending = rest
-        return poses
-
-
-# --- run metadata ---------------------------------------------------------------------------------
-def package_versions() -> dict[str, str]:
-    """Installed versions of the packages that shape a run (``missing`` when not installed)."""
-    versions = {"python": sys.version.split()[0]}
-    for name in VERSIONED_PACKAGES:
-        try:
-            versions[name] = importlib_metadata.version(name)
-        except importlib_metadata.PackageNotFoundError:
-            versions[name] = "missing"
-    return versions
-
-
-def git_commit(folder: Path | None = None) -> str:
-    """``git rev-parse HEAD`` of the project checkout, or ``unknown``."""
-    folder = folder or Path(__file__).resolve().parents[2]
-    if not (folder / "pyproject.toml").is_file():
-        return "unknown"
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=folder, capture_output=True, text=True, timeout=10, check=False
-        )
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else "unknown"
-
-
 def _seed_from_suite(suite_text: str) -> str:
     import yaml
 

@@ -295,17 +295,21 @@ def test_blocking_settings_are_checked():
         ObstacleConfig(blocking_t=(0.8, 0.2))
 
 
+def _nearest_to_origin_sphere(centers, active=None):
+    """(offset, gap) of :func:`nearest_obstacles` for one link sphere of 5 cm at the origin and
+    obstacles of 8 cm at ``centers`` (``active`` marks the slots in use; default all)."""
+    centers = np.asarray(centers, float).reshape(1, -1, 3)
+    active = np.ones(centers.shape[:2], bool) if active is None else np.asarray(active).reshape(1, -1)
+    _, gap, offset = nearest_obstacles(np.zeros((1, 1, 3)), np.array([0.05]), centers, 0.08, active)
+    return offset, gap
+
+
 def test_nearest_obstacle_inputs_match_hand_geometry():
     """Link sphere r = 5 cm at the origin, obstacles of 8 cm: the input is o − c, clamped to
     r_l + r_o + clip = 0.43 m with its direction kept, then r_o; without an obstacle (0, 0, 0.43)."""
-    link = np.zeros((1, 1, 3))
-    radii = np.array([0.05])
-
     def seen(centers, active=None):
-        centers = np.asarray(centers, float).reshape(1, -1, 3)
-        active = np.ones(centers.shape[:2], bool) if active is None else np.asarray(active).reshape(1, -1)
-        _, gap, offset = nearest_obstacles(link, radii, centers, 0.08, active)
-        return observed_centers(offset, gap, radii, 0.08, 0.3)[0, 0]
+        offset, gap = _nearest_to_origin_sphere(centers, active)
+        return observed_centers(offset, gap, np.array([0.05]), 0.08, 0.3)[0, 0]
 
     np.testing.assert_allclose(seen([(0.2, 0.0, 0.0)]), [0.2, 0.0, 0.0, 0.08], atol=1e-12)
     np.testing.assert_allclose(seen([(0.0, 0.3, 0.4)]), [0.0, 0.3 * 0.86, 0.4 * 0.86, 0.08], atol=1e-12)
@@ -320,13 +324,8 @@ def test_proximity_vectors_match_hand_geometry():
     """Link sphere r = 5 cm at the origin, obstacles of 8 cm, range 15 cm: the input is
     min(2, max(0, 1 − g/0.15)) along the unit vector towards the nearest centre; zero beyond the
     range and without an obstacle, 1 at contact, growing inside."""
-    link = np.zeros((1, 1, 3))
-    radii = np.array([0.05])
-
     def seen(centers, active=None):
-        centers = np.asarray(centers, float).reshape(1, -1, 3)
-        active = np.ones(centers.shape[:2], bool) if active is None else np.asarray(active).reshape(1, -1)
-        _, gap, offset = nearest_obstacles(link, radii, centers, 0.08, active)
+        offset, gap = _nearest_to_origin_sphere(centers, active)
         return proximity_vectors(offset, gap, 0.15)[0, 0]
 
     np.testing.assert_allclose(seen([(0.2, 0.0, 0.0)]), [1 - 0.07 / 0.15, 0.0, 0.0], atol=1e-12)

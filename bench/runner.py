@@ -93,6 +93,7 @@ def ppo_train_cfg(suite: Suite) -> dict:
             "clip_param": ppo.clip_param,
             "entropy_coef": ppo.entropy_coef,
             "value_loss_coef": ppo.value_loss_coef,
+            "use_clipped_value_loss": ppo.clipped_value_loss,
             "num_learning_epochs": ppo.num_learning_epochs,
             "num_mini_batches": ppo.num_mini_batches,
             "max_grad_norm": ppo.max_grad_norm,

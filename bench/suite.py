@@ -82,6 +82,8 @@ class PPOConfig(_Frozen):
     clip_param: float = Field(0.2, gt=0)
     entropy_coef: float = Field(0.005, ge=0)
     value_loss_coef: float = Field(1.0, ge=0)
+    clipped_value_loss: bool = Field(True, description="rsl-rl's value clipping: a state's value moves at most "
+                                     "clip_param per update")
     num_learning_epochs: int = Field(5, ge=1, le=1000)
     num_mini_batches: int = Field(4, ge=1, description="at most the samples of an iteration, "
                                                        "env.num_robots × num_steps_per_env")

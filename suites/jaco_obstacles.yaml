@@ -79,7 +79,7 @@ ppo:
 # blocking obstacle, 69 % are the hand's sphere into one, at a median 0.42 s after the rollout's start; going
 # around needs the hand 9-13 cm off its straight path; in 0.42 s the exploration noise (std 0.25) moves it a median
 # 0.38 cm (90th percentile 0.72 cm) off the deterministic policy's path.
-# Five more variants, each stopped after 0.8-4.5 M steps with its entries unchanged (README, Table II):
+# Six more variants, each stopped after 0.8-4.5 M steps with its entries unchanged (README, Table II):
 # - obstacles.observation: proximity with training.transfer_trainable: new_inputs (only the weights on inputs that
 #   are zero when nothing is within 15 cm train): R4 error 0.13 -> 4.1 cm in 400 iterations, entries 41 -> 38 %;
 # - blocking obstacles beside the path instead of across it (centres 6-15 cm from the segment, needing 0-7 cm of
@@ -89,7 +89,9 @@ ppo:
 # - this suite with the synchronous trainer (overlap: false): entries 33-47 %, learning rate at its 1e-5 floor
 #   after 150 iterations as in the overlapped runs, so the overlap is not what stops the learning;
 # - no transfer (trained from scratch with obstacles, std 0.5): R1-R3 passed in 1.46 M steps, then on R4 44 % of
-#   the training rollouts and 36-42 % of the evaluation rollouts entered an obstacle up to 4.5 M steps (16 min).
+#   the training rollouts and 36-42 % of the evaluation rollouts entered an obstacle up to 4.5 M steps (16 min);
+# - ppo.clipped_value_loss: false (the critic's values, about 160, may move more than 0.2 per update): entries
+#   44-48 % of the training rollouts over 300 iterations.
 # Budget for about an hour with collection overlapped with the update (ppo.overlap) at about 10 k env-steps/s:
 # 24 M steps are 40 min of training; the evaluations (every 200 iterations = 0.82 M steps, 4 regions x
 # 32 arms x 2 goals x 10 s each) take most of the rest.

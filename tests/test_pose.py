@@ -171,6 +171,7 @@ def test_step_records_carry_orientations_exactly():
         StepRecord(**{**record.__dict__, "goal_orientation": np.zeros((n, 3))}).validate()
 
 
+@pytest.mark.slow
 def test_pose_run_widens_the_reaching_policy_and_reports_orientation(tmp_path, monkeypatch):
     text = (ROOT / "suites" / "smoke.yaml").read_text().replace(
         "  max_env_steps: 1280",

@@ -237,6 +237,7 @@ def test_our_obstacle_options_train_overlapped_and_fill_table2(tmp_path):
     assert set(table[table["placement"] == "blocking"]["controller"]) == set(table["controller"])
 
 
+@pytest.mark.slow
 def test_finetune_continues_from_a_checkpoint_in_the_deployment_setting(tmp_path):
     text = SMOKE.read_text().replace(
         "env: {num_robots: 8, workers: 0, dt: 0.01, substeps: 1, rollout_s: 0.5, reset_distance: 0.8}",
@@ -263,6 +264,7 @@ def test_finetune_continues_from_a_checkpoint_in_the_deployment_setting(tmp_path
     torch.testing.assert_close(before(obs), actor(TensorDict({"policy": obs}, batch_size=[5])))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum,overlap", [("SIGINT", False), ("SIGTERM", False), ("SIGTERM", True)])
 def test_a_stop_signal_to_the_process_group_ends_after_the_iteration_and_still_exports(tmp_path, signum, overlap):
     """SIGINT (Ctrl-C) or SIGTERM (timeout, Slurm, Docker) to the whole process group, simulation
@@ -309,6 +311,7 @@ def test_a_stop_signal_to_the_process_group_ends_after_the_iteration_and_still_e
         pytest.fail("processes of the stopped run are still alive")
 
 
+@pytest.mark.slow
 def test_a_stop_that_hangs_is_aborted_after_the_grace_period(tmp_path):
     """A run stuck in one long piece of work (an initial evaluation of minutes: 100 substeps per
     control step and 60 s rollouts) ignores its SIGTERMs only for the grace period, then ends
@@ -340,6 +343,7 @@ def test_a_stop_that_hangs_is_aborted_after_the_grace_period(tmp_path):
     assert time.time() - started < 30
 
 
+@pytest.mark.slow
 def test_the_work_after_a_stopped_loop_is_not_cut_by_the_grace_period(tmp_path):
     """The grace period times only the end of the training loop: a final evaluation of best.pt that
     takes longer than it (16 arms, 60 s rollouts) still runs to the end, and the run exits 0."""
@@ -396,6 +400,7 @@ def test_resume_falls_back_to_the_newest_readable_checkpoint(smoke_run, tmp_path
     assert "last.pt is not a readable checkpoint" in out and "at iteration 6" in out
 
 
+@pytest.mark.slow
 def test_a_stop_while_the_run_starts_is_held_and_still_exports(tmp_path):
     """SIGINT to the process group while ``python -m bench run`` is still importing its packages and
     starting its simulation workers (the signal is sent at once): no traceback; the run stops before

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import types
 from pathlib import Path
 
 import numpy as np
@@ -18,30 +19,20 @@ from conftest import ROOT
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
 from bench.logging import LogFileError, RolloutLogger, StepRecord, export_parquet, inspect, read_steps, scan
+from bench.logging import records as records_module
 from bench.logging.reader import inspect_command
-from bench.logging.records import StepLog, decode_step, encode_step
+from bench.logging.records import STEP_SCHEMA_NAME, StepLog, decode_step, encode_step, step_schema
 from bench.logging.writer import ArmKinematics, rotation_matrix
+from jailer.records import ARRAY_FIELDS, AXES, STEP_FIELDS
 
 ROBOTS, STEPS, ROLLOUT_STEPS, TRANSFORM_EVERY = 3, 40, 10, 2
-ARRAYS = (
-    "q",
-    "q_dot",
-    "q_dot_desired",
-    "end_effector",
-    "goal",
-    "reward",
-    "done",
-    "reset",
-    "time_out",
-    "rollout",
-    "obstacles",
-    "link_obstacle_vectors",
-)
-
+ARRAYS = tuple(f.name for f in ARRAY_FIELDS)
+LINK_SPHERES = 6
 
 def bullet_records(robot, robots: int = ROBOTS, steps: int = STEPS, seed: int = 0) -> list[StepRecord]:
     """Steps of real pybullet arms under random joint-velocity commands, with goals, rollouts,
-    flags, reward terms and (synthetic) obstacles."""
+    flags, reward terms and (synthetic) obstacles, link-obstacle vectors, link spheres, contact
+    points (NaN without contact) and goal and hand orientations: every field of the step table."""
     from jailer.sim import BulletWorld
 
     world = BulletWorld(robot, robots)
@@ -76,7 +67,13 @@ def bullet_records(robot, robots: int = ROBOTS, steps: int = STEPS, seed: int = 
                 time_out=done & ~reset,
                 rollout=rollout.copy(),
                 obstacles=obstacles.copy(),
-                link_obstacle_vectors=rng.normal(size=(robots, 6, 3)),
+                link_obstacle_vectors=rng.normal(size=(robots, LINK_SPHERES, 3)),
+                link_spheres=np.concatenate(
+                    [rng.normal(size=(robots, LINK_SPHERES, 3)), np.full((robots, LINK_SPHERES, 1), 0.04)], axis=-1
+                ),
+                contact_points=np.where(rng.random((robots, 1)) < 0.5, np.nan, rng.normal(size=(robots, 3))),
+                goal_orientation=unit_quaternions(rng, robots),
+                end_effector_orientation=unit_quaternions(rng, robots),
             )
         )
         rollout = rollout + done
@@ -87,6 +84,11 @@ def bullet_records(robot, robots: int = ROBOTS, steps: int = STEPS, seed: int = 
             world.reset(np.flatnonzero(reset), np.tile(robot.home, (int(reset.sum()), 1)))
     world.close()
     return records
+
+
+def unit_quaternions(rng: np.random.Generator, count: int) -> np.ndarray:
+    q = rng.normal(size=(count, 4))
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
 def log_and_scribble(logger: RolloutLogger, records: list[StepRecord]) -> list[StepRecord]:
@@ -122,15 +124,18 @@ def logged_run(tmp_path_factory, jaco):
 
 
 def assert_same_steps(log, records: list[StepRecord]) -> None:
+    """Every field of the step table, read back exactly (NaN where NaN was written)."""
     assert len(log) == len(records)
-    assert np.array_equal(log.step, [r.step for r in records])
-    assert np.array_equal(log.time_s, [r.time_s for r in records])
-    assert np.array_equal(log.region, [r.region for r in records])
-    for name in ARRAYS:
-        assert np.array_equal(getattr(log, name), np.stack([getattr(r, name) for r in records])), name
-    assert list(log.reward_terms) == list(records[0].reward_terms)
-    for term, values in log.reward_terms.items():
-        assert np.array_equal(values, np.stack([r.reward_terms[term] for r in records])), term
+    for f in STEP_FIELDS:
+        values = getattr(log, f.name)
+        if f.name == "reward_terms":
+            assert list(values) == list(records[0].reward_terms)
+            for term, stacked in values.items():
+                assert np.array_equal(stacked, np.stack([r.reward_terms[term] for r in records])), term
+        elif getattr(records[0], f.name) is None:
+            assert values is None, f.name
+        else:
+            np.testing.assert_array_equal(values, np.stack([getattr(r, f.name) for r in records]), err_msg=f.name)
 
 
 def protobuf_class(schema):
@@ -143,7 +148,36 @@ def protobuf_class(schema):
 
 def test_round_trip_of_bullet_steps_is_exact(logged_run):
     path, records, _ = logged_run
+    assert {f.name for f in STEP_FIELDS} == set(records[0].__dataclass_fields__)
+    assert [f.name for f in STEP_FIELDS if getattr(records[0], f.name) is None] == []
     assert_same_steps(read_steps(path), records)
+
+
+def test_every_field_of_the_table_is_in_the_schema_and_the_message(jaco):
+    """protobuf's own parser finds every field of the step table (and every size) in a message of
+    the hand encoder, with the values of the record; the hand decoder reads back the same."""
+    (record,) = bullet_records(jaco, steps=1)
+    schema = types.SimpleNamespace(name=STEP_SCHEMA_NAME, data=step_schema())
+    message = protobuf_class(schema).FromString(encode_step(record))
+    sizes = {"num_robots": ROBOTS, "num_joints": jaco.num_joints, "num_obstacles": 2, "num_links": LINK_SPHERES,
+             "num_link_spheres": LINK_SPHERES}
+    assert {d.name: d.number for d in message.DESCRIPTOR.fields} == {
+        **{f.name: f.number for f in STEP_FIELDS}, **{a.name: a.number for a in AXES}}
+    assert {d.name for d, _ in message.ListFields()} == {*(f.name for f in STEP_FIELDS), *sizes}
+    assert {name: getattr(message, name) for name in sizes} == sizes
+    for f in STEP_FIELDS:
+        value = getattr(record, f.name)
+        if f.name == "reward_terms":
+            assert {t.name: list(t.values) for t in message.reward_terms} == {k: list(v) for k, v in value.items()}
+        else:
+            np.testing.assert_array_equal(np.reshape(getattr(message, f.name), np.shape(value)), value,
+                                          err_msg=f.name)
+    assert_same_steps(StepLog.stack([decode_step(encode_step(record))]), [record])
+
+
+def test_the_schema_listing_in_the_docstring_follows_the_table():
+    for number, name in sorted([*((f.number, f.name) for f in STEP_FIELDS), *((a.number, a.name) for a in AXES)]):
+        assert f" {name} = {number};" in records_module.__doc__, name
 
 
 def test_messages_parse_with_their_schemas_and_transforms_place_the_end_effector(logged_run, jaco):
@@ -229,9 +263,17 @@ def test_parquet_export_has_a_row_per_robot_step(logged_run, tmp_path):
         "end_effector_z",
         "obstacle_1_radius",
         "link_obstacle_vector_5_z",
+        f"link_sphere_{LINK_SPHERES - 1}_radius",
+        "contact_point_y",
+        "goal_orientation_w",
+        "end_effector_orientation_x",
+        "orientation_error_deg",
         "rollout",
         "done",
     } <= set(frame.columns)
+    assert row.link_sphere_3_x == records[7].link_spheres[2, 3, 0]
+    assert np.array_equal(row[["contact_point_x", "contact_point_y", "contact_point_z"]].to_numpy(float),
+                          records[7].contact_points[2], equal_nan=True)
 
 
 WRITER_SCRIPT = textwrap.dedent("""

@@ -24,6 +24,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 
 from bench.logging.records import STEP_TOPIC, StepLog, StepRecord, decode_step
 from jailer.pose import orientation_error_deg
+from jailer.records import ARRAY_FIELDS, StepField
 from jailer.robots import Robot, get_robot
 
 EXIT_BAD_INPUT = 2
@@ -155,23 +156,14 @@ def to_dataframe(path: Path | str) -> pd.DataFrame:
     return _frame(read_steps(path))
 
 
+_PER_ROBOT_VALUES = tuple(f for f in ARRAY_FIELDS if f.shape == ())
+"""Fields with one value per robot (a column each)."""
+
+
 def _frame(log: StepLog) -> pd.DataFrame:
     if len(log) == 0:
-        return pd.DataFrame(
-            columns=[
-                "step",
-                "time_s",
-                "region",
-                "robot",
-                "rollout",
-                "done",
-                "reset",
-                "time_out",
-                "reward",
-                "error",
-            ]
-        )
-    steps, n_rob, n = log.q.shape
+        return pd.DataFrame(columns=["step", "time_s", "region", "robot", *(f.name for f in _PER_ROBOT_VALUES), "error"])
+    steps, n_rob, _ = log.q.shape
 
     def per_step(values: np.ndarray) -> np.ndarray:
         return np.repeat(values, n_rob)
@@ -181,47 +173,30 @@ def _frame(log: StepLog) -> pd.DataFrame:
         "time_s": per_step(log.time_s),
         "region": per_step(log.region),
         "robot": np.tile(np.arange(n_rob), steps),
-        "rollout": log.rollout.reshape(-1),
-        "done": log.done.reshape(-1),
-        "reset": log.reset.reshape(-1),
-        "time_out": log.time_out.reshape(-1),
-        "reward": log.reward.reshape(-1),
+        **{f.name: getattr(log, f.name).reshape(-1) for f in _PER_ROBOT_VALUES},
         "error": np.linalg.norm(log.goal - log.end_effector, axis=-1).reshape(-1),
     }
     for name, values in log.reward_terms.items():
         columns[f"reward/{name}"] = values.reshape(-1)
-    for name in ("q", "q_dot", "q_dot_desired"):
-        flat = getattr(log, name).reshape(-1, n)
-        for j in range(n):
-            columns[f"{name}_{j}"] = flat[:, j]
-    for name in ("end_effector", "goal"):
-        flat = getattr(log, name).reshape(-1, 3)
-        for j, axis in enumerate("xyz"):
-            columns[f"{name}_{axis}"] = flat[:, j]
-    per_slot = (
-        ("obstacle", log.obstacles, ("x", "y", "z", "radius")),
-        ("link_obstacle_vector", log.link_obstacle_vectors, tuple("xyz")),
-        ("link_sphere", log.link_spheres, ("x", "y", "z", "radius")),
-    )
-    for prefix, values, parts in per_slot:
-        if values is None:
+    for f in ARRAY_FIELDS:
+        values = getattr(log, f.name)
+        if f.shape == () or values is None:
             continue
-        flat = values.reshape(steps * n_rob, -1, len(parts))
-        for k in range(flat.shape[1]):
-            for j, part in enumerate(parts):
-                columns[f"{prefix}_{k}_{part}"] = flat[:, k, j]
-    if log.contact_points is not None:
-        flat = log.contact_points.reshape(-1, 3)
-        for j, axis in enumerate("xyz"):
-            columns[f"contact_point_{axis}"] = flat[:, j]
+        columns.update(_array_columns(f, values.reshape(steps * n_rob, *values.shape[2:])))
     if log.goal_orientation is not None and log.end_effector_orientation is not None:
-        for name in ("goal_orientation", "end_effector_orientation"):
-            flat = getattr(log, name).reshape(-1, 4)
-            for j, part in enumerate("xyzw"):
-                columns[f"{name}_{part}"] = flat[:, j]
         columns["orientation_error_deg"] = orientation_error_deg(log.goal_orientation, log.end_effector_orientation
                                                                  ).reshape(-1)
     return pd.DataFrame(columns)
+
+
+def _array_columns(f: StepField, rows: np.ndarray) -> dict[str, np.ndarray]:
+    """The columns of one array field (one row per robot-step): ``q_0`` … for the components of a
+    per-robot vector without part names, ``goal_x`` … with them, ``obstacle_0_radius`` … (the
+    field's prefix, the slot and the part) for an array of slots."""
+    parts = f.parts or tuple(str(j) for j in range(rows.shape[-1]))
+    if rows.ndim == 2:
+        return {f"{f.prefix}_{part}": rows[:, j] for j, part in enumerate(parts)}
+    return {f"{f.prefix}_{k}_{part}": rows[:, k, j] for k in range(rows.shape[1]) for j, part in enumerate(parts)}
 
 
 def export_log(path: Path | str, out: Path | str) -> tuple[Path, int, LogContents]:

@@ -1,11 +1,14 @@
 """What one control step of a world looks like on disk.
 
-A :class:`StepRecord` holds one control step of *all* robots of a world (arrays over robots). On
-disk it is one protobuf message ``jailer_bench.StepRecord`` per step on the channel ``/rl/step``
-(schema: :func:`step_schema`, a FileDescriptorSet, so Foxglove and any protobuf reader can decode
-it). One message per step rather than per robot: the per-message cost of the MCAP writer (a Python
-call, an index entry, a 31-byte record header) is then paid once per step, not 128 times.
+A :class:`StepRecord` (:mod:`jailer.records`) holds one control step of *all* robots of a world
+(arrays over robots). On disk it is one protobuf message ``jailer_bench.StepRecord`` per step on the
+channel ``/rl/step`` (schema: :func:`step_schema`, a FileDescriptorSet, so Foxglove and any protobuf
+reader can decode it). One message per step rather than per robot: the per-message cost of the MCAP
+writer (a Python call, an index entry, a 31-byte record header) is then paid once per step, not 128
+times.
 
+The schema, the encoder, the decoder and :class:`StepLog` are all read off the step table,
+:data:`jailer.records.STEP_FIELDS` (the tests check this listing against it).
 ``jailer_bench.StepRecord`` (proto3; arrays are packed, row-major, robot-major)::
 
     uint64  step = 1;                      global step index
@@ -35,6 +38,9 @@ call, an index entry, a 31-byte record header) is then paid once per step, not 1
     repeated double goal_orientation = 24; (N, 4) quaternion x, y, z, w (absent: position goals)
     repeated double end_effector_orientation = 25;  (N, 4) the hand's, likewise
 
+An optional array is left out when it is ``None`` or one of its sizes (k, links, L) is 0; a size
+field is written just before the first array that uses it.
+
 The encoder writes the wire format directly from numpy buffers (a protobuf message object per
 step would cost more than the copy itself); :func:`decode_step` reads it back the same way, and the
 tests check both against protobuf's own parser built from :func:`step_schema`.
@@ -43,174 +49,40 @@ tests check both against protobuf's own parser built from :func:`step_schema`.
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass, field, fields
-from typing import TYPE_CHECKING
+from dataclasses import field, make_dataclass
+from typing import Any
 
 import numpy as np
 from google.protobuf import descriptor_pb2
 
-if TYPE_CHECKING:  # the writer process imports this module and must start quickly (no torch)
-    from jailer.env.reaching import Transition
+from jailer.records import AXES, ROBOTS, STEP_FIELDS, Axis, StepField, StepRecord
 
 STEP_SCHEMA_NAME = "jailer_bench.StepRecord"
 STEP_TOPIC = "/rl/step"
 
 _WIRE_VARINT, _WIRE_I64, _WIRE_LEN, _WIRE_I32 = 0, 1, 2, 5
 
-
-@dataclass
-class StepRecord:
-    """One control step of every robot of a world; arrays have one row per robot."""
-
-    step: int
-    time_s: float
-    region: int
-    q: np.ndarray
-    q_dot: np.ndarray
-    q_dot_desired: np.ndarray
-    end_effector: np.ndarray
-    goal: np.ndarray
-    reward: np.ndarray
-    reward_terms: dict[str, np.ndarray]
-    done: np.ndarray
-    reset: np.ndarray
-    time_out: np.ndarray
-    rollout: np.ndarray
-    obstacles: np.ndarray | None = None
-    link_obstacle_vectors: np.ndarray | None = None
-    link_spheres: np.ndarray | None = None
-    contact_points: np.ndarray | None = None
-    goal_orientation: np.ndarray | None = None
-    end_effector_orientation: np.ndarray | None = None
-
-    @classmethod
-    def from_transition(cls, transition: Transition, time_s: float, region: int) -> StepRecord:
-        """The record of one :class:`jailer.env.Transition` of the training environment."""
-        t = transition
-        return cls(
-            step=t.step, time_s=time_s, region=region, q=t.q, q_dot=t.q_dot, q_dot_desired=t.q_dot_desired,
-            end_effector=t.end_effector, goal=t.goal, reward=t.reward, reward_terms=t.reward_terms, done=t.done,
-            reset=t.reset, time_out=t.time_out, rollout=t.rollout, obstacles=t.obstacles,
-            link_obstacle_vectors=t.link_obstacle_vectors, link_spheres=t.link_spheres,
-            goal_orientation=t.goal_orientation, end_effector_orientation=t.end_effector_orientation,
-        )
-
-    @property
-    def num_robots(self) -> int:
-        return int(np.shape(self.q)[0])
-
-    @property
-    def num_joints(self) -> int:
-        return int(np.shape(self.q)[1])
-
-    def layout(self) -> tuple:
-        """Shapes and term names; every record of one file must have the same layout."""
-        return (
-            np.shape(self.q),
-            tuple(self.reward_terms),
-            None if self.obstacles is None else np.shape(self.obstacles),
-            None if self.link_obstacle_vectors is None else np.shape(self.link_obstacle_vectors),
-            None if self.link_spheres is None else np.shape(self.link_spheres),
-            None if self.contact_points is None else np.shape(self.contact_points),
-            *(None if getattr(self, name) is None else np.shape(getattr(self, name)) for name in _ORIENTATIONS),
-        )
-
-    def validate(self) -> None:
-        """Raise ValueError when an array's shape does not fit N robots and n joints."""
-        if np.ndim(self.q) != 2:
-            raise ValueError(f"StepRecord.q must be (N, n), got shape {np.shape(self.q)}")
-        n_rob, n = np.shape(self.q)
-        expected = {
-            "q_dot": (n_rob, n),
-            "q_dot_desired": (n_rob, n),
-            "end_effector": (n_rob, 3),
-            "goal": (n_rob, 3),
-            "reward": (n_rob,),
-            "done": (n_rob,),
-            "reset": (n_rob,),
-            "time_out": (n_rob,),
-            "rollout": (n_rob,),
-        }
-        for name, shape in expected.items():
-            if np.shape(getattr(self, name)) != shape:
-                raise ValueError(
-                    f"StepRecord.{name} must have shape {shape}, got {np.shape(getattr(self, name))}"
-                )
-        for name, values in self.reward_terms.items():
-            if np.shape(values) != (n_rob,):
-                raise ValueError(
-                    f"StepRecord.reward_terms[{name!r}] must have shape ({n_rob},), got {np.shape(values)}"
-                )
-        if self.obstacles is not None and (
-            np.ndim(self.obstacles) != 3 or np.shape(self.obstacles)[::2] != (n_rob, 4)
-        ):
-            raise ValueError(f"StepRecord.obstacles must be (N, k, 4), got {np.shape(self.obstacles)}")
-        if self.link_obstacle_vectors is not None and (
-            np.ndim(self.link_obstacle_vectors) != 3
-            or np.shape(self.link_obstacle_vectors)[::2] != (n_rob, 3)
-        ):
-            raise ValueError(
-                f"StepRecord.link_obstacle_vectors must be (N, links, 3), got {np.shape(self.link_obstacle_vectors)}"
-            )
-        if self.link_spheres is not None and (
-            np.ndim(self.link_spheres) != 3 or np.shape(self.link_spheres)[::2] != (n_rob, 4)
-        ):
-            raise ValueError(f"StepRecord.link_spheres must be (N, L, 4), got {np.shape(self.link_spheres)}")
-        if self.contact_points is not None and np.shape(self.contact_points) != (n_rob, 3):
-            raise ValueError(f"StepRecord.contact_points must be (N, 3), got {np.shape(self.contact_points)}")
-        for name in _ORIENTATIONS:
-            value = getattr(self, name)
-            if value is not None and np.shape(value) != (n_rob, 4):
-                raise ValueError(f"StepRecord.{name} must be (N, 4), got {np.shape(value)}")
+_TERMS = next(f for f in STEP_FIELDS if f.kind == "RewardTerm")
+_VALUE_TYPE = {"uint64": int, "uint32": int, "double": float}
+"""Python type of a value per step (the step table's fields that are not per robot)."""
+_STACKED_DTYPE = {"uint64": np.int64, "uint32": np.int64, "double": np.float64, "bool": np.bool_, "fixed32": np.int64}
+"""numpy type of a field once read back."""
 
 
-@dataclass
-class StepLog:
-    """Every step of a file stacked over time: arrays of :class:`StepRecord` with a leading (T,) axis."""
-
-    step: np.ndarray
-    time_s: np.ndarray
-    region: np.ndarray
-    q: np.ndarray
-    q_dot: np.ndarray
-    q_dot_desired: np.ndarray
-    end_effector: np.ndarray
-    goal: np.ndarray
-    reward: np.ndarray
-    reward_terms: dict[str, np.ndarray] = field(default_factory=dict)
-    done: np.ndarray | None = None
-    reset: np.ndarray | None = None
-    time_out: np.ndarray | None = None
-    rollout: np.ndarray | None = None
-    obstacles: np.ndarray | None = None
-    link_obstacle_vectors: np.ndarray | None = None
-    link_spheres: np.ndarray | None = None
-    contact_points: np.ndarray | None = None
-    goal_orientation: np.ndarray | None = None
-    end_effector_orientation: np.ndarray | None = None
+class _StepArrays:
+    """The methods of :class:`StepLog` (its fields are those of the step table)."""
 
     @staticmethod
     def stack(records: list[StepRecord]) -> StepLog:
         """Stack records of one layout (an empty list gives zero-length arrays)."""
-        if not records:
-            empty = np.empty(0)
-            return StepLog(
-                step=empty.astype(np.int64),
-                time_s=empty,
-                region=empty.astype(np.int64),
-                q=empty,
-                q_dot=empty,
-                q_dot_desired=empty,
-                end_effector=empty,
-                goal=empty,
-                reward=empty,
-            )
-        out = {}
-        for f in fields(StepRecord):
-            first = getattr(records[0], f.name)
-            if f.name == "reward_terms":
-                out[f.name] = {k: np.stack([r.reward_terms[k] for r in records]) for k in first}
-            elif first is None:
+        out: dict[str, Any] = {}
+        for f in STEP_FIELDS:
+            if f is _TERMS:
+                out[f.name] = {k: np.stack([r.reward_terms[k] for r in records]) for k in
+                               (records[0].reward_terms if records else ())}
+            elif not records:
+                out[f.name] = None if f.optional else np.empty(0, dtype=_STACKED_DTYPE[f.kind])
+            elif getattr(records[0], f.name) is None:
                 out[f.name] = None
             else:
                 out[f.name] = np.stack([np.asarray(getattr(r, f.name)) for r in records])
@@ -221,19 +93,34 @@ class StepLog:
 
     def record(self, t: int) -> StepRecord:
         """The ``t``-th step as a :class:`StepRecord`."""
-        values = {}
-        for f in fields(StepRecord):
+        values: dict[str, Any] = {}
+        for f in STEP_FIELDS:
             v = getattr(self, f.name)
-            if f.name == "reward_terms":
+            if f is _TERMS:
                 values[f.name] = {k: a[t] for k, a in v.items()}
+            elif not f.per_robot:
+                values[f.name] = _VALUE_TYPE[f.kind](v[t])
             else:
                 values[f.name] = None if v is None else v[t]
-        values["step"], values["time_s"], values["region"] = (
-            int(values["step"]),
-            float(values["time_s"]),
-            int(values["region"]),
-        )
         return StepRecord(**values)
+
+
+def _stacked_field(f: StepField) -> tuple[str, Any, Any]:
+    if f is _TERMS:
+        return f.name, dict[str, np.ndarray], field()
+    return (f.name, np.ndarray | None, field(default=None)) if f.optional else (f.name, np.ndarray, field())
+
+
+StepLog = make_dataclass(
+    "StepLog",
+    [_stacked_field(f) for f in STEP_FIELDS],
+    bases=(_StepArrays,),
+    namespace={
+        "__module__": __name__,
+        "__doc__": "Every step of a file stacked over time: each field of :class:`StepRecord` with a leading "
+        "(T,) axis (``reward_terms``: (T, N) arrays by name; an optional field the file lacks is None).",
+    },
+)
 
 
 # --- protobuf wire format -------------------------------------------------------------------------
@@ -279,52 +166,16 @@ def timestamp_message(time_ns: int) -> bytes:
 
 # --- jailer_bench.StepRecord ----------------------------------------------------------------------
 _F = descriptor_pb2.FieldDescriptorProto
-# (number, name, type, repeated)
-_STEP_FIELDS = (
-    (1, "step", _F.TYPE_UINT64, False),
-    (2, "time_s", _F.TYPE_DOUBLE, False),
-    (3, "region", _F.TYPE_UINT32, False),
-    (4, "num_robots", _F.TYPE_UINT32, False),
-    (5, "num_joints", _F.TYPE_UINT32, False),
-    (6, "q", _F.TYPE_DOUBLE, True),
-    (7, "q_dot", _F.TYPE_DOUBLE, True),
-    (8, "q_dot_desired", _F.TYPE_DOUBLE, True),
-    (9, "end_effector", _F.TYPE_DOUBLE, True),
-    (10, "goal", _F.TYPE_DOUBLE, True),
-    (11, "reward", _F.TYPE_DOUBLE, True),
-    (12, "reward_terms", _F.TYPE_MESSAGE, True),
-    (13, "done", _F.TYPE_BOOL, True),
-    (14, "reset", _F.TYPE_BOOL, True),
-    (15, "time_out", _F.TYPE_BOOL, True),
-    (16, "rollout", _F.TYPE_FIXED32, True),
-    (17, "num_obstacles", _F.TYPE_UINT32, False),
-    (18, "obstacles", _F.TYPE_DOUBLE, True),
-    (19, "num_links", _F.TYPE_UINT32, False),
-    (20, "link_obstacle_vectors", _F.TYPE_DOUBLE, True),
-    (21, "num_link_spheres", _F.TYPE_UINT32, False),
-    (22, "link_spheres", _F.TYPE_DOUBLE, True),
-    (23, "contact_points", _F.TYPE_DOUBLE, True),
-    (24, "goal_orientation", _F.TYPE_DOUBLE, True),
-    (25, "end_effector_orientation", _F.TYPE_DOUBLE, True),
-)
-_ORIENTATIONS = ("goal_orientation", "end_effector_orientation")
-_FIELD_NUMBER = {name: number for number, name, _, _ in _STEP_FIELDS}
-_FIELD_NAME = {number: name for number, name, _, _ in _STEP_FIELDS}
-_DOUBLE_ARRAYS = (
-    "q",
-    "q_dot",
-    "q_dot_desired",
-    "end_effector",
-    "goal",
-    "reward",
-    "obstacles",
-    "link_obstacle_vectors",
-    "link_spheres",
-    "contact_points",
-    *_ORIENTATIONS,
-)
-_BOOL_ARRAYS = ("done", "reset", "time_out")
-_LEN_TAG = {name: tag(number, _WIRE_LEN) for name, number in _FIELD_NUMBER.items()}
+_PROTO_TYPE = {
+    "uint64": _F.TYPE_UINT64,
+    "uint32": _F.TYPE_UINT32,
+    "double": _F.TYPE_DOUBLE,
+    "bool": _F.TYPE_BOOL,
+    "fixed32": _F.TYPE_FIXED32,
+    "RewardTerm": _F.TYPE_MESSAGE,
+}
+_WIRE_DTYPE = {"double": "<f8", "bool": "u1", "fixed32": "<u4"}
+"""How each element type of an array sits in a packed field."""
 _TERM_NAME_TAG, _TERM_VALUES_TAG = tag(1, _WIRE_LEN), tag(2, _WIRE_LEN)
 
 
@@ -337,28 +188,56 @@ def step_schema() -> bytes:
     term.field.add(name="name", number=1, type=_F.TYPE_STRING, label=_F.LABEL_OPTIONAL)
     term.field.add(name="values", number=2, type=_F.TYPE_DOUBLE, label=_F.LABEL_REPEATED)
     msg = proto.message_type.add(name="StepRecord")
-    for number, name, kind, repeated in _STEP_FIELDS:
+    entries = [(f.number, f.name, f.kind, f.per_robot) for f in STEP_FIELDS]
+    entries += [(a.number, a.name, "uint32", False) for a in AXES]
+    for number, name, kind, repeated in sorted(entries):
         f = msg.field.add(
-            name=name, number=number, type=kind, label=_F.LABEL_REPEATED if repeated else _F.LABEL_OPTIONAL
+            name=name, number=number, type=_PROTO_TYPE[kind],
+            label=_F.LABEL_REPEATED if repeated else _F.LABEL_OPTIONAL,
         )
-        if kind == _F.TYPE_MESSAGE:
-            f.type_name = ".jailer_bench.RewardTerm"
+        if kind == _TERMS.kind:
+            f.type_name = f".jailer_bench.{kind}"
     return descriptor_pb2.FileDescriptorSet(file=[proto]).SerializeToString()
+
+
+def _sizes(record: StepRecord) -> dict[Axis, int]:
+    """Every size of ``record``'s arrays, read off their shapes."""
+    sizes: dict[Axis, int] = {}
+    for f in STEP_FIELDS:
+        value = getattr(record, f.name)
+        if f.per_robot and f is not _TERMS and value is not None:
+            sizes.update(zip(f.axes, (np.shape(value)[i] for i in _axis_positions(f)), strict=True))
+    return sizes
+
+
+def _axis_positions(f: StepField) -> list[int]:
+    """Where each of ``f.axes`` stands in its arrays' shape."""
+    return [0, *(i + 1 for i, a in enumerate(f.shape or ()) if isinstance(a, Axis))]
+
+
+def _scalar_tag(f: StepField) -> bytes:
+    return tag(f.number, _WIRE_I64 if f.kind == "double" else _WIRE_VARINT)
+
+
+def _scalar_bytes(f: StepField, value: Any) -> bytes:
+    return struct.pack("<d", float(value)) if f.kind == "double" else varint(int(value))
 
 
 class StepEncoder:
     """Encodes records of one layout (shapes and reward-term names) into ``jailer_bench.StepRecord``.
 
-    Everything but the three per-step scalars sits at fixed offsets, so the message is a copy of
-    a template with each array copied into its slot (the copy ``log()`` has to make anyway) and
-    the scalars appended (field order is free in protobuf).
+    Everything but the per-step scalars (step, time, region) sits at fixed offsets, so the message
+    is a copy of a template with each array copied into its slot (the copy ``log()`` has to make
+    anyway) and the scalars appended (field order is free in protobuf).
     """
 
     def __init__(self, record: StepRecord) -> None:
         record.validate()
         self.layout = record.layout()
-        n_rob, n = np.shape(record.q)
+        sizes = _sizes(record)
+        n_rob = sizes[ROBOTS]
         blob = bytearray()
+        written: set[Axis] = set()
         self._slots: list[tuple[str, str | None, str, int, int]] = []
 
         def slot(name: str, term: str | None, dtype: str, count: int, field_tag: bytes) -> None:
@@ -367,28 +246,25 @@ class StepEncoder:
             self._slots.append((name, term, dtype, len(blob), size))
             blob.extend(bytes(size))
 
-        blob.extend(tag(4, _WIRE_VARINT) + varint(n_rob) + tag(5, _WIRE_VARINT) + varint(n))
-        for name in ("q", "q_dot", "q_dot_desired", "end_effector", "goal", "reward"):
-            slot(name, None, "<f8", int(np.size(getattr(record, name))), _LEN_TAG[name])
-        for term in record.reward_terms:
-            name_field = _TERM_NAME_TAG + varint(len(term.encode())) + term.encode()
-            values_size = 8 * n_rob
-            body_len = len(name_field) + len(_TERM_VALUES_TAG) + len(varint(values_size)) + values_size
-            blob.extend(_LEN_TAG["reward_terms"] + varint(body_len) + name_field)
-            slot("reward_terms", term, "<f8", n_rob, _TERM_VALUES_TAG)
-        for name in _BOOL_ARRAYS:
-            slot(name, None, "|b1", n_rob, _LEN_TAG[name])
-        slot("rollout", None, "<u4", n_rob, _LEN_TAG["rollout"])
-        for name, count_field in (("obstacles", 17), ("link_obstacle_vectors", 19), ("link_spheres", 21)):
-            value = getattr(record, name)
-            if value is not None and np.shape(value)[1] > 0:
-                blob.extend(tag(count_field, _WIRE_VARINT) + varint(np.shape(value)[1]))
-                slot(name, None, "<f8", int(np.size(value)), _LEN_TAG[name])
-        if record.contact_points is not None:
-            slot("contact_points", None, "<f8", 3 * n_rob, _LEN_TAG["contact_points"])
-        for name in _ORIENTATIONS:
-            if getattr(record, name) is not None:
-                slot(name, None, "<f8", 4 * n_rob, _LEN_TAG[name])
+        for f in STEP_FIELDS:
+            value = getattr(record, f.name)
+            if not f.per_robot or value is None or (f.optional and 0 in (sizes[a] for a in f.axes)):
+                continue
+            for axis in f.axes:
+                if axis not in written:
+                    blob.extend(tag(axis.number, _WIRE_VARINT) + varint(sizes[axis]))
+                    written.add(axis)
+            field_tag = tag(f.number, _WIRE_LEN)
+            if f is not _TERMS:
+                slot(f.name, None, _WIRE_DTYPE[f.kind], int(np.size(value)), field_tag)
+                continue
+            for term in value:
+                name_field = _TERM_NAME_TAG + varint(len(term.encode())) + term.encode()
+                values_size = 8 * n_rob
+                body_len = len(name_field) + len(_TERM_VALUES_TAG) + len(varint(values_size)) + values_size
+                blob.extend(field_tag + varint(body_len) + name_field)
+                slot(f.name, term, "<f8", n_rob, _TERM_VALUES_TAG)
+        self._scalars = [(f.name, f, _scalar_tag(f)) for f in STEP_FIELDS if not f.per_robot]
         self._fixed = len(blob)
         self._buffer = np.zeros(self._fixed + 32, dtype=np.uint8)
         self._buffer[: self._fixed] = np.frombuffer(bytes(blob), dtype=np.uint8)
@@ -408,14 +284,7 @@ class StepEncoder:
         reused by the next call, so send or copy it first."""
         for name, term, view in self._views:
             view[...] = record.reward_terms[term] if term is not None else getattr(record, name)
-        tail = (
-            tag(1, _WIRE_VARINT)
-            + varint(int(record.step))
-            + tag(2, _WIRE_I64)
-            + struct.pack("<d", float(record.time_s))
-            + tag(3, _WIRE_VARINT)
-            + varint(int(record.region))
-        )
+        tail = b"".join(field_tag + _scalar_bytes(f, getattr(record, name)) for name, f, field_tag in self._scalars)
         end = self._fixed + len(tail)
         self._buffer[self._fixed : end] = np.frombuffer(tail, dtype=np.uint8)
         return self._buffer[:end]
@@ -456,48 +325,41 @@ def _split_fields(data: memoryview) -> tuple[dict[int, int | bytes], dict[int, l
     return scalars, chunks
 
 
-def _joined(chunks: dict[int, list], name: str) -> bytes:
-    parts = chunks.get(_FIELD_NUMBER[name], [])
+
+
+def _joined(chunks: dict[int, list], number: int) -> bytes:
+    parts = chunks.get(number, [])
     return parts[0].tobytes() if len(parts) == 1 else b"".join(bytes(p) for p in parts)
+
+
+def _scalar_value(f: StepField, raw: int | bytes | None) -> int | float:
+    if f.kind == "double":
+        return struct.unpack("<d", raw if isinstance(raw, bytes) else b"\0" * 8)[0]
+    return int(raw or 0)
 
 
 def decode_step(data: bytes | memoryview) -> StepRecord:
     """Parse a ``jailer_bench.StepRecord`` message (the inverse of :func:`encode_step`)."""
     scalars, chunks = _split_fields(memoryview(data))
-    n_rob, n = int(scalars.get(4, 0)), int(scalars.get(5, 0))
-    time_raw = scalars.get(2, b"\0" * 8)
-
-    def doubles(name: str, shape: tuple[int, ...]) -> np.ndarray:
-        return np.frombuffer(_joined(chunks, name), dtype="<f8").reshape(shape)
-
-    terms: dict[str, np.ndarray] = {}
-    for body in chunks.get(_FIELD_NUMBER["reward_terms"], []):
-        _, sub = _split_fields(memoryview(body))
-        name = b"".join(bytes(p) for p in sub.get(1, [])).decode()
-        terms[name] = np.frombuffer(b"".join(bytes(p) for p in sub.get(2, [])), dtype="<f8")
-    k, links, spheres = int(scalars.get(17, 0)), int(scalars.get(19, 0)), int(scalars.get(21, 0))
-    has_contacts = _FIELD_NUMBER["contact_points"] in chunks
-    return StepRecord(
-        step=int(scalars.get(1, 0)),
-        time_s=struct.unpack("<d", time_raw)[0],
-        region=int(scalars.get(3, 0)),
-        q=doubles("q", (n_rob, n)),
-        q_dot=doubles("q_dot", (n_rob, n)),
-        q_dot_desired=doubles("q_dot_desired", (n_rob, n)),
-        end_effector=doubles("end_effector", (n_rob, 3)),
-        goal=doubles("goal", (n_rob, 3)),
-        reward=doubles("reward", (n_rob,)),
-        reward_terms=terms,
-        done=np.frombuffer(_joined(chunks, "done"), dtype=np.uint8).astype(bool),
-        reset=np.frombuffer(_joined(chunks, "reset"), dtype=np.uint8).astype(bool),
-        time_out=np.frombuffer(_joined(chunks, "time_out"), dtype=np.uint8).astype(bool),
-        rollout=np.frombuffer(_joined(chunks, "rollout"), dtype="<u4").astype(np.int64),
-        obstacles=doubles("obstacles", (n_rob, k, 4)) if k else None,
-        link_obstacle_vectors=doubles("link_obstacle_vectors", (n_rob, links, 3)) if links else None,
-        link_spheres=doubles("link_spheres", (n_rob, spheres, 4)) if spheres else None,
-        contact_points=doubles("contact_points", (n_rob, 3)) if has_contacts else None,
-        **{name: doubles(name, (n_rob, 4)) if _FIELD_NUMBER[name] in chunks else None for name in _ORIENTATIONS},
-    )
+    sizes = {a: int(scalars.get(a.number, 0)) for a in AXES}
+    values: dict[str, Any] = {}
+    for f in STEP_FIELDS:
+        if not f.per_robot:
+            values[f.name] = _scalar_value(f, scalars.get(f.number))
+        elif f is _TERMS:
+            terms: dict[str, np.ndarray] = {}
+            for body in chunks.get(f.number, []):
+                _, sub = _split_fields(memoryview(body))
+                name = b"".join(bytes(p) for p in sub.get(1, [])).decode()
+                terms[name] = np.frombuffer(b"".join(bytes(p) for p in sub.get(2, [])), dtype="<f8")
+            values[f.name] = terms
+        elif f.optional and f.number not in chunks:
+            values[f.name] = None
+        else:
+            shape = (sizes[ROBOTS], *(sizes[a] if isinstance(a, Axis) else a for a in f.shape))
+            array = np.frombuffer(_joined(chunks, f.number), dtype=_WIRE_DTYPE[f.kind]).reshape(shape)
+            values[f.name] = array if f.kind == "double" else array.astype(_STACKED_DTYPE[f.kind])
+    return StepRecord(**values)
 
 
 # --- foxglove.FrameTransforms ---------------------------------------------------------------------

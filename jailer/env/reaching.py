@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -28,47 +28,10 @@ from jailer.pose import (
     sample_goal_orientations,
     three_point_delta,
 )
+from jailer.records import Transition
 from jailer.robots import Robot
 from jailer.sim import BulletWorld, RobotInterface, SimState, make_world, solve_inverse_kinematics
 from jailer.workspaces import Region
-
-
-@dataclass(frozen=True)
-class Transition:
-    """One control step of every robot, as simulated (before any reset to home), for listeners
-    such as a dataset logger. Arrays have one row per robot."""
-
-    step: int
-    q: np.ndarray
-    q_dot: np.ndarray
-    q_dot_desired: np.ndarray
-    end_effector: np.ndarray
-    goal: np.ndarray
-    reward: np.ndarray
-    reward_terms: dict[str, np.ndarray]
-    done: np.ndarray
-    reset: np.ndarray
-    time_out: np.ndarray
-    rollout: np.ndarray
-    obstacles: np.ndarray | None = None
-    link_obstacle_vectors: np.ndarray | None = None
-    link_spheres: np.ndarray | None = None
-    goal_orientation: np.ndarray | None = None
-    end_effector_orientation: np.ndarray | None = None
-
-
-def merge_transitions(parts: list[Transition]) -> Transition:
-    """One :class:`Transition` of all the arms from the same step of several blocks of arms
-    (environments of consecutive arm ranges, in order): arrays are joined along the arm axis."""
-    first = parts[0]
-
-    def join(name: str):
-        values = [getattr(p, name) for p in parts]
-        return None if values[0] is None else np.concatenate(values)
-
-    names = [f.name for f in fields(Transition) if f.name not in ("step", "reward_terms")]
-    terms = {k: np.concatenate([p.reward_terms[k] for p in parts]) for k in first.reward_terms}
-    return Transition(step=first.step, reward_terms=terms, **{name: join(name) for name in names})
 
 
 def observation_size(
@@ -323,13 +286,15 @@ class ReachingEnv(VecEnv):
         self.step_count += 1
         if self._listeners:
             transition = Transition(
-                self.step_count, state.q, state.q_dot, np.clip(q_dot_desired, -self.velocity_limits, self.velocity_limits),
-                state.end_effector, self.goal.copy(), reward, terms, done, far, time_out, self.rollout.copy(),
-                None if self.scene is None else self.scene.as_spheres(),
-                None if self.scene is None else self.scene.d.copy(),
-                None if self.scene is None else with_radii(state.link_spheres, self.sphere_radii),
-                None if self.pose is None else self.goal_orientation.copy(),
-                None if self.pose is None else state.end_effector_orientation,
+                step=self.step_count, q=state.q, q_dot=state.q_dot,
+                q_dot_desired=np.clip(q_dot_desired, -self.velocity_limits, self.velocity_limits),
+                end_effector=state.end_effector, goal=self.goal.copy(), reward=reward, reward_terms=terms, done=done,
+                reset=far, time_out=time_out, rollout=self.rollout.copy(),
+                obstacles=None if self.scene is None else self.scene.as_spheres(),
+                link_obstacle_vectors=None if self.scene is None else self.scene.d.copy(),
+                link_spheres=None if self.scene is None else with_radii(state.link_spheres, self.sphere_radii),
+                goal_orientation=None if self.pose is None else self.goal_orientation.copy(),
+                end_effector_orientation=None if self.pose is None else state.end_effector_orientation,
             )
             for listener in self._listeners:
                 listener(transition)

@@ -167,7 +167,7 @@ def test_step_records_carry_orientations_exactly():
     plain = decode_step(encode_step(StepRecord(**{**record.__dict__, "goal_orientation": None,
                                                   "end_effector_orientation": None})))
     assert plain.goal_orientation is None and plain.end_effector_orientation is None
-    with pytest.raises(ValueError, match="goal_orientation must be"):
+    with pytest.raises(ValueError, match="goal_orientation must have shape"):
         StepRecord(**{**record.__dict__, "goal_orientation": np.zeros((n, 3))}).validate()
 
 

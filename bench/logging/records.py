@@ -55,14 +55,14 @@ from typing import Any
 import numpy as np
 from google.protobuf import descriptor_pb2
 
-from jailer.records import AXES, ROBOTS, STEP_FIELDS, Axis, StepField, StepRecord
+from jailer.records import AXES, ROBOTS, STEP_FIELD, STEP_FIELDS, Axis, StepField, StepRecord
 
 STEP_SCHEMA_NAME = "jailer_bench.StepRecord"
 STEP_TOPIC = "/rl/step"
 
 _WIRE_VARINT, _WIRE_I64, _WIRE_LEN, _WIRE_I32 = 0, 1, 2, 5
 
-_TERMS = next(f for f in STEP_FIELDS if f.kind == "RewardTerm")
+_TERMS = STEP_FIELD["reward_terms"]
 _VALUE_TYPE = {"uint64": int, "uint32": int, "double": float}
 """Python type of a value per step (the step table's fields that are not per robot)."""
 _STACKED_DTYPE = {"uint64": np.int64, "uint32": np.int64, "double": np.float64, "bool": np.bool_, "fixed32": np.int64}

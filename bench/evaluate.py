@@ -358,12 +358,48 @@ def _solve_starts(robot: Robot, region: Region, n: int, rng: np.random.Generator
     return start_points, start_q, goals, residual, spheres
 
 
-def _run_batch(task: tuple) -> dict[str, np.ndarray]:
+@dataclass(frozen=True)
+class BatchScene:
+    """The static obstacles of a batch's trials: centres (B, K, 3), active slots (B, K)."""
+
+    centers: np.ndarray
+    active: np.ndarray
+    cfg: ObstacleConfig
+
+
+@dataclass(frozen=True)
+class BatchLog:
+    """Where a batch logs every step: the MCAP file, the suite text it records, the batch's first
+    trial index (the rollout numbers) and the curriculum region it reports."""
+
+    path: Path
+    suite_text: str
+    first_trial: int
+    region: int
+
+
+@dataclass(frozen=True)
+class BatchTask:
+    """One batch of one job's trials, as a pool worker receives it (:func:`_run_batch`)."""
+
+    robot_name: str
+    kind: str
+    params: dict
+    start_q: np.ndarray
+    goals: np.ndarray
+    scene: BatchScene | None
+    protocol: ProtocolConfig
+    dt: float
+    record_every: int
+    log: BatchLog | None
+
+
+def _run_batch(task: BatchTask) -> dict[str, np.ndarray]:
     """One batch of trials in one world (runs in a worker process)."""
-    robot_name, kind, params, start_q, goals, scene, protocol, dt, record_every, log = task
+    kind, start_q, goals, scene, protocol, dt = task.kind, task.start_q, task.goals, task.scene, task.protocol, task.dt
     torch.set_num_threads(1)
-    robot = get_robot(robot_name)
-    controller = make_controller(kind, robot=robot, **params)
+    robot = get_robot(task.robot_name)
+    controller = make_controller(kind, robot=robot, **task.params)
     world_class = TorqueWorld if controller.control_mode == "torque" else BulletWorld
     interface_cfg = getattr(protocol, "interface", None) or InterfaceConfig()
     # The sensor-noise stream of a batch is keyed by the protocol seed and the batch's start angles.
@@ -380,20 +416,21 @@ def _run_batch(task: tuple) -> dict[str, np.ndarray]:
     else:
         # Obstacles are static bodies and the arms have their collision geometry, so the arms stand
         # apart; a trial's numbers then depend (at float32 rounding) on its place in the batch.
-        centers, active, cfg = scene
+        cfg = scene.cfg
         world = world_class(robot, len(goals), dt=dt, spacing=OBSTACLE_SPACING_M, geometry="collision",
-                            link_spheres=True, obstacles=ObstacleBodies(centers.shape[1], cfg.radius, cfg.friction),
-                            **gains)
-        world.set_obstacles(np.arange(len(goals)), centers, active)
+                            link_spheres=True,
+                            obstacles=ObstacleBodies(scene.centers.shape[1], cfg.radius, cfg.friction), **gains)
+        world.set_obstacles(np.arange(len(goals)), scene.centers, scene.active)
     logger = None
+    log = task.log
     if log is not None:
-        path, suite_text, first_trial, region = log
-        logger = RolloutLogger(path, robot, suite_text, {"phase": "evaluation", "controller": kind,
-                                                         "first_trial": first_trial},
+        region = log.region
+        logger = RolloutLogger(log.path, robot, log.suite_text, {"phase": "evaluation", "controller": kind,
+                                                                 "first_trial": log.first_trial},
                                base_positions=np.zeros((len(goals), 3)))
-        trial_ids = first_trial + np.arange(len(goals))
+        trial_ids = log.first_trial + np.arange(len(goals))
         velocity_mode = controller.control_mode == "velocity"
-        spheres = None if scene is None else with_radii(scene[0], np.where(scene[1], scene[2].radius, 0.0))
+        spheres = None if scene is None else with_radii(scene.centers, np.where(scene.active, scene.cfg.radius, 0.0))
 
         def on_step(t, state, command, settled_now, capped):
             logger.log(StepRecord(
@@ -401,13 +438,13 @@ def _run_batch(task: tuple) -> dict[str, np.ndarray]:
                 q_dot_desired=command if velocity_mode else np.zeros_like(command), end_effector=state.end_effector,
                 goal=goals, reward=np.zeros(len(goals)), reward_terms={}, done=settled_now | capped,
                 reset=np.zeros(len(goals), dtype=bool), time_out=capped, rollout=trial_ids, obstacles=spheres,
-                link_obstacle_vectors=None if scene is None else _link_vectors(world, state, scene[2]),
+                link_obstacle_vectors=None if scene is None else _link_vectors(world, state, scene.cfg),
                 link_spheres=None if scene is None else with_radii(state.link_spheres, world.sphere_radii),
                 contact_points=None if scene is None else world.contact.point,
             ))
     started = time.perf_counter()
     try:
-        result = _simulate(world, controller, start_q, goals, protocol, dt, record_every,
+        result = _simulate(world, controller, start_q, goals, protocol, dt, task.record_every,
                            on_step if logger is not None else None, interface)
         result["worker_s"] = time.perf_counter() - started
         return result
@@ -598,7 +635,7 @@ def run_jobs(jobs: list[TrialJob], workers: int, progress: Callable[[int, int], 
     return [_trial_frame([p for p, o in zip(parts, owner) if o == j], job) for j, job in enumerate(jobs)]
 
 
-def _batch_tasks(job: TrialJob) -> list[tuple]:
+def _batch_tasks(job: TrialJob) -> list[BatchTask]:
     """The :func:`_run_batch` tasks of a job: its trials in batches of ``protocol.batch``."""
     trials, protocol = job.trials, job.protocol
     tasks = []
@@ -606,13 +643,13 @@ def _batch_tasks(job: TrialJob) -> list[tuple]:
         b = min(a + protocol.batch, len(trials))
         log = None
         if job.log_dir is not None:
-            log = (Path(job.log_dir) / f"{file_stem(job.kind)}-trials-{a:04d}-{b - 1:04d}.mcap", job.suite_text, a,
-                   job.region)
+            log = BatchLog(Path(job.log_dir) / f"{file_stem(job.kind)}-trials-{a:04d}-{b - 1:04d}.mcap",
+                           job.suite_text, a, job.region)
         scene = None
         if trials.obstacles is not None:
-            scene = (trials.obstacles[a:b], trials.obstacle_active[a:b], trials.obstacle_cfg)
-        tasks.append((job.robot.name, job.kind, job.params, trials.start_q[a:b], trials.goals[a:b], scene, protocol,
-                      job.dt, job.record_every, log))
+            scene = BatchScene(trials.obstacles[a:b], trials.obstacle_active[a:b], trials.obstacle_cfg)
+        tasks.append(BatchTask(job.robot.name, job.kind, job.params, trials.start_q[a:b], trials.goals[a:b], scene,
+                               protocol, job.dt, job.record_every, log))
     return tasks
 
 

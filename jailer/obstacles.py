@@ -83,7 +83,8 @@ class ObstacleConfig(BaseModel):
                                   "obstacle's centre relative to it and its radius")
     observation: Literal["vectors", "proximity"] = Field(
         "vectors", description="what each link sees of its nearest obstacle: the paper's clipped d_i "
-        "('vectors'), or the proximity vector max(0, 1 - g / proximity_range) u, zero when nothing is near")
+        "('vectors'), or the proximity vector min(2, max(0, 1 - g / proximity_range)) u, zero when nothing "
+        "is near")
     proximity_range: float = Field(0.15, gt=0, le=2, description="m, gap at which the proximity vector "
                                    "starts (observation: proximity)")
 
@@ -272,9 +273,8 @@ def proximity_vectors(offset: np.ndarray, gap: np.ndarray, proximity_range: floa
     penalty ψ_i of eq. 2 with d_max = ρ)."""
     distance = np.linalg.norm(offset, axis=-1, keepdims=True)
     direction = np.where(distance > 1e-9, offset / np.maximum(distance, 1e-12), FAR_DIRECTION)
-    finite = np.isfinite(gap)
-    size = np.clip(1.0 - np.where(finite, gap, np.inf) / proximity_range, 0.0, 2.0)
-    return np.where(finite[..., None], size[..., None] * direction, 0.0)
+    size = np.clip(1.0 - gap / proximity_range, 0.0, 2.0)         # a robot without obstacles: g = inf, 0
+    return size[..., None] * direction
 
 
 def obstacle_inputs(

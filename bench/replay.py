@@ -258,7 +258,9 @@ def _log_pose_frames(rec: rr.RecordingStream, log: StepLog, rows: np.ndarray, i:
                 colors=np.tile(POSE_AXIS_COLORS, (count, 1)),
             ).partition(np.full(count, 3)),
         )
-    error = orientation_error_deg(log.goal_orientation[rows, i], log.end_effector_orientation[rows, i])
+    # float64: the log's float32 quaternions would lose the small angles in arccos
+    error = orientation_error_deg(log.goal_orientation[rows, i].astype(np.float64),
+                                  log.end_effector_orientation[rows, i].astype(np.float64))
     rec.send_columns(f"plots/{prefix}/orientation_error", times, rr.Scalars.columns(scalars=error))
 
 

@@ -42,9 +42,11 @@ AXES = (ROBOTS, JOINTS, OBSTACLES, LINKS, LINK_SPHERES)
 class StepField:
     """One field of a step: its protobuf field number and element type (a protobuf scalar type,
     or ``RewardTerm``: one ``{name, values}`` message per term), its shape per robot (``None``: one
-    value per step, not per robot), whether it may be absent (``None``), what it is, and how the
+    value per step, not per robot), whether it may be absent (``None``), what it is, how the
     reader names its columns (``prefix``, by default the name, and one name per component of the
-    last axis; ``parts`` empty: the components are numbered)."""
+    last axis; ``parts`` empty: the components are numbered), and whether it is a per-rollout
+    constant that a message carries only when it changed for some robot (``carried``; the first
+    message of a file always has it, and a reader carries the last value forward)."""
 
     name: str
     number: int
@@ -54,6 +56,7 @@ class StepField:
     meaning: str
     prefix: str
     parts: tuple[str, ...]
+    carried: bool = False
 
     @property
     def per_robot(self) -> bool:
@@ -72,10 +75,11 @@ QUATERNION = ("x", "y", "z", "w")
 
 
 def column(number: int, kind: str, shape: tuple[Axis | int, ...] | None, meaning: str, prefix: str = "",
-           parts: tuple[str, ...] = ()) -> dict[str, Any]:
+           parts: tuple[str, ...] = (), carried: bool = False) -> dict[str, Any]:
     """The metadata of a dataclass field that is a row of the step table (see :class:`StepField`);
     a field that defaults to ``None`` is optional."""
-    return {"number": number, "kind": kind, "shape": shape, "meaning": meaning, "prefix": prefix, "parts": parts}
+    return {"number": number, "kind": kind, "shape": shape, "meaning": meaning, "prefix": prefix, "parts": parts,
+            "carried": carried}
 
 
 @dataclass(frozen=True)
@@ -84,30 +88,30 @@ class Transition:
     such as a dataset logger. Arrays have one row per robot."""
 
     step: int = field(metadata=column(1, "uint64", None, "global step index"))
-    q: np.ndarray = field(metadata=column(6, "double", (JOINTS,), "joint angles (rad)"))
-    q_dot: np.ndarray = field(metadata=column(7, "double", (JOINTS,), "joint velocities (rad/s)"))
-    q_dot_desired: np.ndarray = field(metadata=column(8, "double", (JOINTS,), "the action q̇_d (rad/s)"))
-    end_effector: np.ndarray = field(metadata=column(9, "double", (3,), "in each robot's base frame (m)", parts=XYZ))
-    goal: np.ndarray = field(metadata=column(10, "double", (3,), "in each robot's base frame (m)", parts=XYZ))
-    reward: np.ndarray = field(metadata=column(11, "double", (), "r"))
-    reward_terms: dict[str, np.ndarray] = field(metadata=column(12, "RewardTerm", (), "the terms of r by name"))
+    q: np.ndarray = field(metadata=column(6, "float", (JOINTS,), "joint angles (rad)"))
+    q_dot: np.ndarray = field(metadata=column(7, "float", (JOINTS,), "joint velocities (rad/s)"))
+    q_dot_desired: np.ndarray = field(metadata=column(8, "float", (JOINTS,), "the action q̇_d (rad/s)"))
+    end_effector: np.ndarray = field(metadata=column(9, "float", (3,), "in each robot's base frame (m)", parts=XYZ))
+    goal: np.ndarray = field(metadata=column(10, "float", (3,), "in each robot's base frame (m)", parts=XYZ))
+    reward: np.ndarray = field(metadata=column(11, "float", (), "r"))
+    reward_terms: dict[str, np.ndarray] = field(metadata=column(12, "RewardTerm", (), "the terms of r by name (float values)"))
     done: np.ndarray = field(metadata=column(13, "bool", (), "rollout ended at this step"))
     reset: np.ndarray = field(metadata=column(14, "bool", (), "robot put back at home"))
     time_out: np.ndarray = field(metadata=column(15, "bool", (), "rollout ended by its time limit"))
     rollout: np.ndarray = field(metadata=column(16, "fixed32", (), "per-robot rollout counter"))
     obstacles: np.ndarray | None = field(default=None, metadata=column(
-        18, "double", (OBSTACLES, 4), "centre xyz + radius (m)", "obstacle", SPHERE))
+        18, "float", (OBSTACLES, 4), "centre xyz + radius (m); only when changed", "obstacle", SPHERE, carried=True))
     link_obstacle_vectors: np.ndarray | None = field(default=None, metadata=column(
-        20, "double", (LINKS, 3), "d_i of each link sphere (m)", "link_obstacle_vector", XYZ))
+        20, "float", (LINKS, 3), "d_i of each link sphere (m)", "link_obstacle_vector", XYZ))
     link_spheres: np.ndarray | None = field(default=None, metadata=column(
-        22, "double", (LINK_SPHERES, 4), "link-sphere centre xyz + radius (m)", "link_sphere", SPHERE))
+        22, "float", (LINK_SPHERES, 4), "link-sphere centre xyz + radius (m)", "link_sphere", SPHERE))
     contact_points: np.ndarray | None = field(default=None, metadata=column(
-        23, "double", (3,), "deepest robot-obstacle contact, NaN without contact (absent: no obstacle bodies)",
+        23, "float", (3,), "deepest robot-obstacle contact, NaN without contact (absent: no obstacle bodies)",
         "contact_point", XYZ))
     goal_orientation: np.ndarray | None = field(default=None, metadata=column(
-        24, "double", (4,), "quaternion x, y, z, w (absent: position goals)", parts=QUATERNION))
+        24, "float", (4,), "quaternion x, y, z, w (absent: position goals)", parts=QUATERNION))
     end_effector_orientation: np.ndarray | None = field(default=None, metadata=column(
-        25, "double", (4,), "the hand's, likewise", parts=QUATERNION))
+        25, "float", (4,), "the hand's, likewise", parts=QUATERNION))
 
 
 def merge_transitions(parts: list[Transition]) -> Transition:

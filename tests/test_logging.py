@@ -17,12 +17,20 @@ import pandas as pd
 import pytest
 from conftest import ROOT
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from mcap.reader import make_reader
 
 from bench.kinematics import ArmKinematics
 from bench.logging import LogFileError, RolloutLogger, StepRecord, export_parquet, inspect, read_steps, scan
 from bench.logging import records as records_module
 from bench.logging.reader import inspect_command
-from bench.logging.records import STEP_SCHEMA_NAME, StepLog, decode_step, encode_step, step_schema
+from bench.logging.records import (
+    STEP_SCHEMA_NAME,
+    StepDecoder,
+    StepLog,
+    decode_step,
+    encode_step,
+    step_schema,
+)
 from jailer.pose import rotation_matrix
 from jailer.records import ARRAY_FIELDS, AXES, STEP_FIELDS
 
@@ -124,19 +132,28 @@ def logged_run(tmp_path_factory, jaco):
     return path, originals, suite_text
 
 
+def on_wire(values, kind: str = "float") -> np.ndarray:
+    """``values`` as the log stores them: float32 for the table's ``float`` fields (and reward terms)."""
+    return np.asarray(values, dtype=np.float32) if kind in ("float", "RewardTerm") else np.asarray(values)
+
+
 def assert_same_steps(log, records: list[StepRecord]) -> None:
-    """Every field of the step table, read back exactly (NaN where NaN was written)."""
+    """Every field of the step table, read back exactly as stored (float32 where the table says
+    ``float``; NaN where NaN was written)."""
     assert len(log) == len(records)
     for f in STEP_FIELDS:
         values = getattr(log, f.name)
         if f.name == "reward_terms":
             assert list(values) == list(records[0].reward_terms)
             for term, stacked in values.items():
-                assert np.array_equal(stacked, np.stack([r.reward_terms[term] for r in records])), term
+                expected = on_wire(np.stack([r.reward_terms[term] for r in records]))
+                assert stacked.dtype == np.float32 and np.array_equal(stacked, expected), term
         elif getattr(records[0], f.name) is None:
             assert values is None, f.name
         else:
-            np.testing.assert_array_equal(values, np.stack([getattr(r, f.name) for r in records]), err_msg=f.name)
+            expected = on_wire(np.stack([getattr(r, f.name) for r in records]), f.kind)
+            assert values.dtype == expected.dtype or f.kind != "float", f.name
+            np.testing.assert_array_equal(values, expected, err_msg=f.name)
 
 
 def protobuf_class(schema):
@@ -169,16 +186,36 @@ def test_every_field_of_the_table_is_in_the_schema_and_the_message(jaco):
     for f in STEP_FIELDS:
         value = getattr(record, f.name)
         if f.name == "reward_terms":
-            assert {t.name: list(t.values) for t in message.reward_terms} == {k: list(v) for k, v in value.items()}
+            assert {t.name: list(t.values) for t in message.reward_terms} == {
+                k: list(on_wire(v)) for k, v in value.items()}
         else:
-            np.testing.assert_array_equal(np.reshape(getattr(message, f.name), np.shape(value)), value,
-                                          err_msg=f.name)
+            np.testing.assert_array_equal(np.reshape(getattr(message, f.name), np.shape(value)),
+                                          on_wire(value, f.kind), err_msg=f.name)
     assert_same_steps(StepLog.stack([decode_step(encode_step(record))]), [record])
 
 
 def test_the_schema_listing_in_the_docstring_follows_the_table():
     for number, name in sorted([*((f.number, f.name) for f in STEP_FIELDS), *((a.number, a.name) for a in AXES)]):
         assert f" {name} = {number};" in records_module.__doc__, name
+
+
+def test_obstacles_are_written_once_per_change_and_carried_forward(logged_run):
+    """Carried fields (the obstacles) are in the first message and where some robot's changed;
+    the stacked log has them on every step (test_round_trip_of_bullet_steps_is_exact), a single
+    message without them decodes to None, and a fresh encoder writes them again."""
+    path, records, _ = logged_run
+    assert [f.name for f in STEP_FIELDS if f.carried] == ["obstacles"]
+    messages = []
+    scan(path, lambda channel, message: messages.append(message.data) if channel.topic == "/rl/step" else None)
+    written = [k for k, data in enumerate(messages) if decode_step(data).obstacles is not None]
+    changed = [k for k in range(len(records))
+               if k == 0 or not np.array_equal(records[k].obstacles, records[k - 1].obstacles)]
+    assert written == changed and 1 < len(written) < len(records) // 2
+    decoder = StepDecoder()
+    carried = [decoder.decode(data).obstacles for data in messages]
+    assert all(np.array_equal(c, on_wire(r.obstacles)) for c, r in zip(carried, records, strict=True))
+    assert StepDecoder().decode(messages[1]).obstacles is None  # never invented before the first write
+    assert len(encode_step(records[1])) > len(messages[1])
 
 
 def test_messages_parse_with_their_schemas_and_transforms_place_the_end_effector(logged_run, jaco):
@@ -190,7 +227,7 @@ def test_messages_parse_with_their_schemas_and_transforms_place_the_end_effector
     classes = {c.topic: protobuf_class(contents.schemas[c.schema_id]) for c in contents.channels.values()}
     steps = [classes["/rl/step"].FromString(data) for topic, data in messages if topic == "/rl/step"]
     assert [m.step for m in steps] == [r.step for r in records]
-    assert np.array_equal(np.reshape(steps[5].q, (ROBOTS, -1)), records[5].q)
+    assert np.array_equal(np.reshape(steps[5].q, (ROBOTS, -1)), on_wire(records[5].q))
     assert list(steps[9].done) == list(records[9].done)
     assert [t.name for t in steps[0].reward_terms] == ["tracking", "distance"]
 
@@ -257,8 +294,9 @@ def test_parquet_export_has_a_row_per_robot_step(logged_run, tmp_path):
     frame = pd.read_parquet(export_parquet(path, tmp_path / "steps.parquet"))
     assert len(frame) == ROBOTS * STEPS
     row = frame[(frame.step == records[7].step) & (frame.robot == 2)].iloc[0]
-    assert row.q_3 == records[7].q[2, 3] and row["reward/tracking"] == records[7].reward_terms["tracking"][2]
-    assert row.error == pytest.approx(np.linalg.norm(records[7].goal[2] - records[7].end_effector[2]))
+    assert row.q_3 == on_wire(records[7].q[2, 3])
+    assert row["reward/tracking"] == on_wire(records[7].reward_terms["tracking"][2])
+    assert row.error == pytest.approx(np.linalg.norm(records[7].goal[2] - records[7].end_effector[2]), rel=1e-5)
     assert {
         "goal_x",
         "end_effector_z",
@@ -272,9 +310,9 @@ def test_parquet_export_has_a_row_per_robot_step(logged_run, tmp_path):
         "rollout",
         "done",
     } <= set(frame.columns)
-    assert row.link_sphere_3_x == records[7].link_spheres[2, 3, 0]
+    assert row.link_sphere_3_x == on_wire(records[7].link_spheres[2, 3, 0])
     assert np.array_equal(row[["contact_point_x", "contact_point_y", "contact_point_z"]].to_numpy(float),
-                          records[7].contact_points[2], equal_nan=True)
+                          on_wire(records[7].contact_points[2]), equal_nan=True)
 
 
 WRITER_SCRIPT = textwrap.dedent("""
@@ -319,7 +357,7 @@ def assert_prefix_of_script_steps(path: Path) -> int:
     assert steps > 0
     assert np.array_equal(log.step, np.arange(steps))
     expected = np.arange(steps)[:, None, None] + 0.1 * np.arange(4)[:, None] + 0.01 * np.arange(6)
-    assert np.array_equal(log.q, expected)
+    assert np.array_equal(log.q, on_wire(expected))
     return steps
 
 
@@ -351,9 +389,12 @@ def test_sigkill_of_the_caller_alone_still_finishes_the_file(tmp_path):
 def test_cut_files_and_foreign_files_are_reported_clearly(logged_run, tmp_path, capsys):
     path, records, _ = logged_run
     data = path.read_bytes()
+    with path.open("rb") as stream:
+        chunks = make_reader(stream).get_summary().chunk_indexes
+    steps_end = max(c.chunk_start_offset + c.chunk_length for c in chunks)  # the summary follows
     for fraction in (0.5, 0.9):
         cut = tmp_path / f"cut{fraction}.mcap"
-        cut.write_bytes(data[: int(len(data) * fraction)])
+        cut.write_bytes(data[: int(steps_end * fraction)])
         info = inspect(cut)
         assert info["truncated"] and info["status"].startswith("truncated")
         log = read_steps(cut)

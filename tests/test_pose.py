@@ -162,8 +162,8 @@ def test_step_records_carry_orientations_exactly():
         goal_orientation=_random_quaternions(rng, n), end_effector_orientation=_random_quaternions(rng, n),
     )
     back = decode_step(encode_step(record))
-    np.testing.assert_array_equal(back.goal_orientation, record.goal_orientation)
-    np.testing.assert_array_equal(back.end_effector_orientation, record.end_effector_orientation)
+    np.testing.assert_array_equal(back.goal_orientation, record.goal_orientation.astype(np.float32))
+    np.testing.assert_array_equal(back.end_effector_orientation, record.end_effector_orientation.astype(np.float32))
     plain = decode_step(encode_step(StepRecord(**{**record.__dict__, "goal_orientation": None,
                                                   "end_effector_orientation": None})))
     assert plain.goal_orientation is None and plain.end_effector_orientation is None

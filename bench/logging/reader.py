@@ -22,7 +22,7 @@ from mcap.exceptions import InvalidMagic, McapError
 from mcap.records import Attachment, Channel, Chunk, Footer, Header, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from bench.logging.records import STEP_TOPIC, StepLog, StepRecord, decode_step
+from bench.logging.records import STEP_TOPIC, StepDecoder, StepLog, StepRecord
 from jailer.pose import orientation_error_deg
 from jailer.records import ARRAY_FIELDS, StepField
 from jailer.robots import Robot, get_robot
@@ -124,10 +124,11 @@ def _take(contents: LogContents, record: Any, on_message: Callable[[Channel, Mes
 def read_records(path: Path | str) -> tuple[list[StepRecord], LogContents]:
     """Every step record of ``path`` in file order, and what else the pass found."""
     records: list[StepRecord] = []
+    decoder = StepDecoder()
 
     def on_message(channel: Channel, message: Message) -> None:
         if channel.topic == STEP_TOPIC:
-            records.append(decode_step(message.data))
+            records.append(decoder.decode(message.data))
 
     contents = scan(path, on_message)
     return records, contents
@@ -174,7 +175,7 @@ def _frame(log: StepLog) -> pd.DataFrame:
         "region": per_step(log.region),
         "robot": np.tile(np.arange(n_rob), steps),
         **{f.name: getattr(log, f.name).reshape(-1) for f in _PER_ROBOT_VALUES},
-        "error": np.linalg.norm(log.goal - log.end_effector, axis=-1).reshape(-1),
+        "error": np.linalg.norm(log.goal.astype(np.float64) - log.end_effector, axis=-1).reshape(-1),
     }
     for name, values in log.reward_terms.items():
         columns[f"reward/{name}"] = values.reshape(-1)
@@ -184,8 +185,9 @@ def _frame(log: StepLog) -> pd.DataFrame:
             continue
         columns.update(_array_columns(f, values.reshape(steps * n_rob, *values.shape[2:])))
     if log.goal_orientation is not None and log.end_effector_orientation is not None:
-        columns["orientation_error_deg"] = orientation_error_deg(log.goal_orientation, log.end_effector_orientation
-                                                                 ).reshape(-1)
+        # in float64: the stored float32 quaternions would lose small angles in arccos
+        columns["orientation_error_deg"] = orientation_error_deg(
+            log.goal_orientation.astype(np.float64), log.end_effector_orientation.astype(np.float64)).reshape(-1)
     return pd.DataFrame(columns)
 
 
@@ -269,10 +271,11 @@ def inspect(path: Path | str) -> dict[str, Any]:
     changes. ``rollouts_ended`` counts ``done`` flags; ``mean_final_error_m`` is the mean ‖δx‖ there.
     """
     stats = _StepStats()
+    decoder = StepDecoder()
 
     def on_message(channel: Channel, message: Message) -> None:
         if channel.topic == STEP_TOPIC:
-            stats.add(decode_step(message.data))
+            stats.add(decoder.decode(message.data))
 
     contents = scan(path, on_message)
     run = contents.metadata.get("jailer_bench.run", {})

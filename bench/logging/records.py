@@ -9,37 +9,44 @@ times.
 
 The schema, the encoder, the decoder and :class:`StepLog` are all read off the step table,
 :data:`jailer.records.STEP_FIELDS` (the tests check this listing against it).
-``jailer_bench.StepRecord`` (proto3; arrays are packed, row-major, robot-major)::
+``jailer_bench.StepRecord`` (proto3; arrays are packed, row-major, robot-major; measurements are
+float32, the step's time float64)::
 
     uint64  step = 1;                      global step index
     double  time_s = 2;                    simulated time (s); the MCAP log time is this in ns
     uint32  region = 3;                    curriculum region, 1-based
     uint32  num_robots = 4;                N
     uint32  num_joints = 5;                n
-    repeated double q = 6;                 (N, n) joint angles (rad)
-    repeated double q_dot = 7;             (N, n) joint velocities (rad/s)
-    repeated double q_dot_desired = 8;     (N, n) the action q̇_d (rad/s)
-    repeated double end_effector = 9;      (N, 3) in each robot's base frame (m)
-    repeated double goal = 10;             (N, 3) in each robot's base frame (m)
-    repeated double reward = 11;           (N,)
-    repeated RewardTerm reward_terms = 12; {string name = 1; repeated double values = 2;} (N,) each
+    repeated float q = 6;                  (N, n) joint angles (rad)
+    repeated float q_dot = 7;              (N, n) joint velocities (rad/s)
+    repeated float q_dot_desired = 8;      (N, n) the action q̇_d (rad/s)
+    repeated float end_effector = 9;       (N, 3) in each robot's base frame (m)
+    repeated float goal = 10;              (N, 3) in each robot's base frame (m)
+    repeated float reward = 11;            (N,)
+    repeated RewardTerm reward_terms = 12; {string name = 1; repeated float values = 2;} (N,) each
     repeated bool   done = 13;             (N,) rollout ended at this step
     repeated bool   reset = 14;            (N,) robot put back at home
     repeated bool   time_out = 15;         (N,) rollout ended by its time limit
     repeated fixed32 rollout = 16;         (N,) per-robot rollout counter
-    uint32  num_obstacles = 17;            k (absent: no obstacles)
-    repeated double obstacles = 18;        (N, k, 4) centre xyz + radius (m)
+    uint32  num_obstacles = 17;            k (absent: no obstacles, or obstacles unchanged)
+    repeated float obstacles = 18;         (N, k, 4) centre xyz + radius (m); carried: only in the first
+                                           message of a file and where some robot's changed (absent:
+                                           as in the last message that had them)
     uint32  num_links = 19;                links (absent: no link-obstacle vectors)
-    repeated double link_obstacle_vectors = 20;  (N, links, 3)
+    repeated float link_obstacle_vectors = 20;  (N, links, 3)
     uint32  num_link_spheres = 21;         L (absent: no link spheres)
-    repeated double link_spheres = 22;     (N, L, 4) link-sphere centre xyz + radius (m)
-    repeated double contact_points = 23;   (N, 3) deepest robot-obstacle contact, NaN without contact
+    repeated float link_spheres = 22;      (N, L, 4) link-sphere centre xyz + radius (m)
+    repeated float contact_points = 23;    (N, 3) deepest robot-obstacle contact, NaN without contact
                                            (absent: no obstacle bodies in the world)
-    repeated double goal_orientation = 24; (N, 4) quaternion x, y, z, w (absent: position goals)
-    repeated double end_effector_orientation = 25;  (N, 4) the hand's, likewise
+    repeated float goal_orientation = 24;  (N, 4) quaternion x, y, z, w (absent: position goals)
+    repeated float end_effector_orientation = 25;  (N, 4) the hand's, likewise
 
 An optional array is left out when it is ``None`` or one of its sizes (k, links, L) is 0; a size
-field is written just before the first array that uses it.
+field is written just before the first array that uses it. A carried field (a per-rollout constant
+of the table) is left out of a message when no robot's value changed since the previous message:
+:class:`StepDecoder` reads a file's messages in order and carries the last value forward, so the
+stacked :class:`StepLog` and the Parquet export have it on every step, while :func:`decode_step`
+of a single message gives ``None`` for it.
 
 The encoder writes the wire format directly from numpy buffers (a protobuf message object per
 step would cost more than the copy itself); :func:`decode_step` reads it back the same way, and the
@@ -49,7 +56,7 @@ tests check both against protobuf's own parser built from :func:`step_schema`.
 from __future__ import annotations
 
 import struct
-from dataclasses import field, make_dataclass
+from dataclasses import field, make_dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -65,7 +72,8 @@ _WIRE_VARINT, _WIRE_I64, _WIRE_LEN, _WIRE_I32 = 0, 1, 2, 5
 _TERMS = STEP_FIELD["reward_terms"]
 _VALUE_TYPE = {"uint64": int, "uint32": int, "double": float}
 """Python type of a value per step (the step table's fields that are not per robot)."""
-_STACKED_DTYPE = {"uint64": np.int64, "uint32": np.int64, "double": np.float64, "bool": np.bool_, "fixed32": np.int64}
+_STACKED_DTYPE = {"uint64": np.int64, "uint32": np.int64, "double": np.float64, "float": np.float32, "bool": np.bool_,
+                  "fixed32": np.int64}
 """numpy type of a field once read back."""
 
 
@@ -170,13 +178,16 @@ _PROTO_TYPE = {
     "uint64": _F.TYPE_UINT64,
     "uint32": _F.TYPE_UINT32,
     "double": _F.TYPE_DOUBLE,
+    "float": _F.TYPE_FLOAT,
     "bool": _F.TYPE_BOOL,
     "fixed32": _F.TYPE_FIXED32,
     "RewardTerm": _F.TYPE_MESSAGE,
 }
-_WIRE_DTYPE = {"double": "<f8", "bool": "u1", "fixed32": "<u4"}
+_WIRE_DTYPE = {"double": "<f8", "float": "<f4", "bool": "u1", "fixed32": "<u4"}
 """How each element type of an array sits in a packed field."""
 _TERM_NAME_TAG, _TERM_VALUES_TAG = tag(1, _WIRE_LEN), tag(2, _WIRE_LEN)
+_TERM_KIND = "float"
+"""Element type of a reward term's values."""
 
 
 def step_schema() -> bytes:
@@ -186,7 +197,7 @@ def step_schema() -> bytes:
     )
     term = proto.message_type.add(name="RewardTerm")
     term.field.add(name="name", number=1, type=_F.TYPE_STRING, label=_F.LABEL_OPTIONAL)
-    term.field.add(name="values", number=2, type=_F.TYPE_DOUBLE, label=_F.LABEL_REPEATED)
+    term.field.add(name="values", number=2, type=_PROTO_TYPE[_TERM_KIND], label=_F.LABEL_REPEATED)
     msg = proto.message_type.add(name="StepRecord")
     entries = [(f.number, f.name, f.kind, f.per_robot) for f in STEP_FIELDS]
     entries += [(a.number, a.name, "uint32", False) for a in AXES]
@@ -228,7 +239,9 @@ class StepEncoder:
 
     Everything but the per-step scalars (step, time, region) sits at fixed offsets, so the message
     is a copy of a template with each array copied into its slot (the copy ``log()`` has to make
-    anyway) and the scalars appended (field order is free in protobuf).
+    anyway) and the scalars appended (field order is free in protobuf). The carried fields of the
+    table (per-rollout constants) come last in the template and are cut off when no robot's value
+    changed since the last message of this encoder, which always writes them the first time.
     """
 
     def __init__(self, record: StepRecord) -> None:
@@ -246,10 +259,17 @@ class StepEncoder:
             self._slots.append((name, term, dtype, len(blob), size))
             blob.extend(bytes(size))
 
-        for f in STEP_FIELDS:
+        present = [
+            f for f in STEP_FIELDS
+            if f.per_robot and getattr(record, f.name) is not None
+            and not (f.optional and 0 in (sizes[a] for a in f.axes))
+        ]
+        carried_start = 0
+        for f in sorted(present, key=lambda f: f.carried):
             value = getattr(record, f.name)
-            if not f.per_robot or value is None or (f.optional and 0 in (sizes[a] for a in f.axes)):
-                continue
+            if f.carried and not carried_start:
+                carried_start, written = len(blob), set()  # a carried message holds its own sizes
+                self._first_carried = len(self._slots)
             for axis in f.axes:
                 if axis not in written:
                     blob.extend(tag(axis.number, _WIRE_VARINT) + varint(sizes[axis]))
@@ -260,12 +280,17 @@ class StepEncoder:
                 continue
             for term in value:
                 name_field = _TERM_NAME_TAG + varint(len(term.encode())) + term.encode()
-                values_size = 8 * n_rob
+                values_size = np.dtype(_WIRE_DTYPE[_TERM_KIND]).itemsize * n_rob
                 body_len = len(name_field) + len(_TERM_VALUES_TAG) + len(varint(values_size)) + values_size
                 blob.extend(field_tag + varint(body_len) + name_field)
-                slot(f.name, term, "<f8", n_rob, _TERM_VALUES_TAG)
+                slot(f.name, term, _WIRE_DTYPE[_TERM_KIND], n_rob, _TERM_VALUES_TAG)
         self._scalars = [(f.name, f, _scalar_tag(f)) for f in STEP_FIELDS if not f.per_robot]
         self._fixed = len(blob)
+        self._carried_start = carried_start or self._fixed
+        if not carried_start:
+            self._first_carried = len(self._slots)
+        self._carried_template = np.frombuffer(bytes(blob[self._carried_start :]), dtype=np.uint8)
+        self._last: list[np.ndarray] | None = None
         self._buffer = np.zeros(self._fixed + 32, dtype=np.uint8)
         self._buffer[: self._fixed] = np.frombuffer(bytes(blob), dtype=np.uint8)
         self._views = [
@@ -280,13 +305,25 @@ class StepEncoder:
         ]
 
     def encode(self, record: StepRecord) -> np.ndarray:
-        """The message as a uint8 array holding a copy of every array of ``record``; the array is
-        reused by the next call, so send or copy it first."""
-        for name, term, view in self._views:
+        """The message as a uint8 array holding a copy of every array of ``record`` (of a carried
+        field only when it changed); the array is reused by the next call, so send or copy it first."""
+        steady, carried = self._views[: self._first_carried], self._views[self._first_carried :]
+        for name, term, view in steady:
             view[...] = record.reward_terms[term] if term is not None else getattr(record, name)
+        start = self._carried_start
+        if carried:
+            values = [getattr(record, name) for name, _, _ in carried]
+            if self._last is None or not all(
+                np.array_equal(v, last, equal_nan=True) for v, last in zip(values, self._last, strict=True)
+            ):
+                self._last = [np.array(v, copy=True) for v in values]
+                self._buffer[start : self._fixed] = self._carried_template
+                for (_, _, view), v in zip(carried, values, strict=True):
+                    view[...] = v
+                start = self._fixed
         tail = b"".join(field_tag + _scalar_bytes(f, getattr(record, name)) for name, f, field_tag in self._scalars)
-        end = self._fixed + len(tail)
-        self._buffer[self._fixed : end] = np.frombuffer(tail, dtype=np.uint8)
+        end = start + len(tail)
+        self._buffer[start:end] = np.frombuffer(tail, dtype=np.uint8)
         return self._buffer[:end]
 
 
@@ -351,15 +388,38 @@ def decode_step(data: bytes | memoryview) -> StepRecord:
             for body in chunks.get(f.number, []):
                 _, sub = _split_fields(memoryview(body))
                 name = b"".join(bytes(p) for p in sub.get(1, [])).decode()
-                terms[name] = np.frombuffer(b"".join(bytes(p) for p in sub.get(2, [])), dtype="<f8")
+                terms[name] = np.frombuffer(b"".join(bytes(p) for p in sub.get(2, [])), dtype=_WIRE_DTYPE[_TERM_KIND])
             values[f.name] = terms
         elif f.optional and f.number not in chunks:
             values[f.name] = None
         else:
             shape = (sizes[ROBOTS], *(sizes[a] if isinstance(a, Axis) else a for a in f.shape))
             array = np.frombuffer(_joined(chunks, f.number), dtype=_WIRE_DTYPE[f.kind]).reshape(shape)
-            values[f.name] = array if f.kind == "double" else array.astype(_STACKED_DTYPE[f.kind])
+            values[f.name] = array if f.kind in ("double", "float") else array.astype(_STACKED_DTYPE[f.kind])
     return StepRecord(**values)
+
+
+_CARRIED = tuple(f.name for f in STEP_FIELDS if f.carried)
+
+
+class StepDecoder:
+    """Decodes the messages of one file in order: :func:`decode_step`, with each carried field that a
+    message leaves out taken from the last message that had it (``None`` before the first, which
+    the writer never leaves out: a value is never invented)."""
+
+    def __init__(self) -> None:
+        self._last: dict[str, np.ndarray | None] = dict.fromkeys(_CARRIED)
+
+    def decode(self, data: bytes | memoryview) -> StepRecord:
+        record = decode_step(data)
+        missing = {}
+        for name in _CARRIED:
+            value = getattr(record, name)
+            if value is None:
+                missing[name] = self._last[name]
+            else:
+                self._last[name] = value
+        return replace(record, **missing) if missing else record
 
 
 # --- foxglove.FrameTransforms ---------------------------------------------------------------------
@@ -371,7 +431,7 @@ class FrameTransformsEncoder:
     translations, rotations and timestamp written in by numpy: about 30 times cheaper than
     building the message with the Foxglove SDK's objects. Each ``FrameTransform`` is written as
     {parent_frame_id = 2; child_frame_id = 3; translation = 4; rotation = 5; timestamp = 1} (field
-    order is free in protobuf); every double is written, zeros included.
+    order is free in protobuf); every double is written, zeros included, rounded to float32 precision.
     """
 
     _TRANSLATION = tag(4, _WIRE_LEN) + bytes([27])
@@ -425,7 +485,9 @@ class FrameTransformsEncoder:
         ts = timestamp_message(time_ns)
         template, double_index, ts_index = self._template(len(ts))
         buf = template.copy()
-        values = np.concatenate([translations, rotations], axis=1).astype("<f8")
+        # Rounded to float32 precision (the logged joint angles' own): the low mantissa bits are then
+        # zero, which zstd stores in a fraction of the space of full-precision noise.
+        values = np.concatenate([translations, rotations], axis=1).astype(np.float32).astype("<f8")
         buf[double_index] = values.view(np.uint8).ravel()
         buf[ts_index] = np.tile(np.frombuffer(ts, dtype=np.uint8), len(self.frames))
         return buf.tobytes()

@@ -68,9 +68,9 @@ from bench.logging.records import (
     STEP_SCHEMA_NAME,
     STEP_TOPIC,
     FrameTransformsEncoder,
+    StepDecoder,
     StepEncoder,
     StepRecord,
-    decode_step,
     step_schema,
 )
 from bench.provenance import git_commit, package_versions
@@ -84,7 +84,7 @@ WORLD_FRAME = "world"
 GOAL_RADIUS = 0.02
 GOAL_COLOR = (1.0, 0.0, 0.0, 1.0)
 OBSTACLE_COLOR = (0.5, 0.5, 0.5, 0.6)
-FORMAT_VERSION = "1"
+FORMAT_VERSION = "2"
 BATCH_WAIT_S = 0.02
 
 
@@ -183,6 +183,7 @@ class _McapRecorder:
         self._tf_encoder: FrameTransformsEncoder | None = None
         self._last_goal: np.ndarray | None = None
         self._last_obstacles: np.ndarray | None = None
+        self._decoder = StepDecoder()
         self.messages = 0
 
     def _register_foxglove(self, cls: Any) -> int:
@@ -240,7 +241,7 @@ class _McapRecorder:
 
     def handle(self, payload: bytes) -> None:
         """Write one encoded step record and whatever it implies on the other channels."""
-        record = decode_step(payload)
+        record = self._decoder.decode(payload)
         time_ns = max(0, round(record.time_s * 1e9))
         if self._count == 0:
             self._open_channels(record)

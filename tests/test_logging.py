@@ -552,3 +552,24 @@ def test_export_of_an_empty_or_truncated_log_says_so(logged_run, tmp_path, capsy
     assert len(pd.read_parquet(out)) == steps * ROBOTS
     assert main(["logs", "export", str(path), "--parquet", str(out)]) == 0
     assert f"({STEPS} steps)" in capsys.readouterr().out and len(pd.read_parquet(out)) == STEPS * ROBOTS
+
+
+def test_a_log_of_another_step_format_version_is_refused_with_one_line(tmp_path, capsys):
+    """A file whose run metadata names step format version 1 (float64 steps) is not misread: the
+    reader stops at its metadata, and ``logs export`` says so in one line, exit 2."""
+    from mcap.writer import Writer
+
+    from bench.cli import main
+
+    old = tmp_path / "v1.mcap"
+    with old.open("wb") as stream:
+        writer = Writer(stream)
+        writer.start(profile="", library="jailer-bench test")
+        writer.add_metadata("jailer_bench.run", {"robot": "jaco", "format_version": "1"})
+        writer.finish()
+    with pytest.raises(LogFileError, match="step format version 1; this reader reads version 2"):
+        read_steps(old)
+    out = tmp_path / "v1.parquet"
+    assert main(["logs", "export", str(old), "--parquet", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "step format version 1" in err and len(err.strip().splitlines()) == 1 and not out.exists()

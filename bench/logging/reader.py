@@ -22,7 +22,7 @@ from mcap.exceptions import InvalidMagic, McapError
 from mcap.records import Attachment, Channel, Chunk, Footer, Header, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from bench.logging.records import STEP_TOPIC, StepDecoder, StepLog, StepRecord
+from bench.logging.records import FORMAT_VERSION, STEP_TOPIC, StepDecoder, StepLog, StepRecord
 from jailer.pose import orientation_error_deg
 from jailer.records import ARRAY_FIELDS, StepField
 from jailer.robots import Robot, get_robot
@@ -115,6 +115,10 @@ def _take(contents: LogContents, record: Any, on_message: Callable[[Channel, Mes
             on_message(channel, record)
     elif isinstance(record, Metadata):
         contents.metadata[record.name] = dict(record.metadata)
+        version = record.metadata.get("format_version") if record.name == "jailer_bench.run" else None
+        if version is not None and version != FORMAT_VERSION:
+            raise LogFileError(f"{contents.path}: step format version {version}; this reader reads version "
+                               f"{FORMAT_VERSION} (log it again with this version of jailer-bench)")
     elif isinstance(record, Attachment):
         contents.attachments.append(record)
     elif isinstance(record, Statistics):

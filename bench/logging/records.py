@@ -65,6 +65,9 @@ from google.protobuf import descriptor_pb2
 from jailer.records import AXES, ROBOTS, STEP_FIELD, STEP_FIELDS, Axis, StepField, StepRecord
 
 STEP_SCHEMA_NAME = "jailer_bench.StepRecord"
+FORMAT_VERSION = "2"
+"""Version of the step format, in every file's ``jailer_bench.run`` metadata; 2: float32 measurements and
+obstacles only when changed (version 1 had float64 everywhere)."""
 STEP_TOPIC = "/rl/step"
 
 _WIRE_VARINT, _WIRE_I64, _WIRE_LEN, _WIRE_I32 = 0, 1, 2, 5

@@ -65,6 +65,7 @@ from mcap.writer import CompressionType, Writer
 
 from bench.kinematics import ArmKinematics, grid_base_positions
 from bench.logging.records import (
+    FORMAT_VERSION,
     STEP_SCHEMA_NAME,
     STEP_TOPIC,
     FrameTransformsEncoder,
@@ -84,7 +85,6 @@ WORLD_FRAME = "world"
 GOAL_RADIUS = 0.02
 GOAL_COLOR = (1.0, 0.0, 0.0, 1.0)
 OBSTACLE_COLOR = (0.5, 0.5, 0.5, 0.6)
-FORMAT_VERSION = "2"
 BATCH_WAIT_S = 0.02
 
 

@@ -194,8 +194,10 @@ def test_pose_run_widens_the_reaching_policy_and_reports_orientation(tmp_path, m
     assert log.goal_orientation.shape == log.end_effector_orientation.shape == (len(log), 4, 4)
     np.testing.assert_allclose(np.linalg.norm(log.end_effector_orientation, axis=-1), 1.0, atol=1e-6)  # float32 in pybullet
     frame = to_dataframe(log_file)
+    # The export computes the angle in float64 from the stored float32 quaternions (small angles).
     np.testing.assert_allclose(frame["orientation_error_deg"],
-                               orientation_error_deg(log.goal_orientation, log.end_effector_orientation).reshape(-1))
+                               orientation_error_deg(log.goal_orientation.astype(np.float64),
+                                                     log.end_effector_orientation.astype(np.float64)).reshape(-1))
     monkeypatch.setenv("JAILER_BENCH_CACHE", str(tmp_path / "cache"))
     from bench.replay import replay, rrd_entities
 

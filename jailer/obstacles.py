@@ -44,6 +44,8 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from jailer.workspaces import Region
 
 FAR_DIRECTION = np.array([0.0, 0.0, 1.0])
+PROXIMITY_CAP = 2.0
+"""Largest length of a proximity vector (:func:`proximity_vectors`), reached 1·ρ inside an obstacle."""
 
 
 class ObstaclePlacementError(RuntimeError):
@@ -273,7 +275,7 @@ def proximity_vectors(offset: np.ndarray, gap: np.ndarray, proximity_range: floa
     penalty ψ_i of eq. 2 with d_max = ρ)."""
     distance = np.linalg.norm(offset, axis=-1, keepdims=True)
     direction = np.where(distance > 1e-9, offset / np.maximum(distance, 1e-12), FAR_DIRECTION)
-    size = np.clip(1.0 - gap / proximity_range, 0.0, 2.0)         # a robot without obstacles: g = inf, 0
+    size = np.clip(1.0 - gap / proximity_range, 0.0, PROXIMITY_CAP)         # a robot without obstacles: g = inf, 0
     return size[..., None] * direction
 
 

@@ -35,7 +35,7 @@ from gymnasium.vector.utils import batch_space
 
 from jailer.env.config import EnvConfig, RewardConfig
 from jailer.env.reaching import ReachingEnv, StepArrays, observation_size
-from jailer.obstacles import ObstacleConfig
+from jailer.obstacles import PROXIMITY_CAP, ObstacleConfig
 from jailer.robots import Robot, chain_length
 from jailer.workspaces import AnnularCylinder, Box, PartialTorus, Region
 
@@ -75,7 +75,7 @@ def observation_bounds(robot: Robot, workspace: Region,
             np.ones(2 * n_cont), np.full(robot.num_joints, MAX_JOINT_VELOCITY)]
     if obstacles is not None:
         links = len(robot.link_spheres)
-        bound = 2.0 if obstacles.observation == "proximity" else obstacles.observe_clip
+        bound = PROXIMITY_CAP if obstacles.observation == "proximity" else obstacles.observe_clip
         low.append(np.full(3 * links, -bound))
         high.append(np.full(3 * links, bound))
         if obstacles.observe_centers:

@@ -37,7 +37,7 @@ from bench.suite import Suite, SuiteError, parsed_suite_hash, suite_hash
 from bench.training import EnvShape, EnvSpec, Learner, OverlapTrainer, SyncTrainer
 from jailer.curriculum import CurriculumRule, CurriculumState
 from jailer.env import ReachingEnv, Transition, observation_size
-from jailer.policy import train_only_new_inputs, widen_inputs
+from jailer.policy import train_only_new_inputs, widen_inputs, widen_optimizer_state
 from jailer.robots import get_robot
 
 
@@ -167,7 +167,8 @@ class Run:
         self._log_source = None
 
     def _transfer(self, path: Path) -> None:
-        """Start from a trained policy's actor and critic (not its optimiser or iteration). A
+        """Start from a trained policy's actor and critic (with ``training.transfer_optimizer`` also
+        its Adam moments and learning rate; never its iteration). A
         reaching policy's first layer is widened (:func:`jailer.policy.widen_inputs`) for the d_i
         inputs of an obstacle suite (and the nearest obstacles' centres and radii with
         ``obstacles.observe_centers``), or for the δp_k inputs of a pose suite; these start with the
@@ -195,6 +196,12 @@ class Run:
                 widened = True
             loaded[key] = state
         self.learner.alg.load(loaded, {"actor": True, "critic": True}, strict=True)
+        if self.suite.training.transfer_optimizer:
+            alg = self.learner.alg
+            parameters = [*alg.actor.parameters(), *alg.critic.parameters()]
+            alg.optimizer.load_state_dict(widen_optimizer_state(loaded["optimizer_state_dict"], parameters))
+            alg.learning_rate = alg.optimizer.param_groups[0]["lr"]
+            self.learner._multi_tensor_adam()
         if self.suite.training.transfer_std is not None:
             with torch.no_grad():
                 self.learner.alg.get_policy().distribution.std_param.fill_(self.suite.training.transfer_std)

@@ -130,6 +130,9 @@ class TrainingConfig(_Frozen):
     transfer_trainable: Literal["all", "new_inputs"] = Field(
         "all", description="what of the actor trains after init_from widened it: everything, or only its "
         "first-layer weights on the new inputs (the transferred weights and the action std stay fixed)")
+    transfer_optimizer: bool = Field(
+        False, description="after init_from, continue with the checkpoint's Adam moments and learning rate "
+        "(widened with zeros for new inputs) instead of a fresh Adam at ppo.learning_rate")
     validation_trials: int = Field(0, ge=0, le=100_000, description="protocol trials from validation_seed that "
                                                                     "select best.pt (position suites; 0: the "
                                                                     "sequential evaluation selects)")

@@ -60,6 +60,30 @@ def widen_inputs(state_dict: dict, extra_inputs: int, extra_std: float) -> dict:
     return widened
 
 
+def widen_optimizer_state(optimizer_state: dict, parameters: list[torch.Tensor]) -> dict:
+    """The Adam state of a trained policy (``optimizer.state_dict()``) for the widened networks of
+    :func:`widen_inputs`: each moment whose parameter gained input columns gets zero moments there,
+    the others are kept, and so are the step counts and the learning rate the run ended at.
+
+    Restarting Adam instead makes its first step lr·sign(g) on every weight: from the transferred
+    reaching policy, at the suite's learning rate of 1e-3, that one step moved the action mean by a
+    KL of 3.9 (median over the batch; measured in issue 14).
+    """
+    state = {}
+    for index, moments in optimizer_state["state"].items():
+        shape = parameters[index].shape
+        widened = {}
+        for name, value in moments.items():
+            if value.dim() == 2 and value.shape != shape:
+                if value.shape[0] != shape[0] or value.shape[1] > shape[1]:
+                    raise ValueError(f"optimiser state {index}.{name} of shape {tuple(value.shape)} does not widen "
+                                     f"to its parameter's {tuple(shape)}")
+                value = torch.cat([value, value.new_zeros(shape[0], shape[1] - value.shape[1])], dim=1)
+            widened[name] = value
+        state[index] = widened
+    return {"state": state, "param_groups": optimizer_state["param_groups"]}
+
+
 def train_only_new_inputs(actor: torch.nn.Module, old_inputs: int) -> None:
     """Freeze a widened actor (:func:`widen_inputs`) except its first-layer weights on the inputs
     after the first ``old_inputs``: the transferred weights, biases and action std keep their

@@ -393,6 +393,67 @@ def test_training_only_the_new_inputs_moves_nothing_else(tmp_path):
         run.close()
 
 
+def _first_step_kl(tmp_path, text: str, name: str) -> tuple[float, object]:
+    """KL(before || after) of the actor's action distribution over 512 observations of the reaching
+    inputs after one step of the run's own optimiser on a PPO-like surrogate."""
+    from bench.runner import Run
+    from bench.suite import parse_suite
+
+    run = Run(parse_suite(text), text, tmp_path / name, echo=lambda _: None)
+    try:
+        alg = run.learner.alg
+        generator = torch.Generator().manual_seed(3)
+        obs = torch.cat([0.05 * torch.randn(512, 18, generator=generator), torch.zeros(512, 18)], dim=1)
+        batch = TensorDict({"policy": obs}, batch_size=[512])
+        alg.actor(batch, stochastic_output=True)
+        before = tuple(p.detach().clone() for p in alg.actor.output_distribution_params)
+        loss = -alg.actor.get_output_log_prob(torch.randn(512, 6, generator=generator)).mean()
+        alg.optimizer.zero_grad()
+        loss.backward()
+        alg.optimizer.step()
+        with torch.no_grad():
+            alg.actor(batch, stochastic_output=True)
+            kl = alg.actor.get_kl_divergence(before, alg.actor.output_distribution_params)
+        return float(kl.median()), alg
+    finally:
+        run.close()
+
+
+def test_transfer_optimizer_continues_adam_from_the_checkpoint(tmp_path):
+    """training.transfer_optimizer: the widened run's Adam holds the checkpoint's moments, zero on the
+    new input columns, its step counts and its final learning rate; its first step moves the
+    transferred policy by a KL some 80 times below that of a fresh Adam's lr·sign(g) step."""
+    base = (ROOT / "suites" / "smoke_obstacles.yaml").read_text()
+    carried = base.replace("  init_from: results/policies/jaco_reach/best.pt",
+                           "  init_from: results/policies/jaco_reach/best.pt\n  transfer_optimizer: true")
+    assert carried != base
+    saved = torch.load(ROOT / "results" / "policies" / "jaco_reach" / "best.pt", weights_only=False)
+    saved_state = saved["optimizer_state_dict"]
+    fresh_kl, _ = _first_step_kl(tmp_path, base, "fresh")
+    carried_kl, alg = _first_step_kl(tmp_path, carried, "carried")
+    assert alg.learning_rate == pytest.approx(saved_state["param_groups"][0]["lr"])
+    first_layer = saved_state["state"][1]
+    state = alg.optimizer.state_dict()["state"][1]
+    assert state["exp_avg_sq"].shape == (128, 36)
+    assert float(state["step"]) == float(first_layer["step"]) + 1
+    # v ← 0.999 v + 0.001 g²: never below the carried moments; the new columns saw no gradient (their
+    # inputs are zero), so they keep the zeros they were widened with.
+    assert bool((state["exp_avg_sq"][:, :18] >= 0.999 * first_layer["exp_avg_sq"] * (1 - 1e-6)).all())
+    assert float(first_layer["exp_avg_sq"].max()) > 0
+    assert float(state["exp_avg_sq"][:, 18:].abs().max()) == 0.0
+    assert carried_kl < fresh_kl / 20, (carried_kl, fresh_kl)
+
+
+def test_widened_optimizer_state_refuses_a_state_of_another_network():
+    """An optimiser state that does not widen to the parameters (fewer rows) is refused."""
+    from jailer.policy import widen_optimizer_state
+
+    state = {"state": {0: {"step": torch.tensor(3.0), "exp_avg": torch.zeros(4, 2)}}, "param_groups": [{}]}
+    assert widen_optimizer_state(state, [torch.zeros(4, 5)])["state"][0]["exp_avg"].shape == (4, 5)
+    with pytest.raises(ValueError, match="does not widen"):
+        widen_optimizer_state(state, [torch.zeros(3, 5)])
+
+
 def test_training_only_the_new_inputs_needs_a_widened_policy(tmp_path, capsys):
     """new_inputs with a policy that already has the suite's inputs is refused with one line."""
     text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text().replace(

@@ -92,6 +92,10 @@ ppo:
 #   the training rollouts and 36-42 % of the evaluation rollouts entered an obstacle up to 4.5 M steps (16 min);
 # - ppo.clipped_value_loss: false (the critic's values, about 160, may move more than 0.2 per update): entries
 #   44-48 % of the training rollouts over 300 iterations.
+# Two more, each stopped with its entries unchanged: no termination (end_rollout_on_penetration: false, the penalty
+# of 5 kept): R4 entries 41 -> 39 % over 4.1 M steps; training.transfer_optimizer: true (Adam carried over from the
+# reaching run, whose first step then moved the policy by a median KL of 0.008 instead of 3.9): R4 success 100 % and
+# error 0.13 -> 0.35 cm at iteration 400, training entries 38 / 42 / 45 % in iterations 0-99 / 100-199 / 200-299.
 # Budget for about an hour with collection overlapped with the update (ppo.overlap) at about 10 k env-steps/s:
 # 24 M steps are 40 min of training; the evaluations (every 200 iterations = 0.82 M steps, 4 regions x
 # 32 arms x 2 goals x 10 s each) take most of the rest.

@@ -12,11 +12,10 @@ import json
 import math
 import signal
 import sys
-import time
 from pathlib import Path
 
 from bench.runfolder import check_writable, claim_run_folder
-from bench.suite import MAX_TRIALS, SuiteError, load_suite
+from bench.suite import MAX_TRIALS, SuiteError, check_position_suite, load_suite
 
 EXIT_BAD_INPUT = 2
 
@@ -49,13 +48,6 @@ def _count(minimum: int, maximum: int | None = None):
 TRIALS = _count(1, MAX_TRIALS)
 
 
-def _position_only(suite, source: str, what: str) -> None:
-    """The Table I protocol (and so ``eval``, ``finetune`` and ``sweep``) scores position goals."""
-    if suite.pose is not None:
-        raise SuiteError(f"{source}: {what} needs a position suite; the Table I protocol does not score orientations, "
-                         "so a pose suite's figures are its run's final evaluation (summary.json)")
-
-
 def _validate(args: argparse.Namespace) -> int:
     suite, _ = load_suite(args.suite)
     check_writable(suite.output, f"{args.suite}: field 'output'")
@@ -83,7 +75,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _finetune(args: argparse.Namespace) -> int:
     suite, text = load_suite(args.suite)
-    _position_only(suite, args.suite, "bench finetune")
+    check_position_suite(suite, args.suite, "bench finetune")
     from bench.runner import finetune_suite
 
     checkpoint = Path(args.checkpoint)
@@ -97,75 +89,11 @@ def _finetune(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    """The protocol for one controller; the policy, the trial count and the output folders are
-    checked before the first trial is simulated."""
-    suite, text = load_suite(args.suite)
-    _position_only(suite, args.suite, "bench eval")
-    from bench.evaluate import (
-        check_controller,
-        check_policy_export,
-        file_stem,
-        make_trials,
-        run_trials,
-        table2_row,
-        table_row,
-    )
-    from bench.io import write_csv
-    from bench.tables import controller_params, obstacle_trials
-    from jailer.controllers import is_plugin
-    from jailer.robots import get_robot
+    from bench.evaluate import evaluate_controller
 
-    robot = get_robot(suite.robot)
-    if is_plugin(args.controller):
-        check_controller(args.controller, robot, controller_params(suite, args.controller, None))
-    if args.obstacles is not None and suite.obstacles is None:
-        raise SuiteError(f"{args.suite}: --obstacles needs a suite with an 'obstacles' section")
-    if args.blocking and not args.obstacles:
-        raise SuiteError("--blocking needs --obstacles N with N of at least 1")
-    policy = Path(args.policy) if args.policy else Path(suite.output) / "policy.pt"
-    if args.controller == "policy":
-        if not policy.exists():
-            raise SuiteError(f"{policy}: no policy export; give --policy FILE (a run folder's policy.pt or an "
-                             "ONNX file)")
-        check_policy_export(policy, suite, "--policy" if args.policy else "policy")
-    if args.trials is not None:
-        n = args.trials
-    elif args.obstacles is None:
-        n = suite.protocol.trials
-    else:
-        n = suite.protocol.obstacle_trials
-        if args.blocking and suite.protocol.blocking_trials:
-            n = suite.protocol.blocking_trials
-        if n == 0:
-            raise SuiteError(f"{args.suite}: field 'protocol.obstacle_trials' is 0; give --trials N")
-    out = Path(args.out) if args.out else Path("results") / "eval"
-    check_writable(out, "--out")
-    if args.log:
-        check_writable(args.log, "--log")
-    start = time.time()
-    if args.obstacles is None:
-        trials = make_trials(robot, suite.regions[-1], n, suite.protocol.seed)
-    else:
-        trials = obstacle_trials(suite, args.obstacles, n, blocking=args.blocking)
-    frame = run_trials(robot, args.controller, controller_params(suite, args.controller, policy), trials,
-                       suite.protocol, suite.env.dt, log_dir=Path(args.log) if args.log else None,
-                       suite_text=text, region=len(suite.regions))
-    stem = f"{suite.name}-{file_stem(args.controller)}" + ("" if args.obstacles is None else f"-{args.obstacles}obstacles")
-    stem += "-blocking" if args.blocking else ""
-    write_csv(frame, out / f"{stem}.csv")
-    row = table_row(frame)
-    line = (
-        f"{args.controller} on {n} trials of R{len(suite.regions)} ({time.time() - start:.0f} s): "
-        f"success@1cm {row['success_at_1cm']:.1%} [{row['success_ci95_low']:.1%}, {row['success_ci95_high']:.1%}], "
-        f"average error {row['avg_error_cm']:.2f} cm, completion {row['completion_time_mean_s']:.1f} ± "
-        f"{row['completion_time_std_s']:.1f} s, settled {row['settled_fraction']:.1%}"
-    )
-    if args.obstacles is not None:
-        write_csv(frame.attrs["contact_events"], out / f"{stem}-contacts.csv")
-        obstacle_row = table2_row(frame)
-        line += (f", {args.obstacles} obstacle(s): collision-free {obstacle_row['collision_free']:.1%}, force ratio "
-                 f"{obstacle_row['force_ratio_mean']:.2f} ± {obstacle_row['force_ratio_std']:.2f}")
-    print(line + f" -> {out}")
+    evaluate_controller(args.suite, args.controller, trials=args.trials, policy_file=args.policy,
+                        out=Path(args.out) if args.out else None, log_dir=Path(args.log) if args.log else None,
+                        obstacles=args.obstacles, blocking=args.blocking, echo=_echo)
     return 0
 
 
@@ -384,7 +312,7 @@ def _sweep(args: argparse.Namespace) -> int:
     from bench.sweep import run_sweep
 
     for path in args.suites:
-        _position_only(load_suite(path)[0], path, "bench sweep")
+        check_position_suite(load_suite(path)[0], path, "bench sweep")
     sweep = run_sweep(Path(args.out), args.suites, args.seeds, address=args.address, trials=args.trials,
                       echo=lambda line: print(line, flush=True))
     counts = sweep.counts()

@@ -752,3 +752,82 @@ def error_tail(errors_cm: np.ndarray) -> dict[str, float]:
         "p99_error_cm": float(np.percentile(errors_cm, 99)),
         "trials_above_5cm": int(np.sum(errors_cm > 5.0)),
     }
+
+
+# --- ``bench eval``: the protocol for one controller ---------------------------------------------
+
+
+def evaluate_controller(
+    suite_file: str,
+    controller: str,
+    *,
+    trials: int | None = None,
+    policy_file: str | None = None,
+    out: Path | None = None,
+    log_dir: Path | None = None,
+    obstacles: int | None = None,
+    blocking: bool = False,
+    echo: Callable[[str], None] = print,
+) -> None:
+    """The protocol of ``suite_file`` for one controller (with ``obstacles``, Table II's trials with
+    that many, ``blocking`` or not): the per-trial CSV (and contact events) in ``out`` (default
+    ``results/eval``) and one line of figures. The policy (default: the suite's output's ``policy.pt``), the trial count and the
+    output folders are checked before the first trial is simulated."""
+    from bench.io import write_csv
+    from bench.runfolder import check_writable
+    from bench.suite import SuiteError, check_position_suite, load_suite
+    from bench.tables import controller_params, obstacle_trials
+    from jailer.controllers import is_plugin
+
+    suite, text = load_suite(suite_file)
+    check_position_suite(suite, suite_file, "bench eval")
+    robot = get_robot(suite.robot)
+    if is_plugin(controller):
+        check_controller(controller, robot, controller_params(suite, controller, None))
+    if obstacles is not None and suite.obstacles is None:
+        raise SuiteError(f"{suite_file}: --obstacles needs a suite with an 'obstacles' section")
+    if blocking and not obstacles:
+        raise SuiteError("--blocking needs --obstacles N with N of at least 1")
+    policy = Path(policy_file) if policy_file else Path(suite.output) / "policy.pt"
+    if controller == "policy":
+        if not policy.exists():
+            raise SuiteError(f"{policy}: no policy export; give --policy FILE (a run folder's policy.pt or an "
+                             "ONNX file)")
+        check_policy_export(policy, suite, "--policy" if policy_file else "policy")
+    if trials is not None:
+        n = trials
+    elif obstacles is None:
+        n = suite.protocol.trials
+    else:
+        n = suite.protocol.obstacle_trials
+        if blocking and suite.protocol.blocking_trials:
+            n = suite.protocol.blocking_trials
+        if n == 0:
+            raise SuiteError(f"{suite_file}: field 'protocol.obstacle_trials' is 0; give --trials N")
+    out = out if out is not None else Path("results") / "eval"
+    check_writable(out, "--out")
+    if log_dir is not None:
+        check_writable(log_dir, "--log")
+    start = time.time()
+    if obstacles is None:
+        trial_set = make_trials(robot, suite.regions[-1], n, suite.protocol.seed)
+    else:
+        trial_set = obstacle_trials(suite, obstacles, n, blocking=blocking)
+    frame = run_trials(robot, controller, controller_params(suite, controller, policy), trial_set,
+                       suite.protocol, suite.env.dt, log_dir=log_dir, suite_text=text, region=len(suite.regions))
+    stem = f"{suite.name}-{file_stem(controller)}" + ("" if obstacles is None else f"-{obstacles}obstacles")
+    stem += "-blocking" if blocking else ""
+    write_csv(frame, out / f"{stem}.csv")
+    row = table_row(frame)
+    line = (
+        f"{controller} on {n} trials of R{len(suite.regions)} ({time.time() - start:.0f} s): "
+        f"success@1cm {row['success_at_1cm']:.1%} [{row['success_ci95_low']:.1%}, {row['success_ci95_high']:.1%}], "
+        f"average error {row['avg_error_cm']:.2f} cm, completion {row['completion_time_mean_s']:.1f} ± "
+        f"{row['completion_time_std_s']:.1f} s, settled {row['settled_fraction']:.1%}"
+    )
+    if obstacles is not None:
+        write_csv(frame.attrs["contact_events"], out / f"{stem}-contacts.csv")
+        obstacle_row = table2_row(frame)
+        line += (f", {obstacles} obstacle(s): collision-free {obstacle_row['collision_free']:.1%}, force ratio "
+                 f"{obstacle_row['force_ratio_mean']:.2f} ± {obstacle_row['force_ratio_std']:.2f}")
+    echo(line + f" -> {out}")

@@ -343,3 +343,11 @@ def load_suite(path: str | Path) -> tuple[Suite, str]:
     except OSError as exc:
         raise SuiteError(f"{path}: cannot read the suite file ({exc.strerror})") from None
     return parse_suite(text, str(path)), text
+
+
+def check_position_suite(suite: Suite, source: str, what: str) -> None:
+    """The Table I protocol (and so ``eval``, ``finetune`` and ``sweep``) scores position goals:
+    a pose suite is a one-line :class:`SuiteError`."""
+    if suite.pose is not None:
+        raise SuiteError(f"{source}: {what} needs a position suite; the Table I protocol does not score orientations, "
+                         "so a pose suite's figures are its run's final evaluation (summary.json)")

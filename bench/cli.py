@@ -8,12 +8,11 @@ work starts and before anything is written.
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import signal
 import sys
 from pathlib import Path
 
+from bench.project import Project
 from bench.runfolder import check_writable, claim_run_folder
 from bench.suite import MAX_TRIALS, SuiteError, check_position_suite, load_suite
 
@@ -98,210 +97,13 @@ def _eval(args: argparse.Namespace) -> int:
 
 
 def _tables(args: argparse.Namespace) -> int:
-    """Regenerate the tables. Every table and per-trial CSV that would be replaced is checked
-    first: one holding more trials or more rows than the new one is kept (exit 2) unless ``--force``."""
-    from bench import tables
+    from bench.regenerate import TablesRequest, regenerate
 
-    which = {"1", "2", "robots"} if args.table == "all" else {args.table}
-    if args.update_regression:
-        if "1" in which:
-            figures = tables.regression_figures()
-            tables.write_regression(figures)
-            print(f"wrote {tables.REGRESSION_FILE}: " + json.dumps(figures["figures"]))
-        if "2" in which:
-            figures = tables.regression2_figures()
-            tables.write_regression(figures, tables.REGRESSION2_FILE)
-            print(f"wrote {tables.REGRESSION2_FILE}: " + json.dumps(figures["figures"]))
-        if "robots" in which:
-            figures = tables.robot_regression_figures()
-            tables.write_regression(figures, tables.REGRESSION_ROBOTS_FILE)
-            print(f"wrote {tables.REGRESSION_ROBOTS_FILE}: " + json.dumps(figures["figures"]))
-        return 0
-    eval_dir = tables.RESULTS / "eval"
-    check_writable(eval_dir, "results folder")
-    if args.add:
-        return _add(tables, args, eval_dir)
-    if args.seed_runs:
-        return _seed_table(tables, args, eval_dir)
-    table1_trials = args.trials or 1000
-    table1 = [e for e in tables.TABLE1 if e.policy_file is None or (tables.ROOT / e.policy_file).exists()]
-    table2_suite = table2_trials = None
-    table2 = [e for e in tables.TABLE2 if e.policy_file is None or (tables.ROOT / e.policy_file).exists()]
-    goals = math.ceil((args.trials or 8 * tables.SEQUENTIAL_ROBOTS) / tables.SEQUENTIAL_ROBOTS)
-    robot_rows = [r for r in tables.ROBOT_ROWS if (tables.ROOT / r.policy_file).exists()]
-    if "1" in which:
-        names = [e.controller for e in tables.TABLE1]
-        unknown = sorted(set(args.controllers or []) - set(names))
-        if unknown:
-            raise SuiteError(f"--controllers {','.join(unknown)}: not a Table I row; allowed: {', '.join(names)}")
-        redo = [e for e in table1 if not args.controllers or e.controller in args.controllers]
-        if not args.controllers:
-            tables.check_replace(tables.RESULTS / "table1.csv", len(table1), table1_trials, force=args.force)
-        for entry in redo:
-            tables.check_replace(eval_dir / f"table1-{entry.controller}.csv", table1_trials, force=args.force)
-    if "2" in which:
-        table2_suite, _ = load_suite(tables.ROOT / tables.TABLE2_SUITE)
-        table2_trials = args.trials or table2_suite.protocol.obstacle_trials
-        blocking_trials = (args.trials or table2_suite.protocol.blocking_trials
-                           if table2_suite.protocol.blocking_trials else 0)
-        sets = tables.table2_sets(table2_suite.protocol.obstacle_counts, table2_trials, blocking_trials)
-        tables.check_replace(tables.RESULTS / "table2.csv", len(table2) * len(sets), table2_trials,
-                             force=args.force)
-        for entry in table2:
-            for placement, count, size in sets:
-                stem = tables.table2_csv_stem(entry.controller, count, placement)
-                tables.check_replace(eval_dir / f"{stem}.csv", size, force=args.force)
-    if "robots" in which:
-        tables.check_replace(tables.RESULTS / f"{tables.ROBOTS_STEM}.csv", len(robot_rows), goals,
-                             column="goals_per_robot", force=args.force)
-    if "1" in which:
-        _table1(tables, table1_trials, eval_dir, args.controllers)
-    if "2" in which:
-        for entry in tables.TABLE2:
-            if entry not in table2:
-                print(f"skipped: {entry.controller}: no committed policy at {entry.policy_file}", flush=True)
-        rows = tables.table2_rows(table2_suite, table2, table2_trials, table2_suite.protocol.obstacle_counts,
-                                  eval_dir, echo=_echo, blocking_n=blocking_trials)
-        tables.write_table2(rows, tables.RESULTS)
-        print((tables.RESULTS / "table2.md").read_text())
-    if "robots" in which:
-        import pandas as pd
-
-        previous = tables.RESULTS / f"{tables.ROBOTS_STEM}.csv"
-        rows = tables.robot_rows(goals, echo=_echo,
-                                 previous=pd.read_csv(previous) if previous.exists() and not args.fresh else None)
-        if not rows:
-            raise SuiteError("no committed policy for any row of the robots table")
-        tables.write_robot_table(rows, tables.RESULTS)
-        print((tables.RESULTS / f"{tables.ROBOTS_STEM}.md").read_text())
+    request = TablesRequest(table=args.table, trials=args.trials, controllers=tuple(args.controllers or ()),
+                            fresh=args.fresh, seed_runs=tuple(Path(p) for p in args.seed_runs or ()),
+                            add=tuple(args.add or ()), force=args.force, update_regression=args.update_regression)
+    regenerate(args.project, request, echo=_echo)
     return 0
-
-
-def _add(tables, args: argparse.Namespace, eval_dir: Path) -> int:
-    """``tables --add NAME=SPEC``: every spec is checked, then each is evaluated on the tables' shared
-    trials and its rows go to table1_added.csv / table2_added.csv and the tables' added sections; the
-    committed rows and CSVs are left as they are."""
-    import pandas as pd
-
-    from bench.io import write_csv
-
-    if args.table == "robots" or args.seed_runs or args.controllers or args.update_regression:
-        raise SuiteError("--add goes with --table 1, 2 or all only (not robots, --seed-runs, --controllers or "
-                         "--update-regression)")
-    which = {"1", "2"} if args.table == "all" else {args.table}
-    added = []
-    for text in args.add:
-        name, spec = tables.parse_added(text)
-        if name in [n for n, _, _ in added]:
-            raise SuiteError(f"--add {name}: given twice")
-        added.append((name, spec, tables.added_entries(name, spec, which)))
-
-    def committed_trials(table: str, default: int) -> int:
-        path = tables.RESULTS / f"table{table}.csv"
-        return int(pd.read_csv(path)["trials"].max()) if path.exists() else default
-
-    table1 = [(spec, e["1"]) for _, spec, e in added if "1" in e]
-    table2 = [(spec, e["2"]) for _, spec, e in added if "2" in e]
-    n1 = args.trials or committed_trials("1", 1000)
-    for _, entry in table1:
-        tables.check_replace(eval_dir / f"table1-{entry.controller}.csv", n1, force=args.force)
-    if table2:
-        suite2, _ = load_suite(tables.ROOT / tables.TABLE2_SUITE)
-        n2 = args.trials or committed_trials("2", suite2.protocol.obstacle_trials)
-        blocking = (args.trials or suite2.protocol.blocking_trials) if suite2.protocol.blocking_trials else 0
-        for _, entry in table2:
-            for placement, count, size in tables.table2_sets(suite2.protocol.obstacle_counts, n2, blocking):
-                tables.check_replace(eval_dir / f"{tables.table2_csv_stem(entry.controller, count, placement)}.csv",
-                                     size, force=args.force)
-    if table1:
-        suite, _, trials = tables.shared_trials(n1)
-        rows = []
-        for spec, entry in table1:
-            frame, row = tables.evaluate_entry(entry, trials, suite)
-            write_csv(frame, eval_dir / f"table1-{entry.controller}.csv")
-            rows.append({**row, "spec": spec})
-            print(f"{entry.controller} (added): success@1cm {row['success_at_1cm']:.1%}, average error "
-                  f"{row['avg_error_cm']:.2f} cm, completion {row['completion_time_mean_s']:.1f} s "
-                  f"({row['eval_wall_time_s']:.0f} s for {row['trials']} trials)", flush=True)
-        tables.add_rows(tables.RESULTS, "1", rows)
-        print((tables.RESULTS / "table1.md").read_text())
-    if table2:
-        rows = tables.table2_rows(suite2, [e for _, e in table2], n2, suite2.protocol.obstacle_counts, eval_dir,
-                                  echo=_echo, blocking_n=blocking)
-        specs = {e.controller: spec for spec, e in table2}
-        tables.add_rows(tables.RESULTS, "2", [{**r, "spec": specs[r["controller"]]} for r in rows])
-        print((tables.RESULTS / "table2.md").read_text())
-    return 0
-
-
-def _seed_table(tables, args: argparse.Namespace, eval_dir: Path) -> int:
-    """``tables --seed-runs``: every run folder's suite and policy are checked before any trial."""
-    from bench.evaluate import check_policy_export
-
-    runs = [Path(p) for p in args.seed_runs]
-    trials = args.trials or 1000
-    seeds = []
-    for run in runs:
-        if not run.is_dir():
-            raise SuiteError(f"--seed-runs {run}: no such run folder")
-        run_suite, _ = load_suite(run / "suite.yaml")
-        policy = run / "policy.pt"
-        if not policy.is_file():
-            raise SuiteError(f"--seed-runs {run}: no policy.pt in this run folder "
-                             "(a finished `bench run` exports it)")
-        check_policy_export(policy, run_suite, "--seed-runs")
-        seeds.append(run_suite.seed)
-    if len(set(seeds)) < len(seeds):
-        raise SuiteError(f"--seed-runs: two run folders have the same seed ({sorted(seeds)}); "
-                         "give one run per seed")
-    stem = tables.RESULTS / "table1_seeds"
-    tables.check_replace(stem.with_suffix(".csv"), trials=len(runs), column="seeds", force=args.force)
-    for seed in seeds:
-        tables.check_replace(eval_dir / f"table1-seed-{seed}.csv", trials, force=args.force)
-    stats = tables.table1_seed_rows(runs, trials, eval_dir, echo=_echo)
-    out = tables.write_seed_table(stats, stem, tables.SEED_FIGURES,
-                                  f"Table I across training seeds ({len(runs)} runs, shared trials)")
-    print(out.with_suffix(".md").read_text())
-    return 0
-
-
-def _table1(tables, trials: int, eval_dir: Path, only: list[str] | None = None) -> None:
-    """Table I: every row evaluated on the shared trials, or with ``only`` just those rows, the
-    others kept from results/table1.csv (each row carries the git commit and hashes it was made with)."""
-    import pandas as pd
-
-    from bench.io import write_csv
-
-    kept = {}
-    previous = tables.RESULTS / "table1.csv"
-    if only and previous.exists():
-        kept = {r["controller"]: r for r in pd.read_csv(previous).to_dict("records")}
-    shared = {}
-    rows = []
-    for entry in tables.TABLE1:
-        if only and entry.controller not in only:
-            if entry.controller in kept:
-                rows.append({k: v for k, v in kept[entry.controller].items() if not k.startswith("paper_")})
-                print(f"{entry.controller}: kept from {previous}", flush=True)
-            continue
-        if entry.azimuth_offset not in shared:
-            shared[entry.azimuth_offset] = tables.shared_trials(trials, full_turn=entry.azimuth_offset)
-        suite, _, trial_set = shared[entry.azimuth_offset]
-        try:
-            frame, row = tables.evaluate_entry(entry, trial_set, suite)
-        except FileNotFoundError as exc:
-            print(f"skipped: {exc}", flush=True)
-            continue
-        write_csv(frame, eval_dir / f"table1-{entry.controller}.csv")
-        rows.append(row)
-        print(f"{entry.controller}: success@1cm {row['success_at_1cm']:.1%}, average error {row['avg_error_cm']:.2f} cm, "
-              f"p99 {row['p99_error_cm']:.2f} cm, {row['trials_above_5cm']} trials above 5 cm, completion "
-              f"{row['completion_time_mean_s']:.1f} s ({row['eval_wall_time_s']:.0f} s for {row['trials']} trials)",
-              flush=True)
-    if not rows:
-        raise SuiteError("no controller could be evaluated")
-    tables.write_table1(rows, tables.RESULTS)
-    print((tables.RESULTS / "table1.md").read_text())
 
 
 def _sweep(args: argparse.Namespace) -> int:
@@ -447,15 +249,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None, held_signals: list[int] | None = None) -> int:
+def main(argv: list[str] | None = None, held_signals: list[int] | None = None, project: Project | None = None) -> int:
     """``held_signals``: SIGINT/SIGTERM numbers that ``python -m bench`` held while it started (the
     list goes on filling until ``bench run`` installs its own handlers; other commands get the
-    default handlers back and exit 130 if a signal came)."""
+    default handlers back and exit 130 if a signal came). ``project``: the project the tables are
+    of (default: the folder the command runs in)."""
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # --help (0) or a usage error (2, already reported in one line)
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
     args.held_signals = held_signals if held_signals is not None else []
+    args.project = project if project is not None else Project.here()
     if held_signals is not None and args.func is not _run:
         signal.signal(signal.SIGINT, signal.default_int_handler)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)

@@ -480,25 +480,27 @@ class Run:
         under ``eval/``."""
         from dataclasses import replace
 
+        from bench.project import Project
         from bench.tables import TABLE2, Entry, table2_rows, write_table2
 
+        project = Project.here()
         protocol = self.suite.protocol
         own = Entry("policy_obstacles", str((self.out / "suite.yaml").resolve()), "policy",
                     str((self.out / "policy.pt").resolve()))
 
         def committed(entry: Entry) -> bool:
             policy = entry.policy_file
-            return policy is None or (Path(policy).exists()
-                                      and Path(policy).resolve() != Path(own.policy_file))
+            return policy is None or (project.path(policy).exists()
+                                      and project.path(policy).resolve() != Path(own.policy_file))
 
         entries = [own, *(replace(e, controller=f"{e.controller}_committed") if e.controller == own.controller
                           else e for e in TABLE2 if committed(e))]
         blocking = f" and {protocol.blocking_trials} blocking trials" if protocol.blocking_trials else ""
         self.echo(f"Table II: {', '.join(e.controller for e in entries)} on {protocol.obstacle_trials} trials"
                   f"{blocking} for each of {list(protocol.obstacle_counts)} obstacles…")
-        rows = table2_rows(self.suite, entries, protocol.obstacle_trials, protocol.obstacle_counts,
+        rows = table2_rows(project, self.suite, entries, protocol.obstacle_trials, protocol.obstacle_counts,
                            self.out / "eval", echo=self.echo, blocking_n=protocol.blocking_trials)
-        write_table2(rows, self.out)
+        write_table2(project, rows, self.out)
         return rows
 
     def _outcomes(self, policy, region, rollouts: int, seed: int) -> dict:

@@ -114,6 +114,7 @@ def eval_task(suite_file: str, run_dir: str, eval_csv: str, trials: int | None) 
     """The Table I protocol (the suite's trials and seed) for the run's exported policy; with
     obstacles also the suite's Table II trials for that policy. Returns the table rows."""
     from bench.evaluate import make_trials, run_trials, table_row
+    from bench.project import Project
     from bench.tables import Entry, controller_params, table2_rows
     from jailer.robots import get_robot
 
@@ -127,7 +128,7 @@ def eval_task(suite_file: str, run_dir: str, eval_csv: str, trials: int | None) 
     result = {"table1": {"suite": suite.name, "seed": suite.seed, "suite_hash": suite_hash(text), **table_row(frame)}}
     if suite.obstacles is not None and suite.protocol.obstacle_trials > 0:
         entry = Entry("policy_obstacles", str(Path(suite_file).resolve()), "policy", str(policy.resolve()))
-        rows = table2_rows(suite, [entry], trials or suite.protocol.obstacle_trials, suite.protocol.obstacle_counts,
+        rows = table2_rows(Project.here(), suite, [entry], trials or suite.protocol.obstacle_trials, suite.protocol.obstacle_counts,
                            echo=lambda line: None)
         result["table2"] = [{"suite": suite.name, "seed": suite.seed, **row} for row in rows]
     write_json(Path(eval_csv).with_suffix(".json"), result)

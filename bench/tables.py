@@ -1,10 +1,12 @@
-"""``bench eval`` and ``bench tables``: the paper's Tables I and II, regenerated next to the paper's numbers.
+"""The paper's Tables I and II (and the robots table): their rows, evaluation and files, beside the paper's numbers.
 
 Table I: every controller runs the same seeded trials (the protocol and final region of
 ``suites/jaco_reach.yaml``), so the rows are paired. Table II: for 1, 2 and 3 obstacles, the
 obstacle-aware policy, the plain reaching policy and OSC-A run the same seeded obstacle trials of
 ``suites/jaco_obstacles.yaml`` (obstacles are static bodies; contact is measured by pybullet). The
-learned policies are the committed exports under ``results/policies/``.
+learned policies are the committed exports under ``results/policies/``. Every file name here is
+relative to the project's root, resolved by the :class:`bench.project.Project` a function is given;
+:mod:`bench.regenerate` decides which tables ``bench tables`` rewrites.
 """
 
 from __future__ import annotations
@@ -22,15 +24,11 @@ import pandas as pd
 
 from bench.evaluate import TrialJob, Trials, make_trials, run_jobs, run_trials, table2_row, table_row
 from bench.io import atomic_write_text, write_csv
+from bench.project import Project
 from bench.provenance import git_commit
 from bench.suite import Suite, SuiteError, load_suite, suite_hash
 from jailer.robots import get_robot
 
-# Tables are about the project's files (suites/, results/): paths are relative to the folder the
-# command runs in, the project's root, also when the package is installed rather than editable.
-ROOT = Path.cwd()
-RESULTS = ROOT / "results"
-REGRESSION_FILE = RESULTS / "regression" / "table1.json"
 REGRESSION_TRIALS = 100
 REGRESSION_CONTROLLERS = ("policy", "osc_v", "osc_a")
 # Allowed drift of a committed regression figure: 3 trials in 100, 0.15 cm, 0.5 s.
@@ -86,19 +84,21 @@ def controller_params(suite: Suite, kind: str, policy_file: str | Path | None) -
     return {"gains": getattr(suite.baselines, kind).model_dump(), "dt": suite.env.dt}
 
 
-def shared_trials(n: int, full_turn: bool = False) -> tuple[Suite, str, Trials]:
+def shared_trials(project: Project, n: int, full_turn: bool = False) -> tuple[Suite, str, Trials]:
     """The Table I trials: ``n`` start/goal pairs uniform in R4 from the protocol's seed, or with
     ``full_turn`` over R4's radii at every azimuth (starts solved turned, see :func:`make_trials`)."""
-    suite, text = load_suite(ROOT / TRIAL_SUITE)  # a missing file is a SuiteError naming the path
+    suite, text = load_suite(project.path(TRIAL_SUITE))  # a missing file is a SuiteError naming the path
     region = suite.regions[-1]
     if full_turn:
         region = region.model_copy(update={"angle_deg": 360.0})
     return suite, text, make_trials(get_robot(suite.robot), region, n, suite.protocol.seed, turned_starts=full_turn)
 
 
-def evaluate_entry(entry: Entry, trials: Trials, protocol_suite: Suite) -> tuple[pd.DataFrame, dict]:
-    suite, text = load_suite(ROOT / entry.suite_file)
-    policy = ROOT / entry.policy_file if entry.policy_file else None
+def evaluate_entry(project: Project, entry: Entry, trials: Trials, protocol_suite: Suite) -> tuple[pd.DataFrame, dict]:
+    """``entry`` on the shared ``trials`` under the protocol of ``protocol_suite``: the per-trial
+    frame and its Table I row."""
+    suite, text = load_suite(project.path(entry.suite_file))
+    policy = project.path(entry.policy_file) if entry.policy_file else None
     if policy is not None and not policy.exists():
         raise FileNotFoundError(f"{entry.controller}: no committed policy at {policy}")
     params = controller_params(suite, entry.kind, policy)
@@ -138,9 +138,9 @@ def _fmt(value: float, spec: str) -> str:
     return "–" if value is None or (isinstance(value, float) and math.isnan(value)) else format(value, spec)
 
 
-def write_table1(rows: list[dict], out: Path) -> pd.DataFrame:
+def write_table1(project: Project, rows: list[dict], out: Path) -> pd.DataFrame:
     """table1.csv (one row per controller) and table1.md, with the paper's figures beside ours."""
-    commit = git_commit(ROOT)[:12]
+    commit = git_commit(project.root)[:12]
     records = []
     for row in rows:
         paper = PAPER_TABLE1[row["controller"]]
@@ -202,13 +202,13 @@ def added_csv(out: Path, table: str) -> Path:
     return out / f"table{table}_added.csv"
 
 
-def add_rows(out: Path, table: str, rows: list[dict]) -> None:
+def add_rows(project: Project, out: Path, table: str, rows: list[dict]) -> None:
     """Put ``rows`` into ``table{table}_added.csv`` (replacing earlier rows of the same names) and
     rewrite the added section of the table's Markdown."""
     path = added_csv(out, table)
     names = {r["controller"] for r in rows}
     kept = [r for r in pd.read_csv(path).to_dict("records") if r["controller"] not in names] if path.exists() else []
-    commit = git_commit(ROOT)[:12]
+    commit = git_commit(project.root)[:12]
     write_csv(pd.DataFrame(kept + [{**r, "from_paper": False, "git_commit": commit} for r in rows]), path)
     write_added_section(out, table)
 
@@ -229,7 +229,7 @@ def parse_added(text: str) -> tuple[str, str]:
     return name, spec
 
 
-def added_entries(name: str, spec: str, tables: set[str]) -> dict[str, Entry]:
+def added_entries(project: Project, name: str, spec: str, tables: set[str]) -> dict[str, Entry]:
     """The entries a ``--add NAME=SPEC`` puts into ``tables`` ("1", "2"), checked before any trial:
     a controller goes into both (in Table II it does not see the obstacles, as OSC-A); a policy
     into Table I if it takes the reaching observation, and into Table II with obstacle inputs if it
@@ -238,7 +238,7 @@ def added_entries(name: str, spec: str, tables: set[str]) -> dict[str, Entry]:
     from bench.evaluate import check_controller, check_policy_export
 
     what = f"--add {name}:"
-    reach, _ = load_suite(ROOT / TRIAL_SUITE)
+    reach, _ = load_suite(project.path(TRIAL_SUITE))
     if Path(spec).suffix not in (".pt", ".onnx") and not Path(spec).is_file():
         if spec == "policy":
             raise SuiteError(f"{what} 'policy': give the policy file itself (.pt or .onnx)")
@@ -248,7 +248,7 @@ def added_entries(name: str, spec: str, tables: set[str]) -> dict[str, Entry]:
     problems = {}
     for suite_file in (TRIAL_SUITE, TABLE2_SUITE):
         try:
-            check_policy_export(policy, load_suite(ROOT / suite_file)[0], what)
+            check_policy_export(policy, load_suite(project.path(suite_file))[0], what)
         except SuiteError as exc:
             problems[suite_file] = exc
     entries = {}
@@ -291,13 +291,13 @@ def write_added_section(out: Path, table: str) -> None:
     atomic_write_text(md, committed + "\n".join(lines) + "\n")
 
 
-def regression_figures(trials: int = REGRESSION_TRIALS) -> dict:
+def regression_figures(project: Project, trials: int = REGRESSION_TRIALS) -> dict:
     """The fixed-seed figures CI compares with ``results/regression/table1.json``."""
-    suite, _, shared = shared_trials(trials)
+    suite, _, shared = shared_trials(project, trials)
     figures = {}
     for entry in TABLE1:
         if entry.controller in REGRESSION_CONTROLLERS:
-            _, row = evaluate_entry(entry, shared, suite)
+            _, row = evaluate_entry(project, entry, shared, suite)
             figures[entry.controller] = {k: row[k] for k in REGRESSION_TOLERANCES}
     return {"trials": trials, "seed": suite.protocol.seed, "tolerances": REGRESSION_TOLERANCES, "figures": figures}
 
@@ -315,7 +315,7 @@ def regression_drift(committed: dict, measured: dict) -> list[str]:
     return problems
 
 
-def write_regression(figures: dict, path: Path = REGRESSION_FILE) -> None:
+def write_regression(figures: dict, path: Path) -> None:
     atomic_write_text(path, json.dumps(figures, indent=2) + "\n")
 
 
@@ -349,10 +349,11 @@ def seed_statistics(per_seed: pd.DataFrame, figures: tuple[str, ...], by: list[s
     return pd.DataFrame(rows)
 
 
-def table1_seed_rows(run_dirs: list[Path], trials: int, eval_dir: Path | None = None, echo=print) -> pd.DataFrame:
+def table1_seed_rows(project: Project, run_dirs: list[Path], trials: int, eval_dir: Path | None = None,
+                     echo=print) -> pd.DataFrame:
     """Table I figures of each run folder's ``policy.pt`` (one training seed each) on the shared
     Table I trials, then their mean, std and 95 % t interval across seeds beside the paper's."""
-    suite, _, shared = shared_trials(trials)
+    suite, _, shared = shared_trials(project, trials)
     rows = []
     for run in run_dirs:
         run = Path(run)
@@ -421,7 +422,6 @@ PAPER_TABLE2 = {
     2: {"collision_free": 0.917, "force_ratio_mean": 0.41, "force_ratio_std": 0.14},
     3: {"collision_free": 0.866, "force_ratio_mean": 0.63, "force_ratio_std": 0.12},
 }
-REGRESSION2_FILE = RESULTS / "regression" / "table2.json"
 REGRESSION2_TRIALS = 50
 REGRESSION2_CONTROLLERS = ("policy_obstacles",)
 # Allowed drift: 3 trials in 50 collision-free, 0.15 in the mean force ratio, 0.3 cm of average error.
@@ -451,6 +451,7 @@ def table2_csv_stem(controller: str, count: int, placement: str) -> str:
 
 
 def table2_rows(
+    project: Project,
     suite: Suite,
     entries: tuple[Entry, ...] | list[Entry],
     n: int,
@@ -472,8 +473,8 @@ def table2_rows(
                   for placement, count, size in sets]
     prepared = []
     for entry in entries:
-        entry_suite, text = load_suite(ROOT / entry.suite_file)
-        policy = ROOT / entry.policy_file if entry.policy_file else None
+        entry_suite, text = load_suite(project.path(entry.suite_file))
+        policy = project.path(entry.policy_file) if entry.policy_file else None
         if policy is not None and not policy.exists():
             raise FileNotFoundError(f"{entry.controller}: no policy at {policy}")
         prepared.append((entry, entry_suite, text, controller_params(entry_suite, entry.kind, policy)))
@@ -517,11 +518,11 @@ def table2_rows(
     return rows
 
 
-def write_table2(rows: list[dict], out: Path) -> pd.DataFrame:
+def write_table2(project: Project, rows: list[dict], out: Path) -> pd.DataFrame:
     """table2.csv (one row per controller, obstacle count and placement) and table2.md: the
     paper's random placement as the main table with the paper's figures beside ours, then the
     blocking trials (no paper figures: the paper has none)."""
-    commit = git_commit(ROOT)[:12]
+    commit = git_commit(project.root)[:12]
     records = []
     for row in rows:
         row = {"placement": "random", **row}
@@ -591,11 +592,11 @@ def _table2_lines(records: list[dict], paper: bool) -> list[str]:
     return lines
 
 
-def regression2_figures(trials: int = REGRESSION2_TRIALS) -> dict:
+def regression2_figures(project: Project, trials: int = REGRESSION2_TRIALS) -> dict:
     """The fixed-seed Table II figures CI compares with ``results/regression/table2.json``."""
-    suite, _ = load_suite(ROOT / TABLE2_SUITE)
+    suite, _ = load_suite(project.path(TABLE2_SUITE))
     entries = [e for e in TABLE2 if e.controller in REGRESSION2_CONTROLLERS]
-    rows = table2_rows(suite, entries, trials, suite.protocol.obstacle_counts, echo=lambda line: None)
+    rows = table2_rows(project, suite, entries, trials, suite.protocol.obstacle_counts, echo=lambda line: None)
     figures = {f"{r['controller']}/{r['obstacles']}": {k: r[k] for k in REGRESSION2_TOLERANCES} for r in rows}
     return {"trials": trials, "seed": suite.protocol.seed, "tolerances": REGRESSION2_TOLERANCES, "figures": figures}
 
@@ -644,7 +645,7 @@ def _file_hash(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()[:12]
 
 
-def robot_rows(goals_per_robot: int, echo=print, robots: int | None = None,
+def robot_rows(project: Project, goals_per_robot: int, echo=print, robots: int | None = None,
                previous: pd.DataFrame | None = None) -> list[dict]:
     """Score every :data:`ROBOT_ROWS` entry whose policy is committed with
     :func:`bench.evaluate.sequential_evaluation` (the same seed for every row; ``robots`` arms,
@@ -655,11 +656,11 @@ def robot_rows(goals_per_robot: int, echo=print, robots: int | None = None,
     robots = robots or SEQUENTIAL_ROBOTS
     rows = []
     for row in ROBOT_ROWS:
-        if not (ROOT / row.policy_file).exists():
+        if not project.path(row.policy_file).exists():
             echo(f"skipped: {row.label} ({row.setting}): no committed policy at {row.policy_file}")
             continue
-        suite, text = load_suite(ROOT / row.suite_file)
-        key = {"suite_hash": suite_hash(text), "policy_sha256": _file_hash(ROOT / row.policy_file),
+        suite, text = load_suite(project.path(row.suite_file))
+        key = {"suite_hash": suite_hash(text), "policy_sha256": _file_hash(project.path(row.policy_file)),
                "robots": robots, "goals_per_robot": goals_per_robot, "seed": SEQUENTIAL_SEED}
         if previous is not None and set(key) <= set(previous.columns):
             same = previous[(previous["setting"] == row.setting) & (previous["policy_file"] == row.policy_file)]
@@ -669,7 +670,7 @@ def robot_rows(goals_per_robot: int, echo=print, robots: int | None = None,
                 echo(f"{row.label} ({row.setting}): unchanged suite and policy, row reused")
                 continue
         started = time.time()
-        stats = sequential_evaluation(suite, ROOT / row.policy_file, robots, goals_per_robot, SEQUENTIAL_SEED)
+        stats = sequential_evaluation(suite, project.path(row.policy_file), robots, goals_per_robot, SEQUENTIAL_SEED)
         rows.append({"robot_row": row.label, "setting": row.setting, "suite": suite.name, **key,
                      "policy_file": row.policy_file, "goals": stats["rollouts"],
                      "avg_error_cm": stats["mean_error_cm"], "std_error_cm": stats["std_error_cm"],
@@ -688,26 +689,26 @@ def robot_rows(goals_per_robot: int, echo=print, robots: int | None = None,
     return rows
 
 
-REGRESSION_ROBOTS_FILE = RESULTS / "regression" / "table_robots.json"
 REGRESSION_ROBOTS = 8
 REGRESSION_ROBOTS_GOALS = 2
 # Allowed drift on 16 sequential goals per row: 1.5 cm of average error, 2 goals in 16 under 1 cm.
 REGRESSION_ROBOTS_TOLERANCES = {"avg_error_cm": 1.5, "success_at_1cm": 0.13}
 
 
-def robot_regression_figures(robots: int = REGRESSION_ROBOTS, goals: int = REGRESSION_ROBOTS_GOALS) -> dict:
+def robot_regression_figures(project: Project, robots: int = REGRESSION_ROBOTS,
+                             goals: int = REGRESSION_ROBOTS_GOALS) -> dict:
     """The fixed-seed figures of every robots-table row whose policy is committed (``robots`` arms
     × ``goals`` sequential goals each), which CI compares with ``results/regression/table_robots.json``."""
-    rows = robot_rows(goals, echo=lambda _: None, robots=robots)
+    rows = robot_rows(project, goals, echo=lambda _: None, robots=robots)
     figures = {f"{r['robot_row']} / {r['setting']}": {k: float(r[k]) for k in REGRESSION_ROBOTS_TOLERANCES}
                for r in rows}
     return {"robots": robots, "goals_per_robot": goals, "seed": SEQUENTIAL_SEED,
             "tolerances": REGRESSION_ROBOTS_TOLERANCES, "figures": figures}
 
 
-def write_robot_table(rows: list[dict], out: Path) -> pd.DataFrame:
+def write_robot_table(project: Project, rows: list[dict], out: Path) -> pd.DataFrame:
     """table_robots.csv and .md: our simulated counterparts of the paper's real-robot tests."""
-    commit = git_commit(ROOT)[:12]
+    commit = git_commit(project.root)[:12]
     frame = pd.DataFrame([{**r, "git_commit": commit} for r in rows])
     out.mkdir(parents=True, exist_ok=True)
     write_csv(frame, out / f"{ROBOTS_STEM}.csv")

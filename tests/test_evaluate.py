@@ -165,6 +165,7 @@ def test_sequential_evaluation_scores_the_committed_policy_and_feels_the_mismatc
 
     from bench import tables
     from bench.evaluate import sequential_evaluation
+    from bench.project import Project
     from bench.suite import load_suite
 
     policy = ROOT / "results" / "policies" / "jaco_reach" / "policy.pt"
@@ -178,7 +179,6 @@ def test_sequential_evaluation_scores_the_committed_policy_and_feels_the_mismatc
     assert ideal["mean_error_cm"] < 3.0                        # the committed policy reaches R4 goals
     assert mismatch["mean_error_cm"] != ideal["mean_error_cm"]
 
-    monkeypatch.setattr(tables, "ROOT", ROOT)
     monkeypatch.setattr(tables, "SEQUENTIAL_ROBOTS", 2)
     monkeypatch.setattr(tables, "ROBOT_ROWS", (
         tables.RobotRow("Jaco, torus R4", "suites/jaco_reach.yaml", "results/policies/jaco_reach/policy.pt", "ideal",
@@ -187,15 +187,16 @@ def test_sequential_evaluation_scores_the_committed_policy_and_feels_the_mismatc
                         0.9, 0.6, "real Baxter"),
     ))
     skipped = []
-    rows = tables.robot_rows(1, echo=skipped.append)
+    project = Project.at(ROOT)
+    rows = tables.robot_rows(project, 1, echo=skipped.append)
     assert len(rows) == 1 and rows[0]["goals"] == 2 and any("skipped: Baxter" in line for line in skipped)
-    tables.write_robot_table(rows, tmp_path)
+    tables.write_robot_table(project, rows, tmp_path)
     frame = pd.read_csv(tmp_path / "table_robots.csv")
     assert frame.loc[0, "paper_error_cm"] == 0.4 and frame.loc[0, "setting"] == "ideal"
     assert "SIMULATED" in (tmp_path / "table_robots.md").read_text()
     # An unchanged suite and policy reuse their row, even when a reset added a goal to its count.
     lines = []
-    again = tables.robot_rows(1, echo=lines.append, previous=frame.assign(goals=frame["goals"] + 1))
+    again = tables.robot_rows(project, 1, echo=lines.append, previous=frame.assign(goals=frame["goals"] + 1))
     assert any("row reused" in line for line in lines) and again[0]["avg_error_cm"] == rows[0]["avg_error_cm"]
 
 

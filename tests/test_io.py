@@ -60,16 +60,20 @@ def _broken_to_csv(self, path, **kwargs):
 
 
 def test_a_table_whose_write_fails_keeps_the_committed_one(tmp_path, monkeypatch):
-    from bench import tables
+    from conftest import ROOT
 
+    from bench import tables
+    from bench.project import Project
+
+    project = Project.at(ROOT)
     row = {"controller": "osc_a", "trials": 1000, "success_at_1cm": 1.0, "success_ci95_low": 0.5,
            "success_ci95_high": 1.0, "avg_error_cm": 0.1, "completion_time_mean_s": 1.0,
            "completion_time_std_s": 0.1, "settled_fraction": 1.0, "suite_hash": "x"}
-    tables.write_table1([row], tmp_path)
+    tables.write_table1(project, [row], tmp_path)
     before = {p.name: p.read_text() for p in tmp_path.iterdir()}
     monkeypatch.setattr(pd.DataFrame, "to_csv", _broken_to_csv)
     with pytest.raises(OSError):
-        tables.write_table1([{**row, "trials": 2}], tmp_path)
+        tables.write_table1(project, [{**row, "trials": 2}], tmp_path)
     assert {p.name: p.read_text() for p in tmp_path.iterdir()} == before
 
 

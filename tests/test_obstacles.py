@@ -700,16 +700,18 @@ def test_table2_has_blocking_rows_beside_the_main_rows(tmp_path):
     placement column, with their own per-trial CSVs and a section of their own in table2.md."""
     import pandas as pd
 
+    from bench.project import Project
     from bench.suite import load_suite
     from bench.tables import Entry, table2_rows, write_table2
 
+    project = Project.at(ROOT)
     suite, _ = load_suite(ROOT / "suites" / "smoke_obstacles.yaml")
     suite = suite.model_copy(update={"protocol": suite.protocol.model_copy(update={"max_time_s": 0.5})})
     entries = [Entry("osc_a", "suites/jaco_reach.yaml", "osc_a")]
-    rows = table2_rows(suite, entries, 2, (1, 3), tmp_path / "eval", echo=lambda _: None, blocking_n=2)
+    rows = table2_rows(project, suite, entries, 2, (1, 3), tmp_path / "eval", echo=lambda _: None, blocking_n=2)
     assert [(r["placement"], r["obstacles"]) for r in rows] == [("random", 1), ("random", 3), ("blocking", 1),
                                                                  ("blocking", 3)]
-    write_table2(rows, tmp_path)
+    write_table2(project, rows, tmp_path)
     table = pd.read_csv(tmp_path / "table2.csv")
     assert table["placement"].tolist() == ["random", "random", "blocking", "blocking"]
     assert table["paper_collision_free"].notna().tolist() == [True, True, False, False]

@@ -7,6 +7,7 @@ import pytest
 from conftest import ROOT
 
 from bench.cli import main
+from bench.project import Project
 from jailer.controllers import ENTRY_POINT_GROUP, ControllerSpecError, resolve_controller
 
 REACH = str(ROOT / "suites" / "jaco_reach.yaml")
@@ -127,17 +128,15 @@ def test_onnx_policies_that_do_not_fit_get_one_line_and_exit_2(policy, expected,
 
 
 @pytest.fixture
-def results_copy(tmp_path, monkeypatch):
-    """A copy of the committed tables standing in for results/ (suites and policies stay the project's)."""
+def results_copy(tmp_path):
+    """A copy of the committed tables standing in for results/ (suites and policies stay the
+    project's: pass ``project=Project.at(ROOT, results_copy)`` to ``main``)."""
     import shutil
-
-    from bench import tables
 
     results = tmp_path / "results"
     results.mkdir()
     for name in ("table1.csv", "table1.md", "table2.csv", "table2.md"):
         shutil.copy(ROOT / "results" / name, results / name)
-    monkeypatch.setattr(tables, "RESULTS", results)
     return results
 
 
@@ -145,8 +144,9 @@ def test_tables_add_puts_a_controller_and_an_onnx_policy_beside_the_committed_ro
     before = {name: (results_copy / name).read_bytes() for name in ("table1.csv", "table1.md", "table2.csv")}
     argv = ["tables", "--table", "1", "--trials", "3", "--add", f"dls={DLS}",
             "--add", f"mine={POLICIES / 'jaco_reach' / 'policy.onnx'}"]
-    assert main(argv) == 0
-    assert main(argv[:-2]) == 0           # adding a name again replaces its row
+    project = Project.at(ROOT, results_copy)
+    assert main(argv, project=project) == 0
+    assert main(argv[:-2], project=project) == 0           # adding a name again replaces its row
     assert {name: (results_copy / name).read_bytes() for name in before} == before | {
         "table1.md": (results_copy / "table1.md").read_bytes()}
     text = (results_copy / "table1.md").read_text()
@@ -168,7 +168,7 @@ def test_tables_add_puts_a_controller_and_an_onnx_policy_beside_the_committed_ro
 ], ids=["no-spec", "committed-name", "missing-class", "wrong-input-size"])
 def test_bad_add_specs_get_one_line_and_exit_2(add, expected, project_path, results_copy, capsys):
     before = sorted(p.name for p in results_copy.iterdir())
-    assert main(["tables", "--table", "1", "--trials", "3", "--add", add]) == 2
+    assert main(["tables", "--table", "1", "--trials", "3", "--add", add], project=Project.at(ROOT, results_copy)) == 2
     err = _one_line_error(capsys.readouterr().err)
     assert expected in err, err
     assert sorted(p.name for p in results_copy.iterdir()) == before
@@ -177,7 +177,8 @@ def test_bad_add_specs_get_one_line_and_exit_2(add, expected, project_path, resu
 @pytest.mark.slow
 def test_tables_add_puts_a_controller_into_table_2_for_every_obstacle_count(project_path, results_copy):
     before = (results_copy / "table2.csv").read_bytes()
-    assert main(["tables", "--table", "2", "--trials", "2", "--add", f"dls={DLS}"]) == 0
+    assert main(["tables", "--table", "2", "--trials", "2", "--add", f"dls={DLS}"],
+                project=Project.at(ROOT, results_copy)) == 0
     assert (results_copy / "table2.csv").read_bytes() == before
     added = pd.read_csv(results_copy / "table2_added.csv")
     assert sorted(zip(added["placement"], added["obstacles"])) == [("blocking", 1), ("blocking", 2),

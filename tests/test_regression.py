@@ -12,27 +12,29 @@ import json
 import math
 
 import pytest
+from conftest import ROOT
 
+from bench.project import Project
 from bench.tables import (
     REGRESSION2_CONTROLLERS,
-    REGRESSION2_FILE,
     REGRESSION_CONTROLLERS,
-    REGRESSION_FILE,
-    REGRESSION_ROBOTS_FILE,
     ROBOT_ROWS,
-    ROOT,
     regression2_figures,
     regression_drift,
     regression_figures,
     robot_regression_figures,
 )
 
-COMMITTED_ROBOT_ROWS = tuple(f"{r.label} / {r.setting}" for r in ROBOT_ROWS if (ROOT / r.policy_file).exists())
+PROJECT = Project.at(ROOT)
+COMMITTED_ROBOT_ROWS = tuple(f"{r.label} / {r.setting}" for r in ROBOT_ROWS if PROJECT.path(r.policy_file).exists())
 TABLES = {
-    "table1": (REGRESSION_FILE, lambda c: regression_figures(c["trials"]), REGRESSION_CONTROLLERS, 100),
-    "table2": (REGRESSION2_FILE, lambda c: regression2_figures(c["trials"]), REGRESSION2_CONTROLLERS, 50),
-    "robots": (REGRESSION_ROBOTS_FILE, lambda c: robot_regression_figures(c["robots"], c["goals_per_robot"]),
-               COMMITTED_ROBOT_ROWS, 16),
+    "table1": (PROJECT.regression_file, lambda c: regression_figures(PROJECT, c["trials"]), REGRESSION_CONTROLLERS,
+               100),
+    "table2": (PROJECT.regression2_file, lambda c: regression2_figures(PROJECT, c["trials"]),
+               REGRESSION2_CONTROLLERS, 50),
+    "robots": (PROJECT.regression_robots_file,
+               lambda c: robot_regression_figures(PROJECT, c["robots"], c["goals_per_robot"]), COMMITTED_ROBOT_ROWS,
+               16),
 }
 
 

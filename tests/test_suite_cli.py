@@ -14,6 +14,7 @@ import yaml
 from conftest import ROOT, SUITES
 
 from bench.cli import main
+from bench.project import Project
 from bench.suite import SuiteError, load_suite, parse_suite
 
 POLICIES = ROOT / "results" / "policies"
@@ -253,16 +254,15 @@ def test_eval_of_an_obstacle_suite_without_obstacle_trials_asks_for_a_count(tmp_
     assert "field 'protocol.obstacle_trials' is 0; give --trials N" in err
 
 
-def test_seed_runs_need_a_policy_in_every_folder(tmp_path, capsys, monkeypatch):
-    from bench import tables
-
-    monkeypatch.setattr(tables, "RESULTS", tmp_path / "results")
+def test_seed_runs_need_a_policy_in_every_folder(tmp_path, capsys):
+    project = Project.at(ROOT, tmp_path / "results")
     run = tmp_path / "seed1"
     run.mkdir()
     shutil.copyfile(POLICIES / "jaco_reach_seed1" / "suite.yaml", run / "suite.yaml")
-    assert main(["tables", "--seed-runs", str(POLICIES / "jaco_reach"), str(run), "--trials", "2"]) == 2
+    assert main(["tables", "--seed-runs", str(POLICIES / "jaco_reach"), str(run), "--trials", "2"],
+                project=project) == 2
     assert f"--seed-runs {run}: no policy.pt" in _one_line_error(capsys.readouterr().err)
-    assert main(["tables", "--seed-runs", str(tmp_path / "missing")]) == 2
+    assert main(["tables", "--seed-runs", str(tmp_path / "missing")], project=project) == 2
     assert "no such run folder" in _one_line_error(capsys.readouterr().err)
     assert not (tmp_path / "results").exists()
 
@@ -351,14 +351,12 @@ def test_a_run_folder_in_use_is_refused_by_a_second_run(tmp_path, capsys):
 
 
 @pytest.fixture
-def committed_results(tmp_path, monkeypatch):
-    """A copy of the committed tables and per-trial CSVs, standing in for results/."""
-    from bench import tables
-
+def committed_results(tmp_path):
+    """A copy of the committed tables and per-trial CSVs, standing in for results/ (suites and
+    policies stay the project's: pass ``project=Project.at(ROOT, committed_results)`` to ``main``)."""
     results = tmp_path / "results"
     shutil.copytree(ROOT / "results", results,
                     ignore=shutil.ignore_patterns("policies", "regression", "*contacts.csv"))
-    monkeypatch.setattr(tables, "RESULTS", results)
     return results
 
 
@@ -375,10 +373,23 @@ def committed_results(tmp_path, monkeypatch):
 ], ids=["table1", "table2", "robots", "fewer-seeds", "seed-trials"])
 def test_tables_refuse_to_replace_a_larger_table(argv, expected, committed_results, capsys):
     before = {p: p.read_bytes() for p in committed_results.rglob("*") if p.is_file()}
-    assert main(["tables", *argv]) == 2
+    assert main(["tables", *argv], project=Project.at(ROOT, committed_results)) == 2
     err = _one_line_error(capsys.readouterr().err)
     assert expected in err and "--force replaces it anyway" in err
     assert {p: p.read_bytes() for p in committed_results.rglob("*") if p.is_file()} == before
+
+
+def test_tables_use_the_project_of_the_folder_the_command_runs_in(tmp_path, monkeypatch, capsys):
+    """The project's root is taken when ``bench tables`` runs, not when bench.tables was imported:
+    in a folder without the project's suites the command names the missing suite there."""
+    from bench import tables
+
+    assert not hasattr(tables, "ROOT") and not hasattr(tables, "RESULTS")
+    monkeypatch.chdir(tmp_path)
+    assert main(["tables", "--table", "1", "--trials", "3"]) == 2
+    err = _one_line_error(capsys.readouterr().err)
+    assert str(tmp_path / "suites" / "jaco_reach.yaml") in err, err
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_check_replace_allows_more_trials_or_force(tmp_path):

@@ -36,7 +36,7 @@ Options beyond the paper (issue 14; every default leaves the paper's setting as 
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -101,12 +101,6 @@ class ObstacleConfig(BaseModel):
             raise ValueError(f"blocking_offset ({self.blocking_offset:g} m) must be below radius "
                              f"({self.radius:g} m), or a blocking sphere could miss the segment")
         return self
-
-    @property
-    def inputs_per_link(self) -> int:
-        """Policy inputs per link sphere: d_i (3), plus the nearest centre and radius (4) with
-        ``observe_centers``."""
-        return 3 + 4 * self.observe_centers
 
 
 def sample_counts(rng: np.random.Generator, cfg: ObstacleConfig, n: int) -> np.ndarray:
@@ -232,18 +226,27 @@ def link_obstacle_vectors(
     return d, gap
 
 
+class NearestObstacles(NamedTuple):
+    """What each link sphere sees of its nearest obstacle: d_i (N, L, 3), the signed gap (N, L) and
+    the offset o − c (N, L, 3) from the link sphere's centre to that obstacle's."""
+
+    d: np.ndarray
+    gap: np.ndarray
+    offset: np.ndarray
+
+
 def nearest_obstacles(
     sphere_centers: np.ndarray,
     sphere_radii: np.ndarray,
     obstacle_centers: np.ndarray,
     obstacle_radius: float,
     active: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> NearestObstacles:
     """:func:`link_obstacle_vectors` and, per link sphere, the offset o − c (N, L, 3) from its
     centre to the centre of the obstacle it sees (zero without obstacles)."""
     n, links = sphere_centers.shape[:2]
     if obstacle_centers.shape[1] == 0:
-        return np.zeros((n, links, 3)), np.full((n, links), np.inf), np.zeros((n, links, 3))
+        return NearestObstacles(np.zeros((n, links, 3)), np.full((n, links), np.inf), np.zeros((n, links, 3)))
     offset = obstacle_centers[:, None, :, :] - sphere_centers[:, :, None, :]
     distance = np.linalg.norm(offset, axis=-1)
     gap = distance - np.asarray(sphere_radii)[None, :, None] - obstacle_radius
@@ -256,7 +259,7 @@ def nearest_obstacles(
     safe = np.where(distance_min > 1e-9, distance_min, 1.0)
     direction = np.where((distance_min > 1e-9)[..., None], offset_min / safe[..., None], FAR_DIRECTION)
     d = np.where(np.isfinite(gap_min), gap_min, 0.0)[..., None] * direction
-    return d, gap_min, np.where(np.isfinite(gap_min)[..., None], offset_min, 0.0)
+    return NearestObstacles(d, gap_min, np.where(np.isfinite(gap_min)[..., None], offset_min, 0.0))
 
 
 def observed_vectors(d: np.ndarray, gap: np.ndarray, clip: float) -> np.ndarray:
@@ -277,23 +280,6 @@ def proximity_vectors(offset: np.ndarray, gap: np.ndarray, proximity_range: floa
     direction = np.where(distance > 1e-9, offset / np.maximum(distance, 1e-12), FAR_DIRECTION)
     size = np.clip(1.0 - gap / proximity_range, 0.0, PROXIMITY_CAP)         # a robot without obstacles: g = inf, 0
     return size[..., None] * direction
-
-
-def obstacle_inputs(
-    cfg: ObstacleConfig, d: np.ndarray, gap: np.ndarray, offset: np.ndarray, sphere_radii: np.ndarray
-) -> np.ndarray:
-    """Every obstacle input of the policy (N, L · ``cfg.inputs_per_link``), from
-    :func:`nearest_obstacles`: the per-link vectors of ``cfg.observation`` (d_i clipped, or the
-    proximity vectors) for all links, then with ``observe_centers`` the nearest centres and radii."""
-    n = len(gap)
-    if cfg.observation == "proximity":
-        vectors = proximity_vectors(offset, gap, cfg.proximity_range)
-    else:
-        vectors = observed_vectors(d, gap, cfg.observe_clip)
-    parts = [vectors.reshape(n, -1)]
-    if cfg.observe_centers:
-        parts.append(observed_centers(offset, gap, sphere_radii, cfg.radius, cfg.observe_clip).reshape(n, -1))
-    return np.concatenate(parts, axis=-1)
 
 
 def observed_centers(

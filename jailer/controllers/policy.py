@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from jailer.env import observe
-from jailer.obstacles import ObstacleConfig, nearest_obstacles, obstacle_inputs
+from jailer.env import ObservationInputs, observation_terms, observe
+from jailer.obstacles import ObstacleConfig, nearest_obstacles
 from jailer.robots import Robot
 from jailer.sim import BulletWorld, SimState
 
@@ -48,10 +48,10 @@ class PolicyController:
     (``policy.onnx``, or any learner's network exported with one (batch, n_obs) input; see
     :func:`load_policy`).
 
-    Input: s = [δx, q, q̇] as the environment builds it, or with ``obstacles`` (an obstacle-aware
-    policy) s = [δx, q, q̇, d_1 … d_n] from the world's obstacle bodies and link spheres, followed
-    by the nearest obstacles' centres and radii if the policy was trained with
-    ``obstacles.observe_centers``; output:
+    Input: s = [δx, q, q̇] from the environment's observation terms
+    (:func:`jailer.env.observation_terms`), or with ``obstacles`` (an obstacle-aware policy) s = [δx,
+    q, q̇, d_1 … d_n] from the world's obstacle bodies and link spheres, followed by the nearest
+    obstacles' centres and radii if the policy was trained with ``obstacles.observe_centers``; output:
     q̇_d in units of the joint velocity limits, scaled here to rad/s. The simulator clips and
     integrates it (eq. 1).
 
@@ -74,6 +74,7 @@ class PolicyController:
         self.azimuth_offset = azimuth_offset
         self.offset = None
         self.obstacles = ObstacleConfig(**obstacles) if isinstance(obstacles, dict) else obstacles
+        self.observation_terms = observation_terms(robot, self.obstacles)
         self.policy = load_policy(policy_file)
         self.velocity_limits = np.asarray(robot.velocity_limits)
 
@@ -96,13 +97,10 @@ class PolicyController:
         return replace(state, q=q, end_effector=turn(state.end_effector)), turn(goal)
 
     def command(self, state: SimState, goal: np.ndarray, world: BulletWorld) -> np.ndarray:
-        inputs = None
         cfg = self.obstacles
-        if cfg is not None:
-            d, gap, offset = nearest_obstacles(state.link_spheres, world.sphere_radii, world.obstacle_centers,
-                                               cfg.radius, world.obstacle_active)
-            inputs = obstacle_inputs(cfg, d, gap, offset, world.sphere_radii)
+        nearest = None if cfg is None else nearest_obstacles(state.link_spheres, world.sphere_radii,
+                                                             world.obstacle_centers, cfg.radius, world.obstacle_active)
         if self.azimuth_offset:
             state, goal = self._turned(state, goal)
-        action = self.policy(observe(self.robot, goal, state, inputs))
+        action = self.policy(observe(self.observation_terms, ObservationInputs(state, goal, obstacles=nearest)))
         return action * self.velocity_limits

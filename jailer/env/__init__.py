@@ -1,13 +1,26 @@
-"""The reaching task as an rsl-rl ``VecEnv``."""
+"""The reaching task as an rsl-rl ``VecEnv``, its observation and reward as named terms."""
 
 from __future__ import annotations
 
 from jailer.env.config import EnvConfig, RewardConfig
-from jailer.env.reaching import ReachingEnv, observation_size, observe
-from jailer.env.reward import reward_terms, total_reward
+from jailer.env.reaching import ReachingEnv
+from jailer.env.terms import (
+    ObservationInputs,
+    ObservationTerm,
+    RewardInputs,
+    RewardTerm,
+    evaluate_rewards,
+    goal_distance,
+    observation_size,
+    observation_terms,
+    observe,
+    reward_terms,
+    total_reward,
+)
 from jailer.records import Transition, merge_transitions
 
 __all__ = [
-    "EnvConfig", "ReachingEnv", "RewardConfig", "Transition", "merge_transitions", "observation_size", "observe",
-    "reward_terms", "total_reward",
+    "EnvConfig", "ObservationInputs", "ObservationTerm", "ReachingEnv", "RewardConfig", "RewardInputs", "RewardTerm",
+    "Transition", "evaluate_rewards", "goal_distance", "merge_transitions", "observation_size", "observation_terms",
+    "observe", "reward_terms", "total_reward",
 ]

@@ -11,65 +11,29 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from jailer.env.config import EnvConfig, RewardConfig
-from jailer.env.reward import joint_limit_proximity, posture_deviation, reward_terms, total_reward
+from jailer.env.terms import (
+    ObservationInputs,
+    RewardInputs,
+    evaluate_rewards,
+    goal_distance,
+    observation_terms,
+    observe,
+    reward_terms,
+    total_reward,
+)
 from jailer.obstacles import (
+    NearestObstacles,
     ObstacleConfig,
     nearest_obstacles,
-    obstacle_inputs,
-    obstacle_penalty,
     place_obstacles,
     sample_counts,
     with_radii,
 )
-from jailer.pose import (
-    PoseConfig,
-    orientation_error_deg,
-    pose_distance,
-    sample_goal_orientations,
-    three_point_delta,
-)
+from jailer.pose import PoseConfig, orientation_error_deg, sample_goal_orientations
 from jailer.records import Transition
 from jailer.robots import Robot
 from jailer.sim import BulletWorld, RobotInterface, SimState, make_world, solve_inverse_kinematics
 from jailer.workspaces import Region
-
-
-def observation_size(
-    robot: Robot, with_obstacles: bool | ObstacleConfig | None = False, with_pose: bool = False
-) -> int:
-    """3 (δx) + one value per bounded joint + sin and cos per continuous joint + n (q̇), plus
-    9 (δp_1, δp_2, δp_3) for poses and, with obstacles, per link sphere 3 (d_i) or, for an
-    :class:`ObstacleConfig` that says so, its :attr:`~ObstacleConfig.inputs_per_link` (``True``:
-    the paper's d_i only)."""
-    base = 3 + robot.num_joints + sum(robot.continuous) + robot.num_joints
-    if isinstance(with_obstacles, ObstacleConfig):
-        per_link = with_obstacles.inputs_per_link
-    else:
-        per_link = 3 if with_obstacles else 0
-    return base + 9 * with_pose + per_link * len(robot.link_spheres)
-
-
-def observe(
-    robot: Robot,
-    goal: np.ndarray,
-    state: SimState,
-    obstacle_inputs: np.ndarray | None = None,
-    pose_delta: np.ndarray | None = None,
-) -> np.ndarray:
-    """The policy input s = [δx, q, q̇] (paper, Sec. II-A), continuous joints as sin and cos; for
-    poses s = [δx, q, q̇, δp_1, δp_2, δp_3] with ``pose_delta`` (N, 3, 3) of
-    :func:`jailer.pose.three_point_delta`; with obstacles s = [δx, q, q̇, d_1 … d_n] with
-    ``obstacle_inputs`` (N, ·) of :func:`jailer.obstacles.obstacle_inputs` (the d_i as the policy
-    sees them, or the proximity vectors, then the nearest centres and radii if the suite says so)."""
-    continuous = np.asarray(robot.continuous)
-    q = state.q
-    parts = [goal - state.end_effector, q[:, ~continuous], np.sin(q[:, continuous]), np.cos(q[:, continuous]),
-             state.q_dot]
-    if pose_delta is not None:
-        parts.append(pose_delta.reshape(len(q), 9))
-    if obstacle_inputs is not None:
-        parts.append(obstacle_inputs.reshape(len(q), -1))
-    return np.concatenate(parts, axis=-1)
 
 
 @dataclass
@@ -89,9 +53,10 @@ class ObstacleScene:
         self.d, self.gap, self.offset = nearest_obstacles(state.link_spheres, sphere_radii, self.centers,
                                                           self.cfg.radius, self.active)
 
-    def observed(self, sphere_radii: np.ndarray) -> np.ndarray:
-        """The policy's obstacle inputs (N, ·): :func:`jailer.obstacles.obstacle_inputs`."""
-        return obstacle_inputs(self.cfg, self.d, self.gap, self.offset, sphere_radii)
+    @property
+    def nearest(self) -> NearestObstacles:
+        """What the link spheres see of their nearest obstacles (the obstacle observation terms' input)."""
+        return NearestObstacles(self.d, self.gap, self.offset)
 
     def as_spheres(self) -> np.ndarray:
         """(N, K, 4) centre and radius, radius 0 for unused slots (the logging layout)."""
@@ -117,9 +82,12 @@ class StepArrays:
 class ReachingEnv(VecEnv):
     """Goal reaching with sequential goals and no resets between rollouts.
 
-    * Observation group ``policy``: [δx, q features, q̇]. Bounded joints enter as angles, continuous
-      joints (Jaco: 1, 4, 6) as sin and cos: their raw angle grows without bound and a policy that sees
-      it drifts late in training.
+    * Observation group ``policy``: [δx, q features, q̇] and the suite's pose and obstacle inputs, the
+      concatenation of :attr:`observation_terms` (:func:`jailer.env.terms.observation_terms`). Bounded
+      joints enter as angles, continuous joints (Jaco: 1, 4, 6) as sin and cos: their raw angle grows
+      without bound and a policy that sees it drifts late in training.
+    * Reward: the sum of :attr:`reward_terms` (eq. 2 and the suite's extras,
+      :func:`jailer.env.terms.reward_terms`); :attr:`last_terms` holds the last step's by name.
     * Action: q̇_d in units of the joint velocity limits (a = ±1 is full speed); the simulator clips it.
     * A rollout lasts ``rollout_s``; when it ends a new goal is drawn in the current curriculum region
       and the robot carries on from where it stands (a time-out for PPO's bootstrapping). Only when
@@ -185,6 +153,9 @@ class ReachingEnv(VecEnv):
         self.goal, self.goal_orientation = self._draw_goals(self.num_envs)
         self.initial_error = np.linalg.norm(self.goal - self.state.end_effector, axis=-1)
         self.sphere_radii = np.array([s.radius for s in robot.link_spheres])
+        self.observation_terms = observation_terms(robot, obstacles, pose)
+        self.reward_terms = reward_terms(reward, robot, obstacles)
+        self.goal_distance = goal_distance(pose)
         self.obstacle_region = obstacle_region
         self.scene: ObstacleScene | None = None
         if obstacles is not None:
@@ -249,34 +220,20 @@ class ReachingEnv(VecEnv):
                                                self.env_cfg.dt)
         state = self.world.step(q_dot_desired, q_reference)
         q_ddot = (state.q_dot - self.q_dot_prev) / self.env_cfg.dt
-        delta_x = self.goal - state.end_effector
-        position_error = np.linalg.norm(delta_x, axis=-1)
-        if self.pose is None:
-            delta_x_norm, delta_x_norm_squared, error = position_error, np.sum(delta_x**2, axis=-1), position_error
-        else:
-            delta_x_norm, delta_x_norm_squared = pose_distance(self._pose_delta(state)), None
-            error = delta_x_norm / 3
-        rc = self.reward_cfg
-        terms = reward_terms(
-            rc, delta_x_norm, state.q_dot, q_ddot, action, delta_x_norm_squared,
-            joint_limit_proximity(state.q, self.lower, self.upper, rc.joint_limit_margin)
-            if rc.joint_limit_weight > 0 else None,
-            posture_deviation(state.q, self.home, self.bounded) if rc.posture_weight > 0 else None,
-        )
+        distance = self.goal_distance(self.goal, self.goal_orientation, state)
+        position_error, error = distance.position, distance.error
         penetrated = np.zeros(self.num_envs, dtype=bool)
+        gap = entered = None
         if self.scene is not None:
-            ocfg = self.scene.cfg
             self.scene.update(state, self.sphere_radii)
-            psi = obstacle_penalty(self.scene.gap, ocfg.d_max)
-            terms["obstacle"] = -ocfg.lambda_obs * psi.sum(axis=-1)
-            inside = (self.scene.gap < 0).any(axis=-1)
+            gap = self.scene.gap
+            inside = (gap < 0).any(axis=-1)
             entered = inside & ~self.inside
             self.inside = inside
             self.touched |= inside
-            if ocfg.penetration_penalty > 0:
-                terms["penetration"] = -ocfg.penetration_penalty * entered
-            if ocfg.end_rollout_on_penetration:
+            if self.scene.cfg.end_rollout_on_penetration:
                 penetrated = entered
+        terms = evaluate_rewards(self.reward_terms, RewardInputs(state, distance, q_ddot, action, gap, entered))
         reward = total_reward(terms)
 
         self.episode_length_buf += 1
@@ -456,10 +413,6 @@ class ReachingEnv(VecEnv):
         return positions, sample_goal_orientations(self.rng, positions, self.home_end_effector, self.home_orientation,
                                                    self.pose.max_angle_deg)
 
-    def _pose_delta(self, state: SimState) -> np.ndarray:
-        return three_point_delta(self.goal, self.goal_orientation, state.end_effector, state.end_effector_orientation,
-                                 self.pose.point_offset_m)
-
     def _place_obstacles(self, ids: np.ndarray) -> None:
         """New obstacles for robots ``ids`` at the start of their rollouts (paper, Sec. III-C), clear
         of the start point, the goal and the arm's link spheres as it stands."""
@@ -473,8 +426,9 @@ class ReachingEnv(VecEnv):
         scene.update(self.state, self.sphere_radii)
 
     def _observe(self, measured: SimState | None = None) -> np.ndarray:
-        """The policy input of every robot from ``measured`` (default: the current measurement)."""
-        scene = self.scene
-        measured = self.measured if measured is None else measured
-        return observe(self.robot, self.goal, measured, None if scene is None else scene.observed(self.sphere_radii),
-                       None if self.pose is None else self._pose_delta(measured))
+        """The policy input of every robot from ``measured`` (default: the current measurement): the
+        :attr:`observation_terms` concatenated; what the links see of the obstacles comes from the
+        simulated state, as the world's sensors would give it."""
+        return observe(self.observation_terms, ObservationInputs(
+            self.measured if measured is None else measured, self.goal, self.goal_orientation,
+            None if self.scene is None else self.scene.nearest))

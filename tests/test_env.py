@@ -8,7 +8,18 @@ import torch
 from conftest import SUITES
 from tensordict import TensorDict
 
-from jailer.env import EnvConfig, ReachingEnv, RewardConfig, observation_size, reward_terms, total_reward
+from jailer.env import (
+    EnvConfig,
+    ReachingEnv,
+    RewardConfig,
+    RewardInputs,
+    evaluate_rewards,
+    goal_distance,
+    observation_size,
+    reward_terms,
+    total_reward,
+)
+from jailer.sim import SimState
 from jailer.workspaces import PartialTorus
 
 REGION = PartialTorus(major_radius=0.45, minor_radius=0.15, angle_deg=90, center=(0, 0, 0.2755))
@@ -46,20 +57,29 @@ def test_observation_is_delta_x_angles_and_velocities(env, jaco):
     np.testing.assert_allclose(obs[:, 12:], env.state.q_dot, atol=1e-6)
 
 
-def test_reward_equals_the_formula_on_hand_computed_states():
+def _hand_terms(cfg, robot, delta_x, q_dot, q_ddot, action, q=None):
+    """The reward terms of hand-made states: the goal at δx from an end effector at the origin."""
+    n = len(delta_x)
+    q = np.zeros_like(q_dot) if q is None else q
+    state = SimState(q, q_dot, np.zeros((n, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)))
+    distance = goal_distance()(delta_x, None, state)
+    return evaluate_rewards(reward_terms(cfg, robot), RewardInputs(state, distance, q_ddot, action))
+
+
+def test_reward_equals_the_formula_on_hand_computed_states(jaco):
     cfg = RewardConfig(lambda_err=20, lambda_eff=0.005, precision_weight=1.0, lambda_precision=1000,
                        distance_weight=0.2, velocity_weight=0.01, action_excess_weight=0.1)
     delta_x = np.array([[0.03, 0.04, 0.0], [0.0, 0.0, 0.0]])      # ‖δx‖ = 5 cm and 0
     q_dot = np.array([[0.1] * 6, [0.0] * 6])
     q_ddot = np.array([[3.0, 4.0, 0, 0, 0, 0], [0.0] * 6])           # ‖q̈‖ = 5
     action = np.array([[1.5, -2.0, 0, 0, 0, 0], [0.5] * 6])           # excess 0.5 and 1.0
-    terms = reward_terms(cfg, np.linalg.norm(delta_x, axis=-1), q_dot, q_ddot, action)
+    terms = _hand_terms(cfg, jaco, delta_x, q_dot, q_ddot, action)
     expected_0 = (
         np.exp(-20 * 0.0025) - 0.005 * 5 + np.exp(-1000 * 0.0025) - 0.2 * 0.05 - 0.01 * 0.06 - 0.1 * (0.25 + 1.0)
     )
     assert total_reward(terms)[0] == pytest.approx(expected_0, rel=1e-12)
     assert total_reward(terms)[1] == pytest.approx(2.0, rel=1e-12)
-    paper = reward_terms(RewardConfig(), np.linalg.norm(delta_x, axis=-1), q_dot, q_ddot, action)
+    paper = _hand_terms(RewardConfig(), jaco, delta_x, q_dot, q_ddot, action)
     assert total_reward(paper)[0] == pytest.approx(np.exp(-20 * 0.0025) - 0.005 * 5, rel=1e-12)
 
 
@@ -208,7 +228,7 @@ def test_every_shipped_suite_steps(path):
 
 
 def test_joint_limit_and_posture_terms_equal_their_formulas(jaco):
-    from jailer.env.reward import joint_limit_proximity, posture_deviation
+    from jailer.env.terms import joint_limit_proximity, posture_deviation
 
     lower, upper = np.asarray(jaco.joint_lower), np.asarray(jaco.joint_upper)
     q = np.array(jaco.home, dtype=float)[None].repeat(3, axis=0)
@@ -222,10 +242,10 @@ def test_joint_limit_and_posture_terms_equal_their_formulas(jaco):
     assert deviation[2].sum() == 0.0 and deviation[0, 2] == pytest.approx(jaco.home[2] - lower[2])
     cfg = RewardConfig(joint_limit_weight=0.5, posture_weight=0.1)
     zeros = np.zeros((3, 6))
-    terms = reward_terms(cfg, np.zeros(3), zeros, zeros, zeros, None, proximity, deviation)
+    terms = _hand_terms(cfg, jaco, np.zeros((3, 3)), zeros, zeros, zeros, q)
     np.testing.assert_allclose(terms["joint_limit"], -0.5 * proximity.sum(axis=-1))
     np.testing.assert_allclose(terms["posture"], -0.1 * deviation.sum(axis=-1))
-    assert "joint_limit" not in reward_terms(RewardConfig(), np.zeros(3), zeros, zeros, zeros)
+    assert "joint_limit" not in _hand_terms(RewardConfig(), jaco, np.zeros((3, 3)), zeros, zeros, zeros, q)
 
 
 def test_rollouts_start_at_home_or_at_ik_solutions_in_the_region(jaco):

@@ -203,7 +203,7 @@ def test_azimuth_offset_shows_the_policy_the_trial_turned_into_its_region(jaco):
     """The turned view equals what the policy would see of the arm really turned about z by −φ:
     the base joint's angle shifted and the goal turned (every other input unchanged)."""
     from jailer.controllers import PolicyController
-    from jailer.env import observe
+    from jailer.env import ObservationInputs, observation_terms, observe
 
     policy = ROOT_POLICY
     world = BulletWorld(jaco, 2, spacing=0.0)
@@ -219,7 +219,9 @@ def test_azimuth_offset_shows_the_policy_the_trial_turned_into_its_region(jaco):
         turned[:, 0] -= jaco.base_yaw[1] * controller.offset
         real = world.reset(np.arange(2), turned)
         np.testing.assert_allclose(seen_state.end_effector, real.end_effector, atol=1e-6)
-        np.testing.assert_allclose(observe(jaco, seen_goal, seen_state), observe(jaco, seen_goal, real), atol=1e-6)
+        terms = observation_terms(jaco)
+        np.testing.assert_allclose(observe(terms, ObservationInputs(seen_state, seen_goal)),
+                                   observe(terms, ObservationInputs(real, seen_goal)), atol=1e-6)
         azimuths = np.degrees(np.arctan2(np.stack([real.end_effector[:, 1], seen_goal[:, 1]]),
                                          np.stack([real.end_effector[:, 0], seen_goal[:, 0]])))
         assert (np.abs(azimuths) <= 90).all()               # start and goal inside the 180° region

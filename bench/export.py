@@ -33,7 +33,7 @@ _REFERENCE = {
 
 
 def observation_layout(robot: Robot, suite: Suite) -> list[dict]:
-    """The observation's segments in order (as :func:`jailer.env.observe` concatenates them)."""
+    """The observation's segments in order: the names and sizes of :func:`jailer.env.observation_terms`."""
     bounded = [j for j, c in zip(robot.joints, robot.continuous) if not c]
     continuous = [j for j, c in zip(robot.joints, robot.continuous) if c]
     layout = [

@@ -6,7 +6,8 @@ numpy core :meth:`~jailer.env.ReachingEnv.step_arrays`, so observation, reward, 
 obstacles and the reset rule are the same code. What a Gymnasium user sees:
 
 * observation s = [δx, q, q̇] (continuous joints as sin and cos), with obstacles [… , d_1 … d_n]
-  and the nearest obstacles' centres if the configuration has them (:func:`jailer.env.observe`),
+  and the nearest obstacles' centres if the configuration has them (the environment's
+  :func:`~jailer.env.observation_terms`),
   float32, bounded by :func:`observation_bounds`;
 * action a = q̇_d in units of each joint's velocity limit, in [−1, 1];
 * ``terminated``: the reset-to-home rule (‖δx‖ grew past the reset distance) or a penetration that
@@ -34,7 +35,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from jailer.env.config import EnvConfig, RewardConfig
-from jailer.env.reaching import ReachingEnv, StepArrays, observation_size
+from jailer.env.reaching import ReachingEnv, StepArrays
+from jailer.env.terms import observation_terms
 from jailer.obstacles import PROXIMITY_CAP, ObstacleConfig
 from jailer.robots import Robot, chain_length
 from jailer.workspaces import AnnularCylinder, Box, PartialTorus, Region
@@ -62,29 +64,33 @@ def farthest_point(region: Region) -> float:
 
 def observation_bounds(robot: Robot, workspace: Region,
                        obstacles: ObstacleConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Low and high of every observation entry: δx within the workspace's farthest point plus the
-    arm's chain length, bounded joints within their limits (± :data:`JOINT_LIMIT_SLACK`), sin and cos
-    within ±1, q̇ within ± :data:`MAX_JOINT_VELOCITY`, each d_i component within the clip, and the
-    nearest-obstacle inputs within the clipped length and [0, obstacle radius]."""
+    """Low and high of every observation entry, term by term: δx within the workspace's farthest
+    point plus the arm's chain length, bounded joints within their limits (± :data:`JOINT_LIMIT_SLACK`),
+    sin and cos within ±1, q̇ within ± :data:`MAX_JOINT_VELOCITY`, each d_i component within the
+    clip (proximity vectors within :data:`~jailer.obstacles.PROXIMITY_CAP`), and the nearest-obstacle
+    inputs within the clipped length and [0, obstacle radius]."""
     continuous = np.asarray(robot.continuous)
     reach = farthest_point(workspace) + chain_length(robot)
-    n_cont = int(continuous.sum())
-    low = [np.full(3, -reach), np.asarray(robot.joint_lower)[~continuous] - JOINT_LIMIT_SLACK,
-           -np.ones(2 * n_cont), np.full(robot.num_joints, -MAX_JOINT_VELOCITY)]
-    high = [np.full(3, reach), np.asarray(robot.joint_upper)[~continuous] + JOINT_LIMIT_SLACK,
-            np.ones(2 * n_cont), np.full(robot.num_joints, MAX_JOINT_VELOCITY)]
-    if obstacles is not None:
-        links = len(robot.link_spheres)
-        bound = PROXIMITY_CAP if obstacles.observation == "proximity" else obstacles.observe_clip
-        low.append(np.full(3 * links, -bound))
-        high.append(np.full(3 * links, bound))
-        if obstacles.observe_centers:
-            far = max(s.radius for s in robot.link_spheres) + obstacles.radius + obstacles.observe_clip
-            low.append(np.tile([-far, -far, -far, 0.0], links))
-            high.append(np.tile([far, far, far, obstacles.radius], links))
-    low, high = np.concatenate(low), np.concatenate(high)
-    assert len(low) == observation_size(robot, obstacles)
-    return low.astype(np.float32), high.astype(np.float32)
+    links = len(robot.link_spheres)
+    bounds = {
+        "delta_x": lambda: (np.full(3, -reach), np.full(3, reach)),
+        "q": lambda: (np.asarray(robot.joint_lower)[~continuous] - JOINT_LIMIT_SLACK,
+                      np.asarray(robot.joint_upper)[~continuous] + JOINT_LIMIT_SLACK),
+        "sin_q": lambda: (-np.ones(int(continuous.sum())), np.ones(int(continuous.sum()))),
+        "cos_q": lambda: (-np.ones(int(continuous.sum())), np.ones(int(continuous.sum()))),
+        "q_dot": lambda: (np.full(robot.num_joints, -MAX_JOINT_VELOCITY), np.full(robot.num_joints, MAX_JOINT_VELOCITY)),
+        "d": lambda: (np.full(3 * links, -obstacles.observe_clip), np.full(3 * links, obstacles.observe_clip)),
+        "proximity": lambda: (np.full(3 * links, -PROXIMITY_CAP), np.full(3 * links, PROXIMITY_CAP)),
+        "obstacle_centers": lambda: _center_bounds(robot, obstacles),
+    }
+    low, high = zip(*(bounds[term.name]() for term in observation_terms(robot, obstacles)))
+    return np.concatenate(low).astype(np.float32), np.concatenate(high).astype(np.float32)
+
+
+def _center_bounds(robot: Robot, obstacles: ObstacleConfig) -> tuple[np.ndarray, np.ndarray]:
+    far = max(s.radius for s in robot.link_spheres) + obstacles.radius + obstacles.observe_clip
+    links = len(robot.link_spheres)
+    return np.tile([-far, -far, -far, 0.0], links), np.tile([far, far, far, obstacles.radius], links)
 
 
 class _Reaching:

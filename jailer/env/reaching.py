@@ -427,8 +427,8 @@ class ReachingEnv(VecEnv):
 
     def _observe(self, measured: SimState | None = None) -> np.ndarray:
         """The policy input of every robot from ``measured`` (default: the current measurement): the
-        :attr:`observation_terms` concatenated; what the links see of the obstacles comes from the
-        simulated state, as the world's sensors would give it."""
+        :attr:`observation_terms` concatenated, the obstacle terms from :attr:`scene` (which follows
+        the simulated state, not the measured one)."""
         return observe(self.observation_terms, ObservationInputs(
             self.measured if measured is None else measured, self.goal, self.goal_orientation,
             None if self.scene is None else self.scene.nearest))

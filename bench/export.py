@@ -19,7 +19,7 @@ import torch
 
 from bench.io import atomic_path, write_json
 from bench.suite import Suite, parsed_suite_hash, suite_hash
-from jailer.env import observation_size
+from jailer.env import observation_size, observation_terms
 from jailer.robots import Robot, get_robot
 
 CONTRACT_KEY = "jailer_bench.contract"
@@ -33,57 +33,40 @@ _REFERENCE = {
 
 
 def observation_layout(robot: Robot, suite: Suite) -> list[dict]:
-    """The observation's segments in order: the names and sizes of :func:`jailer.env.observation_terms`."""
+    """The observation's segments in order: the name, size and offset of each of
+    :func:`jailer.env.observation_terms` for the suite, with its unit and meaning."""
     bounded = [j for j, c in zip(robot.joints, robot.continuous) if not c]
     continuous = [j for j, c in zip(robot.joints, robot.continuous) if c]
-    layout = [
-        {"name": "delta_x", "size": 3, "unit": "m",
-         "meaning": "goal minus end-effector position (x, y, z) in the robot's base frame"},
-        {"name": "q", "size": len(bounded), "unit": "rad", "joints": bounded,
-         "meaning": "angles of the joints with limits"},
-    ]
-    if continuous:
-        layout += [
-            {"name": "sin_q", "size": len(continuous), "unit": "1", "joints": continuous,
-             "meaning": "sine of the angles of the continuous joints"},
-            {"name": "cos_q", "size": len(continuous), "unit": "1", "joints": continuous,
-             "meaning": "cosine of the angles of the continuous joints"},
-        ]
-    layout.append({"name": "q_dot", "size": robot.num_joints, "unit": "rad/s", "joints": list(robot.joints),
-                   "meaning": "joint velocities"})
-    if suite.pose is not None:
-        layout.append({"name": "delta_p", "size": 9, "unit": "m",
-                       "meaning": ("goal minus hand position of the three frame points p_1, p_2, p_3 "
-                                   f"({suite.pose.point_offset_m:g} m along the frame's x, y, z axes), "
-                                   "xyz each")})
-    if suite.obstacles is not None:
-        clip = suite.obstacles.observe_clip
-        if suite.obstacles.observation == "proximity":
-            reach = suite.obstacles.proximity_range
-            layout.append({"name": "proximity", "size": 3 * len(robot.link_spheres), "unit": "1",
-                           "links": [s.link for s in robot.link_spheres],
-                           "meaning": ("per link sphere, min(2, max(0, 1 - g / " f"{reach:g} m)) times the unit "
-                                       "vector from its centre towards the nearest obstacle's centre (xyz), g the "
-                                       "gap between the two surfaces; zero without an obstacle within "
-                                       f"{reach:g} m")})
-        else:
-            layout.append({"name": "d", "size": 3 * len(robot.link_spheres), "unit": "m",
-                           "links": [s.link for s in robot.link_spheres],
-                           "meaning": ("per link sphere, the vector from its surface to the nearest obstacle's "
-                                       f"surface (xyz), length clipped to {clip:g} m; (0, 0, {clip:g}) without "
-                                       "an obstacle")})
-        if suite.obstacles.observe_centers:
-            layout.append({"name": "obstacle_centers", "size": 4 * len(robot.link_spheres), "unit": "m",
-                           "links": [s.link for s in robot.link_spheres],
-                           "meaning": ("per link sphere, four values: the vector from its centre to "
-                                       "the centre of the obstacle its d is taken to (xyz), its length "
-                                       "clipped to the link sphere's radius + the obstacle's + "
-                                       f"{clip:g} m, then that obstacle's radius; (0, 0, that length) and "
-                                       "the obstacle radius without an obstacle")})
-    offset = 0
-    for segment in layout:
-        segment["offset"] = offset
-        offset += segment["size"]
+    links = [s.link for s in robot.link_spheres]
+    obstacles, pose = suite.obstacles, suite.pose
+    described = {
+        "delta_x": lambda: {"unit": "m", "meaning": "goal minus end-effector position (x, y, z) in the robot's "
+                                                    "base frame"},
+        "q": lambda: {"unit": "rad", "joints": bounded, "meaning": "angles of the joints with limits"},
+        "sin_q": lambda: {"unit": "1", "joints": continuous, "meaning": "sine of the angles of the continuous joints"},
+        "cos_q": lambda: {"unit": "1", "joints": continuous,
+                          "meaning": "cosine of the angles of the continuous joints"},
+        "q_dot": lambda: {"unit": "rad/s", "joints": list(robot.joints), "meaning": "joint velocities"},
+        "delta_p": lambda: {"unit": "m", "meaning": ("goal minus hand position of the three frame points p_1, p_2, "
+                                                     f"p_3 ({pose.point_offset_m:g} m along the frame's x, y, z "
+                                                     "axes), xyz each")},
+        "proximity": lambda: {"unit": "1", "links": links, "meaning": (
+            f"per link sphere, min(2, max(0, 1 - g / {obstacles.proximity_range:g} m)) times the unit vector from "
+            "its centre towards the nearest obstacle's centre (xyz), g the gap between the two surfaces; zero "
+            f"without an obstacle within {obstacles.proximity_range:g} m")},
+        "d": lambda: {"unit": "m", "links": links, "meaning": (
+            "per link sphere, the vector from its surface to the nearest obstacle's surface (xyz), length clipped "
+            f"to {obstacles.observe_clip:g} m; (0, 0, {obstacles.observe_clip:g}) without an obstacle")},
+        "obstacle_centers": lambda: {"unit": "m", "links": links, "meaning": (
+            "per link sphere, four values: the vector from its centre to the centre of the obstacle its d is taken "
+            "to (xyz), its length clipped to the link sphere's radius + the obstacle's + "
+            f"{obstacles.observe_clip:g} m, then that obstacle's radius; (0, 0, that length) and the obstacle "
+            "radius without an obstacle")},
+    }
+    layout, offset = [], 0
+    for term in observation_terms(robot, obstacles, pose):
+        layout.append({"name": term.name, "size": term.size, **described[term.name](), "offset": offset})
+        offset += term.size
     return layout
 
 

@@ -660,7 +660,7 @@ def finetune_suite(
     tuned = suite.model_copy(update={
         # The real robot cannot be put back at a start: fine-tuning chains sequential goals only.
         "env": suite.env.model_copy(update={"start_home_share": 0.0, "start_random_share": 0.0,
-                                            "start_joint_share": 0.0}),
+                                            "start_joint_share": 0.0, "start_branch_share": 0.0}),
         "reward": suite.reward.model_copy(update={"lambda_eff": suite.reward.lambda_eff / 2}),
         "curriculum": suite.curriculum.model_copy(update={"regions": (suite.regions[-1],)}),
         "training": suite.training.model_copy(update={

@@ -248,6 +248,30 @@ def test_joint_limit_and_posture_terms_equal_their_formulas(jaco):
     assert "joint_limit" not in _hand_terms(RewardConfig(), jaco, np.zeros((3, 3)), zeros, zeros, zeros, q)
 
 
+def test_branch_starts_are_ik_solutions_on_other_branches_than_the_home_seeded_ones(jaco):
+    """start_branch_share = 1: every ended rollout restarts at rest at an IK solution (end effector in
+    the region) found from random angles. Home-seeded IK puts 1.5 % of R4 starts on the Jaco's rare
+    branches (joint 3 beyond 5 rad or joint 2 below 2 rad), from which the policy fails most; these
+    starts put about 58 % there (measured on 200 R4 points)."""
+    env = ReachingEnv(jaco, EnvConfig(num_robots=48, workers=0, rollout_s=0.05, start_branch_share=1.0),
+                      RewardConfig(), REGION, seed=1)
+    try:
+        for _ in range(5):
+            env.step(torch.zeros(env.num_envs, 6))
+        q = env.state.q
+        assert env.starts_branch == 48 and np.allclose(env.state.q_dot, 0.0)
+        assert REGION.contains(env.state.end_effector).all()
+        rare = (q[:, 2] > 5.0) | (q[:, 1] < 2.0)
+        assert rare.mean() > 0.25, rare.mean()
+    finally:
+        env.close()
+
+
+def test_branch_share_counts_towards_the_start_shares():
+    with pytest.raises(ValueError, match="start_branch_share"):
+        EnvConfig(start_random_share=0.6, start_branch_share=0.5)
+
+
 def test_rollouts_start_at_home_or_at_ik_solutions_in_the_region(jaco):
     """start_home_share = 1 puts every arm back at home when its rollout ends; start_random_share = 1
     puts it at rest at a joint configuration whose end effector lies in the current region."""

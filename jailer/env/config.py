@@ -62,8 +62,21 @@ class EnvConfig(_Frozen):
                                                                   "joints: home ± π), folded and near-limit "
                                                                   "postures included")
 
+    start_branch_share: float = Field(0.0, ge=0, le=1, description="share of rollouts that start at rest at an "
+                                                                   "IK solution for a point uniform in the region "
+                                                                   "found from random joint angles: any branch of "
+                                                                   "the inverse kinematics, where the protocol's "
+                                                                   "failing starts lie")
+
+    @property
+    def start_shares(self) -> tuple[float, float, float, float]:
+        """The shares of ended rollouts restarted at home, at an IK solution (home first), at uniform
+        joint angles and at an IK solution of any branch; the rest chain (the paper's rule)."""
+        return self.start_home_share, self.start_random_share, self.start_joint_share, self.start_branch_share
+
     @model_validator(mode="after")
     def _shares(self) -> EnvConfig:
-        if self.start_home_share + self.start_random_share + self.start_joint_share > 1:
-            raise ValueError("start_home_share + start_random_share + start_joint_share must not exceed 1")
+        if sum(self.start_shares) > 1:
+            raise ValueError("start_home_share + start_random_share + start_joint_share + start_branch_share "
+                             "must not exceed 1")
         return self

@@ -139,7 +139,7 @@ class ReachingEnv(VecEnv):
         self.lower, self.upper = np.asarray(robot.joint_lower), np.asarray(robot.joint_upper)
         self.bounded = ~np.asarray(robot.continuous)
         self._ik_world: BulletWorld | None = None
-        self.starts_home = self.starts_random = self.starts_joint = 0
+        self.starts_home = self.starts_random = self.starts_joint = self.starts_branch = 0
         self.rng = np.random.default_rng(seed)
         self.world = make_world(robot, cfg.num_robots, cfg.workers, dt=cfg.dt, substeps=cfg.substeps,
                                 link_spheres=obstacles is not None,
@@ -279,8 +279,7 @@ class ReachingEnv(VecEnv):
                 ids = np.flatnonzero(far)
                 state = self.world.reset(ids, np.tile(self.home, (len(ids), 1)))
                 self.interface.reset(state, ids)
-            if self.env_cfg.start_home_share > 0 or self.env_cfg.start_random_share > 0 or \
-                    self.env_cfg.start_joint_share > 0:
+            if any(share > 0 for share in self.env_cfg.start_shares):
                 state = self._new_starts(np.flatnonzero(done & ~far), state)
             self.goal[done], self.goal_orientation[done] = self._draw_goals(int(done.sum()))
             self.initial_error[done] = np.linalg.norm(self.goal[done] - state.end_effector[done], axis=-1)
@@ -374,33 +373,43 @@ class ReachingEnv(VecEnv):
         IK solution for a point uniform in the current region (the protocol's starts,
         :func:`jailer.sim.solve_inverse_kinematics`) and a ``start_joint_share`` to rest at joint
         angles uniform within the limits (home ± π for continuous joints), which include the folded,
-        near-limit postures where the protocol's hardest starts lie; the others carry on from where
-        they stand."""
-        cfg = self.env_cfg
+        near-limit postures, and a ``start_branch_share`` to rest at an IK solution found from random
+        angles (any branch: the protocol's starts where its first, home-seeded attempt failed, from
+        which the policy fails most); the others carry on from where they stand."""
         u = self.rng.random(len(ids))
-        edges = np.cumsum([cfg.start_home_share, cfg.start_random_share, cfg.start_joint_share])
+        edges = np.cumsum(self.env_cfg.start_shares)
         home = ids[u < edges[0]]
         random = ids[(u >= edges[0]) & (u < edges[1])]
         joint = ids[(u >= edges[1]) & (u < edges[2])]
+        branch = ids[(u >= edges[2]) & (u < edges[3])]
         if len(home):
             state = self.world.reset(home, np.tile(self.home, (len(home), 1)))
             self.interface.reset(state, home)
         if len(random):
-            if self._ik_world is None:
-                self._ik_world = BulletWorld(self.robot, self.num_envs, spacing=0.0)
-            points = self.region.sample(self.rng, len(random))
-            q, _ = solve_inverse_kinematics(self._ik_world, points, self.rng, ids=np.arange(len(random)))
-            state = self.world.reset(random, q)
-            self.interface.reset(state, random)
+            state = self._ik_start(random, home_first=True)
         if len(joint):
             low = np.where(self.bounded, self.lower, self.home - np.pi)
             high = np.where(self.bounded, self.upper, self.home + np.pi)
             state = self.world.reset(joint, self.rng.uniform(low, high, (len(joint), self.num_actions)))
             self.interface.reset(state, joint)
             self.joint_start[joint] = True
+        if len(branch):
+            state = self._ik_start(branch, home_first=False)
         self.starts_home += len(home)
         self.starts_random += len(random)
         self.starts_joint += len(joint)
+        self.starts_branch += len(branch)
+        return state
+
+    def _ik_start(self, ids: np.ndarray, home_first: bool) -> SimState:
+        """Put the robots ``ids`` at rest at IK solutions for points uniform in the current region."""
+        if self._ik_world is None:
+            self._ik_world = BulletWorld(self.robot, self.num_envs, spacing=0.0)
+        points = self.region.sample(self.rng, len(ids))
+        q, _ = solve_inverse_kinematics(self._ik_world, points, self.rng, ids=np.arange(len(ids)),
+                                        home_first=home_first)
+        state = self.world.reset(ids, q)
+        self.interface.reset(state, ids)
         return state
 
     def _draw_goals(self, n: int) -> tuple[np.ndarray, np.ndarray]:

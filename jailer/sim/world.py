@@ -467,12 +467,13 @@ def solve_inverse_kinematics(
     tolerance: float = 1e-3,
     damping: float = 0.05,
     ids: np.ndarray | None = None,
+    home_first: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joint angles that put each robot's end effector at ``targets`` (N, 3), by damped least
     squares, Δq = Jᵀ(JJᵀ + λ²I)⁻¹ e, clamped to the joint limits.
 
-    The first attempt starts at home, later ones at uniformly random angles (within the limits, or
-    ±π for continuous joints) from ``rng``. pybullet's own IK placed the Jaco at only 59 % of R4
+    The first attempt starts at home (unless ``home_first`` is false), later ones at uniformly
+    random angles (within the limits, or ±π for continuous joints) from ``rng``. pybullet's own IK placed the Jaco at only 59 % of R4
     start points; this reached all of 300 in a prototype. Returns the angles and the residual
     error (m). Leaves every robot at rest at its solution. ``ids``: solve only for these robots of
     the world (``targets`` then has one row per id); the others are left as they are.
@@ -490,7 +491,7 @@ def solve_inverse_kinematics(
         todo = np.flatnonzero(best_err > tolerance)
         if len(todo) == 0:
             break
-        start = home if attempt == 0 else None
+        start = home if attempt == 0 and home_first else None
         for k in todo:
             i = ids[k]
             body = world.bodies[i]

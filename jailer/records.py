@@ -92,13 +92,15 @@ class Transition:
     q_dot: np.ndarray = field(metadata=column(7, "float", (JOINTS,), "joint velocities (rad/s)"))
     q_dot_desired: np.ndarray = field(metadata=column(8, "float", (JOINTS,), "the action q̇_d (rad/s)"))
     end_effector: np.ndarray = field(metadata=column(9, "float", (3,), "in each robot's base frame (m)", parts=XYZ))
-    goal: np.ndarray = field(metadata=column(10, "float", (3,), "in each robot's base frame (m)", parts=XYZ))
+    goal: np.ndarray = field(metadata=column(10, "float", (3,), "in each robot's base frame (m); only when changed",
+                                             parts=XYZ, carried=True))
     reward: np.ndarray = field(metadata=column(11, "float", (), "r"))
     reward_terms: dict[str, np.ndarray] = field(metadata=column(12, "RewardTerm", (), "the terms of r by name (float values)"))
     done: np.ndarray = field(metadata=column(13, "bool", (), "rollout ended at this step"))
     reset: np.ndarray = field(metadata=column(14, "bool", (), "robot put back at home"))
     time_out: np.ndarray = field(metadata=column(15, "bool", (), "rollout ended by its time limit"))
-    rollout: np.ndarray = field(metadata=column(16, "fixed32", (), "per-robot rollout counter"))
+    rollout: np.ndarray = field(metadata=column(16, "fixed32", (), "per-robot rollout counter; only when changed",
+                                                carried=True))
     obstacles: np.ndarray | None = field(default=None, metadata=column(
         18, "float", (OBSTACLES, 4), "centre xyz + radius (m); only when changed", "obstacle", SPHERE, carried=True))
     link_obstacle_vectors: np.ndarray | None = field(default=None, metadata=column(
@@ -109,7 +111,8 @@ class Transition:
         23, "float", (3,), "deepest robot-obstacle contact, NaN without contact (absent: no obstacle bodies)",
         "contact_point", XYZ))
     goal_orientation: np.ndarray | None = field(default=None, metadata=column(
-        24, "float", (4,), "quaternion x, y, z, w (absent: position goals)", parts=QUATERNION))
+        24, "float", (4,), "quaternion x, y, z, w (absent: position goals); only when changed", parts=QUATERNION,
+        carried=True))
     end_effector_orientation: np.ndarray | None = field(default=None, metadata=column(
         25, "float", (4,), "the hand's, likewise", parts=QUATERNION))
 

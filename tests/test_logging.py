@@ -32,7 +32,7 @@ from bench.logging.records import (
     step_schema,
 )
 from jailer.pose import rotation_matrix
-from jailer.records import ARRAY_FIELDS, AXES, STEP_FIELDS
+from jailer.records import ARRAY_FIELDS, AXES, STEP_FIELD, STEP_FIELDS
 
 ROBOTS, STEPS, ROLLOUT_STEPS, TRANSFORM_EVERY = 3, 40, 10, 2
 ARRAYS = tuple(f.name for f in ARRAY_FIELDS)
@@ -51,6 +51,7 @@ def bullet_records(robot, robots: int = ROBOTS, steps: int = STEPS, seed: int = 
     obstacles = np.concatenate(
         [rng.uniform(-0.5, 0.5, (robots, 2, 3)), np.full((robots, 2, 1), 0.05)], axis=-1
     )
+    goal_orientation = unit_quaternions(rng, robots)
     rollout = np.zeros(robots, dtype=int)
     records = []
     for s in range(steps):
@@ -81,13 +82,14 @@ def bullet_records(robot, robots: int = ROBOTS, steps: int = STEPS, seed: int = 
                     [rng.normal(size=(robots, LINK_SPHERES, 3)), np.full((robots, LINK_SPHERES, 1), 0.04)], axis=-1
                 ),
                 contact_points=np.where(rng.random((robots, 1)) < 0.5, np.nan, rng.normal(size=(robots, 3))),
-                goal_orientation=unit_quaternions(rng, robots),
+                goal_orientation=goal_orientation.copy(),
                 end_effector_orientation=unit_quaternions(rng, robots),
             )
         )
         rollout = rollout + done
         if done.any():
             goal[done] = rng.uniform([0.3, -0.2, 0.1], [0.6, 0.2, 0.5], (int(done.sum()), 3))
+            goal_orientation[done] = unit_quaternions(rng, int(done.sum()))
             obstacles[done, :, :3] += 0.1
         if reset.any():
             world.reset(np.flatnonzero(reset), np.tile(robot.home, (int(reset.sum()), 1)))
@@ -199,23 +201,57 @@ def test_the_schema_listing_in_the_docstring_follows_the_table():
         assert f" {name} = {number};" in records_module.__doc__, name
 
 
-def test_obstacles_are_written_once_per_change_and_carried_forward(logged_run):
-    """Carried fields (the obstacles) are in the first message and where some robot's changed;
-    the stacked log has them on every step (test_round_trip_of_bullet_steps_is_exact), a single
-    message without them decodes to None, and a fresh encoder writes them again."""
+CARRIED = ["goal", "rollout", "obstacles", "goal_orientation"]
+
+
+def test_per_rollout_constants_are_written_once_per_change_and_carried_forward(logged_run):
+    """Carried fields (goal, rollout counter, obstacles, goal orientation) are in the first message
+    and where some robot's changed (a rollout ended, a reset included); the stacked log has them on
+    every step (test_round_trip_of_bullet_steps_is_exact), a single message without them decodes
+    to None, and a fresh encoder writes them again."""
     path, records, _ = logged_run
-    assert [f.name for f in STEP_FIELDS if f.carried] == ["obstacles"]
+    assert [f.name for f in STEP_FIELDS if f.carried] == CARRIED
     messages = []
     scan(path, lambda channel, message: messages.append(message.data) if channel.topic == "/rl/step" else None)
-    written = [k for k, data in enumerate(messages) if decode_step(data).obstacles is not None]
-    changed = [k for k in range(len(records))
-               if k == 0 or not np.array_equal(records[k].obstacles, records[k - 1].obstacles)]
-    assert written == changed and 1 < len(written) < len(records) // 2
+    changed = [k for k in range(len(records)) if k == 0 or not all(
+        np.array_equal(getattr(records[k], name), getattr(records[k - 1], name)) for name in CARRIED)]
+    assert 1 < len(changed) < len(records) // 2
     decoder = StepDecoder()
-    carried = [decoder.decode(data).obstacles for data in messages]
-    assert all(np.array_equal(c, on_wire(r.obstacles)) for c, r in zip(carried, records, strict=True))
-    assert StepDecoder().decode(messages[1]).obstacles is None  # never invented before the first write
+    decoded = [decoder.decode(data) for data in messages]
+    for name in CARRIED:
+        written = [k for k, data in enumerate(messages) if getattr(decode_step(data), name) is not None]
+        assert written == changed, name
+        assert all(np.array_equal(getattr(d, name), on_wire(getattr(r, name), STEP_FIELD[name].kind))
+                   for d, r in zip(decoded, records, strict=True)), name
+        assert getattr(StepDecoder().decode(messages[1]), name) is None  # never invented before the first write
     assert len(encode_step(records[1])) > len(messages[1])
+
+
+def test_carried_fields_follow_robots_whose_rollouts_end_at_different_steps(tmp_path, jaco):
+    """Rollouts that end at different steps per robot, resets among them, and a killed caller:
+    every step of every robot reads back its own goal, rollout counter and obstacles."""
+    records = bullet_records(jaco, robots=3, steps=30, seed=2)
+    rng = np.random.default_rng(5)
+    goal, rollout = records[0].goal.copy(), np.zeros(3, dtype=np.int64)
+    obstacles = records[0].obstacles.copy()
+    staggered = []
+    for s, record in enumerate(records):
+        done = rng.random(3) < 0.2
+        reset = done & (rng.random(3) < 0.5)
+        staggered.append(StepRecord(**{**record.__dict__, "goal": goal.copy(), "rollout": rollout.copy(),
+                                       "obstacles": obstacles.copy(), "done": done, "reset": reset,
+                                       "time_out": done & ~reset}))
+        rollout = rollout + done
+        goal[done] = rng.uniform(0.2, 0.5, (int(done.sum()), 3))
+        obstacles[done, :, 3] = rng.uniform(0.02, 0.08, (int(done.sum()), obstacles.shape[1]))
+    path = tmp_path / "staggered.mcap"
+    with RolloutLogger(path, jaco, "", {}, chunk_size=4096) as logger:
+        originals = log_and_scribble(logger, staggered)
+    assert len({tuple(r.rollout) for r in originals}) > 5
+    assert_same_steps(read_steps(path), originals)
+    frame = pd.read_parquet(export_parquet(path, tmp_path / "staggered.parquet"))
+    assert np.array_equal(frame["rollout"].to_numpy().reshape(30, 3), np.stack([r.rollout for r in originals]))
+    assert np.array_equal(frame["goal_x"].to_numpy().reshape(30, 3), on_wire(np.stack([r.goal[:, 0] for r in originals])))
 
 
 def test_messages_parse_with_their_schemas_and_transforms_place_the_end_effector(logged_run, jaco):
@@ -555,21 +591,51 @@ def test_export_of_an_empty_or_truncated_log_says_so(logged_run, tmp_path, capsy
 
 
 def test_a_log_of_another_step_format_version_is_refused_with_one_line(tmp_path, capsys):
-    """A file whose run metadata names step format version 1 (float64 steps) is not misread: the
-    reader stops at its metadata, and ``logs export`` says so in one line, exit 2."""
+    """A file whose run metadata names a step format version this reader does not read (1: float64
+    steps; 4: a later one) is not misread: the reader stops at its metadata, and ``logs export``
+    says so in one line, exit 2."""
     from mcap.writer import Writer
 
     from bench.cli import main
 
-    old = tmp_path / "v1.mcap"
+    for version in ("1", "4"):
+        old = tmp_path / f"v{version}.mcap"
+        with old.open("wb") as stream:
+            writer = Writer(stream)
+            writer.start(profile="", library="jailer-bench test")
+            writer.add_metadata("jailer_bench.run", {"robot": "jaco", "format_version": version})
+            writer.finish()
+        with pytest.raises(LogFileError, match=f"step format version {version}; this reader reads versions 2, 3"):
+            read_steps(old)
+        out = tmp_path / f"v{version}.parquet"
+        assert main(["logs", "export", str(old), "--parquet", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert f"step format version {version}" in err and len(err.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_a_version_2_log_reads_as_the_same_steps_and_rows(tmp_path, jaco):
+    """Version 2 wrote the goal and rollout counter in every message; such a file reads back the same
+    steps, and exports the same rows, as the version-3 file of the same records."""
+    from mcap.writer import Writer
+
+    from bench.logging.reader import to_dataframe
+
+    records = bullet_records(jaco, robots=2, steps=25, seed=4)
+    old = tmp_path / "v2.mcap"
     with old.open("wb") as stream:
         writer = Writer(stream)
         writer.start(profile="", library="jailer-bench test")
-        writer.add_metadata("jailer_bench.run", {"robot": "jaco", "format_version": "1"})
+        writer.add_metadata("jailer_bench.run", {"robot": "jaco", "format_version": "2"})
+        schema = writer.register_schema(STEP_SCHEMA_NAME, "protobuf", step_schema())
+        channel = writer.register_channel("/rl/step", "protobuf", schema)
+        for r in records:  # a fresh encoder per message writes every carried field, as version 2 did
+            writer.add_message(channel, log_time=round(r.time_s * 1e9), data=encode_step(r),
+                               publish_time=round(r.time_s * 1e9))
         writer.finish()
-    with pytest.raises(LogFileError, match="step format version 1; this reader reads version 2"):
-        read_steps(old)
-    out = tmp_path / "v1.parquet"
-    assert main(["logs", "export", str(old), "--parquet", str(out)]) == 2
-    err = capsys.readouterr().err
-    assert "step format version 1" in err and len(err.strip().splitlines()) == 1 and not out.exists()
+    new = tmp_path / "v3.mcap"
+    with RolloutLogger(new, jaco, "", {}) as logger:
+        for r in records:
+            logger.log(r)
+    assert_same_steps(read_steps(old), records)
+    assert_same_steps(read_steps(new), records)
+    pd.testing.assert_frame_equal(to_dataframe(old), to_dataframe(new))

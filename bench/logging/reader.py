@@ -22,7 +22,7 @@ from mcap.exceptions import InvalidMagic, McapError
 from mcap.records import Attachment, Channel, Chunk, Footer, Header, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from bench.logging.records import FORMAT_VERSION, STEP_TOPIC, StepDecoder, StepLog, StepRecord
+from bench.logging.records import READABLE_VERSIONS, STEP_TOPIC, StepDecoder, StepLog, StepRecord
 from jailer.pose import orientation_error_deg
 from jailer.records import ARRAY_FIELDS, StepField
 from jailer.robots import Robot, get_robot
@@ -116,9 +116,9 @@ def _take(contents: LogContents, record: Any, on_message: Callable[[Channel, Mes
     elif isinstance(record, Metadata):
         contents.metadata[record.name] = dict(record.metadata)
         version = record.metadata.get("format_version") if record.name == "jailer_bench.run" else None
-        if version is not None and version != FORMAT_VERSION:
-            raise LogFileError(f"{contents.path}: step format version {version}; this reader reads version "
-                               f"{FORMAT_VERSION} (log it again with this version of jailer-bench)")
+        if version is not None and version not in READABLE_VERSIONS:
+            raise LogFileError(f"{contents.path}: step format version {version}; this reader reads versions "
+                               f"{', '.join(READABLE_VERSIONS)} (log it again with this version of jailer-bench)")
     elif isinstance(record, Attachment):
         contents.attachments.append(record)
     elif isinstance(record, Statistics):

@@ -21,32 +21,32 @@ float32, the step's time float64)::
     repeated float q_dot = 7;              (N, n) joint velocities (rad/s)
     repeated float q_dot_desired = 8;      (N, n) the action q̇_d (rad/s)
     repeated float end_effector = 9;       (N, 3) in each robot's base frame (m)
-    repeated float goal = 10;              (N, 3) in each robot's base frame (m)
+    repeated float goal = 10;              (N, 3) in each robot's base frame (m); carried
     repeated float reward = 11;            (N,)
     repeated RewardTerm reward_terms = 12; {string name = 1; repeated float values = 2;} (N,) each
     repeated bool   done = 13;             (N,) rollout ended at this step
     repeated bool   reset = 14;            (N,) robot put back at home
     repeated bool   time_out = 15;         (N,) rollout ended by its time limit
-    repeated fixed32 rollout = 16;         (N,) per-robot rollout counter
+    repeated fixed32 rollout = 16;         (N,) per-robot rollout counter; carried
     uint32  num_obstacles = 17;            k (absent: no obstacles, or obstacles unchanged)
-    repeated float obstacles = 18;         (N, k, 4) centre xyz + radius (m); carried: only in the first
-                                           message of a file and where some robot's changed (absent:
-                                           as in the last message that had them)
+    repeated float obstacles = 18;         (N, k, 4) centre xyz + radius (m); carried
     uint32  num_links = 19;                links (absent: no link-obstacle vectors)
     repeated float link_obstacle_vectors = 20;  (N, links, 3)
     uint32  num_link_spheres = 21;         L (absent: no link spheres)
     repeated float link_spheres = 22;      (N, L, 4) link-sphere centre xyz + radius (m)
     repeated float contact_points = 23;    (N, 3) deepest robot-obstacle contact, NaN without contact
                                            (absent: no obstacle bodies in the world)
-    repeated float goal_orientation = 24;  (N, 4) quaternion x, y, z, w (absent: position goals)
+    repeated float goal_orientation = 24;  (N, 4) quaternion x, y, z, w (absent: position goals); carried
     repeated float end_effector_orientation = 25;  (N, 4) the hand's, likewise
 
 An optional array is left out when it is ``None`` or one of its sizes (k, links, L) is 0; a size
-field is written just before the first array that uses it. A carried field (a per-rollout constant
-of the table) is left out of a message when no robot's value changed since the previous message:
-:class:`StepDecoder` reads a file's messages in order and carries the last value forward, so the
-stacked :class:`StepLog` and the Parquet export have it on every step, while :func:`decode_step`
-of a single message gives ``None`` for it.
+field is written just before the first array that uses it. The carried fields (the per-rollout
+constants of the table: goal, goal orientation, rollout counter, obstacles) are written together,
+in the first message of a file and in each message where some robot's value of one of them changed
+(a rollout ended), and left out of the others: :class:`StepDecoder` reads a file's messages in
+order and carries the last values forward, so the stacked :class:`StepLog` and the Parquet export
+have them on every step, while :func:`decode_step` of a single message gives ``None`` for them
+(a protobuf reader of one message sees them empty).
 
 The encoder writes the wire format directly from numpy buffers (a protobuf message object per
 step would cost more than the copy itself); :func:`decode_step` reads it back the same way, and the
@@ -65,9 +65,13 @@ from google.protobuf import descriptor_pb2
 from jailer.records import AXES, ROBOTS, STEP_FIELD, STEP_FIELDS, Axis, StepField, StepRecord
 
 STEP_SCHEMA_NAME = "jailer_bench.StepRecord"
-FORMAT_VERSION = "2"
-"""Version of the step format, in every file's ``jailer_bench.run`` metadata; 2: float32 measurements and
-obstacles only when changed (version 1 had float64 everywhere)."""
+FORMAT_VERSION = "3"
+"""Version of the step format, in every file's ``jailer_bench.run`` metadata; 3: goal, goal orientation and
+rollout counter carried like the obstacles (2: float32 measurements, obstacles only when changed; 1: float64
+everywhere)."""
+READABLE_VERSIONS = ("2", FORMAT_VERSION)
+"""Step format versions :class:`StepDecoder` reads: a version-2 file is a version-3 file whose messages all
+carry the goal and the rollout counter."""
 STEP_TOPIC = "/rl/step"
 
 _WIRE_VARINT, _WIRE_I64, _WIRE_LEN, _WIRE_I32 = 0, 1, 2, 5
@@ -393,7 +397,7 @@ def decode_step(data: bytes | memoryview) -> StepRecord:
                 name = b"".join(bytes(p) for p in sub.get(1, [])).decode()
                 terms[name] = np.frombuffer(b"".join(bytes(p) for p in sub.get(2, [])), dtype=_WIRE_DTYPE[_TERM_KIND])
             values[f.name] = terms
-        elif f.optional and f.number not in chunks:
+        elif (f.optional or f.carried) and f.number not in chunks:
             values[f.name] = None
         else:
             shape = (sizes[ROBOTS], *(sizes[a] if isinstance(a, Axis) else a for a in f.shape))

@@ -283,6 +283,10 @@ def test_messages_parse_with_their_schemas_and_transforms_place_the_end_effector
                 position = rotation_matrix(q) @ position + [t.translation.x, t.translation.y, t.translation.z]
                 frame = t.parent_frame_id
             assert np.allclose(position, record.end_effector[i], atol=1e-6)
+    rotations = np.array([[t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w] for m in moving for t in m.transforms])
+    assert np.allclose(np.linalg.norm(rotations, axis=1), 1, atol=1e-6)
+    tiny = (rotations != 0) & (np.abs(rotations) < 2.0**-24)  # URDF zeros left at 1e-13 by rounding: written as 0
+    assert (rotations == 0).any() and not tiny.any()
 
     scene = [classes["/scene"].FromString(d) for t, d in messages if t == "/scene"]
     first = {e.id: e for e in scene[0].entities}

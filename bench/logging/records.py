@@ -438,12 +438,15 @@ class FrameTransformsEncoder:
     translations, rotations and timestamp written in by numpy: about 30 times cheaper than
     building the message with the Foxglove SDK's objects. Each ``FrameTransform`` is written as
     {parent_frame_id = 2; child_frame_id = 3; translation = 4; rotation = 5; timestamp = 1} (field
-    order is free in protobuf); every double is written, zeros included, rounded to float32 precision.
+    order is free in protobuf); every double is written, zeros included, rounded to float32 precision
+    (quaternion components below :attr:`ROTATION_FLOOR` as 0).
     """
 
     _TRANSLATION = tag(4, _WIRE_LEN) + bytes([27])
     _ROTATION = tag(5, _WIRE_LEN) + bytes([36])
     _DOUBLE_TAGS = (tag(1, _WIRE_I64), tag(2, _WIRE_I64), tag(3, _WIRE_I64), tag(4, _WIRE_I64))
+    ROTATION_FLOOR = 2.0**-24
+    """Quaternion components smaller than this are written as 0 (half float32's step at 1)."""
 
     def __init__(self, frames: list[tuple[str, str]]) -> None:
         self.frames = list(frames)
@@ -493,7 +496,11 @@ class FrameTransformsEncoder:
         template, double_index, ts_index = self._template(len(ts))
         buf = template.copy()
         # Rounded to float32 precision (the logged joint angles' own): the low mantissa bits are then
-        # zero, which zstd stores in a fraction of the space of full-precision noise.
+        # zero, which zstd stores in a fraction of the space of full-precision noise. A quaternion
+        # component below half float32's step at 1 (2^-24) is written as 0: such
+        # components are zeros of the URDF's rotations left at 1e-13 by rounding (cos(pi/2)), and
+        # their noise cost an eighth of the channel.
+        rotations = np.where(np.abs(rotations) < self.ROTATION_FLOOR, 0.0, rotations)
         values = np.concatenate([translations, rotations], axis=1).astype(np.float32).astype("<f8")
         buf[double_index] = values.view(np.uint8).ravel()
         buf[ts_index] = np.tile(np.frombuffer(ts, dtype=np.uint8), len(self.frames))

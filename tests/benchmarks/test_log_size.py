@@ -5,8 +5,10 @@
 no update, so every step comes from the same policy) with the run's own dataset logger attached,
 ``/tf`` every 5th step as by default. Reported (``extra_info``): the file's bytes per robot-step,
 and where they go: each channel's messages compressed on their own as the writer does (zstd
-level 3, 1 MiB pieces), the ``/rl/step`` messages uncompressed, and the rest of the file (chunk
-and message indexes, summary, metadata, the URDF attached).
+level 3, 1 MiB pieces), each field of ``/rl/step`` likewise (the bytes of that field in every
+message, compressed alone; fields under 0.5 B together as ``other``), the ``/rl/step`` messages
+uncompressed, and the rest of the file (chunk and message indexes, summary, metadata, the URDF
+attached). Compressed alone, the parts add up to about the file, not exactly.
 """
 
 from __future__ import annotations
@@ -19,6 +21,9 @@ import zstandard
 from conftest import ROOT
 from mcap.records import Channel, Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
+
+from bench.logging.records import read_varint
+from jailer.records import AXES, STEP_FIELDS
 
 ROBOTS = 64
 STEPS = 400
@@ -49,9 +54,36 @@ def log_training_steps(suite_name: str, init_from: str | None, out: Path) -> Pat
     return out / "logs" / "size.mcap"
 
 
-def channel_bytes(path: Path) -> tuple[dict[str, int], dict[str, int], int]:
+def compressed_size(blob: bytes) -> int:
+    """zstd level 3 in 1 MiB pieces, as the MCAP writer compresses its chunks."""
+    return sum(len(zstandard.compress(blob[i : i + (1 << 20)], 3)) for i in range(0, len(blob), 1 << 20))
+
+
+def step_field_bytes(messages: list[bytes]) -> dict[str, int]:
+    """Per field of the step table (and size field): its bytes, tag included, in every message,
+    compressed alone."""
+    names = {f.number: f.name for f in STEP_FIELDS} | {a.number: a.name for a in AXES}
+    parts: dict[str, bytearray] = defaultdict(bytearray)
+    for data in messages:
+        view, pos = memoryview(data), 0
+        while pos < len(view):
+            start = pos
+            key, pos = read_varint(view, pos)
+            wire = key & 7
+            if wire == 0:
+                _, pos = read_varint(view, pos)
+            elif wire == 2:
+                length, pos = read_varint(view, pos)
+                pos += length
+            else:
+                pos += 8 if wire == 1 else 4
+            parts[names[key >> 3]] += view[start:pos]
+    return {name: compressed_size(bytes(blob)) for name, blob in parts.items()}
+
+
+def channel_bytes(path: Path) -> tuple[dict[str, int], dict[str, int], list[bytes]]:
     """Per topic: the messages' bytes compressed alone (zstd 3 in 1 MiB pieces) and uncompressed;
-    and the number of ``/rl/step`` messages."""
+    and the ``/rl/step`` messages."""
     topics: dict[int, str] = {}
     messages: dict[str, list[bytes]] = defaultdict(list)
     with path.open("rb") as stream:
@@ -65,8 +97,8 @@ def channel_bytes(path: Path) -> tuple[dict[str, int], dict[str, int], int]:
     for topic, data in messages.items():
         blob = b"".join(data)
         raw[topic] = len(blob)
-        compressed[topic] = sum(len(zstandard.compress(blob[i : i + (1 << 20)], 3)) for i in range(0, len(blob), 1 << 20))
-    return compressed, raw, len(messages["/rl/step"])
+        compressed[topic] = compressed_size(blob)
+    return compressed, raw, messages["/rl/step"]
 
 
 @pytest.mark.parametrize("kind", list(SUITES))
@@ -79,14 +111,18 @@ def test_bytes_per_robot_step_of_a_logged_run(benchmark, tmp_path, kind):
                        rounds=1, iterations=1)
     path = paths[-1]
     info = inspect(path)
-    compressed, raw, steps = channel_bytes(path)
-    robot_steps = info["robot_steps"]
+    compressed, raw, step_messages = channel_bytes(path)
+    steps, robot_steps = len(step_messages), info["robot_steps"]
     assert steps == info["steps"] >= STEPS and info["robots"] == ROBOTS and not info["truncated"]
     per = {f"{topic.strip('/').replace('/', '_')}_bytes_per_robot_step": round(size / robot_steps, 1)
            for topic, size in sorted(compressed.items())}
+    by_field = sorted(step_field_bytes(step_messages).items(), key=lambda item: -item[1])
+    fields = {f"rl_step/{name}": round(size / robot_steps, 1) for name, size in by_field if size >= robot_steps / 2}
+    fields["rl_step/other"] = round(sum(size for _, size in by_field if size < robot_steps / 2) / robot_steps, 1)
     figures = {
         "bytes_per_robot_step": round(path.stat().st_size / robot_steps, 1),
         **per,
+        **fields,
         "rl_step_uncompressed_bytes_per_robot_step": round(raw["/rl/step"] / robot_steps, 1),
         "rest_of_file_bytes_per_robot_step": round((path.stat().st_size - sum(compressed.values())) / robot_steps, 1),
     }

@@ -366,9 +366,12 @@ WRITER_SCRIPT = textwrap.dedent("""
         for s in range(100_000):
             q = s + 0.1 * np.arange(N)[:, None] + 0.01 * np.arange(6)
             zeros = np.zeros(N, bool)
+            rollout = (s + 3 * np.arange(N)) // 10  # the robots' rollouts end at different steps
+            done = (s + 1 + 3 * np.arange(N)) % 10 == 0
             log.log(StepRecord(step=s, time_s=0.01 * s, region=1, q=q, q_dot=q, q_dot_desired=q, end_effector=q[:, :3],
-                               goal=q[:, 3:], reward=q[:, 0], reward_terms={"tracking": q[:, 1]}, done=zeros,
-                               reset=zeros, time_out=zeros, rollout=np.full(N, s // 10)))
+                               goal=rollout[:, None] + 0.5 * np.arange(3), reward=q[:, 0],
+                               reward_terms={"tracking": q[:, 1]}, done=done, reset=zeros, time_out=done,
+                               rollout=rollout))
             if s == 200:
                 print("logging", flush=True)
             time.sleep(0.001)
@@ -398,6 +401,10 @@ def assert_prefix_of_script_steps(path: Path) -> int:
     assert np.array_equal(log.step, np.arange(steps))
     expected = np.arange(steps)[:, None, None] + 0.1 * np.arange(4)[:, None] + 0.01 * np.arange(6)
     assert np.array_equal(log.q, on_wire(expected))
+    rollout = (np.arange(steps)[:, None] + 3 * np.arange(4)) // 10  # carried: written where it changed
+    assert np.array_equal(log.rollout, rollout)
+    assert np.array_equal(log.goal, on_wire(rollout[..., None] + 0.5 * np.arange(3)))
+    assert np.array_equal(log.done, (np.arange(steps)[:, None] + 1 + 3 * np.arange(4)) % 10 == 0)
     return steps
 
 

@@ -65,7 +65,7 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path(suite.output)
     what = "--out" if args.out else f"{args.suite}: field 'output'"
     with claim_run_folder(out, resume=args.resume, force=args.force, what=what, echo=_echo):
-        from bench.runner import run_suite
+        from bench.pipeline import run_suite
 
         run_suite(suite, text, out, resume=args.resume, echo=_echo, tables=not args.no_tables,
                   held_signals=args.held_signals)
@@ -75,7 +75,7 @@ def _run(args: argparse.Namespace) -> int:
 def _finetune(args: argparse.Namespace) -> int:
     suite, text = load_suite(args.suite)
     check_position_suite(suite, args.suite, "bench finetune")
-    from bench.runner import finetune_suite
+    from bench.pipeline import finetune_suite
 
     checkpoint = Path(args.checkpoint)
     if not checkpoint.is_file():

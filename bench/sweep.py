@@ -92,8 +92,8 @@ def where() -> dict[str, str]:
 
 def train_task(suite_file: str, run_dir: str, log: str) -> dict:
     """Train one (suite, seed): ``bench run`` in the run folder, resuming from its last checkpoint."""
+    from bench.pipeline import run_suite
     from bench.runfolder import run_folder_lock
-    from bench.runner import run_suite
 
     suite, text = load_suite(suite_file)
     out = Path(run_dir)
@@ -113,17 +113,14 @@ def train_task(suite_file: str, run_dir: str, log: str) -> dict:
 def eval_task(suite_file: str, run_dir: str, eval_csv: str, trials: int | None) -> dict:
     """The Table I protocol (the suite's trials and seed) for the run's exported policy; with
     obstacles also the suite's Table II trials for that policy. Returns the table rows."""
-    from bench.evaluate import make_trials, run_trials, table_row
+    from bench.evaluate import table_row
+    from bench.pipeline import run_protocol, table1_trials
     from bench.project import Project
-    from bench.tables import Entry, controller_params, table2_rows
-    from jailer.robots import get_robot
+    from bench.tables import Entry, table2_rows
 
     suite, text = load_suite(suite_file)
-    robot = get_robot(suite.robot)
     policy = Path(run_dir) / "policy.pt"
-    n = trials or suite.protocol.trials
-    shared = make_trials(robot, suite.regions[-1], n, suite.protocol.seed)
-    frame = run_trials(robot, "policy", controller_params(suite, "policy", policy), shared, suite.protocol, suite.env.dt)
+    frame = run_protocol(suite, policy, table1_trials(suite, trials))
     write_csv(frame, eval_csv)
     result = {"table1": {"suite": suite.name, "seed": suite.seed, "suite_hash": suite_hash(text), **table_row(frame)}}
     if suite.obstacles is not None and suite.protocol.obstacle_trials > 0:

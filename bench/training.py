@@ -49,6 +49,7 @@ from rsl_rl.algorithms import PPO
 from rsl_rl.utils import check_nan
 from tensordict import TensorDict
 
+from jailer.curriculum import counted_errors
 from jailer.env import EnvConfig, ReachingEnv, RewardConfig, Transition, merge_transitions
 from jailer.obstacles import ObstacleConfig
 from jailer.pose import PoseConfig
@@ -128,9 +129,9 @@ class RolloutOutcome:
 
     @property
     def curriculum_errors(self) -> np.ndarray:
-        """The errors the curriculum rule counts: not those of rollouts that started at uniform
-        joint angles (:meth:`jailer.env.ReachingEnv.drain_joint_starts`)."""
-        return self.errors[~self.joint_start]
+        """The errors the curriculum rule counts (:func:`jailer.curriculum.counted_errors`; the
+        joint starts come from :meth:`jailer.env.ReachingEnv.drain_joint_starts`)."""
+        return counted_errors(self.errors, self.joint_start)
 
 
 def _terms_mean(terms: dict[str, np.ndarray]) -> dict[str, float]:

@@ -30,6 +30,12 @@ class CurriculumState:
         return float(np.mean(np.asarray(self.window) < threshold_m)) if self.window else None
 
 
+def counted_errors(errors: np.ndarray, joint_start: np.ndarray) -> np.ndarray:
+    """The end-of-rollout errors the rule counts: not those of rollouts that started at uniform
+    joint angles (``joint_start``, one flag per error)."""
+    return errors[~joint_start]
+
+
 @dataclass(frozen=True)
 class WindowReading:
     """The window as one batch of ended rollouts left it, before any move to the next region
@@ -64,3 +70,6 @@ class CurriculumRule:
                 state.final_region_passed = True
                 event = "final"
         return WindowReading(event, mean, success)
+
+    def on_final_region(self, state: CurriculumState) -> bool:
+        return state.region == self.num_regions - 1

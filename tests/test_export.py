@@ -10,8 +10,8 @@ import torch
 from conftest import ROOT
 
 from bench.export import CONTRACT_KEY, export_policy, read_contract
-from bench.runner import Run
 from bench.suite import load_suite, parsed_suite_hash, suite_hash
+from bench.trainer import Trainer
 
 
 @pytest.fixture(scope="module", params=["smoke", "smoke_obstacles"])
@@ -19,11 +19,11 @@ def exported(request, tmp_path_factory):
     ort = pytest.importorskip("onnxruntime")
     suite, text = load_suite(ROOT / "suites" / f"{request.param}.yaml")
     out = tmp_path_factory.mktemp(request.param)
-    run = Run(suite, text, out, echo=lambda _: None)
+    run = Trainer(suite, text, out, echo=lambda _: None)
     try:
         run.learner.export_jit(out / "policy.pt")
         path = export_policy(run.learner, suite, text, out)
-        obs = run.trainer.env.get_observations()["policy"]
+        obs = run.iterations.env.get_observations()["policy"]
     finally:
         run.close()
     return suite, text, out, path, obs, ort

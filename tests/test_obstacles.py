@@ -343,8 +343,8 @@ def test_training_only_the_new_inputs_moves_nothing_else(tmp_path):
     of the run's own PPO optimiser, only the actor's first-layer weights on the 18 proximity inputs
     have changed (the critic trains as usual), so where no obstacle is near (proximity vectors
     zero) the actor still computes exactly what the reaching policy does."""
-    from bench.runner import Run
     from bench.suite import parse_suite
+    from bench.trainer import Trainer
 
     text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text().replace(
         "obstacles: {count_min: 1, count_max: 3, radius: 0.08, clearance: 0.05}",
@@ -353,7 +353,7 @@ def test_training_only_the_new_inputs_moves_nothing_else(tmp_path):
               "  init_from: results/policies/jaco_reach/best.pt\n  transfer_trainable: new_inputs")
     suite = parse_suite(text)
     assert suite.training.transfer_trainable == "new_inputs"
-    run = Run(suite, text, tmp_path / "run", echo=lambda _: None)
+    run = Trainer(suite, text, tmp_path / "run", echo=lambda _: None)
     try:
         alg = run.learner.alg
         actor, critic = alg.actor, alg.critic
@@ -396,10 +396,10 @@ def test_training_only_the_new_inputs_moves_nothing_else(tmp_path):
 def _first_step_kl(tmp_path, text: str, name: str) -> tuple[float, object]:
     """KL(before || after) of the actor's action distribution over 512 observations of the reaching
     inputs after one step of the run's own optimiser on a PPO-like surrogate."""
-    from bench.runner import Run
     from bench.suite import parse_suite
+    from bench.trainer import Trainer
 
-    run = Run(parse_suite(text), text, tmp_path / name, echo=lambda _: None)
+    run = Trainer(parse_suite(text), text, tmp_path / name, echo=lambda _: None)
     try:
         alg = run.learner.alg
         generator = torch.Generator().manual_seed(3)
@@ -616,14 +616,14 @@ def test_default_obstacle_environment_is_unchanged():
 
 
 def test_widened_network_with_centre_inputs_starts_as_the_reaching_policy(tmp_path):
-    """The transfer path of ``bench run`` (Run._transfer) for a suite with observe_centers: the
+    """The transfer path of ``bench run`` (Trainer._transfer) for a suite with observe_centers: the
     reaching policy's actor and critic get 42 new input columns (d_i and the centres and radii of
     six links), all zero, so the widened networks compute what the reaching ones do whatever the
     obstacle inputs; the export takes the suite's 60 inputs and runs the obstacle protocol."""
     from bench.evaluate import check_policy_export, run_trials
-    from bench.runner import Run
     from bench.suite import parse_suite
     from bench.tables import controller_params, obstacle_trials
+    from bench.trainer import Trainer
     from jailer.robots import get_robot
 
     text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text().replace(
@@ -631,7 +631,7 @@ def test_widened_network_with_centre_inputs_starts_as_the_reaching_policy(tmp_pa
         "obstacles: {count_min: 1, count_max: 3, radius: 0.08, clearance: 0.05, observe_centers: true}")
     suite = parse_suite(text)
     assert suite.obstacles.observe_centers
-    run = Run(suite, text, tmp_path / "run", echo=lambda _: None)
+    run = Trainer(suite, text, tmp_path / "run", echo=lambda _: None)
     try:
         checkpoint = torch.load(ROOT / "results" / "policies" / "jaco_reach" / "best.pt", weights_only=False)
         alg = run.learner.alg

@@ -13,8 +13,8 @@ from conftest import ROOT
 from tensordict import TensorDict
 
 from bench.cli import main
-from bench.runner import Run
 from bench.suite import load_suite, parse_suite
+from bench.trainer import Trainer
 from bench.training import CorrelatedNoise, OverlapTrainer, _in_step_order
 from jailer.curriculum import CurriculumRule, CurriculumState
 
@@ -42,7 +42,7 @@ def overlap_run(overlap_suite, tmp_path_factory):
     return out
 
 
-def _log_prob(actor_state: dict, run: Run, observations: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+def _log_prob(actor_state: dict, run: Trainer, observations: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
     """log π(a|s) of a rollout's actions under an actor state (the learner's actor, restored after)."""
     actor = run.learner.alg.get_policy()
     saved = {k: v.clone() for k, v in actor.state_dict().items()}
@@ -60,9 +60,9 @@ def test_update_k_learns_from_a_batch_collected_by_the_policy_before(tmp_path):
     """θ_k updates on rollout k, whose stored log-probabilities are those of θ_{k−1} (and not θ_k's),
     while rollout k+1 is already being collected with θ_k."""
     suite = parse_suite(OVERLAP_TEXT)
-    run = Run(suite, OVERLAP_TEXT, tmp_path / "run", echo=lambda _: None)
+    run = Trainer(suite, OVERLAP_TEXT, tmp_path / "run", echo=lambda _: None)
     try:
-        trainer = run.trainer
+        trainer = run.iterations
         assert isinstance(trainer, OverlapTrainer)
         policies = []
         for k in range(4):
@@ -141,11 +141,11 @@ def test_sync_path_reproduces_the_committed_runs_first_iterations():
     suite, text = load_suite(ROOT / "tests" / "data" / "jaco_reach_sync_suite.yaml")
     assert not suite.ppo.overlap
     committed = pd.read_csv(ROOT / "tests" / "data" / "jaco_reach_sync_first_iterations.csv")
-    run = Run(suite, text, ROOT / "runs" / "unused", echo=lambda _: None)
+    run = Trainer(suite, text, ROOT / "runs" / "unused", echo=lambda _: None)
     try:
         for _, row in committed.iterrows():
-            outcome = run.trainer.collect()
-            run.trainer.update()
+            outcome = run.iterations.collect()
+            run.iterations.update()
             assert run.learner.alg.learning_rate == row["learning_rate"]
             assert len(outcome.reward_terms) == 6
             assert float(run.learner.alg.get_policy().output_std.detach().mean()) == row["action_std"]

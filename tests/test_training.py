@@ -13,8 +13,8 @@ from conftest import ROOT
 from tensordict import TensorDict
 
 from bench.cli import main
-from bench.runner import Run
 from bench.suite import load_suite
+from bench.trainer import Trainer
 from jailer.policy import LayerwiseMLPModel
 
 SMOKE = ROOT / "suites" / "smoke.yaml"
@@ -94,11 +94,11 @@ def test_logging_does_not_change_the_training_numbers(smoke_run, tmp_path):
 
 def test_checkpoint_and_export_load_and_agree(smoke_run):
     suite, text = load_suite(SMOKE)
-    run = Run(suite, text, smoke_run, echo=lambda _: None)
+    run = Trainer(suite, text, smoke_run, echo=lambda _: None)
     try:
         run.learner.load(smoke_run / "checkpoints" / "model_10.pt")
         policy = run.learner.inference_policy()
-        obs = run.trainer.env.get_observations()
+        obs = run.iterations.env.get_observations()
         with torch.inference_mode():
             actions = policy(obs)
         assert actions.shape == (8, 6) and torch.isfinite(actions).all()

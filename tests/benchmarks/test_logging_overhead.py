@@ -131,18 +131,18 @@ def _children_cpu() -> float:
 def test_training_throughput_with_logging_on_and_off(benchmark, tmp_path):
     """PPO training (jaco_reach settings, overlapped) with the MCAP logger attached and detached,
     alternating in one process; reports both rates, the slowdown and bytes per robot-step on disk."""
-    from bench.runner import Run
     from bench.suite import load_suite
+    from bench.trainer import Trainer
 
     suite, text = load_suite(ROOT / "suites" / "jaco_reach.yaml")
-    run = Run(suite, text, tmp_path / "run", echo=lambda _: None)
+    run = Trainer(suite, text, tmp_path / "run", echo=lambda _: None)
     iterations = 4
     steps = iterations * suite.env.num_robots * suite.ppo.num_steps_per_env
 
     def learn(n: int) -> None:
         for _ in range(n):
-            run.trainer.collect()
-            run.trainer.update()
+            run.iterations.collect()
+            run.iterations.update()
 
     try:
         learn(1)
@@ -155,9 +155,9 @@ def test_training_throughput_with_logging_on_and_off(benchmark, tmp_path):
         off, on = [], []
         for _ in range(2):
             off.append(rate())
-            run._open_log("bench", run.trainer, 1)
+            run.log.open("bench", run.iterations, 1, 0)
             on.append(rate())
-            run._close_log()
+            run.log.close()
         benchmark.pedantic(rate, rounds=1, iterations=1)
     finally:
         run.close()

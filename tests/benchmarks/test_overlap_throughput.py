@@ -22,8 +22,8 @@ import torch
 from conftest import ROOT
 from tensordict import TensorDict
 
-from bench.runner import ppo_train_cfg
 from bench.suite import load_suite
+from bench.trainer import ppo_train_cfg
 from bench.training import EnvShape, EnvSpec, Learner, OverlapTrainer, SyncTrainer
 from jailer.env import ReachingEnv, observation_size
 from jailer.robots import get_robot

@@ -15,8 +15,8 @@ import pytest
 import torch
 from conftest import ROOT
 
-from bench.runner import ppo_train_cfg
 from bench.suite import load_suite
+from bench.trainer import ppo_train_cfg
 from jailer.env import EnvConfig, ReachingEnv, RewardConfig
 from jailer.robots import get_robot
 from jailer.sim import BulletWorld

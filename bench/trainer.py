@@ -13,7 +13,7 @@ import copy
 import os
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -419,7 +419,7 @@ class Trainer:
         self._checkpoint()
         return st
 
-    def _run_hooks(self, when) -> None:
+    def _run_hooks(self, when: Callable[[Hook], bool]) -> None:
         for hook in self.hooks:
             if when(hook):
                 hook(self)

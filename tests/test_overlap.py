@@ -16,7 +16,7 @@ from bench.cli import main
 from bench.suite import load_suite, parse_suite
 from bench.trainer import Trainer
 from bench.training import CorrelatedNoise, OverlapTrainer, _in_step_order
-from jailer.curriculum import CurriculumRule, CurriculumState
+from jailer.curriculum import CurriculumRule, CurriculumState, counted_errors
 
 SMOKE = ROOT / "suites" / "smoke.yaml"
 OVERLAP_TEXT = SMOKE.read_text().replace(
@@ -182,6 +182,13 @@ def test_curriculum_rule_advances_on_a_full_window_below_the_threshold():
     assert rule.observe(state, np.array([0.05, 0.0, 0.0, 0.0])).event is None       # mean 1.25 cm
     assert rule.observe(state, np.array([0.0])).event == "final" and state.final_region_passed
     assert rule.observe(state, np.array([0.0])).event is None and state.region == 1
+
+
+def test_the_rule_counts_no_joint_start_and_knows_the_final_region():
+    errors = np.array([0.01, 0.02, 0.03])
+    np.testing.assert_array_equal(counted_errors(errors, np.array([False, True, False])), [0.01, 0.03])
+    rule = CurriculumRule(num_regions=2)
+    assert not rule.on_final_region(CurriculumState()) and rule.on_final_region(CurriculumState(region=1))
 
 
 def test_correlated_noise_is_standard_normal_with_lag_one_correlation_rho_and_restarts_fresh():

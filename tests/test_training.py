@@ -376,6 +376,43 @@ def test_the_work_after_a_stopped_loop_is_not_cut_by_the_grace_period(tmp_path):
     assert summary["stopped_early"] is True and summary["final_evaluation"]["rollouts"] > 0
 
 
+@pytest.mark.slow
+def test_the_trainer_only_trains_and_checkpoints_and_schedules_its_hooks(tmp_path):
+    """Trainer alone writes checkpoints and train_log.csv, nothing of evaluation or export; a hook
+    runs before the first iteration, after each iteration it is due, once more at the end, and
+    writes before each checkpoint."""
+    suite, text = load_suite(SMOKE)
+    calls: list[tuple[str, int]] = []
+
+    class Recorder:
+        def due(self, trainer):
+            return trainer.state.iteration % 4 == 0
+
+        def pending(self, trainer):
+            return calls[-1] != ("run", trainer.state.iteration)
+
+        def __call__(self, trainer):
+            calls.append(("run", trainer.state.iteration))
+
+        def write(self):
+            calls.append(("write", -1))
+
+        def resume(self, iteration):
+            calls.append(("resume", iteration))
+
+    out = tmp_path / "run"
+    trainer = Trainer(suite, text, out, echo=lambda _: None)
+    try:
+        state = trainer.train(hooks=[Recorder()])
+    finally:
+        trainer.close()
+    assert state.iteration == 10
+    assert [c for c in calls if c[0] == "run"] == [("run", 0), ("run", 4), ("run", 8), ("run", 10)]
+    assert calls.count(("write", -1)) == 3          # checkpoints at 5 and 10, and the final one
+    assert {p.name for p in out.iterdir()} == {"suite.yaml", "checkpoints", "train_log.csv", "logs"}
+    assert {p.name for p in (out / "checkpoints").iterdir()} == {"model_5.pt", "model_10.pt", "last.pt"}
+
+
 def test_resume_accepts_a_comment_only_edit_of_the_suite(smoke_run, tmp_path, capsys):
     edited = tmp_path / "smoke.yaml"
     edited.write_text("# a comment added after training\n" + SMOKE.read_text().replace("seed: 7", "seed: 7   # same"))

@@ -13,10 +13,10 @@ from conftest import ROOT
 from tensordict import TensorDict
 
 from bench.cli import main
-from bench.runner import Run
 from bench.suite import load_suite, parse_suite
+from bench.trainer import Trainer
 from bench.training import CorrelatedNoise, OverlapTrainer, _in_step_order
-from jailer.curriculum import CurriculumRule, CurriculumState
+from jailer.curriculum import CurriculumRule, CurriculumState, counted_errors
 
 SMOKE = ROOT / "suites" / "smoke.yaml"
 OVERLAP_TEXT = SMOKE.read_text().replace(
@@ -42,7 +42,7 @@ def overlap_run(overlap_suite, tmp_path_factory):
     return out
 
 
-def _log_prob(actor_state: dict, run: Run, observations: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+def _log_prob(actor_state: dict, run: Trainer, observations: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
     """log π(a|s) of a rollout's actions under an actor state (the learner's actor, restored after)."""
     actor = run.learner.alg.get_policy()
     saved = {k: v.clone() for k, v in actor.state_dict().items()}
@@ -60,9 +60,9 @@ def test_update_k_learns_from_a_batch_collected_by_the_policy_before(tmp_path):
     """θ_k updates on rollout k, whose stored log-probabilities are those of θ_{k−1} (and not θ_k's),
     while rollout k+1 is already being collected with θ_k."""
     suite = parse_suite(OVERLAP_TEXT)
-    run = Run(suite, OVERLAP_TEXT, tmp_path / "run", echo=lambda _: None)
+    run = Trainer(suite, OVERLAP_TEXT, tmp_path / "run", echo=lambda _: None)
     try:
-        trainer = run.trainer
+        trainer = run.iterations
         assert isinstance(trainer, OverlapTrainer)
         policies = []
         for k in range(4):
@@ -141,11 +141,11 @@ def test_sync_path_reproduces_the_committed_runs_first_iterations():
     suite, text = load_suite(ROOT / "tests" / "data" / "jaco_reach_sync_suite.yaml")
     assert not suite.ppo.overlap
     committed = pd.read_csv(ROOT / "tests" / "data" / "jaco_reach_sync_first_iterations.csv")
-    run = Run(suite, text, ROOT / "runs" / "unused", echo=lambda _: None)
+    run = Trainer(suite, text, ROOT / "runs" / "unused", echo=lambda _: None)
     try:
         for _, row in committed.iterrows():
-            outcome = run.trainer.collect()
-            run.trainer.update()
+            outcome = run.iterations.collect()
+            run.iterations.update()
             assert run.learner.alg.learning_rate == row["learning_rate"]
             assert len(outcome.reward_terms) == 6
             assert float(run.learner.alg.get_policy().output_std.detach().mean()) == row["action_std"]
@@ -182,6 +182,13 @@ def test_curriculum_rule_advances_on_a_full_window_below_the_threshold():
     assert rule.observe(state, np.array([0.05, 0.0, 0.0, 0.0])).event is None       # mean 1.25 cm
     assert rule.observe(state, np.array([0.0])).event == "final" and state.final_region_passed
     assert rule.observe(state, np.array([0.0])).event is None and state.region == 1
+
+
+def test_the_rule_counts_no_joint_start_and_knows_the_final_region():
+    errors = np.array([0.01, 0.02, 0.03])
+    np.testing.assert_array_equal(counted_errors(errors, np.array([False, True, False])), [0.01, 0.03])
+    rule = CurriculumRule(num_regions=2)
+    assert not rule.on_final_region(CurriculumState()) and rule.on_final_region(CurriculumState(region=1))
 
 
 def test_correlated_noise_is_standard_normal_with_lag_one_correlation_rho_and_restarts_fresh():

@@ -13,8 +13,8 @@ from conftest import ROOT
 from tensordict import TensorDict
 
 from bench.cli import main
-from bench.runner import Run
 from bench.suite import load_suite
+from bench.trainer import Trainer
 from jailer.policy import LayerwiseMLPModel
 
 SMOKE = ROOT / "suites" / "smoke.yaml"
@@ -94,11 +94,11 @@ def test_logging_does_not_change_the_training_numbers(smoke_run, tmp_path):
 
 def test_checkpoint_and_export_load_and_agree(smoke_run):
     suite, text = load_suite(SMOKE)
-    run = Run(suite, text, smoke_run, echo=lambda _: None)
+    run = Trainer(suite, text, smoke_run, echo=lambda _: None)
     try:
         run.learner.load(smoke_run / "checkpoints" / "model_10.pt")
         policy = run.learner.inference_policy()
-        obs = run.trainer.env.get_observations()
+        obs = run.iterations.env.get_observations()
         with torch.inference_mode():
             actions = policy(obs)
         assert actions.shape == (8, 6) and torch.isfinite(actions).all()
@@ -374,6 +374,43 @@ def test_the_work_after_a_stopped_loop_is_not_cut_by_the_grace_period(tmp_path):
     assert "aborted" not in rest and "Traceback" not in rest, rest
     summary = json.loads((out / "summary.json").read_text())
     assert summary["stopped_early"] is True and summary["final_evaluation"]["rollouts"] > 0
+
+
+@pytest.mark.slow
+def test_the_trainer_only_trains_and_checkpoints_and_schedules_its_hooks(tmp_path):
+    """Trainer alone writes checkpoints and train_log.csv, nothing of evaluation or export; a hook
+    runs before the first iteration, after each iteration it is due, once more at the end, and
+    writes before each checkpoint."""
+    suite, text = load_suite(SMOKE)
+    calls: list[tuple[str, int]] = []
+
+    class Recorder:
+        def due(self, trainer):
+            return trainer.state.iteration % 4 == 0
+
+        def pending(self, trainer):
+            return calls[-1] != ("run", trainer.state.iteration)
+
+        def __call__(self, trainer):
+            calls.append(("run", trainer.state.iteration))
+
+        def write(self):
+            calls.append(("write", -1))
+
+        def resume(self, iteration):
+            calls.append(("resume", iteration))
+
+    out = tmp_path / "run"
+    trainer = Trainer(suite, text, out, echo=lambda _: None)
+    try:
+        state = trainer.train(hooks=[Recorder()])
+    finally:
+        trainer.close()
+    assert state.iteration == 10
+    assert [c for c in calls if c[0] == "run"] == [("run", 0), ("run", 4), ("run", 8), ("run", 10)]
+    assert calls.count(("write", -1)) == 3          # checkpoints at 5 and 10, and the final one
+    assert {p.name for p in out.iterdir()} == {"suite.yaml", "checkpoints", "train_log.csv", "logs"}
+    assert {p.name for p in (out / "checkpoints").iterdir()} == {"model_5.pt", "model_10.pt", "last.pt"}
 
 
 def test_resume_accepts_a_comment_only_edit_of_the_suite(smoke_run, tmp_path, capsys):

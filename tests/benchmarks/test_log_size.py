@@ -32,8 +32,8 @@ SUITES = {"reaching": ("jaco_reach", "results/policies/jaco_reach/best.pt"), "ob
 
 def log_training_steps(suite_name: str, init_from: str | None, out: Path) -> Path:
     """Collect at least STEPS steps of ROBOTS arms of a suite with logging on; the log's path."""
-    from bench.runner import Run
     from bench.suite import load_suite
+    from bench.trainer import Trainer
 
     suite, text = load_suite(ROOT / "suites" / f"{suite_name}.yaml")
     training = suite.training.model_copy(update={"init_from": str(ROOT / (init_from or suite.training.init_from))})
@@ -42,13 +42,13 @@ def log_training_steps(suite_name: str, init_from: str | None, out: Path) -> Pat
         "ppo": suite.ppo.model_copy(update={"overlap": False}),
         "training": training,
     })
-    run = Run(suite, text, out, echo=lambda _: None)
+    run = Trainer(suite, text, out, echo=lambda _: None)
     try:
-        run._open_log("size", run.trainer, 1)
-        while run.trainer.env.step_count < STEPS:
-            run.trainer.collect()
+        run.log.open("size", run.iterations, 1, 0)
+        while run.iterations.env.step_count < STEPS:
+            run.iterations.collect()
             run.learner.alg.storage.clear()
-        run._close_log()
+        run.log.close()
     finally:
         run.close()
     return out / "logs" / "size.mcap"

@@ -40,6 +40,9 @@ PAPER_TABLE1 = {
     "policy": {"success_at_1cm": 0.965, "avg_error_cm": 0.4, "completion_time_mean_s": 14.3, "completion_time_std_s": 2.2},
     "osc_v": {"success_at_1cm": 0.531, "avg_error_cm": 0.8, "completion_time_mean_s": 20.8, "completion_time_std_s": 3.6},
     "osc_a": {"success_at_1cm": 0.979, "avg_error_cm": 0.4, "completion_time_mean_s": 13.8, "completion_time_std_s": 2.3},
+    # Our second stage of the policy (suites/jaco_reach_tail.yaml): the paper has no such row.
+    "policy_branch_starts": {"success_at_1cm": NAN, "avg_error_cm": NAN, "completion_time_mean_s": NAN,
+                             "completion_time_std_s": NAN},
     # The paper claims the 360° reach by the azimuth offset (Sec. III-A) but reports no figure for it.
     "policy_360": {"success_at_1cm": NAN, "avg_error_cm": NAN, "completion_time_mean_s": NAN,
                    "completion_time_std_s": NAN},
@@ -62,6 +65,8 @@ class Entry:
 TABLE1 = (
     Entry("policy", "suites/jaco_reach.yaml", "policy", "results/policies/jaco_reach/policy.pt"),
     Entry("no_curriculum", "suites/jaco_no_curriculum.yaml", "policy", "results/policies/jaco_no_curriculum/policy.pt"),
+    Entry("policy_branch_starts", "suites/jaco_reach_tail.yaml", "policy",
+          "results/policies/jaco_reach_tail/policy.pt"),
     Entry("osc_v", "suites/jaco_reach.yaml", "osc_v"),
     Entry("osc_a", "suites/jaco_reach.yaml", "osc_a"),
     Entry("policy_360", "suites/jaco_reach.yaml", "policy", "results/policies/jaco_reach/policy.pt", azimuth_offset=True),

@@ -379,7 +379,10 @@ def finetune_settings(suite: Suite, checkpoint: Path, updates: int) -> Suite:
         "reward": suite.reward.model_copy(update={"lambda_eff": suite.reward.lambda_eff / 2}),
         "curriculum": suite.curriculum.model_copy(update={"regions": (suite.regions[-1],)}),
         "training": suite.training.model_copy(update={
-            "max_env_steps": steps, "init_from": str(checkpoint), "stop_when_final_region_passes": False,
+            # PPO continues where training left it: the optimiser's moments and the adaptive learning
+            # rate too (a fresh Adam at the suite's initial rate undid the policy within 25 updates).
+            "max_env_steps": steps, "init_from": str(checkpoint), "transfer_optimizer": True,
+            "stop_when_final_region_passes": False,
             "eval_interval": max(1, updates // 4), "checkpoint_interval": max(1, min(suite.training.checkpoint_interval,
                                                                                     updates))}),
         "obstacles": suite.obstacles,
@@ -405,10 +408,7 @@ def finetune_suite(
     trainer = Trainer(tuned, suite_text, out, echo)
     evaluation, validation = RegionEvaluation(tuned, suite_text, out, echo), Validation(tuned, out, echo)
     try:
-        # PPO continues where training left it: the optimiser's moments and the adaptive learning rate
-        # too (a fresh Adam at the suite's initial rate undid the policy within 25 updates).
-        saved = trainer.continue_optimizer(checkpoint)
-        echo(f"fine-tuning from {checkpoint} (iteration {saved.get('iter')}), learning rate "
+        echo(f"fine-tuning from {checkpoint} (iteration {trainer.init_iteration}), learning rate "
              f"{trainer.learner.alg.learning_rate:.2e}")
         trainer.learner.export_jit(out / "policy_before.pt")
         trainer.train(hooks=(evaluation, validation))

@@ -193,6 +193,8 @@ class Trainer:
         self._terminates = suite.obstacles is not None and suite.obstacles.end_rollout_on_penetration
         self.rule = CurriculumRule(len(suite.regions), suite.curriculum.threshold_cm / 100,
                                    suite.curriculum.window_rollouts)
+        self.init_iteration: int | None = None
+        """The iteration of the ``training.init_from`` checkpoint, if any."""
         if suite.training.init_from is not None:
             self._transfer(Path(suite.training.init_from))
         self.state = TrainingState()
@@ -216,6 +218,7 @@ class Trainer:
         if not path.is_file():
             raise SuiteError(f"training.init_from: no checkpoint at {path}")
         loaded = torch.load(path, weights_only=False, map_location="cpu")
+        self.init_iteration = loaded.get("iter")
         obstacles, pose = self.suite.obstacles is not None, self.suite.pose is not None
         wanted = observation_size(self.robot, self.suite.obstacles, pose)
         widened = False
@@ -251,14 +254,6 @@ class Trainer:
             train_only_new_inputs(self.learner.alg.get_policy(), observation_size(self.robot))
         inputs = "obstacle" if obstacles else "pose"
         self.echo(f"initialised from {path}" + (f" (first layer widened for the {inputs} inputs)" if widened else ""))
-
-    def continue_optimizer(self, checkpoint: Path) -> dict:
-        """Take the Adam moments and the adaptive learning rate of ``checkpoint`` (fine-tuning);
-        returns the loaded checkpoint."""
-        saved = torch.load(checkpoint, weights_only=False, map_location="cpu")
-        self.learner.alg.load(saved, {"optimizer": True}, strict=True)
-        self.learner._multi_tensor_adam()
-        return saved
 
     # --- files ------------------------------------------------------------------------------
     @property

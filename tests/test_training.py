@@ -238,7 +238,7 @@ def test_our_obstacle_options_train_overlapped_and_fill_table2(tmp_path):
 
 
 @pytest.mark.slow
-def test_finetune_continues_from_a_checkpoint_in_the_deployment_setting(tmp_path):
+def test_finetune_continues_from_a_checkpoint_in_the_deployment_setting(tmp_path, capsys):
     text = SMOKE.read_text().replace(
         "env: {num_robots: 8, workers: 0, dt: 0.01, substeps: 1, rollout_s: 0.5, reset_distance: 0.8}",
         "env: {num_robots: 8, workers: 0, dt: 0.01, substeps: 1, rollout_s: 0.5, reset_distance: 0.8,\n"
@@ -249,6 +249,10 @@ def test_finetune_continues_from_a_checkpoint_in_the_deployment_setting(tmp_path
     out = tmp_path / "ft"
     best = ROOT / "results" / "policies" / "jaco_reach" / "best.pt"
     assert main(["finetune", str(suite_file), "--from", str(best), "--updates", "2", "--out", str(out)]) == 0
+    # PPO continues with the checkpoint's Adam state: its iteration and final learning rate
+    saved = torch.load(best, weights_only=False)
+    assert (f"fine-tuning from {best} (iteration {saved['iter']}), learning rate "
+            f"{saved['optimizer_state_dict']['param_groups'][0]['lr']:.2e}") in capsys.readouterr().out
     result = json.loads((out / "finetune.json").read_text())
     assert result["updates"] == 2 and result["env_steps"] == 2 * 8 * 16
     assert result["lambda_eff"] == pytest.approx(0.0005 / 2)

@@ -9,7 +9,8 @@
 # Measured (results/policies/jaco_reach_tail/, 10 M steps in 34:48): validation 2-9 trials above 5 cm of 500 over
 # the run (the committed jaco_reach policy: 5), best.pt at iteration 400; Table I (row policy_branch_starts) 98.6 %,
 # 0.80 cm, 14 trials above 5 cm, 14 of the same 15 as the jaco_reach policy: the tail did not move. The training
-# rollouts from branch starts still ended 8-11 cm from their goals on average at the end of the budget.
+# rollouts from branch starts still ended 8-11 cm from their goals on average at the end of the budget. With seed: 1
+# (6 M steps in 23:01, best.pt at iteration 800): Table I's trials 98.4 %, 1.23 cm, 16 trials above 5 cm.
 name: jaco_reach_tail
 robot: jaco
 seed: 0

@@ -96,6 +96,8 @@ ppo:
 # of 5 kept): R4 entries 41 -> 39 % over 4.1 M steps; training.transfer_optimizer: true (Adam carried over from the
 # reaching run, whose first step then moved the policy by a median KL of 0.008 instead of 3.9): R4 success 100 % and
 # error 0.13 -> 0.35 cm at iteration 400, training entries 38 / 42 / 45 % in iterations 0-99 / 100-199 / 200-299.
+# And a fixed learning rate of 1e-4, ten times the adaptive floor (ppo.schedule: fixed): 4.9 M steps, R4 success 100 %
+# and error 0.13 -> 0.46 cm, training entries 37 % in iterations 0-99 and 43-48 % in every later block of 100.
 # Budget for about an hour with collection overlapped with the update (ppo.overlap) at about 10 k env-steps/s:
 # 24 M steps are 40 min of training; the evaluations (every 200 iterations = 0.82 M steps, 4 regions x
 # 32 arms x 2 goals x 10 s each) take most of the rest.

@@ -126,7 +126,6 @@ class ReachingEnv(VecEnv):
         self.robot = robot
         self.pose = pose
         self.env_cfg = cfg
-        self.reward_cfg = reward
         self.region = region
         self.device = device
         self.cfg = {"env": cfg.model_dump(), "reward": reward.model_dump()}

@@ -186,7 +186,7 @@ class LoggingConfig(_Frozen):
     (``/tf``) messages; the RL step records hold every step."""
 
     enabled: bool = True
-    transform_every: int = Field(5, ge=1)
+    transform_every: int = Field(10, ge=1)
 
 
 class Suite(_Frozen):

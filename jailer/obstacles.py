@@ -239,11 +239,12 @@ def nearest_obstacles(
     sphere_centers: np.ndarray,
     sphere_radii: np.ndarray,
     obstacle_centers: np.ndarray,
-    obstacle_radius: float,
+    obstacle_radius: float | np.ndarray,
     active: np.ndarray,
 ) -> NearestObstacles:
     """:func:`link_obstacle_vectors` and, per link sphere, the offset o − c (N, L, 3) from its
-    centre to the centre of the obstacle it sees (zero without obstacles)."""
+    centre to the centre of the obstacle it sees (zero without obstacles). ``obstacle_radius`` is
+    one radius or one per obstacle, (N, 1, K)."""
     n, links = sphere_centers.shape[:2]
     if obstacle_centers.shape[1] == 0:
         return NearestObstacles(np.zeros((n, links, 3)), np.full((n, links), np.inf), np.zeros((n, links, 3)))

@@ -46,7 +46,10 @@ class StepField:
     reader names its columns (``prefix``, by default the name, and one name per component of the
     last axis; ``parts`` empty: the components are numbered), and whether it is a per-rollout
     constant that a message carries only when it changed for some robot (``carried``; the first
-    message of a file always has it, and a reader carries the last value forward)."""
+    message of a file always has it, and a reader carries the last value forward), and whether the
+    reader computes it from the rest of the step to float32 precision (``derived``: forward
+    kinematics of the joint angles, the obstacles, the reward terms), so that the writer leaves it
+    out (see ``bench.logging.derived``)."""
 
     name: str
     number: int
@@ -57,6 +60,7 @@ class StepField:
     prefix: str
     parts: tuple[str, ...]
     carried: bool = False
+    derived: bool = False
 
     @property
     def per_robot(self) -> bool:
@@ -75,11 +79,11 @@ QUATERNION = ("x", "y", "z", "w")
 
 
 def column(number: int, kind: str, shape: tuple[Axis | int, ...] | None, meaning: str, prefix: str = "",
-           parts: tuple[str, ...] = (), carried: bool = False) -> dict[str, Any]:
+           parts: tuple[str, ...] = (), carried: bool = False, derived: bool = False) -> dict[str, Any]:
     """The metadata of a dataclass field that is a row of the step table (see :class:`StepField`);
     a field that defaults to ``None`` is optional."""
     return {"number": number, "kind": kind, "shape": shape, "meaning": meaning, "prefix": prefix, "parts": parts,
-            "carried": carried}
+            "carried": carried, "derived": derived}
 
 
 @dataclass(frozen=True)
@@ -91,10 +95,11 @@ class Transition:
     q: np.ndarray = field(metadata=column(6, "float", (JOINTS,), "joint angles (rad)"))
     q_dot: np.ndarray = field(metadata=column(7, "float", (JOINTS,), "joint velocities (rad/s)"))
     q_dot_desired: np.ndarray = field(metadata=column(8, "float", (JOINTS,), "the action q̇_d (rad/s)"))
-    end_effector: np.ndarray = field(metadata=column(9, "float", (3,), "in each robot's base frame (m)", parts=XYZ))
+    end_effector: np.ndarray = field(metadata=column(9, "float", (3,), "in each robot's base frame (m); derived",
+                                                     parts=XYZ, derived=True))
     goal: np.ndarray = field(metadata=column(10, "float", (3,), "in each robot's base frame (m); only when changed",
                                              parts=XYZ, carried=True))
-    reward: np.ndarray = field(metadata=column(11, "float", (), "r"))
+    reward: np.ndarray = field(metadata=column(11, "float", (), "r, the sum of the terms; derived", derived=True))
     reward_terms: dict[str, np.ndarray] = field(metadata=column(12, "RewardTerm", (), "the terms of r by name (float values)"))
     done: np.ndarray = field(metadata=column(13, "bool", (), "rollout ended at this step"))
     reset: np.ndarray = field(metadata=column(14, "bool", (), "robot put back at home"))
@@ -104,9 +109,10 @@ class Transition:
     obstacles: np.ndarray | None = field(default=None, metadata=column(
         18, "float", (OBSTACLES, 4), "centre xyz + radius (m); only when changed", "obstacle", SPHERE, carried=True))
     link_obstacle_vectors: np.ndarray | None = field(default=None, metadata=column(
-        20, "float", (LINKS, 3), "d_i of each link sphere (m)", "link_obstacle_vector", XYZ))
+        20, "float", (LINKS, 3), "d_i of each link sphere (m); derived", "link_obstacle_vector", XYZ, derived=True))
     link_spheres: np.ndarray | None = field(default=None, metadata=column(
-        22, "float", (LINK_SPHERES, 4), "link-sphere centre xyz + radius (m)", "link_sphere", SPHERE))
+        22, "float", (LINK_SPHERES, 4), "link-sphere centre xyz + radius (m); derived", "link_sphere", SPHERE,
+        derived=True))
     contact_points: np.ndarray | None = field(default=None, metadata=column(
         23, "float", (3,), "deepest robot-obstacle contact, NaN without contact (absent: no obstacle bodies)",
         "contact_point", XYZ))

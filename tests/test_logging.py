@@ -22,6 +22,7 @@ from mcap.reader import make_reader
 from bench.kinematics import ArmKinematics
 from bench.logging import LogFileError, RolloutLogger, StepRecord, export_parquet, inspect, read_steps, scan
 from bench.logging import records as records_module
+from bench.logging.derived import DerivedFields
 from bench.logging.reader import inspect_command
 from bench.logging.records import (
     STEP_SCHEMA_NAME,
@@ -31,20 +32,23 @@ from bench.logging.records import (
     encode_step,
     step_schema,
 )
+from jailer.obstacles import with_radii
 from jailer.pose import rotation_matrix
 from jailer.records import ARRAY_FIELDS, AXES, STEP_FIELD, STEP_FIELDS
 
 ROBOTS, STEPS, ROLLOUT_STEPS, TRANSFORM_EVERY = 3, 40, 10, 2
 ARRAYS = tuple(f.name for f in ARRAY_FIELDS)
 LINK_SPHERES = 6
+DERIVED = ["end_effector", "reward", "link_obstacle_vectors", "link_spheres"]
 
 def bullet_records(robot, robots: int = ROBOTS, steps: int = STEPS, seed: int = 0) -> list[StepRecord]:
     """Steps of real pybullet arms under random joint-velocity commands, with goals, rollouts,
-    flags, reward terms and (synthetic) obstacles, link-obstacle vectors, link spheres, contact
-    points (NaN without contact) and goal and hand orientations: every field of the step table."""
+    flags, reward terms, (synthetic) obstacles, the link spheres and their link-obstacle vectors,
+    (synthetic) contact points (NaN without contact) and goal and hand orientations: every field
+    of the step table."""
     from jailer.sim import BulletWorld
 
-    world = BulletWorld(robot, robots)
+    world = BulletWorld(robot, robots, link_spheres=True)
     rng = np.random.default_rng(seed)
     limits = np.asarray(robot.velocity_limits)
     goal = rng.uniform([0.3, -0.2, 0.1], [0.6, 0.2, 0.5], (robots, 3))
@@ -77,10 +81,8 @@ def bullet_records(robot, robots: int = ROBOTS, steps: int = STEPS, seed: int = 
                 time_out=done & ~reset,
                 rollout=rollout.copy(),
                 obstacles=obstacles.copy(),
-                link_obstacle_vectors=rng.normal(size=(robots, LINK_SPHERES, 3)),
-                link_spheres=np.concatenate(
-                    [rng.normal(size=(robots, LINK_SPHERES, 3)), np.full((robots, LINK_SPHERES, 1), 0.04)], axis=-1
-                ),
+                link_obstacle_vectors=hand_vectors(state.link_spheres, world.sphere_radii, obstacles),
+                link_spheres=with_radii(state.link_spheres, world.sphere_radii),
                 contact_points=np.where(rng.random((robots, 1)) < 0.5, np.nan, rng.normal(size=(robots, 3))),
                 goal_orientation=goal_orientation.copy(),
                 end_effector_orientation=unit_quaternions(rng, robots),
@@ -95,6 +97,18 @@ def bullet_records(robot, robots: int = ROBOTS, steps: int = STEPS, seed: int = 
             world.reset(np.flatnonzero(reset), np.tile(robot.home, (int(reset.sum()), 1)))
     world.close()
     return records
+
+
+def hand_vectors(centres: np.ndarray, radii: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
+    """d_i (eq. 3) by hand: from each link sphere's surface to the nearest obstacle's surface,
+    along the line of centres (obstacle slots of radius 0 are empty)."""
+    out = np.zeros_like(centres)
+    for i, j in np.ndindex(centres.shape[:2]):
+        gaps = [(np.linalg.norm(o[:3] - centres[i, j]) - radii[j] - o[3], o[:3]) for o in obstacles[i] if o[3] > 0]
+        if gaps:
+            gap, centre = min(gaps, key=lambda g: g[0])
+            out[i, j] = gap * (centre - centres[i, j]) / np.linalg.norm(centre - centres[i, j])
+    return out
 
 
 def unit_quaternions(rng: np.random.Generator, count: int) -> np.ndarray:
@@ -128,7 +142,7 @@ def logged_run(tmp_path_factory, jaco):
         suite_text,
         {"phase": "train", "iteration": 3},
         transform_every=TRANSFORM_EVERY,
-        chunk_size=16384,
+        chunk_size=4096,
     ) as logger:
         originals = log_and_scribble(logger, records)
     return path, originals, suite_text
@@ -139,9 +153,14 @@ def on_wire(values, kind: str = "float") -> np.ndarray:
     return np.asarray(values, dtype=np.float32) if kind in ("float", "RewardTerm") else np.asarray(values)
 
 
+DERIVED_TOLERANCE_M = 1e-6
+"""How close the reader's forward kinematics comes to pybullet's link frames (measured: 2.4e-7 m)."""
+
+
 def assert_same_steps(log, records: list[StepRecord]) -> None:
     """Every field of the step table, read back exactly as stored (float32 where the table says
-    ``float``; NaN where NaN was written)."""
+    ``float``; NaN where NaN was written); the derived fields, which the file leaves out, as the
+    simulator gave them to within float32 rounding of the logged angles and terms."""
     assert len(log) == len(records)
     for f in STEP_FIELDS:
         values = getattr(log, f.name)
@@ -155,7 +174,10 @@ def assert_same_steps(log, records: list[StepRecord]) -> None:
         else:
             expected = on_wire(np.stack([getattr(r, f.name) for r in records]), f.kind)
             assert values.dtype == expected.dtype or f.kind != "float", f.name
-            np.testing.assert_array_equal(values, expected, err_msg=f.name)
+            if f.derived:
+                np.testing.assert_allclose(values, expected, rtol=1e-6, atol=DERIVED_TOLERANCE_M, err_msg=f.name)
+            else:
+                np.testing.assert_array_equal(values, expected, err_msg=f.name)
 
 
 def protobuf_class(schema):
@@ -175,25 +197,76 @@ def test_round_trip_of_bullet_steps_is_exact(logged_run):
 
 def test_every_field_of_the_table_is_in_the_schema_and_the_message(jaco):
     """protobuf's own parser finds every field of the step table (and every size) in a message of
-    the hand encoder, with the values of the record; the hand decoder reads back the same."""
+    the hand encoder, with the values of the record, but for the derived fields, which it leaves
+    out; the hand decoder reads back the same, and the reader computes the derived fields."""
     (record,) = bullet_records(jaco, steps=1)
     schema = types.SimpleNamespace(name=STEP_SCHEMA_NAME, data=step_schema())
     message = protobuf_class(schema).FromString(encode_step(record))
-    sizes = {"num_robots": ROBOTS, "num_joints": jaco.num_joints, "num_obstacles": 2, "num_links": LINK_SPHERES,
-             "num_link_spheres": LINK_SPHERES}
+    sizes = {"num_robots": ROBOTS, "num_joints": jaco.num_joints, "num_obstacles": 2}
     assert {d.name: d.number for d in message.DESCRIPTOR.fields} == {
         **{f.name: f.number for f in STEP_FIELDS}, **{a.name: a.number for a in AXES}}
-    assert {d.name for d, _ in message.ListFields()} == {*(f.name for f in STEP_FIELDS), *sizes}
+    assert [f.name for f in STEP_FIELDS if f.derived] == DERIVED
+    assert {d.name for d, _ in message.ListFields()} == {*(f.name for f in STEP_FIELDS if not f.derived), *sizes}
     assert {name: getattr(message, name) for name in sizes} == sizes
     for f in STEP_FIELDS:
         value = getattr(record, f.name)
         if f.name == "reward_terms":
             assert {t.name: list(t.values) for t in message.reward_terms} == {
                 k: list(on_wire(v)) for k, v in value.items()}
-        else:
+        elif not f.derived:
             np.testing.assert_array_equal(np.reshape(getattr(message, f.name), np.shape(value)),
                                           on_wire(value, f.kind), err_msg=f.name)
-    assert_same_steps(StepLog.stack([decode_step(encode_step(record))]), [record])
+    decoded = decode_step(encode_step(record))
+    assert all(getattr(decoded, name) is None for name in DERIVED)
+    assert_same_steps(StepLog.stack(DerivedFields(jaco).complete([decoded])), [record])
+
+
+@pytest.mark.parametrize("robot_name", ["jaco", "baxter", "gen3"])
+def test_derived_fields_read_back_as_the_environment_computed_them(tmp_path, robot_name):
+    """The file leaves out the end effector, the link spheres, d_i and r; read back, they are the
+    training environment's own (pybullet's link frames, eq. 3, eq. 2's sum) to within float32."""
+    from jailer.env import EnvConfig, ReachingEnv, RewardConfig
+    from jailer.obstacles import ObstacleConfig
+    from jailer.robots import get_robot
+    from jailer.workspaces import PartialTorus
+
+    robot = get_robot(robot_name)
+    region = PartialTorus(major_radius=0.45, minor_radius=0.15, angle_deg=90, center=(0, 0, 0.2755))
+    workspace = PartialTorus(major_radius=0.45, minor_radius=0.30, angle_deg=180, center=(0, 0, 0.2755))
+    env = ReachingEnv(robot, EnvConfig(num_robots=3, workers=0, rollout_s=0.2),
+                      RewardConfig(precision_weight=1.0, distance_weight=0.2, joint_limit_weight=0.2), region, seed=5,
+                      obstacles=ObstacleConfig(count_min=1, count_max=3), obstacle_region=workspace)
+    path = tmp_path / f"{robot_name}.mcap"
+    transitions = []
+    rng = np.random.default_rng(1)
+    with RolloutLogger(path, robot, "", {}) as logger:
+        env.add_listener(lambda t: (transitions.append(copy.deepcopy(t)),
+                                    logger.log(StepRecord.from_transition(t, 0.01 * t.step, 1))))
+        for _ in range(45):
+            env.step_arrays(1.3 * rng.normal(size=(3, robot.num_joints)))
+    env.close()
+    log = read_steps(path)
+    assert len(log) == 45 and log.link_spheres.shape == (45, 3, len(robot.link_spheres), 4)
+    assert len({tuple(t.rollout) for t in transitions}) > 1  # rollouts ended and obstacles moved
+    for name in DERIVED:
+        expected = np.stack([getattr(t, name) for t in transitions])
+        assert np.abs(expected).max() > 0.01, name
+        np.testing.assert_allclose(getattr(log, name), expected, rtol=1e-6, atol=DERIVED_TOLERANCE_M, err_msg=name)
+
+
+def test_records_whose_derived_fields_the_reader_would_not_compute_are_refused(tmp_path, jaco):
+    (record,) = bullet_records(jaco, steps=1)
+    wrong = {
+        "no link spheres with obstacles": {"link_spheres": None},
+        "other link spheres": {"link_spheres": record.link_spheres[:, :4]},
+        "link spheres without obstacles": {"obstacles": None},
+    }
+    for case, change in wrong.items():
+        logger = RolloutLogger(tmp_path / "refused.mcap", jaco, "", {}, backend="thread")
+        with pytest.raises(ValueError, match="the reader computes it"):
+            logger.log(StepRecord(**{**record.__dict__, **change}))
+        logger.close()
+        assert not read_steps(tmp_path / "refused.mcap").step.size, case
 
 
 def test_the_schema_listing_in_the_docstring_follows_the_table():
@@ -238,9 +311,10 @@ def test_carried_fields_follow_robots_whose_rollouts_end_at_different_steps(tmp_
     for s, record in enumerate(records):
         done = rng.random(3) < 0.2
         reset = done & (rng.random(3) < 0.5)
+        vectors = hand_vectors(record.link_spheres[..., :3], record.link_spheres[0, :, 3], obstacles)
         staggered.append(StepRecord(**{**record.__dict__, "goal": goal.copy(), "rollout": rollout.copy(),
-                                       "obstacles": obstacles.copy(), "done": done, "reset": reset,
-                                       "time_out": done & ~reset}))
+                                       "obstacles": obstacles.copy(), "link_obstacle_vectors": vectors,
+                                       "done": done, "reset": reset, "time_out": done & ~reset}))
         rollout = rollout + done
         goal[done] = rng.uniform(0.2, 0.5, (int(done.sum()), 3))
         obstacles[done, :, 3] = rng.uniform(0.02, 0.08, (int(done.sum()), obstacles.shape[1]))
@@ -438,10 +512,11 @@ def test_cut_files_and_foreign_files_are_reported_clearly(logged_run, tmp_path, 
     data = path.read_bytes()
     with path.open("rb") as stream:
         chunks = make_reader(stream).get_summary().chunk_indexes
+    steps_start = min(c.chunk_start_offset for c in chunks)  # the metadata and the URDF come first
     steps_end = max(c.chunk_start_offset + c.chunk_length for c in chunks)  # the summary follows
     for fraction in (0.5, 0.9):
         cut = tmp_path / f"cut{fraction}.mcap"
-        cut.write_bytes(data[: int(steps_end * fraction)])
+        cut.write_bytes(data[: int(steps_start + (steps_end - steps_start) * fraction)])
         info = inspect(cut)
         assert info["truncated"] and info["status"].startswith("truncated")
         log = read_steps(cut)
@@ -461,7 +536,8 @@ def test_cut_files_and_foreign_files_are_reported_clearly(logged_run, tmp_path, 
 def test_thread_backend_layout_checks_and_encoding(tmp_path, jaco):
     records = bullet_records(jaco, robots=2, steps=6, seed=1)
     record = records[0]
-    assert_same_steps(StepLog.stack([decode_step(encode_step(r)) for r in records]), records)
+    assert_same_steps(StepLog.stack(DerivedFields(jaco).complete([decode_step(encode_step(r)) for r in records])),
+                      records)
     path = tmp_path / "thread.mcap"
     logger = RolloutLogger(path, jaco, "seed: 3\n", {}, backend="thread")
     originals = log_and_scribble(logger, records)
@@ -603,20 +679,20 @@ def test_export_of_an_empty_or_truncated_log_says_so(logged_run, tmp_path, capsy
 
 def test_a_log_of_another_step_format_version_is_refused_with_one_line(tmp_path, capsys):
     """A file whose run metadata names a step format version this reader does not read (1: float64
-    steps; 4: a later one) is not misread: the reader stops at its metadata, and ``logs export``
+    steps; 5: a later one) is not misread: the reader stops at its metadata, and ``logs export``
     says so in one line, exit 2."""
     from mcap.writer import Writer
 
     from bench.cli import main
 
-    for version in ("1", "4"):
+    for version in ("1", "5"):
         old = tmp_path / f"v{version}.mcap"
         with old.open("wb") as stream:
             writer = Writer(stream)
             writer.start(profile="", library="jailer-bench test")
             writer.add_metadata("jailer_bench.run", {"robot": "jaco", "format_version": version})
             writer.finish()
-        with pytest.raises(LogFileError, match=f"step format version {version}; this reader reads versions 2, 3"):
+        with pytest.raises(LogFileError, match=f"step format version {version}; this reader reads versions 2, 3, 4"):
             read_steps(old)
         out = tmp_path / f"v{version}.parquet"
         assert main(["logs", "export", str(old), "--parquet", str(out)]) == 2

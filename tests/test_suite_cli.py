@@ -276,7 +276,7 @@ def test_parsed_suite_hash_ignores_comments_layout_and_spelled_out_defaults():
     first = [line for line in text.splitlines() if line.startswith(("name:", "robot:"))]
     rest = [line for line in text.splitlines() if not line.startswith(("name:", "robot:"))]
     reordered = "\n".join([*reversed(first), *rest]) + "\n"
-    defaults = text + "logging: {enabled: true, transform_every: 5}\n"
+    defaults = text + "logging: {enabled: true, transform_every: 10}\n"
     for variant in (commented, reordered, defaults):
         assert suite_hash(variant) != suite_hash(text)
         assert parsed_suite_hash(parse_suite(variant)) == parsed_suite_hash(base)

@@ -22,6 +22,7 @@ from mcap.exceptions import InvalidMagic, McapError
 from mcap.records import Attachment, Channel, Chunk, Footer, Header, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import StreamReader, breakup_chunk
 
+from bench.logging.derived import DerivedFields
 from bench.logging.records import READABLE_VERSIONS, STEP_TOPIC, StepDecoder, StepLog, StepRecord
 from jailer.pose import orientation_error_deg
 from jailer.records import ARRAY_FIELDS, StepField
@@ -125,8 +126,14 @@ def _take(contents: LogContents, record: Any, on_message: Callable[[Channel, Mes
         contents.statistics = record
 
 
-def read_records(path: Path | str) -> tuple[list[StepRecord], LogContents]:
-    """Every step record of ``path`` in file order, and what else the pass found."""
+COMPLETE_BLOCK = 512
+"""Records whose derived fields are computed in one batch."""
+
+
+def read_records(path: Path | str, robot: Robot | None = None) -> tuple[list[StepRecord], LogContents]:
+    """Every step record of ``path`` in file order, with the fields the file left out computed
+    (:mod:`bench.logging.derived`, for ``robot``, by default the one the metadata names), and what
+    else the pass found."""
     records: list[StepRecord] = []
     decoder = StepDecoder()
 
@@ -135,18 +142,24 @@ def read_records(path: Path | str) -> tuple[list[StepRecord], LogContents]:
             records.append(decoder.decode(message.data))
 
     contents = scan(path, on_message)
+    if records and records[0].end_effector is None:
+        derived = DerivedFields(robot or _robot_of(contents))
+        records = [r for k in range(0, len(records), COMPLETE_BLOCK)
+                   for r in derived.complete(records[k : k + COMPLETE_BLOCK])]
     return records, contents
+
+
+def _robot_of(contents: LogContents) -> Robot:
+    name = contents.metadata.get("jailer_bench.run", {}).get("robot")
+    if not name:
+        raise LogFileError(f"{contents.path}: no robot named in the metadata")
+    return get_robot(name)
 
 
 def read_log(path: Path | str, robot: Robot | None = None) -> tuple[StepLog, Robot, LogContents]:
     """The stacked steps of ``path`` and its robot (by default the one its metadata names)."""
-    records, contents = read_records(path)
-    if robot is None:
-        name = contents.metadata.get("jailer_bench.run", {}).get("robot")
-        if not name:
-            raise LogFileError(f"{path}: no robot named in the metadata")
-        robot = get_robot(name)
-    return StepLog.stack(records), robot, contents
+    records, contents = read_records(path, robot)
+    return StepLog.stack(records), robot or _robot_of(contents), contents
 
 
 def read_steps(path: Path | str) -> StepLog:
@@ -230,7 +243,8 @@ def export_parquet(path: Path | str, out: Path | str) -> Path:
 
 @dataclass
 class _StepStats:
-    """Running totals over the step records of a file (memory independent of its length)."""
+    """Running totals over the step records of a file (memory independent of its length, but for
+    the joint angles and goals where rollouts ended when the file leaves the end effector to us)."""
 
     steps: int = 0
     robots: int = 0
@@ -245,6 +259,9 @@ class _StepStats:
     time_outs: int = 0
     final_error_sum: float = 0.0
     last_rollout: np.ndarray | None = None
+    final_q: list[np.ndarray] = field(default_factory=list)
+    """q and goal where rollouts ended, in a file that leaves the end effector to its reader."""
+    final_goal: list[np.ndarray] = field(default_factory=list)
 
     def add(self, record: StepRecord) -> None:
         if self.steps == 0:
@@ -260,7 +277,10 @@ class _StepStats:
         self.ended += int(record.done.sum())
         self.resets += int(record.reset.sum())
         self.time_outs += int(record.time_out.sum())
-        if record.done.any():
+        if record.done.any() and record.end_effector is None:
+            self.final_q.append(record.q[record.done])
+            self.final_goal.append(record.goal[record.done])
+        elif record.done.any():
             self.final_error_sum += float(
                 np.linalg.norm(record.goal - record.end_effector, axis=-1)[record.done].sum()
             )
@@ -282,6 +302,9 @@ def inspect(path: Path | str) -> dict[str, Any]:
             stats.add(decoder.decode(message.data))
 
     contents = scan(path, on_message)
+    if stats.final_q:  # a file that leaves the hand to its reader
+        hand = DerivedFields(_robot_of(contents)).end_effector(np.concatenate(stats.final_q))
+        stats.final_error_sum += float(np.linalg.norm(np.concatenate(stats.final_goal) - hand, axis=-1).sum())
     run = contents.metadata.get("jailer_bench.run", {})
     channels = {
         c.topic: {

@@ -20,9 +20,9 @@ float32, the step's time float64)::
     repeated float q = 6;                  (N, n) joint angles (rad)
     repeated float q_dot = 7;              (N, n) joint velocities (rad/s)
     repeated float q_dot_desired = 8;      (N, n) the action q̇_d (rad/s)
-    repeated float end_effector = 9;       (N, 3) in each robot's base frame (m)
+    repeated float end_effector = 9;       (N, 3) in each robot's base frame (m); derived
     repeated float goal = 10;              (N, 3) in each robot's base frame (m); carried
-    repeated float reward = 11;            (N,)
+    repeated float reward = 11;            (N,) r, the sum of the terms; derived
     repeated RewardTerm reward_terms = 12; {string name = 1; repeated float values = 2;} (N,) each
     repeated bool   done = 13;             (N,) rollout ended at this step
     repeated bool   reset = 14;            (N,) robot put back at home
@@ -31,9 +31,9 @@ float32, the step's time float64)::
     uint32  num_obstacles = 17;            k (absent: no obstacles, or obstacles unchanged)
     repeated float obstacles = 18;         (N, k, 4) centre xyz + radius (m); carried
     uint32  num_links = 19;                links (absent: no link-obstacle vectors)
-    repeated float link_obstacle_vectors = 20;  (N, links, 3)
+    repeated float link_obstacle_vectors = 20;  (N, links, 3) d_i; derived
     uint32  num_link_spheres = 21;         L (absent: no link spheres)
-    repeated float link_spheres = 22;      (N, L, 4) link-sphere centre xyz + radius (m)
+    repeated float link_spheres = 22;      (N, L, 4) link-sphere centre xyz + radius (m); derived
     repeated float contact_points = 23;    (N, 3) deepest robot-obstacle contact, NaN without contact
                                            (absent: no obstacle bodies in the world)
     repeated float goal_orientation = 24;  (N, 4) quaternion x, y, z, w (absent: position goals); carried
@@ -47,6 +47,11 @@ in the first message of a file and in each message where some robot's value of o
 order and carries the last values forward, so the stacked :class:`StepLog` and the Parquet export
 have them on every step, while :func:`decode_step` of a single message gives ``None`` for them
 (a protobuf reader of one message sees them empty).
+
+The derived fields of the table (end effector, reward, link spheres, d_i) are in the schema but not
+in the messages: the reader computes them from the rest of the step (:mod:`bench.logging.derived`;
+the ``/rl/step`` channel's metadata ``derived`` names those a file left out), and :func:`decode_step`
+of a message gives ``None`` for them. Files of format 3 and older store them, and read as stored.
 
 The encoder writes the wire format directly from numpy buffers (a protobuf message object per
 step would cost more than the copy itself); :func:`decode_step` reads it back the same way, and the
@@ -65,13 +70,13 @@ from google.protobuf import descriptor_pb2
 from jailer.records import AXES, ROBOTS, STEP_FIELD, STEP_FIELDS, Axis, StepField, StepRecord
 
 STEP_SCHEMA_NAME = "jailer_bench.StepRecord"
-FORMAT_VERSION = "3"
-"""Version of the step format, in every file's ``jailer_bench.run`` metadata; 3: goal, goal orientation and
-rollout counter carried like the obstacles (2: float32 measurements, obstacles only when changed; 1: float64
-everywhere)."""
-READABLE_VERSIONS = ("2", FORMAT_VERSION)
+FORMAT_VERSION = "4"
+"""Version of the step format, in every file's ``jailer_bench.run`` metadata; 4: the derived fields (end
+effector, reward, link spheres, d_i) left to the reader (3: goal, goal orientation and rollout counter
+carried like the obstacles; 2: float32 measurements, obstacles only when changed; 1: float64 everywhere)."""
+READABLE_VERSIONS = ("2", "3", FORMAT_VERSION)
 """Step format versions :class:`StepDecoder` reads: a version-2 file is a version-3 file whose messages all
-carry the goal and the rollout counter."""
+carry the goal and the rollout counter, a version-3 file a version-4 file that stores its derived fields."""
 STEP_TOPIC = "/rl/step"
 
 _WIRE_VARINT, _WIRE_I64, _WIRE_LEN, _WIRE_I32 = 0, 1, 2, 5
@@ -248,7 +253,8 @@ class StepEncoder:
     is a copy of a template with each array copied into its slot (the copy ``log()`` has to make
     anyway) and the scalars appended (field order is free in protobuf). The carried fields of the
     table (per-rollout constants) come last in the template and are cut off when no robot's value
-    changed since the last message of this encoder, which always writes them the first time.
+    changed since the last message of this encoder, which always writes them the first time. The
+    derived fields are left out.
     """
 
     def __init__(self, record: StepRecord) -> None:
@@ -268,7 +274,7 @@ class StepEncoder:
 
         present = [
             f for f in STEP_FIELDS
-            if f.per_robot and getattr(record, f.name) is not None
+            if f.per_robot and not f.derived and getattr(record, f.name) is not None
             and not (f.optional and 0 in (sizes[a] for a in f.axes))
         ]
         carried_start = 0
@@ -397,7 +403,7 @@ def decode_step(data: bytes | memoryview) -> StepRecord:
                 name = b"".join(bytes(p) for p in sub.get(1, [])).decode()
                 terms[name] = np.frombuffer(b"".join(bytes(p) for p in sub.get(2, [])), dtype=_WIRE_DTYPE[_TERM_KIND])
             values[f.name] = terms
-        elif (f.optional or f.carried) and f.number not in chunks:
+        elif (f.optional or f.carried or f.derived) and f.number not in chunks:
             values[f.name] = None
         else:
             shape = (sizes[ROBOTS], *(sizes[a] if isinstance(a, Axis) else a for a in f.shape))

@@ -585,8 +585,9 @@ class RolloutLogger:
 
     ``metadata`` (e.g. ``{"seed": 0, "phase": "train"}``) goes into the ``jailer_bench.run``
     metadata record, values as text (JSON for non-strings); ``seed`` defaults to the suite's.
-    ``queue_size`` is in steps. ``transform_every`` thins the ``/tf`` channel only (5: 20 Hz at
-    dt = 0.01 s); every step record is written. ``base_positions`` (N, 3) place the robots in the
+    ``queue_size`` is in steps. ``transform_every`` thins the ``/tf`` channel only (10: 10 Hz at
+    dt = 0.01 s, enough to watch an arm in Foxglove; ``bench replay`` animates every step from the
+    step records); every step record is written. ``base_positions`` (N, 3) place the robots in the
     ``world`` frame (default: BulletWorld's grid). All records of a file must have the layout of
     the first (shapes, reward-term names, obstacles present or not).
     """
@@ -599,7 +600,7 @@ class RolloutLogger:
         metadata: dict[str, Any],
         queue_size: int = 256,
         *,
-        transform_every: int = 5,
+        transform_every: int = 10,
         base_positions: np.ndarray | None = None,
         backend: str = "process",
         chunk_size: int = 1 << 20,
@@ -609,6 +610,7 @@ class RolloutLogger:
         if queue_size < 1:
             raise ValueError(f"queue_size must be >= 1, got {queue_size}")
         self.path = Path(path)
+        self.robot = robot
         self.path.parent.mkdir(parents=True, exist_ok=True)
         run_metadata = {str(k): _as_text(v) for k, v in metadata.items()}
         run_metadata.setdefault("seed", _seed_from_suite(suite_text))
@@ -648,6 +650,7 @@ class RolloutLogger:
             raise ValueError(f"{self.path}: log() on a closed RolloutLogger")
         self._backend.check()
         if self._encoder is None:
+            self._check_derivable(record)
             self._encoder = StepEncoder(record)
         elif record.layout() != self._encoder.layout:
             raise ValueError(
@@ -655,6 +658,21 @@ class RolloutLogger:
                 f"{self._encoder.layout}"
             )
         self._backend.put(self._encoder.encode(record))
+
+    def _check_derivable(self, record: StepRecord) -> None:
+        """The derived fields are left out of the file, so they must be what the reader computes
+        (:mod:`bench.logging.derived`): link spheres (one per sphere of the robot) and d_i exactly
+        when the record has obstacles."""
+        spheres = len(self.robot.link_spheres)
+        for name, width in (("link_spheres", 4), ("link_obstacle_vectors", 3)):
+            value = getattr(record, name)
+            expected = None if record.obstacles is None else (record.num_robots, spheres, width)
+            if (None if value is None else np.shape(value)) != expected:
+                raise ValueError(
+                    f"{self.path}: StepRecord.{name} has shape {None if value is None else np.shape(value)}, "
+                    f"but the reader computes it {'only with obstacles' if expected is None else expected} "
+                    f"from the {self.robot.name}'s {spheres} link spheres"
+                )
 
     def flush(self) -> None:
         """Return once every step logged so far is in the file as complete chunks."""

@@ -3,7 +3,7 @@
 64 arms of ``suites/jaco_reach.yaml`` (from its committed policy) and of ``suites/jaco_obstacles.yaml``
 (from the policy it starts from) collect 13 PPO rollouts of 32 steps in this process (416 steps;
 no update, so every step comes from the same policy) with the run's own dataset logger attached,
-``/tf`` every 5th step as by default. Reported (``extra_info``): the file's bytes per robot-step,
+``/tf`` every 10th step as by default. Reported (``extra_info``): the file's bytes per robot-step,
 and where they go: each channel's messages compressed on their own as the writer does (zstd
 level 3, 1 MiB pieces), each field of ``/rl/step`` likewise (the bytes of that field in every
 message, compressed alone; fields under 0.5 B together as ``other``), the ``/rl/step`` messages
@@ -28,6 +28,8 @@ from jailer.records import AXES, STEP_FIELDS
 ROBOTS = 64
 STEPS = 400
 SUITES = {"reaching": ("jaco_reach", "results/policies/jaco_reach/best.pt"), "obstacles": ("jaco_obstacles", None)}
+AIM_BYTES_PER_ROBOT_STEP = {"reaching": 100, "obstacles": 150}
+"""Issue 16's aims for a logged training run (format 3 wrote 122 and 256)."""
 
 
 def log_training_steps(suite_name: str, init_from: str | None, out: Path) -> Path:
@@ -128,4 +130,5 @@ def test_bytes_per_robot_step_of_a_logged_run(benchmark, tmp_path, kind):
     }
     benchmark.extra_info.update({"log": kind, "robots": ROBOTS, "steps": steps, **figures})
     print(f"\n{kind}: {figures['bytes_per_robot_step']} bytes per robot-step ({ROBOTS} arms, {steps} steps, "
-          f"/tf every 5th): " + ", ".join(f"{k} {v}" for k, v in figures.items() if k != "bytes_per_robot_step"))
+          f"/tf every 10th): " + ", ".join(f"{k} {v}" for k, v in figures.items() if k != "bytes_per_robot_step"))
+    assert figures["bytes_per_robot_step"] <= AIM_BYTES_PER_ROBOT_STEP[kind]

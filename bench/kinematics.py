@@ -123,25 +123,38 @@ class ArmKinematics:
         self._prismatic = np.array([j.kind == "prismatic" for j in self.joints])
         self._slide = np.einsum("jab,jb->ja", rotation_matrix(self._quat), self._axis)
 
-    def joint_transforms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Parent → child translations (N, J, 3) and rotations (N, J, 4, x y z w) of every joint."""
+    def joint_transforms(self, q: np.ndarray, joints: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Parent → child translations (N, J, 3) and rotations (N, J, 4, x y z w) of every joint (or
+        of the joints at the indices ``joints``, in that order)."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
-        angle = np.zeros((q.shape[0], len(self.joints)))
-        angle[:, self.moving] = q[:, self._q_index[self.moving]]
-        half = np.where(self._prismatic, 0.0, angle)[..., None] / 2
-        motion = np.concatenate([self._axis * np.sin(half), np.cos(half)], axis=-1)
-        rotations = quaternion_multiply(self._quat, motion)
-        translations = np.broadcast_to(self._xyz, (q.shape[0], len(self.joints), 3))
-        if self._prismatic.any():
-            translations = translations + np.where(self._prismatic, angle, 0.0)[..., None] * self._slide
+        pick = np.arange(len(self.joints)) if joints is None else np.asarray(joints, dtype=int)
+        moving, prismatic, axis = self.moving[pick], self._prismatic[pick], self._axis[pick]
+        angle = np.zeros((q.shape[0], len(pick)))
+        angle[:, moving] = q[:, self._q_index[pick][moving]]
+        half = np.where(prismatic, 0.0, angle)[..., None] / 2
+        motion = np.concatenate([axis * np.sin(half), np.cos(half)], axis=-1)
+        rotations = quaternion_multiply(self._quat[pick], motion)
+        translations = np.broadcast_to(self._xyz[pick], (q.shape[0], len(pick), 3))
+        if prismatic.any():
+            translations = translations + np.where(prismatic, angle, 0.0)[..., None] * self._slide[pick]
         return np.array(translations), rotations
 
-    def link_poses(self, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """Every link's (position (N, 3), rotation (N, 4)) in the root link's frame."""
-        translations, rotations = self.joint_transforms(q)
+    def link_poses(self, q: np.ndarray, links: list[str] | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Every link's (position (N, 3), rotation (N, 4)) in the root link's frame; with ``links``,
+        those links and the links on their chains from the root only."""
+        pending = list(enumerate(self.joints))
+        if links is not None:
+            parent = {j.child: j.parent for j in self.joints}
+            needed = set()
+            for link in links:
+                while link in parent and link not in needed:
+                    needed.add(link)
+                    link = parent[link]
+            pending = [(k, joint) for k, joint in pending if joint.child in needed]
+        translations, rotations = self.joint_transforms(q, [k for k, _ in pending])
+        pending = [(column, joint) for column, (_, joint) in enumerate(pending)]
         n_rob = translations.shape[0]
         poses = {self.root_link: (np.zeros((n_rob, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (n_rob, 1)))}
-        pending = list(enumerate(self.joints))
         while pending:
             rest = []
             for k, joint in pending:

@@ -328,6 +328,21 @@ def test_carried_fields_follow_robots_whose_rollouts_end_at_different_steps(tmp_
     assert np.array_equal(frame["goal_x"].to_numpy().reshape(30, 3), on_wire(np.stack([r.goal[:, 0] for r in originals])))
 
 
+def test_link_poses_of_chosen_links_walk_only_their_chains():
+    """The reader's forward kinematics for the end effector and the link spheres: the same poses
+    as the whole tree's, without the links off those chains (Baxter's other arm and head)."""
+    from jailer.robots import get_robot
+
+    robot = get_robot("baxter")
+    kinematics = ArmKinematics(robot.urdf_file, robot.joints)
+    q = np.random.default_rng(0).uniform(-1, 1, (5, robot.num_joints))
+    wanted = [robot.end_effector_link, *(s.link for s in robot.link_spheres)]
+    chosen, everything = kinematics.link_poses(q, wanted), kinematics.link_poses(q)
+    assert set(wanted) <= set(chosen) and len(chosen) < len(everything) // 2
+    for link, (position, rotation) in chosen.items():
+        assert np.array_equal(position, everything[link][0]) and np.array_equal(rotation, everything[link][1]), link
+
+
 def test_messages_parse_with_their_schemas_and_transforms_place_the_end_effector(logged_run, jaco):
     """What Foxglove or rerun sees: protobuf's parser reads every channel, and chaining the
     logged frame transforms puts each end effector where pybullet had it."""

@@ -49,7 +49,8 @@ class DerivedFields:
 
     def end_effector(self, q: np.ndarray) -> np.ndarray:
         """The end effector (M, 3) in the base frame at joint angles (M, n)."""
-        return self.kinematics.link_poses(np.asarray(q, dtype=np.float64))[self.robot.end_effector_link][0]
+        link = self.robot.end_effector_link
+        return self.kinematics.link_poses(np.asarray(q, dtype=np.float64), [link])[link][0]
 
     def complete(self, records: list[StepRecord]) -> list[StepRecord]:
         """``records`` with each field they lack computed (one batch of forward kinematics for all)."""
@@ -58,7 +59,8 @@ class DerivedFields:
         if not lacking:
             return records
         n_rob = records[0].num_robots
-        poses = self.kinematics.link_poses(np.concatenate([r.q for r in records]).astype(np.float64))
+        poses = self.kinematics.link_poses(np.concatenate([r.q for r in records]).astype(np.float64),
+                                           [self.robot.end_effector_link, *self._sphere_links])
         end_effector = poses[self.robot.end_effector_link][0].reshape(len(records), n_rob, 3)
         centres = [position + rotate(rotation, np.broadcast_to(offset, position.shape))
                    for (position, rotation), offset in

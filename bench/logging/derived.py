@@ -11,10 +11,12 @@ From step format 4 on, the writer does not store what follows from the rest of t
 * ``reward``: r, the sum of the logged reward terms in their order (eq. 2 plus the suite's terms;
   a record without terms, such as an evaluation's, has r = 0).
 
-Exact up to float32: pybullet reports link frames in float32, and its own frames differ from the
-URDF's kinematics of the same float64 angles by up to 1.2e-7 m; computed from the logged float32
-angles, the reader's positions are within 2.4e-7 m of the simulator's on the Jaco, the Baxter and
-the Gen3 (``tests/test_logging.py`` holds them to 1e-6 m), and d_i follows them. r from the float32
+Exact up to float32: pybullet reports link frames as float32 world positions (an arm D metres from
+the world's origin has them to about D × 6e-8 m) that differ from the URDF's kinematics of the same
+angles by up to 1.2e-7 m even at the origin; the reader's kinematics of the logged float32 angles
+is exact to their rounding (2.4e-7 m) wherever the arm stands, within 2.4e-7 m of pybullet's values
+at the origin on the Jaco, the Baxter and the Gen3 (``tests/test_logging.py`` holds them to
+1e-6 m), and d_i follows them. r from the float32
 terms is within float32 rounding of the environment's float64 sum. Only a field a record lacks is
 computed, so a file of format 3, which stores them, reads as stored; link spheres and d_i are
 computed for records with obstacles, which is when the environment and the evaluation log them

@@ -31,7 +31,7 @@ import torch
 from bench.logging import RolloutLogger, StepRecord
 from bench.suite import ProtocolConfig
 from jailer.controllers import make_controller
-from jailer.env import ReachingEnv
+from jailer.env import EndedRollouts, ReachingEnv
 from jailer.obstacles import (
     ObstacleConfig,
     ObstaclePlacementError,
@@ -62,24 +62,24 @@ OBSTACLE_SPACING_M = 3.0
 
 def rollout_outcomes(
     env: ReachingEnv, policy: Callable, region: Region, rollouts: int, seed: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """End-of-rollout errors (m) of ``rollouts`` sequential goals per robot in ``region``, and per
-    rollout whether a link sphere entered one of the environment's virtual obstacles."""
+) -> EndedRollouts:
+    """The ended rollouts of ``rollouts`` sequential goals per robot in ``region``: their errors (m),
+    whether a link sphere entered one of the environment's virtual obstacles, for poses the position
+    and orientation errors (:class:`jailer.env.EndedRollouts`)."""
     env.set_region(region)
     env.restart(seed)
     obs = env.get_observations()
     with torch.inference_mode():
         for _ in range(rollouts * env.max_episode_length):
             obs, _, _, _ = env.step(policy(obs))
-    errors, _ = env.drain_finished()
-    return errors, env.drain_touched()
+    return env.drain_ended()
 
 
 def rollout_errors(
     env: ReachingEnv, policy: Callable, region: Region, rollouts: int, seed: int
 ) -> np.ndarray:
     """End-of-rollout errors (m) of ``rollouts`` sequential goals per robot in ``region``."""
-    return rollout_outcomes(env, policy, region, rollouts, seed)[0]
+    return rollout_outcomes(env, policy, region, rollouts, seed).error
 
 
 def summarize(errors: np.ndarray, touched: np.ndarray | None = None) -> dict[str, float]:
@@ -129,10 +129,10 @@ def sequential_evaluation(suite, policy_file: str | Path, robots: int, goals_per
     exported = torch.jit.load(str(policy_file), map_location="cpu")
     exported.eval()
     try:
-        errors, _ = rollout_outcomes(env, lambda obs: exported(obs["policy"]), suite.regions[-1], goals_per_robot, seed)
-        stats = summarize(errors)
-        if suite.pose is not None:
-            stats.update(pose_summary(*env.drain_pose()))
+        ended = rollout_outcomes(env, lambda obs: exported(obs["policy"]), suite.regions[-1], goals_per_robot, seed)
+        stats = summarize(ended.error)
+        if ended.pose_error is not None:
+            stats.update(pose_summary(*ended.pose_error))
     finally:
         env.close()
     return stats

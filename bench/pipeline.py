@@ -130,10 +130,10 @@ class RegionEvaluation:
     def outcomes(self, policy, region, rollouts: int, seed: int) -> dict:
         """:func:`bench.evaluate.summarize` of sequential evaluation rollouts, with the obstacle
         entry rate for obstacle suites and the position and orientation errors for pose suites."""
-        errors, touched = rollout_outcomes(self.env, policy, region, rollouts, seed)
-        stats = summarize(errors, touched if self.suite.obstacles is not None else None)
-        if self.suite.pose is not None:
-            stats.update(pose_summary(*self.env.drain_pose()))
+        ended = rollout_outcomes(self.env, policy, region, rollouts, seed)
+        stats = summarize(ended.error, ended.touched if self.suite.obstacles is not None else None)
+        if ended.pose_error is not None:
+            stats.update(pose_summary(*ended.pose_error))
         return stats
 
     def close(self) -> None:

@@ -130,7 +130,7 @@ class RolloutOutcome:
     @property
     def curriculum_errors(self) -> np.ndarray:
         """The errors the curriculum rule counts (:func:`jailer.curriculum.counted_errors`; the
-        joint starts come from :meth:`jailer.env.ReachingEnv.drain_joint_starts`)."""
+        joint starts come from :meth:`jailer.env.ReachingEnv.drain_ended`)."""
         return counted_errors(self.errors, self.joint_start)
 
 
@@ -159,11 +159,9 @@ class SyncTrainer:
                 check_nan(obs, rewards, dones)
                 alg.process_env_step(obs, rewards, dones, extras)
         self._last_obs = obs
-        errors, resets = env.drain_finished()
-        touched = env.drain_touched()
-        env.drain_pose()
-        return RolloutOutcome(errors, resets, touched, _terms_mean(env.last_terms), time.perf_counter() - start,
-                              env.drain_joint_starts(), env.drain_penetrations())
+        ended = env.drain_ended()
+        return RolloutOutcome(ended.error, ended.resets, ended.touched, _terms_mean(env.last_terms),
+                              time.perf_counter() - start, ended.joint_start, ended.penetrations)
 
     def update(self) -> dict[str, float]:
         with torch.inference_mode():
@@ -357,13 +355,11 @@ def _collect(env: ReachingEnv, actor: torch.nn.Module, steps: int, noise: Correl
                 noise.restart(done.bool())
             obs = next_obs["policy"]
     observations[steps] = obs.numpy()
-    errors, resets = env.drain_finished()
-    touched = env.drain_touched()
-    env.drain_pose()
-    return CollectedBlock(observations, actions, log_prob, rewards, dones, time_outs, errors, resets, touched,
-                          {k: np.asarray(v).copy() for k, v in env.last_terms.items()}, env.drain_joint_starts(),
-                          time.perf_counter() - start, time.process_time() - start_cpu,
-                          penetrations=env.drain_penetrations(), ended=ended)
+    rollouts = env.drain_ended()
+    return CollectedBlock(observations, actions, log_prob, rewards, dones, time_outs, rollouts.error, rollouts.resets,
+                          rollouts.touched, {k: np.asarray(v).copy() for k, v in env.last_terms.items()},
+                          rollouts.joint_start, time.perf_counter() - start, time.process_time() - start_cpu,
+                          penetrations=rollouts.penetrations, ended=ended)
 
 
 def _in_step_order(blocks: list[tuple[int, CollectedBlock]], values: list[np.ndarray]) -> np.ndarray:

@@ -104,8 +104,9 @@ def test_rollouts_end_with_a_new_goal_and_no_reset(env):
     assert done.all() and extras["time_outs"].bool().all()
     assert not np.allclose(env.goal, goals)
     assert np.all(np.abs(env.state.q - q_before) < 0.05), "a time-out must not move the robot home"
-    errors, resets = env.drain_finished()
-    assert len(errors) == 4 and resets == 0
+    ended = env.drain_ended()
+    assert len(ended.error) == 4 and ended.resets == 0 and ended.pose_error is None
+    assert len(env.drain_ended().error) == 0
     assert (env.episode_length_buf == 0).all()
 
 
@@ -119,8 +120,8 @@ def test_reset_to_home_when_the_error_exceeds_the_reset_distance(env, jaco):
     np.testing.assert_allclose(env.state.q[2], jaco.home, atol=1e-9)
     assert not np.allclose(env.state.q[0], jaco.home, atol=1e-3)
     assert REGION.contains(env.goal).all()
-    errors, resets = env.drain_finished()
-    assert resets == 1 and errors[0] > 0.8
+    ended = env.drain_ended()
+    assert ended.resets == 1 and ended.error[0] > 0.8
 
 
 def test_a_goal_that_starts_far_away_does_not_reset(env, jaco):
@@ -131,7 +132,7 @@ def test_a_goal_that_starts_far_away_does_not_reset(env, jaco):
     assert not done[1]
     env.goal[1] = env.state.end_effector[1] + np.array([0.0, 1.06, 0.0])
     _, _, done, _ = env.step(torch.zeros(4, 6))
-    assert done[1] and env.drain_finished()[1] == 1
+    assert done[1] and env.drain_ended().resets == 1
     np.testing.assert_allclose(env.state.q[1], jaco.home, atol=1e-9)
 
 
@@ -305,11 +306,11 @@ def test_rollouts_start_at_home_or_at_ik_solutions_in_the_region(jaco):
         assert (np.abs(q[:, ~bounded] - np.asarray(jaco.home)[~bounded]) <= np.pi + 1e-9).all()
         # the curriculum does not count rollouts from such starts: the first rollouts (from the
         # initial home pose) count, the next ones (from uniform joint angles) do not
-        joint.drain_finished()
-        assert not joint.drain_joint_starts().any()
+        assert not joint.drain_ended().joint_start.any()
         for _ in range(5):
             joint.step(torch.zeros(64, 6))
-        assert len(joint.drain_finished()[0]) == 64 and joint.drain_joint_starts().all()
+        ended = joint.drain_ended()
+        assert len(ended.error) == len(ended.joint_start) == 64 and ended.joint_start.all()
     finally:
         home.close()
         random.close()

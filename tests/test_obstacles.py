@@ -540,8 +540,9 @@ def test_penetration_ends_the_rollout_exactly_when_a_link_sphere_enters(jaco):
         assert not np.allclose(env.goal[0], goal[0]) and np.allclose(env.goal[1:], goal[1:])
         assert (env.scene.gap[0] >= cfg.clearance - 1e-9).all()
         # The cut-short rollout is counted, not put in the curriculum's window of end-of-rollout errors.
-        assert env.drain_penetrations() == 1 and env.drain_penetrations() == 0
-        assert len(env.drain_finished()[0]) == 0 and len(env.drain_touched()) == 0
+        rollouts = env.drain_ended()
+        assert rollouts.penetrations == 1 and env.drain_ended().penetrations == 0
+        assert len(rollouts.error) == len(rollouts.touched) == 0
         for _ in range(5):
             _, _, done, _ = env.step(torch.zeros(3, 6))
             assert not done.any() and not env.last_terms["penetration"].any()

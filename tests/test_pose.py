@@ -124,8 +124,8 @@ def test_pose_environment_observes_and_rewards_the_three_points(jaco):
         assert done.all()                                                # 10 steps: every rollout ended
         state = env.state
         ended = three_point_delta(goal, goal_orientation, state.end_effector, state.end_effector_orientation, L)
-        errors, _ = env.drain_finished()
-        position, orientation = env.drain_pose()
+        rollouts = env.drain_ended()
+        errors, (position, orientation) = rollouts.error, rollouts.pose_error
         np.testing.assert_allclose(errors, pose_distance(ended) / 3, rtol=1e-12)
         np.testing.assert_allclose(position, np.linalg.norm(goal - state.end_effector, axis=-1), rtol=1e-12)
         np.testing.assert_allclose(orientation, orientation_error_deg(goal_orientation, state.end_effector_orientation))

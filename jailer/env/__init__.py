@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from jailer.env.config import EnvConfig, RewardConfig
-from jailer.env.reaching import ReachingEnv
+from jailer.env.reaching import EndedRollouts, ReachingEnv
 from jailer.env.terms import (
     ObservationInputs,
     ObservationTerm,
@@ -20,7 +20,7 @@ from jailer.env.terms import (
 from jailer.records import Transition, merge_transitions
 
 __all__ = [
-    "EnvConfig", "ObservationInputs", "ObservationTerm", "ReachingEnv", "RewardConfig", "RewardInputs", "RewardTerm",
+    "EndedRollouts", "EnvConfig", "ObservationInputs", "ObservationTerm", "ReachingEnv", "RewardConfig", "RewardInputs", "RewardTerm",
     "Transition", "evaluate_rewards", "goal_distance", "merge_transitions", "observation_size", "observation_terms",
     "observe", "reward_terms", "total_reward",
 ]

@@ -79,6 +79,38 @@ class StepArrays:
     final_observation: np.ndarray | None = None
 
 
+@dataclass(frozen=True)
+class EndedRollouts:
+    """The rollouts that ended since the last :meth:`ReachingEnv.drain_ended`, one entry per rollout
+    in the order they ended (by step, then arm): the end-of-rollout error ‖δx‖ (m; poses: the mean
+    point distance), whether a link sphere entered a (virtual) obstacle during it (all False
+    without obstacles), whether it started at uniform joint angles (``start_joint_share``: such a
+    start may lie anywhere in joint space, so the curriculum's 1 cm rule does not count it), for
+    poses the end-effector distance (m) and orientation error (degrees) at its end (else None);
+    how many of them ended by a reset to home; and how many rollouts a penetration ended, which
+    are counted only (``end_rollout_on_penetration``: their error is that of a reach cut short)."""
+
+    error: np.ndarray
+    touched: np.ndarray
+    joint_start: np.ndarray
+    pose_error: tuple[np.ndarray, np.ndarray] | None
+    resets: int
+    penetrations: int
+
+    @classmethod
+    def join(cls, parts: list[EndedRollouts], pose: bool) -> EndedRollouts:
+        """The parts one after another (an empty list: no rollout ended)."""
+        def cat(name: str, dtype: type) -> np.ndarray:
+            return np.concatenate([getattr(p, name) for p in parts]) if parts else np.empty(0, dtype=dtype)
+
+        pose_error = None
+        if pose:
+            pose_error = tuple(np.concatenate([p.pose_error[k] for p in parts]) if parts else np.empty(0)
+                               for k in range(2))
+        return cls(cat("error", float), cat("touched", bool), cat("joint_start", bool), pose_error,
+                   sum(p.resets for p in parts), sum(p.penetrations for p in parts))
+
+
 class ReachingEnv(VecEnv):
     """Goal reaching with sequential goals and no resets between rollouts.
 
@@ -97,7 +129,7 @@ class ReachingEnv(VecEnv):
       every rollout whose goal starts more than 0.8 m away, which the 120° and 180° regions contain.
     * With ``pose`` (:mod:`jailer.pose`) every goal also has an orientation; the reward's ‖δx‖ is
       the three-point distance, the rollout error (curriculum, success@1cm) the mean point distance,
-      and :meth:`drain_pose` gives each finished rollout's position and orientation errors. The
+      and :meth:`drain_ended` gives each finished rollout's position and orientation errors. The
       reset rule keeps the position distance.
     * With obstacles, a robot *penetrates* on the step at which one of its link spheres is inside a
       (virtual) obstacle, gap < 0, while none was at the step before. ``penetration_penalty`` adds
@@ -105,8 +137,8 @@ class ReachingEnv(VecEnv):
       ``end_rollout_on_penetration`` such a step also ends the rollout as a termination (``done``
       without the time-out bootstrap). Like every ended rollout it gets a new goal and new obstacles,
       placed clear of the arm as it stands, so the arm is free again. Its error is that of a reach cut
-      short, not of the arm's precision, so it stays out of :meth:`drain_finished` (the curriculum's
-      window) and :meth:`drain_touched`; :meth:`drain_penetrations` counts such rollouts.
+      short, not of the arm's precision, so it stays out of :meth:`drain_ended`'s rollouts (the
+      curriculum's window), which only counts them.
     """
 
     RESET_GROWTH_MARGIN = 0.05
@@ -167,13 +199,8 @@ class ReachingEnv(VecEnv):
         self.q_dot_prev = self.state.q_dot.copy()
         self.last_terms: dict[str, np.ndarray] = {}
         self.last_action = np.zeros((self.num_envs, self.num_actions))
-        self._finished_errors: list[np.ndarray] = []
-        self._finished_touched: list[np.ndarray] = []
-        self._finished_joint_start: list[np.ndarray] = []
+        self._ended: list[EndedRollouts] = []
         self.joint_start = np.zeros(self.num_envs, dtype=bool)
-        self._finished_pose: list[np.ndarray] = []
-        self._finished_resets = 0
-        self._finished_penetrations = 0
         self.touched = np.zeros(self.num_envs, dtype=bool)
         self.inside = np.zeros(self.num_envs, dtype=bool)
         self.last_ended = np.zeros(self.num_envs, dtype=bool)
@@ -262,18 +289,13 @@ class ReachingEnv(VecEnv):
         ended = done & ~cut
         self.last_ended = ended
         if done.any():
-            self._finished_errors.append(error[ended])
-            self._finished_touched.append(self.touched[ended])
-            self._finished_joint_start.append(self.joint_start[ended])
+            pose_error = None if self.pose is None else (position_error[ended], orientation_error_deg(
+                self.goal_orientation[ended], state.end_effector_orientation[ended]))
+            self._ended.append(EndedRollouts(error[ended], self.touched[ended], self.joint_start[ended], pose_error,
+                                             int(far.sum()), int(cut.sum())))
             self.joint_start[done] = False
-            if self.pose is not None:
-                orientation = orientation_error_deg(self.goal_orientation[ended],
-                                                    state.end_effector_orientation[ended])
-                self._finished_pose.append(np.stack([position_error[ended], orientation], axis=-1))
             self.touched[done] = False
             self.inside[done] = False
-            self._finished_resets += int(far.sum())
-            self._finished_penetrations += int(cut.sum())
             if far.any():
                 ids = np.flatnonzero(far)
                 state = self.world.reset(ids, np.tile(self.home, (len(ids), 1)))
@@ -315,51 +337,15 @@ class ReachingEnv(VecEnv):
         if self.scene is not None:
             self._place_obstacles(np.arange(self.num_envs))
         self.episode_length_buf.zero_()
-        self._finished_errors.clear()
-        self._finished_touched.clear()
-        self._finished_pose.clear()
-        self._finished_joint_start.clear()
+        self._ended = []
         self.joint_start[:] = False
         self.touched[:] = False
         self.inside[:] = False
-        self._finished_resets = 0
-        self._finished_penetrations = 0
 
-    def drain_finished(self) -> tuple[np.ndarray, int]:
-        """End-of-rollout errors ‖δx‖ (m) of the rollouts that ended since the last call, and how
-        many of them ended by a reset to home."""
-        errors = np.concatenate(self._finished_errors) if self._finished_errors else np.empty(0)
-        resets = self._finished_resets
-        self._finished_errors, self._finished_resets = [], 0
-        return errors, resets
-
-    def drain_penetrations(self) -> int:
-        """How many rollouts a penetration has ended since the last call (``end_rollout_on_penetration``;
-        they are not in :meth:`drain_finished`)."""
-        count, self._finished_penetrations = self._finished_penetrations, 0
-        return count
-
-    def drain_touched(self) -> np.ndarray:
-        """Per rollout ended since the last call (same order as :meth:`drain_finished`), whether a
-        link sphere entered a (virtual) obstacle during it; all False without obstacles."""
-        touched = np.concatenate(self._finished_touched) if self._finished_touched else np.empty(0, dtype=bool)
-        self._finished_touched = []
-        return touched
-
-    def drain_joint_starts(self) -> np.ndarray:
-        """Per rollout ended since the last call (same order as :meth:`drain_finished`), whether it
-        started at uniform joint angles (``start_joint_share``): such a start may lie anywhere in
-        joint space, so the curriculum's 1 cm rule does not count it."""
-        joint = np.concatenate(self._finished_joint_start) if self._finished_joint_start else np.empty(0, dtype=bool)
-        self._finished_joint_start = []
-        return joint
-
-    def drain_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """For poses: per rollout ended since the last call (same order as :meth:`drain_finished`),
-        the end-effector distance (m) and the orientation error (degrees) at its end."""
-        pose = np.concatenate(self._finished_pose) if self._finished_pose else np.empty((0, 2))
-        self._finished_pose = []
-        return pose[:, 0], pose[:, 1]
+    def drain_ended(self) -> EndedRollouts:
+        """The rollouts that ended since the last call (:class:`EndedRollouts`)."""
+        ended, self._ended = EndedRollouts.join(self._ended, self.pose is not None), []
+        return ended
 
     def close(self) -> None:
         self.world.close()

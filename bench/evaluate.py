@@ -390,11 +390,32 @@ class BatchTask:
     scene: BatchScene | None
     protocol: ProtocolConfig
     dt: float
-    record_every: int
     log: BatchLog | None
 
 
-def _run_batch(task: BatchTask) -> dict[str, np.ndarray]:
+@dataclass(frozen=True)
+class BatchResult:
+    """What a worker returns for one batch (:func:`_run_batch`): one entry per trial of the batch
+    for each per-trial column of the trial frame, the batch's contact events (:class:`ContactEvents`,
+    trials numbered within the batch) and the seconds the batch took."""
+
+    columns: dict[str, np.ndarray]
+    events: np.ndarray
+    worker_s: float
+
+
+@dataclass(frozen=True)
+class TrialResults:
+    """One controller on one set of trials (:func:`run_trials`): one row per trial (``frame``), one
+    row per contact event with its force ratio (``contact_events``, see :func:`contact_event_frame`)
+    and the seconds its batches took in their workers."""
+
+    frame: pd.DataFrame
+    contact_events: pd.DataFrame
+    worker_s: float
+
+
+def _run_batch(task: BatchTask) -> BatchResult:
     """One batch of trials in one world (runs in a worker process)."""
     kind, start_q, goals, scene, protocol, dt = task.kind, task.start_q, task.goals, task.scene, task.protocol, task.dt
     torch.set_num_threads(1)
@@ -444,10 +465,9 @@ def _run_batch(task: BatchTask) -> dict[str, np.ndarray]:
             ))
     started = time.perf_counter()
     try:
-        result = _simulate(world, controller, start_q, goals, protocol, dt, task.record_every,
-                           on_step if logger is not None else None, interface)
-        result["worker_s"] = time.perf_counter() - started
-        return result
+        columns, events = _simulate(world, controller, start_q, goals, protocol, dt,
+                                    on_step if logger is not None else None, interface)
+        return BatchResult(columns, events, time.perf_counter() - started)
     finally:
         if logger is not None:
             logger.close()
@@ -504,11 +524,13 @@ class ContactEvents:
         return np.asarray(self.events, dtype=float).reshape(-1, 5)
 
 
-def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: float, record_every: int,
-              on_step: Callable | None = None, interface: RobotInterface | None = None) -> dict:
+def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: float,
+              on_step: Callable | None = None, interface: RobotInterface | None = None
+              ) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Run one batch of trials; the controller acts on the interface's measurements (the ideal
     interface passes the true state through) and a velocity controller's q̇_d becomes the
-    interface's joint reference. Settling, errors and contacts use the true state."""
+    interface's joint reference. Settling, errors and contacts use the true state. Returns the
+    per-trial columns and the contact events (:meth:`ContactEvents.table`)."""
     n = len(goals)
     state = world.reset(np.arange(n), start_q)
     interface = interface or RobotInterface(InterfaceConfig(), np.random.default_rng(0))
@@ -522,7 +544,6 @@ def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: f
     final_error = np.full(n, np.nan)
     last_above = np.zeros(n, dtype=int)
     contacts = ContactEvents(n)
-    trajectory: list[np.ndarray] = []
     for t in range(1, steps + 1):
         command = controller.command(measured, goals, world)
         if velocity_mode:
@@ -542,8 +563,6 @@ def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: f
         final_error[newly] = error[newly]
         if on_step is not None:
             on_step(t, state, command, newly, active & ~newly & (t == steps))
-        if record_every and t % record_every == 0:
-            trajectory.append(np.concatenate([state.q, state.end_effector], axis=-1))
         if not active.any():
             break
     contacts.finish()
@@ -560,9 +579,7 @@ def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: f
         "collided": contacts.contact_steps > 0,
         "contact_steps": contacts.contact_steps,
         "first_contact_s": np.where(contacts.first_contact_step >= 0, contacts.first_contact_step * dt, np.nan),
-        "events": contacts.table(),
-        "trajectory": np.stack(trajectory, axis=1) if trajectory else np.empty((n, 0, 0)),
-    }
+    }, contacts.table()
 
 
 @dataclass(frozen=True)
@@ -575,7 +592,6 @@ class TrialJob:
     trials: Trials
     protocol: ProtocolConfig
     dt: float = 0.01
-    record_every: int = 0
     log_dir: Path | None = None
     suite_text: str = ""
     region: int = 0
@@ -588,31 +604,29 @@ def run_trials(
     trials: Trials,
     protocol: ProtocolConfig,
     dt: float = 0.01,
-    record_every: int = 0,
     log_dir: Path | None = None,
     suite_text: str = "",
     region: int = 0,
-) -> pd.DataFrame:
-    """Run ``trials`` with one controller; one row per trial. Batches of ``protocol.batch`` trials
+) -> TrialResults:
+    """Run ``trials`` with one controller (:class:`TrialResults`: one row per trial). Batches of ``protocol.batch`` trials
     run concurrently in ``protocol.workers`` processes (0: in this process). With ``log_dir`` every
     step of every trial goes to ``<log_dir>/<kind>-trials-<first>-<last>.mcap``, the trial index
     as the rollout number."""
-    job = TrialJob(robot, kind, params, trials, protocol, dt, record_every, log_dir, suite_text, region)
+    job = TrialJob(robot, kind, params, trials, protocol, dt, log_dir, suite_text, region)
     return run_jobs([job], protocol.workers)[0]
 
 
 def run_jobs(jobs: list[TrialJob], workers: int, progress: Callable[[int, int], None] | None = None
-             ) -> list[pd.DataFrame]:
-    """The frames of :func:`run_trials` for several jobs (the rows of a table), their batches run
+             ) -> list[TrialResults]:
+    """The results of :func:`run_trials` for several jobs (the rows of a table), their batches run
     by one pool of ``workers`` processes (0 or 1: in this process). Starting the processes (each
     imports torch, pybullet and the controllers: seconds, more on a busy machine) happens once for
     the whole table instead of once per row, and no worker waits for a row's last batch while
     batches of other rows are left. A batch's numbers do not depend on the process that runs it
     (every batch builds a world of its own: a world restored to a snapshot and reused did not give
     a new world's numbers once its arms had touched obstacles), so each
-    frame is the one :func:`run_trials` gives for its job alone. ``frame.attrs["worker_s"]``: the
-    seconds the job's batches took in their workers. ``progress(done, total)`` is called as the
-    batches finish (in task order)."""
+    result is the one :func:`run_trials` gives for its job alone. ``progress(done, total)`` is
+    called as the batches finish (in task order)."""
     tasks, owner = [], []
     for j, job in enumerate(jobs):
         for task in _batch_tasks(job):
@@ -632,7 +646,7 @@ def run_jobs(jobs: list[TrialJob], workers: int, progress: Callable[[int, int], 
                 parts.append(part)
                 if progress is not None:
                     progress(len(parts), len(tasks))
-    return [_trial_frame([p for p, o in zip(parts, owner) if o == j], job) for j, job in enumerate(jobs)]
+    return [_trial_results([p for p, o in zip(parts, owner) if o == j], job) for j, job in enumerate(jobs)]
 
 
 def _batch_tasks(job: TrialJob) -> list[BatchTask]:
@@ -649,24 +663,18 @@ def _batch_tasks(job: TrialJob) -> list[BatchTask]:
         if trials.obstacles is not None:
             scene = BatchScene(trials.obstacles[a:b], trials.obstacle_active[a:b], trials.obstacle_cfg)
         tasks.append(BatchTask(job.robot.name, job.kind, job.params, trials.start_q[a:b], trials.goals[a:b], scene,
-                               protocol, job.dt, job.record_every, log))
+                               protocol, job.dt, log))
     return tasks
 
 
-def _trial_frame(parts: list[dict], job: TrialJob) -> pd.DataFrame:
-    """One row per trial from a job's batch results, in trial order."""
-    columns = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]
-               if k not in ("trajectory", "events", "worker_s")}
-    frame = pd.DataFrame(columns)
+def _trial_results(parts: list[BatchResult], job: TrialJob) -> TrialResults:
+    """A job's batch results joined, one row per trial in trial order."""
+    frame = pd.DataFrame({k: np.concatenate([p.columns[k] for p in parts]) for k in parts[0].columns})
     frame.insert(0, "trial", np.arange(len(frame)))
     frame["final_error_cm"] = 100 * frame.pop("final_error_m")
-    offsets = np.cumsum([0] + [len(p["final_error_m"]) for p in parts[:-1]])
-    events = np.concatenate([p["events"] + [off, 0, 0, 0, 0] for p, off in zip(parts, offsets)])
-    frame.attrs["contact_events"] = contact_event_frame(events, job.dt)
-    frame.attrs["worker_s"] = float(sum(p["worker_s"] for p in parts))
-    if job.record_every:
-        frame.attrs["trajectory"] = np.concatenate([p["trajectory"] for p in parts])
-    return frame
+    offsets = np.cumsum([0] + [len(p.columns["final_error_m"]) for p in parts[:-1]])
+    events = np.concatenate([p.events + [off, 0, 0, 0, 0] for p, off in zip(parts, offsets, strict=True)])
+    return TrialResults(frame, contact_event_frame(events, job.dt), float(sum(p.worker_s for p in parts)))
 
 
 def contact_event_frame(events: np.ndarray, dt: float) -> pd.DataFrame:
@@ -693,11 +701,11 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     return (float(interval.low), float(interval.high))
 
 
-def table2_row(frame: pd.DataFrame) -> dict[str, float]:
+def table2_row(results: TrialResults) -> dict[str, float]:
     """The Table II figures of one controller's obstacle trials: collision-free fraction, force
     ratio mean ± std over contact events, final error and success@1cm, over all trials and over
     the collision-free ones ('free': the precision of the trials that avoided every obstacle)."""
-    events = frame.attrs.get("contact_events", pd.DataFrame(columns=["force_ratio"]))
+    frame, events = results.frame, results.contact_events
     clear = frame[~frame["collided"].astype(bool)]
     ratio = events["force_ratio"].dropna()
     n = len(frame)
@@ -813,8 +821,9 @@ def evaluate_controller(
         trial_set = make_trials(robot, suite.regions[-1], n, suite.protocol.seed)
     else:
         trial_set = obstacle_trials(suite, obstacles, n, blocking=blocking)
-    frame = run_trials(robot, controller, controller_params(suite, controller, policy), trial_set,
-                       suite.protocol, suite.env.dt, log_dir=log_dir, suite_text=text, region=len(suite.regions))
+    results = run_trials(robot, controller, controller_params(suite, controller, policy), trial_set,
+                         suite.protocol, suite.env.dt, log_dir=log_dir, suite_text=text, region=len(suite.regions))
+    frame = results.frame
     stem = f"{suite.name}-{file_stem(controller)}" + ("" if obstacles is None else f"-{obstacles}obstacles")
     stem += "-blocking" if blocking else ""
     write_csv(frame, out / f"{stem}.csv")
@@ -826,8 +835,8 @@ def evaluate_controller(
         f"{row['completion_time_std_s']:.1f} s, settled {row['settled_fraction']:.1%}"
     )
     if obstacles is not None:
-        write_csv(frame.attrs["contact_events"], out / f"{stem}-contacts.csv")
-        obstacle_row = table2_row(frame)
+        write_csv(results.contact_events, out / f"{stem}-contacts.csv")
+        obstacle_row = table2_row(results)
         line += (f", {obstacles} obstacle(s): collision-free {obstacle_row['collision_free']:.1%}, force ratio "
                  f"{obstacle_row['force_ratio_mean']:.2f} ± {obstacle_row['force_ratio_std']:.2f}")
     echo(line + f" -> {out}")

@@ -57,7 +57,7 @@ def run_protocol(suite: Suite, policy: Path, trials) -> pd.DataFrame:
     from bench.tables import controller_params
 
     return run_trials(get_robot(suite.robot), "policy", controller_params(suite, "policy", policy), trials,
-                      suite.protocol, suite.env.dt)
+                      suite.protocol, suite.env.dt).frame
 
 
 class RegionEvaluation:

@@ -110,7 +110,7 @@ def evaluate_entry(project: Project, entry: Entry, trials: Trials, protocol_suit
     if entry.azimuth_offset:
         params["azimuth_offset"] = True
     start = time.time()
-    frame = run_trials(get_robot(suite.robot), entry.kind, params, trials, protocol_suite.protocol, suite.env.dt)
+    frame = run_trials(get_robot(suite.robot), entry.kind, params, trials, protocol_suite.protocol, suite.env.dt).frame
     row = {"controller": entry.controller, **table_row(frame), "eval_wall_time_s": round(time.time() - start, 1),
            "suite": entry.suite_file, "suite_hash": suite_hash(text),
            "policy_hash": _file_hash(policy) if policy is not None else ""}
@@ -367,7 +367,7 @@ def table1_seed_rows(project: Project, run_dirs: list[Path], trials: int, eval_d
         if not policy.exists():
             raise FileNotFoundError(f"{run}: no policy.pt")
         frame = run_trials(get_robot(run_suite.robot), "policy", controller_params(run_suite, "policy", policy),
-                           shared, suite.protocol, run_suite.env.dt)
+                           shared, suite.protocol, run_suite.env.dt).frame
         if eval_dir is not None:
             eval_dir.mkdir(parents=True, exist_ok=True)
             write_csv(frame, eval_dir / f"table1-seed-{run_suite.seed}.csv")
@@ -500,19 +500,19 @@ def table2_rows(
             echo(f"Table II: {done}/{total} batches, {elapsed / 60:.1f} min elapsed, "
                  f"about {elapsed / done * (total - done) / 60:.1f} min left")
 
-    frames = run_jobs(jobs, suite.protocol.workers, progress)
+    results = run_jobs(jobs, suite.protocol.workers, progress)
     wall = round(time.time() - start, 1)
     rows = []
-    for (placement, count, entry, text), frame in zip(labels, frames):
-        row = {"controller": entry.controller, "obstacles": count, "placement": placement, **table2_row(frame),
-               "eval_wall_time_s": wall, "eval_worker_s": round(frame.attrs["worker_s"], 1),
+    for (placement, count, entry, text), result in zip(labels, results):
+        row = {"controller": entry.controller, "obstacles": count, "placement": placement, **table2_row(result),
+               "eval_wall_time_s": wall, "eval_worker_s": round(result.worker_s, 1),
                "suite": entry.suite_file, "suite_hash": suite_hash(text)}
         rows.append(row)
         if eval_dir is not None:
             eval_dir.mkdir(parents=True, exist_ok=True)
             stem = table2_csv_stem(entry.controller, count, placement)
-            write_csv(frame, eval_dir / f"{stem}.csv")
-            write_csv(frame.attrs["contact_events"], eval_dir / f"{stem}-contacts.csv")
+            write_csv(result.frame, eval_dir / f"{stem}.csv")
+            write_csv(result.contact_events, eval_dir / f"{stem}-contacts.csv")
         where = "" if placement == "random" else f" ({placement})"
         ratio = f"{_fmt(row['force_ratio_mean'], '.2f')} ± {_fmt(row['force_ratio_std'], '.2f')}"
         echo(f"{entry.controller}, {count} obstacle(s){where}: collision-free "

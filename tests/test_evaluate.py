@@ -26,7 +26,7 @@ def test_osc_reaches_a_reachable_goal(jaco, kind):
         home = world.read()
         goals = home.end_effector + np.array([[0.0, 0.15, 0.05], [-0.1, -0.1, -0.1]])
         controller = make_controller(kind, robot=jaco, gains=getattr(Baselines(), kind))
-        result = _simulate(world, controller, np.asarray(home.q), goals, PROTOCOL, 0.01, 0)
+        result, _ = _simulate(world, controller, np.asarray(home.q), goals, PROTOCOL, 0.01)
         assert result["settled"].all()
         assert (result["final_error_m"] < 0.01).all(), result["final_error_m"]
         assert (result["completion_time_s"] > 0.2).all()
@@ -64,11 +64,11 @@ def test_settling_detector_accepts_rest_and_rejects_a_moving_arm(jaco):
     try:
         q = world.read().q
         goals = world.read().end_effector
-        still = _simulate(world, _Hold(), q, goals, PROTOCOL, 0.01, 0)
+        still, _ = _simulate(world, _Hold(), q, goals, PROTOCOL, 0.01)
         assert still["settled"].all()
         assert np.allclose(still["settle_time_s"], PROTOCOL.settle_hold_s, atol=0.02)
         assert (still["final_error_m"] < 1e-3).all() and np.allclose(still["completion_time_s"], 0.0)
-        moving = _simulate(world, _Sway(), q, goals, PROTOCOL, 0.01, 0)
+        moving, _ = _simulate(world, _Sway(), q, goals, PROTOCOL, 0.01)
         assert not moving["settled"].any()
         assert np.allclose(moving["settle_time_s"], PROTOCOL.max_time_s)
     finally:
@@ -98,7 +98,8 @@ def test_trials_are_paired_and_independent_of_batching(jaco):
     params = {"gains": Baselines().osc_a}
     serial = run_trials(jaco, "osc_a", params, a, PROTOCOL)
     parallel = run_trials(jaco, "osc_a", params, a, PROTOCOL.model_copy(update={"workers": 2, "batch": 2}))
-    pd.testing.assert_frame_equal(serial, parallel)
+    pd.testing.assert_frame_equal(serial.frame, parallel.frame)
+    pd.testing.assert_frame_equal(serial.contact_events, parallel.contact_events)
 
 
 def test_one_pool_for_several_rows_gives_each_rows_own_numbers(jaco):
@@ -111,10 +112,10 @@ def test_one_pool_for_several_rows_gives_each_rows_own_numbers(jaco):
     calls = []
     pooled = run_jobs(jobs, workers=2, progress=lambda done, total: calls.append((done, total)))
     assert calls == [(k, 4) for k in range(1, 5)]
-    for job, frame in zip(jobs, pooled):
+    for job, result in zip(jobs, pooled):
         alone = run_trials(job.robot, job.kind, job.params, job.trials, protocol)
-        pd.testing.assert_frame_equal(frame, alone)
-        assert frame.attrs["worker_s"] > 0
+        pd.testing.assert_frame_equal(result.frame, alone.frame)
+        assert result.worker_s > 0
 
 
 def test_table_row_and_wilson_interval():
@@ -144,7 +145,7 @@ def test_evaluation_trials_are_logged_to_mcap(jaco, tmp_path):
     trials = make_trials(jaco, R4, 4, seed=5)
     protocol = PROTOCOL.model_copy(update={"batch": 2, "max_time_s": 3.0})
     frame = run_trials(jaco, "osc_a", {"gains": Baselines().osc_a}, trials, protocol, log_dir=tmp_path,
-                       suite_text="name: test\n", region=4)
+                       suite_text="name: test\n", region=4).frame
     files = sorted(tmp_path.glob("osc_a-trials-*.mcap"))
     assert [f.name for f in files] == ["osc_a-trials-0000-0001.mcap", "osc_a-trials-0002-0003.mcap"]
     logged = to_dataframe(files[1])
@@ -241,7 +242,7 @@ def test_azimuth_offset_lets_the_180_degree_policy_reach_behind_the_arm(jaco):
                               heading_deg=heading)
         trials = make_trials(jaco, region, 6, seed=5, turned_starts=True)
         params = {"policy_file": str(ROOT_POLICY), "azimuth_offset": offset}
-        errors[heading, offset] = run_trials(jaco, "policy", params, trials, protocol)["final_error_cm"].to_numpy()
+        errors[heading, offset] = run_trials(jaco, "policy", params, trials, protocol).frame["final_error_cm"].to_numpy()
     np.testing.assert_allclose(errors[180, True], errors[0, False], atol=0.25)   # float32 rounding differs
     assert np.median(errors[0, False]) < 1.0 and np.median(errors[180, False]) > 20.0
 

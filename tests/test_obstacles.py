@@ -203,7 +203,7 @@ def test_logged_obstacle_trials_replay_with_spheres_vectors_and_contacts(tmp_pat
     trials = obstacle_trials(suite, 3, 4)
     protocol = suite.protocol.model_copy(update={"workers": 0, "batch": 4, "max_time_s": 2.0})
     frame = run_trials(get_robot("jaco"), "policy", {"policy_file": str(ROOT / "results/policies/jaco_reach/policy.pt")},
-                       trials, protocol, log_dir=tmp_path, suite_text=text, region=4)
+                       trials, protocol, log_dir=tmp_path, suite_text=text, region=4).frame
     path = next(tmp_path.glob("*.mcap"))
     log = read_log(path)[0]
     assert log.obstacles.shape[1:] == (4, 3, 4) and np.allclose(log.obstacles[0, :, :, :3], trials.obstacles)
@@ -656,7 +656,7 @@ def test_widened_network_with_centre_inputs_starts_as_the_reaching_policy(tmp_pa
     check_policy_export(policy, suite)
     protocol = suite.protocol.model_copy(update={"max_time_s": 0.3})
     frame = run_trials(get_robot("jaco"), "policy", controller_params(suite, "policy", policy),
-                       obstacle_trials(suite, 2, 2), protocol)
+                       obstacle_trials(suite, 2, 2), protocol).frame
     assert len(frame) == 2 and np.isfinite(frame["final_error_cm"]).all()
 
 

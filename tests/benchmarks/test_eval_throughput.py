@@ -25,7 +25,7 @@ def test_trials_per_second(benchmark, kind):
 
     def run() -> float:
         start = time.perf_counter()
-        frame = run_trials(robot, kind, params, trials, suite.protocol, suite.env.dt)
+        frame = run_trials(robot, kind, params, trials, suite.protocol, suite.env.dt).frame
         benchmark.extra_info["simulated_s_per_trial"] = float(frame["settle_time_s"].mean())
         return TRIALS / (time.perf_counter() - start)
 

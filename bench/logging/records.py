@@ -49,23 +49,26 @@ have them on every step, while :func:`decode_step` of a single message gives ``N
 (a protobuf reader of one message sees them empty).
 
 The derived fields of the table (end effector, reward, link spheres, d_i) are in the schema but not
-in the messages: the reader computes them from the rest of the step (:mod:`bench.logging.derived`;
-the ``/rl/step`` channel's metadata ``derived`` names those a file left out), and :func:`decode_step`
-of a message gives ``None`` for them. Files of format 3 and older store them, and read as stored.
+in the messages: the reader computes them from the rest of the step (:mod:`bench.logging.derived`),
+and :func:`decode_step` of a message gives ``None`` for them. Files of format 3 and older store
+them, and read as stored.
 
-The encoder writes the wire format directly from numpy buffers (a protobuf message object per
-step would cost more than the copy itself); :func:`decode_step` reads it back the same way, and the
-tests check both against protobuf's own parser built from :func:`step_schema`.
+The encoder writes the wire format directly from numpy buffers: filling a protobuf message object
+per step costs about three times as much in the training process (``tests/benchmarks/
+test_step_codec.py`` in ``tox -e bench``), and the tests check its messages with protobuf's own
+parser. :func:`decode_step` is that parser (:func:`step_message_class`): with the copy into numpy
+it takes what the hand decoder it replaced took (42 and 44 µs for 128 arms).
 """
 
 from __future__ import annotations
 
+import functools
 import struct
 from dataclasses import field, make_dataclass, replace
 from typing import Any
 
 import numpy as np
-from google.protobuf import descriptor_pb2
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
 from jailer.records import AXES, ROBOTS, STEP_FIELD, STEP_FIELDS, Axis, StepField, StepRecord
 
@@ -158,24 +161,6 @@ def varint(value: int) -> bytes:
 
 def tag(field_number: int, wire_type: int) -> bytes:
     return varint((field_number << 3) | wire_type)
-
-
-def read_varint(data: memoryview, pos: int) -> tuple[int, int]:
-    """Decode the varint at ``pos``; returns (value, next position)."""
-    result = shift = 0
-    while True:
-        b = data[pos]
-        pos += 1
-        result |= (b & 0x7F) << shift
-        if b < 0x80:
-            return result, pos
-        shift += 7
-        if shift > 63:
-            raise ValueError("malformed varint")
-
-
-def length_delimited(field_number: int, payload: bytes) -> bytes:
-    return tag(field_number, _WIRE_LEN) + varint(len(payload)) + payload
 
 
 def timestamp_message(time_ns: int) -> bytes:
@@ -345,70 +330,32 @@ def encode_step(record: StepRecord) -> bytes:
     return StepEncoder(record).encode(record).tobytes()
 
 
-def _split_fields(data: memoryview) -> tuple[dict[int, int | bytes], dict[int, list]]:
-    """Scalars (last value wins) and raw bytes of repeated fields; packed and unpacked both accepted."""
-    scalars: dict[int, int | bytes] = {}
-    chunks: dict[int, list] = {}
-    pos, end = 0, len(data)
-    while pos < end:
-        key, pos = read_varint(data, pos)
-        number, wire = key >> 3, key & 7
-        if wire == _WIRE_VARINT:
-            value, pos = read_varint(data, pos)
-            scalars[number] = value
-            chunks.setdefault(number, []).append(bytes([value & 0xFF]))
-        elif wire == _WIRE_I64:
-            scalars[number] = bytes(data[pos : pos + 8])
-            chunks.setdefault(number, []).append(data[pos : pos + 8])
-            pos += 8
-        elif wire == _WIRE_LEN:
-            length, pos = read_varint(data, pos)
-            chunks.setdefault(number, []).append(data[pos : pos + length])
-            pos += length
-        elif wire == _WIRE_I32:
-            chunks.setdefault(number, []).append(data[pos : pos + 4])
-            pos += 4
-        else:
-            raise ValueError(f"unsupported protobuf wire type {wire}")
-    if pos != end:
-        raise ValueError("message ends inside a field")
-    return scalars, chunks
-
-
-
-
-def _joined(chunks: dict[int, list], number: int) -> bytes:
-    parts = chunks.get(number, [])
-    return parts[0].tobytes() if len(parts) == 1 else b"".join(bytes(p) for p in parts)
-
-
-def _scalar_value(f: StepField, raw: int | bytes | None) -> int | float:
-    if f.kind == "double":
-        return struct.unpack("<d", raw if isinstance(raw, bytes) else b"\0" * 8)[0]
-    return int(raw or 0)
+@functools.cache
+def step_message_class() -> type:
+    """protobuf's own message class for ``jailer_bench.StepRecord``, built from :func:`step_schema`."""
+    pool = descriptor_pool.DescriptorPool()
+    for file in descriptor_pb2.FileDescriptorSet.FromString(step_schema()).file:
+        pool.Add(file)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(STEP_SCHEMA_NAME))
 
 
 def decode_step(data: bytes | memoryview) -> StepRecord:
-    """Parse a ``jailer_bench.StepRecord`` message (the inverse of :func:`encode_step`)."""
-    scalars, chunks = _split_fields(memoryview(data))
-    sizes = {a: int(scalars.get(a.number, 0)) for a in AXES}
+    """Parse a ``jailer_bench.StepRecord`` message (the inverse of :func:`encode_step`) with
+    protobuf's own parser; an optional, carried or derived array the message leaves out is None."""
+    message = step_message_class().FromString(bytes(data))
+    sizes = {a: getattr(message, a.name) for a in AXES}
     values: dict[str, Any] = {}
     for f in STEP_FIELDS:
         if not f.per_robot:
-            values[f.name] = _scalar_value(f, scalars.get(f.number))
+            values[f.name] = getattr(message, f.name)
         elif f is _TERMS:
-            terms: dict[str, np.ndarray] = {}
-            for body in chunks.get(f.number, []):
-                _, sub = _split_fields(memoryview(body))
-                name = b"".join(bytes(p) for p in sub.get(1, [])).decode()
-                terms[name] = np.frombuffer(b"".join(bytes(p) for p in sub.get(2, [])), dtype=_WIRE_DTYPE[_TERM_KIND])
-            values[f.name] = terms
-        elif (f.optional or f.carried or f.derived) and f.number not in chunks:
+            values[f.name] = {t.name: np.array(t.values, dtype=_WIRE_DTYPE[_TERM_KIND]) for t in message.reward_terms}
+        elif (f.optional or f.carried or f.derived) and not len(getattr(message, f.name)):
             values[f.name] = None
         else:
             shape = (sizes[ROBOTS], *(sizes[a] if isinstance(a, Axis) else a for a in f.shape))
-            array = np.frombuffer(_joined(chunks, f.number), dtype=_WIRE_DTYPE[f.kind]).reshape(shape)
-            values[f.name] = array if f.kind in ("double", "float") else array.astype(_STACKED_DTYPE[f.kind])
+            dtype = _WIRE_DTYPE[f.kind] if f.kind in ("double", "float") else _STACKED_DTYPE[f.kind]
+            values[f.name] = np.array(getattr(message, f.name), dtype=dtype).reshape(shape)
     return StepRecord(**values)
 
 

@@ -22,7 +22,6 @@ from conftest import ROOT
 from mcap.records import Channel, Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from bench.logging.records import read_varint
 from jailer.records import AXES, STEP_FIELDS
 
 ROBOTS = 64
@@ -59,6 +58,18 @@ def log_training_steps(suite_name: str, init_from: str | None, out: Path) -> Pat
 def compressed_size(blob: bytes) -> int:
     """zstd level 3 in 1 MiB pieces, as the MCAP writer compresses its chunks."""
     return sum(len(zstandard.compress(blob[i : i + (1 << 20)], 3)) for i in range(0, len(blob), 1 << 20))
+
+
+def read_varint(data: memoryview, pos: int) -> tuple[int, int]:
+    """The protobuf varint at ``pos``: (value, next position)."""
+    result = shift = 0
+    while True:
+        byte = data[pos]
+        pos += 1
+        result |= (byte & 0x7F) << shift
+        if byte < 0x80:
+            return result, pos
+        shift += 7
 
 
 def step_field_bytes(messages: list[bytes]) -> dict[str, int]:

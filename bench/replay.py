@@ -39,8 +39,8 @@ from rerun.chunk import RrdReader
 from bench.io import atomic_path
 from bench.kinematics import ArmKinematics, UrdfVisual, grid_base_positions
 from bench.logging.reader import EXIT_BAD_INPUT, LogFileError, read_log
+from bench.logging.recorder import GOAL_RADIUS
 from bench.logging.records import StepLog
-from bench.logging.writer import GOAL_RADIUS
 from jailer.pose import orientation_error_deg, pose_points
 from jailer.robots import Robot
 

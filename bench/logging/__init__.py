@@ -1,5 +1,10 @@
 """Dataset logging: step records of every robot to MCAP (:mod:`.writer`) and back (:mod:`.reader`).
 
+:mod:`.records` is the wire format of a step (schema, encoder, decoder, the stacked log),
+:mod:`.writer` the logger a caller holds, :mod:`.backends` where its writer runs (a process or a
+thread), :mod:`.recorder` what that writer does (the MCAP channels), :mod:`.derived` the fields a
+reader computes, :mod:`.reader` reading, inspecting and exporting files.
+
 This package is the only code that writes MCAP files. The reader (and pandas) is imported on
 first use, so that the writer process starts quickly.
 """

@@ -209,7 +209,8 @@ def test_obstacle_env_observes_d_i_and_pays_the_obstacle_penalty(jaco):
 
 @pytest.mark.parametrize("path", SUITES, ids=[p.stem for p in SUITES])
 def test_every_shipped_suite_steps(path):
-    """Each suite's robot, first region, reward and obstacles build an environment that steps."""
+    """Each suite's robot, first region, reward, obstacles and pose goals build an environment that
+    steps (a pose suite as a pose environment: goal orientations and the δp inputs)."""
     from bench.suite import load_suite
     from jailer.robots import get_robot
 
@@ -217,12 +218,18 @@ def test_every_shipped_suite_steps(path):
     robot = get_robot(suite.robot)
     cfg = suite.env.model_copy(update={"num_robots": 2, "workers": 0})
     env = ReachingEnv(robot, cfg, suite.reward, suite.regions[0], seed=suite.seed, obstacles=suite.obstacles,
-                      obstacle_region=suite.obstacle_region if suite.obstacles is not None else None)
+                      obstacle_region=suite.obstacle_region if suite.obstacles is not None else None,
+                      pose=suite.pose)
     try:
         assert suite.regions[0].contains(env.goal).all()
+        names = [term.name for term in env.observation_terms]
+        assert ("delta_p" in names) == (suite.pose is not None)
+        assert suite.pose is not None or path.stem != "jaco_pose"
+        if suite.pose is not None:
+            np.testing.assert_allclose(np.linalg.norm(env.goal_orientation, axis=-1), 1.0)
         for _ in range(10):
             obs, reward, _, _ = env.step(torch.zeros(2, robot.num_joints))
-        assert obs["policy"].shape == (2, observation_size(robot, suite.obstacles))
+        assert obs["policy"].shape == (2, observation_size(robot, suite.obstacles, suite.pose))
         assert torch.isfinite(obs["policy"]).all() and torch.isfinite(reward).all()
     finally:
         env.close()

@@ -221,25 +221,15 @@ class McapRecorder:
             )
 
         root = self.kinematics.root_link
-        entities = []
-        for i in np.flatnonzero(goal_changed):
-            entities.append(
-                fox.SceneEntity(
-                    timestamp=stamp,
-                    frame_id=robot_frame(i, root),
-                    id=robot_frame(i, "goal"),
-                    spheres=[sphere(record.goal[i], GOAL_RADIUS, GOAL_COLOR)],
-                )
-            )
-        for i in np.flatnonzero(obstacle_changed):
-            entities.append(
-                fox.SceneEntity(
-                    timestamp=stamp,
-                    frame_id=robot_frame(i, root),
-                    id=robot_frame(i, "obstacles"),
-                    spheres=[sphere(o[:3], o[3], OBSTACLE_COLOR) for o in obstacles[i]],
-                )
-            )
+
+        def entity(i: int, name: str, spheres: list[Any]) -> Any:
+            return fox.SceneEntity(timestamp=stamp, frame_id=robot_frame(i, root), id=robot_frame(i, name),
+                                   spheres=spheres)
+
+        entities = [entity(i, "goal", [sphere(record.goal[i], GOAL_RADIUS, GOAL_COLOR)])
+                    for i in np.flatnonzero(goal_changed)]
+        entities += [entity(i, "obstacles", [sphere(o[:3], o[3], OBSTACLE_COLOR) for o in obstacles[i]])
+                     for i in np.flatnonzero(obstacle_changed)]
         return fox.SceneUpdate(entities=entities).encode()
 
     def flush(self) -> None:

@@ -29,7 +29,7 @@ import pandas as pd
 import torch
 
 from bench.logging import RolloutLogger, StepRecord
-from bench.suite import ProtocolConfig
+from bench.suite import ProtocolConfig, Suite
 from jailer.controllers import make_controller
 from jailer.env import EndedRollouts, ReachingEnv
 from jailer.obstacles import (
@@ -784,7 +784,6 @@ def evaluate_controller(
     from bench.io import write_csv
     from bench.runfolder import check_writable
     from bench.suite import SuiteError, check_position_suite, load_suite
-    from bench.tables import controller_params, obstacle_trials
     from jailer.controllers import is_plugin
 
     suite, text = load_suite(suite_file)
@@ -840,3 +839,31 @@ def evaluate_controller(
         line += (f", {obstacles} obstacle(s): collision-free {obstacle_row['collision_free']:.1%}, force ratio "
                  f"{obstacle_row['force_ratio_mean']:.2f} ± {obstacle_row['force_ratio_std']:.2f}")
     echo(line + f" -> {out}")
+
+
+BLOCKING_SEED_OFFSET = 1000
+"""Blocking trials with k obstacles are seeded by the protocol's seed + k + this offset."""
+
+
+def controller_params(suite: Suite, kind: str, policy_file: str | Path | None) -> dict:
+    """Constructor parameters of a controller besides ``robot``, taken from the suite (a policy of a
+    suite with obstacles is given the obstacle inputs; a plug-in gets the control period ``dt``)."""
+    if kind not in ("policy", "osc_v", "osc_a"):
+        return {"dt": suite.env.dt}
+    if kind == "policy":
+        if policy_file is None:
+            raise ValueError("the policy controller needs a policy file")
+        params = {"policy_file": str(policy_file)}
+        if suite.obstacles is not None:
+            params["obstacles"] = suite.obstacles.model_dump()
+        return params
+    return {"gains": getattr(suite.baselines, kind).model_dump(), "dt": suite.env.dt}
+
+
+def obstacle_trials(suite: Suite, count: int, n: int, blocking: bool = False) -> Trials:
+    """The seeded Table II trials with ``count`` obstacles, uniform (seed: the protocol's seed +
+    count) or, with ``blocking``, the first one across the straight start–goal segment (seed + count
+    + :data:`BLOCKING_SEED_OFFSET`; see :func:`bench.evaluate.make_trials`)."""
+    seed = suite.protocol.seed + count + (BLOCKING_SEED_OFFSET if blocking else 0)
+    return make_trials(get_robot(suite.robot), suite.regions[-1], n, seed, suite.obstacles, count,
+                       suite.obstacle_region, blocking=blocking)

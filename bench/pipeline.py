@@ -29,7 +29,15 @@ from pathlib import Path
 
 import pandas as pd
 
-from bench.evaluate import make_trials, pose_summary, rollout_outcomes, run_trials, summarize, table_row
+from bench.evaluate import (
+    controller_params,
+    make_trials,
+    pose_summary,
+    rollout_outcomes,
+    run_trials,
+    summarize,
+    table_row,
+)
 from bench.io import write_csv, write_json
 from bench.suite import Suite, suite_hash
 from bench.trainer import DatasetLog, Trainer, TrainingState, fmt_time, read_rows
@@ -54,8 +62,6 @@ def table1_trials(suite: Suite, n: int | None = None, seed: int | None = None):
 
 def run_protocol(suite: Suite, policy: Path, trials) -> pd.DataFrame:
     """The suite's protocol (its interface, dt and obstacle inputs) for an exported policy on ``trials``."""
-    from bench.tables import controller_params
-
     return run_trials(get_robot(suite.robot), "policy", controller_params(suite, "policy", policy), trials,
                       suite.protocol, suite.env.dt).frame
 

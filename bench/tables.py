@@ -22,7 +22,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench.evaluate import TrialJob, Trials, make_trials, run_jobs, run_trials, table2_row, table_row
+from bench.evaluate import (
+    BLOCKING_SEED_OFFSET,
+    TrialJob,
+    Trials,
+    controller_params,
+    make_trials,
+    obstacle_trials,
+    run_jobs,
+    run_trials,
+    table2_row,
+    table_row,
+)
 from bench.io import atomic_write_text, write_csv
 from bench.project import Project
 from bench.provenance import git_commit
@@ -72,21 +83,6 @@ TABLE1 = (
     Entry("policy_360", "suites/jaco_reach.yaml", "policy", "results/policies/jaco_reach/policy.pt", azimuth_offset=True),
 )
 TRIAL_SUITE = "suites/jaco_reach.yaml"
-
-
-def controller_params(suite: Suite, kind: str, policy_file: str | Path | None) -> dict:
-    """Constructor parameters of a controller besides ``robot``, taken from the suite (a policy of a
-    suite with obstacles is given the obstacle inputs; a plug-in gets the control period ``dt``)."""
-    if kind not in ("policy", "osc_v", "osc_a"):
-        return {"dt": suite.env.dt}
-    if kind == "policy":
-        if policy_file is None:
-            raise ValueError("the policy controller needs a policy file")
-        params = {"policy_file": str(policy_file)}
-        if suite.obstacles is not None:
-            params["obstacles"] = suite.obstacles.model_dump()
-        return params
-    return {"gains": getattr(suite.baselines, kind).model_dump(), "dt": suite.env.dt}
 
 
 def shared_trials(project: Project, n: int, full_turn: bool = False) -> tuple[Suite, str, Trials]:
@@ -420,8 +416,6 @@ TABLE2 = (
 PLACEMENTS = ("random", "blocking")
 """Table II trial sets: the paper's uniform obstacles (the main rows), and trials whose first
 obstacle crosses the straight start–goal segment (``protocol.blocking_trials`` per count)."""
-BLOCKING_SEED_OFFSET = 1000
-"""Blocking trials with k obstacles are seeded by the protocol's seed + k + this offset."""
 PAPER_TABLE2 = {
     1: {"collision_free": 0.954, "force_ratio_mean": 0.27, "force_ratio_std": 0.08},
     2: {"collision_free": 0.917, "force_ratio_mean": 0.41, "force_ratio_std": 0.14},
@@ -431,15 +425,6 @@ REGRESSION2_TRIALS = 50
 REGRESSION2_CONTROLLERS = ("policy_obstacles",)
 # Allowed drift: 3 trials in 50 collision-free, 0.15 in the mean force ratio, 0.3 cm of average error.
 REGRESSION2_TOLERANCES = {"collision_free": 0.06, "force_ratio_mean": 0.15, "avg_error_cm": 0.3}
-
-
-def obstacle_trials(suite: Suite, count: int, n: int, blocking: bool = False) -> Trials:
-    """The seeded Table II trials with ``count`` obstacles, uniform (seed: the protocol's seed +
-    count) or, with ``blocking``, the first one across the straight start–goal segment (seed + count
-    + :data:`BLOCKING_SEED_OFFSET`; see :func:`bench.evaluate.make_trials`)."""
-    seed = suite.protocol.seed + count + (BLOCKING_SEED_OFFSET if blocking else 0)
-    return make_trials(get_robot(suite.robot), suite.regions[-1], n, seed, suite.obstacles, count,
-                       suite.obstacle_region, blocking=blocking)
 
 
 def table2_sets(counts: tuple[int, ...], n: int, blocking_n: int = 0) -> list[tuple[str, int, int]]:

@@ -192,11 +192,10 @@ def test_eval_with_obstacles_needs_an_obstacle_suite(capsys):
 
 
 def test_logged_obstacle_trials_replay_with_spheres_vectors_and_contacts(tmp_path):
-    from bench.evaluate import run_trials
+    from bench.evaluate import obstacle_trials, run_trials
     from bench.logging.reader import read_log
     from bench.replay import replay, rrd_entities
     from bench.suite import load_suite
-    from bench.tables import obstacle_trials
     from jailer.robots import get_robot
 
     suite, text = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
@@ -621,9 +620,8 @@ def test_widened_network_with_centre_inputs_starts_as_the_reaching_policy(tmp_pa
     reaching policy's actor and critic get 42 new input columns (d_i and the centres and radii of
     six links), all zero, so the widened networks compute what the reaching ones do whatever the
     obstacle inputs; the export takes the suite's 60 inputs and runs the obstacle protocol."""
-    from bench.evaluate import check_policy_export, run_trials
+    from bench.evaluate import check_policy_export, controller_params, obstacle_trials, run_trials
     from bench.suite import parse_suite
-    from bench.tables import controller_params, obstacle_trials
     from bench.trainer import Trainer
     from jailer.robots import get_robot
 
@@ -669,8 +667,8 @@ def test_blocking_trials_cross_the_segment_and_keep_the_clearance(jaco):
     """Table II's blocking trials: every trial's first obstacle crosses the straight start–goal
     segment, every obstacle keeps the clearance from start, goal and the start configuration's link
     spheres; the uniform trials (the main rows) are the same for our suite and the paper's."""
+    from bench.evaluate import obstacle_trials
     from bench.suite import load_suite
-    from bench.tables import obstacle_trials
 
     suite, _ = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
     paper, _ = load_suite(ROOT / "suites" / "jaco_obstacles_paper.yaml")

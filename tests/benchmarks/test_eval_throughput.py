@@ -7,9 +7,8 @@ import time
 import pytest
 from conftest import ROOT
 
-from bench.evaluate import make_trials, run_trials
+from bench.evaluate import controller_params, make_trials, run_trials
 from bench.suite import load_suite
-from bench.tables import controller_params
 from jailer.robots import get_robot
 
 TRIALS = 100

@@ -16,8 +16,8 @@ the world's origin has them to about D × 6e-8 m) that differ from the URDF's ki
 angles by up to 1.2e-7 m even at the origin; the reader's kinematics of the logged float32 angles
 is exact to their rounding (2.4e-7 m) wherever the arm stands, within 2.4e-7 m of pybullet's values
 at the origin on the Jaco, the Baxter and the Gen3 (``tests/test_logging.py`` holds them to
-1e-6 m), and d_i follows them. r from the float32
-terms is within float32 rounding of the environment's float64 sum. Only a field a record lacks is
+1e-6 m), and d_i follows them. r from the float32 terms is within float32 rounding of the
+environment's float64 sum. Only a field a record lacks is
 computed, so a file of format 3, which stores them, reads as stored; link spheres and d_i are
 computed for records with obstacles, which is when the environment and the evaluation log them
 (:class:`bench.logging.RolloutLogger` refuses a first record that breaks that rule).
@@ -56,18 +56,20 @@ class DerivedFields:
 
     def complete(self, records: list[StepRecord]) -> list[StepRecord]:
         """``records`` with each field they lack computed (one batch of forward kinematics for all)."""
-        lacking = [r for r in records if r.end_effector is None or r.reward is None
-                   or (r.obstacles is not None and (r.link_spheres is None or r.link_obstacle_vectors is None))]
-        if not lacking:
+        need_spheres = self._sphere_links and any(
+            r.obstacles is not None and (r.link_spheres is None or r.link_obstacle_vectors is None) for r in records)
+        if not need_spheres and all(r.end_effector is not None and r.reward is not None for r in records):
             return records
         n_rob = records[0].num_robots
-        poses = self.kinematics.link_poses(np.concatenate([r.q for r in records]).astype(np.float64),
-                                           [self.robot.end_effector_link, *self._sphere_links])
+        links = [self.robot.end_effector_link, *(self._sphere_links if need_spheres else [])]
+        poses = self.kinematics.link_poses(np.concatenate([r.q for r in records]).astype(np.float64), links)
         end_effector = poses[self.robot.end_effector_link][0].reshape(len(records), n_rob, 3)
-        centres = [position + rotate(rotation, np.broadcast_to(offset, position.shape))
-                   for (position, rotation), offset in
-                   zip((poses[link] for link in self._sphere_links), self._sphere_offsets, strict=True)]
-        spheres = np.stack(centres, axis=1).reshape(len(records), n_rob, len(centres), 3) if centres else None
+        spheres = None
+        if need_spheres:
+            centres = [position + rotate(rotation, np.broadcast_to(offset, position.shape))
+                       for (position, rotation), offset in
+                       zip((poses[link] for link in self._sphere_links), self._sphere_offsets, strict=True)]
+            spheres = np.stack(centres, axis=1).reshape(len(records), n_rob, len(centres), 3)
         out = []
         for t, record in enumerate(records):
             values: dict[str, np.ndarray] = {}

@@ -54,7 +54,7 @@ and :func:`decode_step` of a message gives ``None`` for them. Files of format 3 
 them, and read as stored.
 
 The encoder writes the wire format directly from numpy buffers: filling a protobuf message object
-per step costs about three times as much in the training process (``tests/benchmarks/
+per step costs about five times as much in the training process (``tests/benchmarks/
 test_step_codec.py`` in ``tox -e bench``), and the tests check its messages with protobuf's own
 parser. :func:`decode_step` is that parser (:func:`step_message_class`): with the copy into numpy
 it takes what the hand decoder it replaced took (42 and 44 µs for 128 arms).

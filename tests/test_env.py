@@ -124,6 +124,23 @@ def test_reset_to_home_when_the_error_exceeds_the_reset_distance(env, jaco):
     assert ended.resets == 1 and ended.error[0] > 0.8
 
 
+def test_a_reset_that_is_a_time_out_is_bootstrapped_and_still_goes_home(jaco):
+    """``reset_is_time_out``: the same reset to home, but ended as a time-out (rsl-rl bootstraps
+    it), not as a termination with zero return."""
+    environment = ReachingEnv(jaco, EnvConfig(num_robots=4, workers=0, rollout_s=0.2, reset_is_time_out=True),
+                              RewardConfig(), REGION, seed=0)
+    try:
+        environment.step(torch.full((4, 6), 0.5))
+        environment.goal[2] = environment.state.end_effector[2] + np.array([0.9, 0.0, 0.0])
+        result = environment.step_arrays(np.zeros((4, 6)))
+        assert result.terminated.tolist() == [False] * 4
+        assert result.truncated.tolist() == [False, False, True, False]
+        np.testing.assert_allclose(environment.state.q[2], jaco.home, atol=1e-9)
+        assert environment.drain_ended().resets == 1
+    finally:
+        environment.close()
+
+
 def test_a_goal_that_starts_far_away_does_not_reset(env, jaco):
     """Only a distance that grows beyond 0.8 m resets: a new goal 1 m away is a rollout to do."""
     env.goal[1] = env.state.end_effector[1] + np.array([0.0, 1.0, 0.0])

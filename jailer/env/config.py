@@ -49,6 +49,10 @@ class EnvConfig(_Frozen):
     substeps: int = Field(1, ge=1, le=100, description="physics steps per control period")
     rollout_s: float = Field(8.0, gt=0, le=600)
     reset_distance: float = Field(0.8, gt=0, le=10)
+    reset_is_time_out: bool = Field(
+        False, description="the reset to home (the distance grown past reset_distance) ends the rollout as a "
+        "time-out that PPO bootstraps, not as a termination: far from the goal the per-step reward is "
+        "negative, so a termination's zero return pays a policy that drives away to be reset")
     interface: InterfaceConfig = Field(InterfaceConfig(), description="reference mode, filter, gains, noise and "
                                                                       "latency between policy and arm")
     start_home_share: float = Field(0.0, ge=0, le=1, description="share of rollouts that start with the arm put "

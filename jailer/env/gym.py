@@ -10,8 +10,9 @@ obstacles and the reset rule are the same code. What a Gymnasium user sees:
   :func:`~jailer.env.observation_terms`),
   float32, bounded by :func:`observation_bounds`;
 * action a = q̇_d in units of each joint's velocity limit, in [−1, 1];
-* ``terminated``: the reset-to-home rule (‖δx‖ grew past the reset distance) or a penetration that
-  ends the rollout; ``truncated``: the rollout's ``rollout_s`` is up;
+* ``terminated``: the reset-to-home rule (‖δx‖ grew past the reset distance; with the suite's
+  ``env.reset_is_time_out`` a truncation instead) or a penetration that ends the rollout;
+  ``truncated``: the rollout's ``rollout_s`` is up;
 * goals chain as in the paper: when a rollout ends the environment has already drawn the next goal
   and the arm carries on from where it stands (or from the configured training starts), so
   ``reset()`` after an ended rollout returns that rollout's first observation; ``reset()`` at any

@@ -67,7 +67,8 @@ class ObstacleScene:
 class StepArrays:
     """One control step of every robot: the observation after the step (a new rollout's first
     where one ended), the reward, ``terminated`` (the reset-to-home rule, or a penetration that ends
-    the rollout), ``truncated`` (the rollout's time is up), the rollout error ‖δx‖ (m; poses: the
+    the rollout; with ``reset_is_time_out`` the reset counts as truncated), ``truncated`` (the rollout's
+    time is up), the rollout error ‖δx‖ (m; poses: the
     mean point distance) before any reset and, with :attr:`ReachingEnv.keep_final_observations`,
     the observation of the step's own state, whose rows for the rollouts that ended are their last."""
 
@@ -127,6 +128,9 @@ class ReachingEnv(VecEnv):
       termination): ‖δx‖ > max(reset_distance, ‖δx‖ at the rollout's start + 5 cm). The paper's
       wording ("if the distance … increases greater than 80 cm"); a plain ‖δx‖ > 0.8 m would reset
       every rollout whose goal starts more than 0.8 m away, which the 120° and 180° regions contain.
+      With ``reset_is_time_out`` the reset is a time-out instead: PPO bootstraps the far state's value
+      rather than taking a termination's zero return, which beats the negative per-step reward of an
+      arm far from its goal (the committed policy's critic gives the starts of its gross failures V < 0).
     * With ``pose`` (:mod:`jailer.pose`) every goal also has an orientation; the reward's ‖δx‖ is
       the three-point distance, the rollout error (curriculum, success@1cm) the mean point distance,
       and :meth:`drain_ended` gives each finished rollout's position and orientation errors. The
@@ -314,7 +318,9 @@ class ReachingEnv(VecEnv):
         self.q_dot_prev = state.q_dot.copy()
         self.last_terms = terms
         self.last_action = action
-        return StepArrays(self._observe(), reward, far | penetrated, time_out, error, final)
+        far_time_out = far & self.env_cfg.reset_is_time_out
+        return StepArrays(self._observe(), reward, (far & ~far_time_out) | penetrated, time_out | far_time_out,
+                          error, final)
 
     # --- curriculum and bookkeeping ---------------------------------------------------------
     def set_region(self, region: Region) -> None:

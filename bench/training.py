@@ -124,14 +124,14 @@ class RolloutOutcome:
     touched: np.ndarray
     reward_terms: dict[str, float]
     wait_s: float
-    joint_start: np.ndarray
+    rare_start: np.ndarray
     penetrations: int = 0
 
     @property
     def curriculum_errors(self) -> np.ndarray:
         """The errors the curriculum rule counts (:func:`jailer.curriculum.counted_errors`; the
         joint starts come from :meth:`jailer.env.ReachingEnv.drain_ended`)."""
-        return counted_errors(self.errors, self.joint_start)
+        return counted_errors(self.errors, self.rare_start)
 
 
 def _terms_mean(terms: dict[str, np.ndarray]) -> dict[str, float]:
@@ -161,7 +161,7 @@ class SyncTrainer:
         self._last_obs = obs
         ended = env.drain_ended()
         return RolloutOutcome(ended.error, ended.resets, ended.touched, _terms_mean(env.last_terms),
-                              time.perf_counter() - start, ended.joint_start, ended.penetrations)
+                              time.perf_counter() - start, ended.rare_start, ended.penetrations)
 
     def update(self) -> dict[str, float]:
         with torch.inference_mode():
@@ -223,7 +223,7 @@ class CollectedBlock:
     resets: int
     touched: np.ndarray
     reward_terms: dict[str, np.ndarray]
-    joint_start: np.ndarray
+    rare_start: np.ndarray
     busy_s: float = 0.0
     cpu_s: float = 0.0
     transitions: list[Transition] | None = None
@@ -358,7 +358,7 @@ def _collect(env: ReachingEnv, actor: torch.nn.Module, steps: int, noise: Correl
     rollouts = env.drain_ended()
     return CollectedBlock(observations, actions, log_prob, rewards, dones, time_outs, rollouts.error, rollouts.resets,
                           rollouts.touched, {k: np.asarray(v).copy() for k, v in env.last_terms.items()},
-                          rollouts.joint_start, time.perf_counter() - start, time.process_time() - start_cpu,
+                          rollouts.rare_start, time.perf_counter() - start, time.process_time() - start_cpu,
                           penetrations=rollouts.penetrations, ended=ended)
 
 
@@ -465,7 +465,7 @@ class OverlapTrainer:
         terms = {k: np.concatenate([b.reward_terms[k] for b in blocks]) for k in blocks[0].reward_terms}
         self.last_busy_s = [b.busy_s for b in blocks]
         self.last_cpu_s = [b.cpu_s for b in blocks]
-        joint = _in_step_order(parts, [b.joint_start for b in blocks])
+        joint = _in_step_order(parts, [b.rare_start for b in blocks])
         return RolloutOutcome(errors, sum(b.resets for b in blocks), touched, _terms_mean(terms), waited, joint,
                               sum(b.penetrations for b in blocks))
 

@@ -30,10 +30,10 @@ class CurriculumState:
         return float(np.mean(np.asarray(self.window) < threshold_m)) if self.window else None
 
 
-def counted_errors(errors: np.ndarray, joint_start: np.ndarray) -> np.ndarray:
-    """The end-of-rollout errors the rule counts: not those of rollouts that started at uniform
-    joint angles (``joint_start``, one flag per error)."""
-    return errors[~joint_start]
+def counted_errors(errors: np.ndarray, rare_start: np.ndarray) -> np.ndarray:
+    """The end-of-rollout errors the rule counts: not those of rollouts with a rare start (uniform
+    joint angles or an IK solution of any branch; ``rare_start``, one flag per error)."""
+    return errors[~rare_start]
 
 
 @dataclass(frozen=True)

@@ -288,6 +288,11 @@ def test_branch_starts_are_ik_solutions_on_other_branches_than_the_home_seeded_o
         assert REGION.contains(env.state.end_effector).all()
         rare = (q[:, 2] > 5.0) | (q[:, 1] < 2.0)
         assert rare.mean() > 0.25, rare.mean()
+        # the curriculum counts the first rollouts (from home), not those from the branch starts
+        assert not env.drain_ended().rare_start.any()
+        for _ in range(5):
+            env.step(torch.zeros(env.num_envs, 6))
+        assert env.drain_ended().rare_start.all()
     finally:
         env.close()
 
@@ -330,11 +335,11 @@ def test_rollouts_start_at_home_or_at_ik_solutions_in_the_region(jaco):
         assert (np.abs(q[:, ~bounded] - np.asarray(jaco.home)[~bounded]) <= np.pi + 1e-9).all()
         # the curriculum does not count rollouts from such starts: the first rollouts (from the
         # initial home pose) count, the next ones (from uniform joint angles) do not
-        assert not joint.drain_ended().joint_start.any()
+        assert not joint.drain_ended().rare_start.any()
         for _ in range(5):
             joint.step(torch.zeros(64, 6))
         ended = joint.drain_ended()
-        assert len(ended.error) == len(ended.joint_start) == 64 and ended.joint_start.all()
+        assert len(ended.error) == len(ended.rare_start) == 64 and ended.rare_start.all()
     finally:
         home.close()
         random.close()

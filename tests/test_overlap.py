@@ -184,7 +184,7 @@ def test_curriculum_rule_advances_on_a_full_window_below_the_threshold():
     assert rule.observe(state, np.array([0.0])).event is None and state.region == 1
 
 
-def test_the_rule_counts_no_joint_start_and_knows_the_final_region():
+def test_the_rule_counts_no_rare_start_and_knows_the_final_region():
     errors = np.array([0.01, 0.02, 0.03])
     np.testing.assert_array_equal(counted_errors(errors, np.array([False, True, False])), [0.01, 0.03])
     rule = CurriculumRule(num_regions=2)

@@ -85,15 +85,16 @@ class EndedRollouts:
     """The rollouts that ended since the last :meth:`ReachingEnv.drain_ended`, one entry per rollout
     in the order they ended (by step, then arm): the end-of-rollout error ‖δx‖ (m; poses: the mean
     point distance), whether a link sphere entered a (virtual) obstacle during it (all False
-    without obstacles), whether it started at uniform joint angles (``start_joint_share``: such a
-    start may lie anywhere in joint space, so the curriculum's 1 cm rule does not count it), for
+    without obstacles), whether it had a rare start (uniform joint angles, ``start_joint_share``, or
+    an IK solution of any branch, ``start_branch_share``: postures the arm does not reach by itself,
+    from which the error measures a recovery, so the curriculum's 1 cm rule does not count it), for
     poses the end-effector distance (m) and orientation error (degrees) at its end (else None);
     how many of them ended by a reset to home; and how many rollouts a penetration ended, which
     are counted only (``end_rollout_on_penetration``: their error is that of a reach cut short)."""
 
     error: np.ndarray
     touched: np.ndarray
-    joint_start: np.ndarray
+    rare_start: np.ndarray
     pose_error: tuple[np.ndarray, np.ndarray] | None
     resets: int
     penetrations: int
@@ -108,7 +109,7 @@ class EndedRollouts:
         if pose:
             pose_error = tuple(np.concatenate([p.pose_error[k] for p in parts]) if parts else np.empty(0)
                                for k in range(2))
-        return cls(cat("error", float), cat("touched", bool), cat("joint_start", bool), pose_error,
+        return cls(cat("error", float), cat("touched", bool), cat("rare_start", bool), pose_error,
                    sum(p.resets for p in parts), sum(p.penetrations for p in parts))
 
 
@@ -204,7 +205,7 @@ class ReachingEnv(VecEnv):
         self.last_terms: dict[str, np.ndarray] = {}
         self.last_action = np.zeros((self.num_envs, self.num_actions))
         self._ended: list[EndedRollouts] = []
-        self.joint_start = np.zeros(self.num_envs, dtype=bool)
+        self.rare_start = np.zeros(self.num_envs, dtype=bool)
         self.touched = np.zeros(self.num_envs, dtype=bool)
         self.inside = np.zeros(self.num_envs, dtype=bool)
         self.last_ended = np.zeros(self.num_envs, dtype=bool)
@@ -295,9 +296,9 @@ class ReachingEnv(VecEnv):
         if done.any():
             pose_error = None if self.pose is None else (position_error[ended], orientation_error_deg(
                 self.goal_orientation[ended], state.end_effector_orientation[ended]))
-            self._ended.append(EndedRollouts(error[ended], self.touched[ended], self.joint_start[ended], pose_error,
+            self._ended.append(EndedRollouts(error[ended], self.touched[ended], self.rare_start[ended], pose_error,
                                              int(far.sum()), int(cut.sum())))
-            self.joint_start[done] = False
+            self.rare_start[done] = False
             self.touched[done] = False
             self.inside[done] = False
             if far.any():
@@ -344,7 +345,7 @@ class ReachingEnv(VecEnv):
             self._place_obstacles(np.arange(self.num_envs))
         self.episode_length_buf.zero_()
         self._ended = []
-        self.joint_start[:] = False
+        self.rare_start[:] = False
         self.touched[:] = False
         self.inside[:] = False
 
@@ -383,9 +384,10 @@ class ReachingEnv(VecEnv):
             high = np.where(self.bounded, self.upper, self.home + np.pi)
             state = self.world.reset(joint, self.rng.uniform(low, high, (len(joint), self.num_actions)))
             self.interface.reset(state, joint)
-            self.joint_start[joint] = True
+            self.rare_start[joint] = True
         if len(branch):
             state = self._ik_start(branch, home_first=False)
+            self.rare_start[branch] = True
         self.starts_home += len(home)
         self.starts_random += len(random)
         self.starts_joint += len(joint)

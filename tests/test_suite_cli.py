@@ -369,7 +369,7 @@ def committed_results(tmp_path):
      "table1_seeds.csv: holds 3 seeds per row, more than the 2 this would write"),
     (["--seed-runs", str(POLICIES / "jaco_reach"), str(POLICIES / "jaco_reach_seed1"),
       str(POLICIES / "jaco_reach_seed2"), "--trials", "2"],
-     "table1-seed-0.csv: holds 100 rows, more than the 2"),
+     "table1-seed-0.csv: holds 1000 rows, more than the 2"),
 ], ids=["table1", "table2", "robots", "fewer-seeds", "seed-trials"])
 def test_tables_refuse_to_replace_a_larger_table(argv, expected, committed_results, capsys):
     before = {p: p.read_bytes() for p in committed_results.rglob("*") if p.is_file()}

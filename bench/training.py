@@ -130,7 +130,7 @@ class RolloutOutcome:
     @property
     def curriculum_errors(self) -> np.ndarray:
         """The errors the curriculum rule counts (:func:`jailer.curriculum.counted_errors`; the
-        joint starts come from :meth:`jailer.env.ReachingEnv.drain_ended`)."""
+        rare starts come from :meth:`jailer.env.ReachingEnv.drain_ended`)."""
         return counted_errors(self.errors, self.rare_start)
 
 
@@ -465,8 +465,8 @@ class OverlapTrainer:
         terms = {k: np.concatenate([b.reward_terms[k] for b in blocks]) for k in blocks[0].reward_terms}
         self.last_busy_s = [b.busy_s for b in blocks]
         self.last_cpu_s = [b.cpu_s for b in blocks]
-        joint = _in_step_order(parts, [b.rare_start for b in blocks])
-        return RolloutOutcome(errors, sum(b.resets for b in blocks), touched, _terms_mean(terms), waited, joint,
+        rare = _in_step_order(parts, [b.rare_start for b in blocks])
+        return RolloutOutcome(errors, sum(b.resets for b in blocks), touched, _terms_mean(terms), waited, rare,
                               sum(b.penetrations for b in blocks))
 
     def _assemble(self, blocks: list[CollectedBlock]) -> _Rollout:

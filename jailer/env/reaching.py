@@ -67,10 +67,10 @@ class ObstacleScene:
 class StepArrays:
     """One control step of every robot: the observation after the step (a new rollout's first
     where one ended), the reward, ``terminated`` (the reset-to-home rule, or a penetration that ends
-    the rollout; with ``reset_is_time_out`` the reset counts as truncated), ``truncated`` (the rollout's
-    time is up), the rollout error ‖δx‖ (m; poses: the
-    mean point distance) before any reset and, with :attr:`ReachingEnv.keep_final_observations`,
-    the observation of the step's own state, whose rows for the rollouts that ended are their last."""
+    the rollout), ``truncated`` (the rollout's time is up; with ``reset_is_time_out`` also the reset),
+    the rollout error ‖δx‖ (m; poses: the mean point distance) before any reset and, with
+    :attr:`ReachingEnv.keep_final_observations`, the observation of the step's own state, whose rows
+    for the rollouts that ended are their last."""
 
     observation: np.ndarray
     reward: np.ndarray
@@ -131,7 +131,7 @@ class ReachingEnv(VecEnv):
       every rollout whose goal starts more than 0.8 m away, which the 120° and 180° regions contain.
       With ``reset_is_time_out`` the reset is a time-out instead: PPO bootstraps the far state's value
       rather than taking a termination's zero return, which beats the negative per-step reward of an
-      arm far from its goal (the committed policy's critic gives the starts of its gross failures V < 0).
+      arm far from its goal (measured on the Jaco tail in the README).
     * With ``pose`` (:mod:`jailer.pose`) every goal also has an orientation; the reward's ‖δx‖ is
       the three-point distance, the rollout error (curriculum, success@1cm) the mean point distance,
       and :meth:`drain_ended` gives each finished rollout's position and orientation errors. The

@@ -57,13 +57,14 @@ def test_observation_is_delta_x_angles_and_velocities(env, jaco):
     np.testing.assert_allclose(obs[:, 12:], env.state.q_dot, atol=1e-6)
 
 
-def _hand_terms(cfg, robot, delta_x, q_dot, q_ddot, action, q=None):
+def _hand_terms(cfg, robot, delta_x, q_dot, q_ddot, action, q=None, previous_action=None):
     """The reward terms of hand-made states: the goal at δx from an end effector at the origin."""
     n = len(delta_x)
     q = np.zeros_like(q_dot) if q is None else q
+    previous_action = np.zeros_like(action) if previous_action is None else previous_action
     state = SimState(q, q_dot, np.zeros((n, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)))
     distance = goal_distance()(delta_x, None, state)
-    return evaluate_rewards(reward_terms(cfg, robot), RewardInputs(state, distance, q_ddot, action))
+    return evaluate_rewards(reward_terms(cfg, robot), RewardInputs(state, distance, q_ddot, action, previous_action))
 
 
 def test_reward_equals_the_formula_on_hand_computed_states(jaco):
@@ -271,6 +272,33 @@ def test_joint_limit_and_posture_terms_equal_their_formulas(jaco):
     np.testing.assert_allclose(terms["joint_limit"], -0.5 * proximity.sum(axis=-1))
     np.testing.assert_allclose(terms["posture"], -0.1 * deviation.sum(axis=-1))
     assert "joint_limit" not in _hand_terms(RewardConfig(), jaco, np.zeros((3, 3)), zeros, zeros, zeros, q)
+
+
+def test_action_rate_term_penalises_the_change_of_the_commanded_action(jaco):
+    """−w‖clip(a_t) − a_{t−1}‖²: a command alternating sign at the goal pays, a steady one does not."""
+    zeros = np.zeros((3, 6))
+    action = np.array([[0.5] * 6, [0.5] * 6, [3.0, 0, 0, 0, 0, 0]])
+    previous = np.array([[0.5] * 6, [-0.5] * 6, [0.0] * 6])
+    terms = _hand_terms(RewardConfig(action_rate_weight=0.1), jaco, np.zeros((3, 3)), zeros, zeros, action,
+                        previous_action=previous)
+    np.testing.assert_allclose(terms["action_rate"], [0.0, -0.1 * 6.0, -0.1 * 1.0])   # the 3.0 is clipped to 1
+    assert "action_rate" not in _hand_terms(RewardConfig(), jaco, np.zeros((3, 3)), zeros, zeros, action)
+
+
+def test_action_rate_sees_the_previous_command_and_zero_after_a_start_at_rest(jaco):
+    env = ReachingEnv(jaco, EnvConfig(num_robots=4, workers=0, rollout_s=0.03, start_home_share=1.0),
+                      RewardConfig(action_rate_weight=1.0), REGION, seed=3)
+    try:
+        env.step(torch.full((4, 6), 0.4))
+        env.step(torch.full((4, 6), -0.4))
+        np.testing.assert_allclose(env.last_terms["action_rate"], -6 * 0.8**2, rtol=1e-6)
+        _, _, done, _ = env.step(torch.full((4, 6), -0.4))      # the rollout's third step: all restart at home
+        assert done.all()
+        np.testing.assert_allclose(env.last_terms["action_rate"], 0.0, atol=1e-12)
+        env.step(torch.full((4, 6), 0.3))
+        np.testing.assert_allclose(env.last_terms["action_rate"], -6 * 0.3**2, rtol=1e-6)
+    finally:
+        env.close()
 
 
 def test_branch_starts_are_ik_solutions_on_other_branches_than_the_home_seeded_ones(jaco):

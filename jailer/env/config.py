@@ -22,6 +22,8 @@ class RewardConfig(_Frozen):
         − w_joint_limit Σ_j max(0, 1 − d_j / m)                        (bounded joints near a limit: d_j to the
                                                                         nearer limit, margin m in rad)
         − w_posture Σ_j |q_j − q_home,j|                               (rest posture: bounded joints' L1 deviation)
+        − w_action_rate‖a_t − a_{t−1}‖²                                (smooth commands: no chattering q̇_d at the
+                                                                        goal; a in units of the velocity limits)
 
     Defaults are the paper's as written: every extra term is off (and a term whose weight is zero
     only enters the logs when it is one of the first six).
@@ -37,6 +39,9 @@ class RewardConfig(_Frozen):
     joint_limit_weight: float = Field(0.0, ge=0)
     joint_limit_margin: float = Field(0.2, gt=0, description="rad")
     posture_weight: float = Field(0.0, ge=0)
+    action_rate_weight: float = Field(
+        0.0, ge=0, description="weight of the change of the normalised action from the step before; a "
+        "policy that alternates the sign of q̇_d at the goal never settles (the protocol's ‖q̇‖ < 0.02 rad/s)")
 
 
 class EnvConfig(_Frozen):

@@ -204,6 +204,7 @@ class ReachingEnv(VecEnv):
         self.q_dot_prev = self.state.q_dot.copy()
         self.last_terms: dict[str, np.ndarray] = {}
         self.last_action = np.zeros((self.num_envs, self.num_actions))
+        """The commanded action of the step before, clipped to the velocity limits (zero at rest)."""
         self._ended: list[EndedRollouts] = []
         self.rare_start = np.zeros(self.num_envs, dtype=bool)
         self.touched = np.zeros(self.num_envs, dtype=bool)
@@ -264,8 +265,10 @@ class ReachingEnv(VecEnv):
             self.touched |= inside
             if self.scene.cfg.end_rollout_on_penetration:
                 penetrated = entered
-        terms = evaluate_rewards(self.reward_terms, RewardInputs(state, distance, q_ddot, action, gap, entered))
+        terms = evaluate_rewards(self.reward_terms,
+                                 RewardInputs(state, distance, q_ddot, action, self.last_action, gap, entered))
         reward = total_reward(terms)
+        self.last_action = np.clip(action, -1.0, 1.0)
 
         self.episode_length_buf += 1
         far = position_error > np.maximum(self.env_cfg.reset_distance, self.initial_error + self.RESET_GROWTH_MARGIN)
@@ -305,6 +308,7 @@ class ReachingEnv(VecEnv):
                 ids = np.flatnonzero(far)
                 state = self.world.reset(ids, np.tile(self.home, (len(ids), 1)))
                 self.interface.reset(state, ids)
+                self.last_action[ids] = 0.0
             if any(share > 0 for share in self.env_cfg.start_shares):
                 state = self._new_starts(np.flatnonzero(done & ~far), state)
             self.goal[done], self.goal_orientation[done] = self._draw_goals(int(done.sum()))
@@ -318,7 +322,6 @@ class ReachingEnv(VecEnv):
         self.measured = self.interface.measure(state)
         self.q_dot_prev = state.q_dot.copy()
         self.last_terms = terms
-        self.last_action = action
         far_time_out = far & self.env_cfg.reset_is_time_out
         return StepArrays(self._observe(), reward, (far & ~far_time_out) | penetrated, time_out | far_time_out,
                           error, final)
@@ -388,6 +391,7 @@ class ReachingEnv(VecEnv):
         if len(branch):
             state = self._ik_start(branch, home_first=False)
             self.rare_start[branch] = True
+        self.last_action[np.concatenate([home, random, joint, branch])] = 0.0
         self.starts_home += len(home)
         self.starts_random += len(random)
         self.starts_joint += len(joint)

@@ -70,13 +70,14 @@ class GoalDistance:
 @dataclass(frozen=True)
 class RewardInputs:
     """What the reward terms of one step are computed from: the simulated state after the step,
-    ‖δx‖ (:class:`GoalDistance`), q̈ (N, n), the action (N, n) in units of the joint velocity limits
-    and, with obstacles, the signed gaps (N, L) and whether a link sphere entered one (N,)."""
+    ‖δx‖ (:class:`GoalDistance`), q̈ (N, n), the action (N, n) in units of the joint velocity limits,
+    the commanded action of the step before (clipped to ±1; zero for an arm just placed at rest) and, with obstacles, the signed gaps (N, L) and whether a link sphere entered one (N,)."""
 
     state: SimState
     distance: GoalDistance
     q_ddot: np.ndarray
     action: np.ndarray
+    previous_action: np.ndarray
     obstacle_gap: np.ndarray | None = None
     entered: np.ndarray | None = None
 
@@ -196,7 +197,7 @@ def reward_terms(cfg: RewardConfig, robot: Robot, obstacles: ObstacleConfig | No
     """The terms of r in order (see :class:`RewardConfig`): eq. 2's ``tracking``
     exp(−λ_err‖δx‖²) and ``effort`` −λ_eff‖q̈‖, then ``precision``, ``distance``, ``velocity`` and
     ``action_excess`` (always present, so the logs keep their columns; weight 0 by default), then
-    ``joint_limit`` and ``posture`` where their weights are not zero (``robot``'s limits, home). With
+    ``joint_limit``, ``posture`` and ``action_rate`` where their weights are not zero (``robot``'s limits, home). With
     obstacles eq. 2's ``obstacle`` −λ_obs Σ_i ψ_i (:func:`jailer.obstacles.obstacle_penalty`) and,
     with a ``penetration_penalty``, ``penetration``: −penalty on the step a link sphere enters one."""
     lower, upper = np.asarray(robot.joint_lower), np.asarray(robot.joint_upper)
@@ -217,6 +218,9 @@ def reward_terms(cfg: RewardConfig, robot: Robot, obstacles: ObstacleConfig | No
     if cfg.posture_weight > 0:
         terms.append(RewardTerm("posture", -cfg.posture_weight,
                                 lambda i: posture_deviation(i.state.q, home, bounded).sum(axis=-1)))
+    if cfg.action_rate_weight > 0:
+        terms.append(RewardTerm("action_rate", -cfg.action_rate_weight,
+                                lambda i: np.sum((np.clip(i.action, -1.0, 1.0) - i.previous_action)**2, axis=-1)))
     if obstacles is not None:
         terms.append(RewardTerm("obstacle", -obstacles.lambda_obs,
                                 lambda i: obstacle_penalty(i.obstacle_gap, obstacles.d_max).sum(axis=-1)))

@@ -848,7 +848,7 @@ BLOCKING_SEED_OFFSET = 1000
 def controller_params(suite: Suite, kind: str, policy_file: str | Path | None) -> dict:
     """Constructor parameters of a controller besides ``robot``, taken from the suite (a policy of a
     suite with obstacles is given the obstacle inputs; a plug-in gets the control period ``dt``)."""
-    if kind not in ("policy", "osc_v", "osc_a"):
+    if kind not in ("policy", "osc_v", "osc_a", "avoid"):
         return {"dt": suite.env.dt}
     if kind == "policy":
         if policy_file is None:

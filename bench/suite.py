@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from jailer.controllers import OSCGains
+from jailer.controllers import AvoidanceGains, OSCGains
 from jailer.env import EnvConfig, RewardConfig
 from jailer.obstacles import ObstacleConfig, ObstaclePlacementError, place_obstacles
 from jailer.pose import PoseConfig
@@ -114,6 +114,19 @@ class PPOConfig(_Frozen):
         return self
 
 
+class DistillConfig(_Frozen):
+    """Behaviour cloning of the analytic avoidance controller (``baselines.avoid``, the teacher)
+    into the policy before PPO (:mod:`bench.distill`; obstacle suites)."""
+
+    env_steps: int = Field(ge=1, le=10**9, description="robot-steps collected over all rounds")
+    rounds: int = Field(4, ge=1, le=100, description="DAgger rounds; the first is driven by the teacher alone")
+    teacher_share_decay: float = Field(0.5, ge=0, le=1, description="share of rollouts the teacher drives in "
+                                                                    "round r: this to the power r")
+    epochs: int = Field(5, ge=1, le=1000, description="passes over the data set after each round")
+    batch_size: int = Field(4096, ge=1)
+    learning_rate: float = Field(5e-4, gt=0, le=1)
+
+
 class TrainingConfig(_Frozen):
     """Budget and bookkeeping of a training run."""
 
@@ -138,6 +151,8 @@ class TrainingConfig(_Frozen):
                                                                     "sequential evaluation selects)")
     validation_seed: int = Field(4711, ge=0, description="seed of the validation trials; never the protocol's")
     validation_interval: int = Field(500, ge=1, description="iterations between validations on the final region")
+    distill: DistillConfig | None = Field(None, description="before PPO, clone the analytic avoidance controller "
+                                                            "into the policy (obstacle suites)")
 
 
 class EvaluationConfig(_Frozen):
@@ -174,10 +189,13 @@ class ProtocolConfig(_Frozen):
 
 
 class Baselines(_Frozen):
-    """Gains of the Appendix's operational space controllers, tuned once (see the README)."""
+    """Gains of the Appendix's operational space controllers, tuned once (see the README), and of
+    the analytic avoidance controller (:mod:`jailer.controllers.avoid`; its defaults, set once and
+    not tuned on any table's trials)."""
 
     osc_v: OSCGains = OSCGains(kappa_p=2.0, k_d=20.0, alpha=0.5)
     osc_a: OSCGains = OSCGains(kappa_p=16.0, kappa_d=8.0, k_d=4.0, alpha=1.0)
+    avoid: AvoidanceGains = AvoidanceGains()
 
 
 class LoggingConfig(_Frozen):
@@ -228,6 +246,8 @@ class Suite(_Frozen):
         if self.training.validation_trials and (self.obstacles is not None or self.pose is not None):
             raise FieldProblem("training.validation_trials",
                                "needs a position suite without obstacles (the Table I protocol scores positions)")
+        if self.training.distill is not None and self.obstacles is None:
+            raise FieldProblem("training.distill", "needs obstacles: the teacher is the obstacle-avoiding controller")
         if self.obstacles is not None:
             if self.pose is not None:
                 raise ValueError("pose and obstacles cannot be combined (pose suites are obstacle-free)")

@@ -24,6 +24,7 @@ import pandas as pd
 import torch
 from tensordict import TensorDict
 
+from bench.distill import distill
 from bench.io import atomic_write_text, write_csv
 from bench.logging import RolloutLogger, StepRecord
 from bench.suite import Suite, SuiteError, parsed_suite_hash, suite_hash
@@ -343,6 +344,8 @@ class Trainer:
             f"steps -> {self.out}"
         )
         if st.iteration == 0 and not resume:
+            if suite.training.distill is not None:
+                self._distill()
             self._run_hooks(lambda hook: hook.due(self))
         self.log.open(f"train_R{cur.region + 1}", self.iterations, cur.region + 1, st.iteration)
         while (st.env_steps < budget and not self.stop_requested
@@ -413,6 +416,23 @@ class Trainer:
             self._run_hooks(lambda hook: hook.pending(self))
         self._checkpoint()
         return st
+
+    def _distill(self) -> None:
+        """``training.distill``: clone the avoidance controller into the actor (:mod:`bench.distill`) in
+        an environment of the final region, then save ``checkpoints/distilled.pt``; PPO goes on from it."""
+        suite = self.suite
+        env = ReachingEnv(self.robot, suite.env, suite.reward, suite.regions[-1], seed=suite.seed + 1,
+                          obstacles=suite.obstacles, obstacle_region=suite.obstacle_region, pose=suite.pose)
+        cfg = suite.training.distill
+        self.echo(f"distilling baselines.avoid into the policy: {cfg.env_steps / 1e6:g} M steps in {cfg.rounds} "
+                  "DAgger rounds on the final region")
+        try:
+            rows = distill(self.learner.alg.get_policy(), env, cfg, suite.baselines.avoid, suite.seed,
+                           stop=lambda: self.stop_requested, echo=self.echo)
+        finally:
+            env.close()
+        write_csv(pd.DataFrame([asdict(r) for r in rows]), self.out / "distill.csv")
+        self.save(self.checkpoint_dir / "distilled.pt")
 
     def _run_hooks(self, when: Callable[[Hook], bool]) -> None:
         for hook in self.hooks:

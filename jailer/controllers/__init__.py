@@ -13,6 +13,7 @@ from __future__ import annotations
 import importlib
 from importlib.metadata import entry_points
 
+from jailer.controllers.avoid import AvoidanceGains, RepulsiveRateControl
 from jailer.controllers.base import Controller
 from jailer.controllers.osc import OSCA, OSCV, OSCGains
 from jailer.controllers.policy import PolicyController
@@ -21,6 +22,7 @@ CONTROLLERS: dict[str, type] = {
     "policy": PolicyController,
     "osc_v": OSCV,
     "osc_a": OSCA,
+    "avoid": RepulsiveRateControl,
 }
 ENTRY_POINT_GROUP = "jailer_bench.controllers"
 CONTROL_MODES = ("velocity", "torque")
@@ -90,6 +92,18 @@ def make_controller(kind: str, **params) -> Controller:
 
 
 __all__ = [
-    "CONTROLLERS", "CONTROL_MODES", "ENTRY_POINT_GROUP", "OSCA", "OSCV", "Controller", "ControllerSpecError",
-    "OSCGains", "PolicyController", "is_plugin", "make_controller", "resolve_controller",
+    "CONTROLLERS",
+    "CONTROL_MODES",
+    "ENTRY_POINT_GROUP",
+    "OSCA",
+    "OSCV",
+    "AvoidanceGains",
+    "Controller",
+    "ControllerSpecError",
+    "OSCGains",
+    "PolicyController",
+    "RepulsiveRateControl",
+    "is_plugin",
+    "make_controller",
+    "resolve_controller",
 ]

@@ -36,6 +36,8 @@ def _serve(conn: Connection, robot: Robot, num_robots: int, kwargs: dict) -> Non
                 conn.send(("ok", world.reset(args[0], args[1])))
             elif command == "read":
                 conn.send(("ok", world.read()))
+            elif command == "jacobians":
+                conn.send(("ok", world.jacobians(args[0])))
             elif command == "close":
                 break
     except EOFError:
@@ -115,6 +117,20 @@ class ParallelWorld:
         for conn in self._conns:
             conn.send(("read",))
         return self._gather(self._local.read())
+
+    def jacobians(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`BulletWorld.jacobians` of every robot, each block in its own process."""
+        for conn, (a, b) in zip(self._conns, self.blocks[1:]):
+            conn.send(("jacobians", q[a:b]))
+        a, b = self.blocks[0]
+        local = self._local.jacobians(q[a:b])
+        parts = [local]
+        for conn in self._conns:
+            try:
+                parts.append(conn.recv()[1])
+            except EOFError:
+                raise RuntimeError("a simulation worker process died") from None
+        return np.concatenate(parts)
 
     def close(self) -> None:
         for conn in self._conns:

@@ -399,6 +399,22 @@ class BulletWorld:
         )
         return np.asarray(linear)[:, self._columns]
 
+    def jacobians(self, q: np.ndarray) -> np.ndarray:
+        """Position Jacobians (N, 1 + L, 3, n) of every robot at angles ``q`` (N, n): the end-effector
+        point's, then each link sphere centre's (the held joints where they are; columns of the
+        controlled joints)."""
+        zeros = [0.0] * len(self._movable)
+        # pybullet 3.2.7 takes the Jacobian's point in the URDF link frame, as the sphere offsets are
+        # given (measured against finite differences: tests/test_avoid.py).
+        points = [(self.end_effector_index, [0.0, 0.0, 0.0]), *zip(self.sphere_links, self.sphere_offsets.tolist())]
+        jacobian, cid = pybullet.calculateJacobian, self._cid
+        out = np.empty((self.num_robots, len(points), 3, len(self._movable)))
+        for i, body in enumerate(self.bodies):
+            q_all = self._all_joint_values(i, q[i])
+            for k, (link, point) in enumerate(points):
+                out[i, k] = jacobian(body, link, point, q_all, zeros, zeros, physicsClientId=cid)[0]
+        return out[..., self._columns]
+
     def close(self) -> None:
         if self.client is not None:
             self.client.disconnect()

@@ -1,0 +1,141 @@
+"""Behaviour cloning of the analytic avoidance controller into the policy (``training.distill``).
+
+Why (issue 14, README "Obstacle avoidance"): thirteen PPO variants started from the reaching policy
+left the link spheres entering obstacles as often as at the start. Going around a blocking obstacle
+takes the hand 9–13 cm off its straight path, and PPO's exploration noise moves it well under 1 cm
+before it gets there, so no sampled rollout shows a way around and the termination's advantages
+carry no direction. The resolved-rate controller with link-sphere repulsion
+(:mod:`jailer.controllers.avoid`) does go around, from exactly the quantities the policy's
+obstacle inputs describe, in the policy's action space. So the policy first imitates it, by DAgger
+(Ross et al. 2011): round r drives each arm's rollout by the teacher with probability β_r
+(1, then halved every round) and by the policy otherwise, labels every visited state with the
+teacher's action clip(q̇_teacher / q̇_max, −1, 1), adds the pairs to one growing data set and fits
+the actor's mean to it (mean squared error, Adam). PPO then continues from the cloned policy.
+
+The environment is the suite's training environment on its final region (start shares, obstacle
+placement, penetration rule); the actor keeps the normaliser it was initialised with. Only the
+actor's mean is fitted: the critic and the action std are PPO's.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from jailer.controllers.avoid import AvoidanceGains, avoidance_q_dot
+from jailer.env import ReachingEnv
+from jailer.obstacles import nearest_obstacles
+
+
+@dataclass(frozen=True)
+class DistillRound:
+    """What one DAgger round did: its teacher share β, the pairs collected and held, the fit's
+    mean squared error before and after (normalised actions), and, of the rollouts that ended
+    in the round, the share the policy drove and the share of those a penetration ended."""
+
+    round: int
+    beta: float
+    samples: int
+    dataset: int
+    loss_before: float
+    loss_after: float
+    policy_rollouts: int
+    policy_penetrated: float
+    teacher_rollouts: int
+    teacher_penetrated: float
+    wall_time_s: float
+
+
+def teacher_actions(env: ReachingEnv, gains: AvoidanceGains) -> np.ndarray:
+    """The teacher's action (N, n) for the environment's current state, in units of the velocity limits."""
+    scene, state = env.scene, env.state
+    nearest = None
+    if scene is not None:
+        nearest = nearest_obstacles(state.link_spheres, env.sphere_radii, scene.centers, scene.cfg.radius, scene.active)
+    q_dot = avoidance_q_dot(gains, env.robot, state, env.goal, env.world.jacobians(state.q), nearest)
+    return np.clip(q_dot / env.velocity_limits, -1.0, 1.0)
+
+
+def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGains, seed: int,
+            stop: Callable[[], bool] = lambda: False, echo=print) -> list[DistillRound]:
+    """Fit ``actor`` (rsl-rl's actor model) to the ``teacher`` by DAgger in ``env`` (module
+    docstring); ``cfg`` is the suite's :class:`bench.suite.DistillConfig`. ``stop`` is polled every
+    step (a stop ends the round there and fits what was collected). Returns one row per round."""
+    rng = np.random.default_rng([seed, 7])
+    generator = torch.Generator().manual_seed(seed)
+    parameters = [p for name, p in actor.named_parameters() if not name.startswith("distribution")]
+    optimizer = torch.optim.Adam(parameters, lr=cfg.learning_rate)
+    n = env.num_envs
+    steps_per_round = max(1, cfg.env_steps // (cfg.rounds * n))
+    observations: list[torch.Tensor] = []
+    labels: list[torch.Tensor] = []
+    rows: list[DistillRound] = []
+    obs = env.get_observations()
+    started = time.time()
+    for r in range(cfg.rounds):
+        beta = 1.0 if r == 0 else cfg.teacher_share_decay**r
+        by_teacher = rng.random(n) < beta
+        ended = {True: [0, 0], False: [0, 0]}
+        for _ in range(steps_per_round):
+            if stop():
+                break
+            target = teacher_actions(env, teacher)
+            with torch.no_grad():
+                own = actor(obs).numpy()
+            observations.append(obs["policy"].clone())
+            labels.append(torch.as_tensor(target, dtype=torch.float32))
+            action = np.where(by_teacher[:, None], target, own)
+            obs, _, done, extras = env.step(torch.as_tensor(action, dtype=torch.float32))
+            done = done.numpy().astype(bool)
+            if done.any():
+                terminated = done & ~extras["time_outs"].numpy().astype(bool)
+                for who in (True, False):
+                    rows_of = done & (by_teacher == who)
+                    ended[who][0] += int(rows_of.sum())
+                    ended[who][1] += int((terminated & rows_of).sum())
+                by_teacher[done] = rng.random(int(done.sum())) < beta
+        if not observations:
+            break
+        x, y = torch.cat(observations), torch.cat(labels)
+        before = _fit(actor, optimizer, x, y, cfg, generator)
+        after = _loss(actor, x, y)
+        row = DistillRound(r, beta, len(x) - sum(done.samples for done in rows), len(x), before, after, ended[False][0],
+                           ended[False][1] / max(ended[False][0], 1), ended[True][0],
+                           ended[True][1] / max(ended[True][0], 1), round(time.time() - started, 1))
+        rows.append(row)
+        echo(f"distill round {r + 1}/{cfg.rounds}: teacher share {beta:.2f}, {len(x) / 1e6:.2f} M pairs, "
+             f"loss {before:.4f} -> {after:.4f}; rollouts ended by a penetration: policy "
+             f"{row.policy_penetrated:.1%} of {row.policy_rollouts}, teacher {row.teacher_penetrated:.1%} of "
+             f"{row.teacher_rollouts} ({row.wall_time_s:.0f} s)")
+        if stop():
+            break
+    return rows
+
+
+def _loss(actor: torch.nn.Module, x: torch.Tensor, y: torch.Tensor, chunk: int = 65536) -> float:
+    with torch.no_grad():
+        total = sum(float(((actor(_td(x[i:i + chunk])) - y[i:i + chunk])**2).sum()) for i in range(0, len(x), chunk))
+    return total / (len(x) * y.shape[1])
+
+
+def _fit(actor, optimizer, x: torch.Tensor, y: torch.Tensor, cfg, generator: torch.Generator) -> float:
+    """``cfg.epochs`` passes of minibatch Adam over (x, y); returns the loss before them."""
+    before = _loss(actor, x, y)
+    for _ in range(cfg.epochs):
+        order = torch.randperm(len(x), generator=generator)
+        for i in range(0, len(x), cfg.batch_size):
+            batch = order[i:i + cfg.batch_size]
+            loss = ((actor(_td(x[batch])) - y[batch])**2).mean()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+    return before
+
+
+def _td(x: torch.Tensor) -> TensorDict:
+    return TensorDict({"policy": x}, batch_size=[len(x)])

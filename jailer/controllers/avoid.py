@@ -1,0 +1,111 @@
+"""Resolved-rate reaching with link-sphere repulsion: an analytic obstacle-avoiding controller.
+
+Not in the paper (whose obstacle-aware controller is the learned policy): a reference for Table II
+that sees what the policy's inputs d_i describe (the link spheres and the obstacles), acting in the
+policy's own action space (velocity mode: q̇_d through the joint PD of eq. 1), and the teacher that
+the obstacle-aware policy can be distilled from (``training.distill``).
+
+Per arm and control period, with x the end-effector point, J its position Jacobian, c_l the centre
+of link sphere l, J_l its Jacobian, g_l the signed gap to its nearest obstacle and u_l the unit
+vector from that obstacle's centre to c_l:
+
+    ẋ_r = κ (x_d − x), its length capped at v_max                          (reaching)
+    ẋ_l = v_rep (1 − g_l / ρ) along u_l, for each link with g_l < ρ          (repulsion)
+
+q̇_d solves, by damped least squares (damping λ), J q̇ = ẋ_r together with the rows
+w_l u_lᵀ J_l q̇ = w_l ẋ_l, w_l = w (1 − g_l / ρ), of the links that the reaching motion alone would
+not move away from their obstacle at least that fast (a one-step active set: the repulsion is a
+lower bound on the speed away, not a speed to hold), plus the null-space pull −α (I − J⁺J) f
+toward home (f = q − q_home, as in the OSC baselines). Near an obstacle the weighted rows dominate
+and the hand slides around it; an obstacle centred on the line to the goal is a saddle of this
+field, which the rest of the arm's motion usually breaks. The default gains were set once, before
+any Table II trial was run, and are not tuned on them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from jailer.controllers.osc import _null_space_force
+from jailer.obstacles import NearestObstacles, nearest_obstacles
+from jailer.robots import Robot
+from jailer.sim import BulletWorld, SimState
+
+
+class AvoidanceGains(BaseModel):
+    """Gains of :func:`avoidance_q_dot` (κ 1/s, speeds m/s, ρ and λ m, α 1/s)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    kappa: float = Field(4.0, gt=0)
+    max_speed: float = Field(0.5, gt=0)
+    influence: float = Field(0.10, gt=0, description="ρ: the gap at which the repulsion starts")
+    repulsion_speed: float = Field(0.5, ge=0)
+    weight: float = Field(10.0, ge=0)
+    damping: float = Field(0.02, ge=0)
+    alpha: float = Field(0.5, ge=0)
+
+
+def avoidance_q_dot(
+    gains: AvoidanceGains,
+    robot: Robot,
+    state: SimState,
+    goal: np.ndarray,
+    jacobians: np.ndarray,
+    nearest: NearestObstacles | None,
+) -> np.ndarray:
+    """q̇_d (N, n) of the module's law from the state, the goals (N, 3), the Jacobians (N, 1 + L, 3, n)
+    of :meth:`jailer.sim.BulletWorld.jacobians` and each link sphere's nearest obstacle (None: none)."""
+    g = gains
+    x_dot_r = g.kappa * (goal - state.end_effector)
+    speed = np.linalg.norm(x_dot_r, axis=-1, keepdims=True)
+    x_dot_r *= np.minimum(1.0, g.max_speed / np.maximum(speed, 1e-12))
+    jacobian = jacobians[:, 0]
+    pinv = np.linalg.pinv(jacobian)
+    projector = np.eye(robot.num_joints) - pinv @ jacobian
+    null_space = -g.alpha * np.einsum("nij,nj->ni", projector, _null_space_force(robot, state.q))
+    q_dot = _damped_solve(jacobian, x_dot_r, g.damping) + null_space
+    if nearest is None:
+        return q_dot
+    for i in np.flatnonzero((nearest.gap < g.influence).any(axis=-1)):
+        rows, targets = [jacobian[i]], [x_dot_r[i]]
+        for k in np.flatnonzero(nearest.gap[i] < g.influence):
+            away = -nearest.offset[i, k] / max(float(np.linalg.norm(nearest.offset[i, k])), 1e-9)
+            closeness = 1.0 - nearest.gap[i, k] / g.influence
+            row = away @ jacobians[i, 1 + k]
+            wanted = g.repulsion_speed * closeness
+            if row @ q_dot[i] < wanted:
+                rows.append(g.weight * closeness * row[None])
+                targets.append(np.array([g.weight * closeness * wanted]))
+        if len(rows) > 1:
+            q_dot[i] = _damped_solve(np.vstack(rows)[None], np.concatenate(targets)[None], g.damping)[0] + null_space[i]
+    return q_dot
+
+
+def _damped_solve(a: np.ndarray, b: np.ndarray, damping: float) -> np.ndarray:
+    """Damped least squares per row of the batch: aᵀ (a aᵀ + λ² I)⁻¹ b, a (N, m, n), b (N, m)."""
+    m = a.shape[1]
+    gram = a @ np.swapaxes(a, 1, 2) + damping**2 * np.eye(m)
+    return np.einsum("nmj,nm->nj", a, np.linalg.solve(gram, b[..., None])[..., 0])
+
+
+class RepulsiveRateControl:
+    """The module's law as a Table II controller (velocity mode; the world's real obstacle spheres)."""
+
+    control_mode = "velocity"
+
+    def __init__(self, robot: Robot, dt: float = 0.01, gains: AvoidanceGains | dict | None = None) -> None:
+        self.robot = robot
+        self.dt = dt
+        self.gains = gains if isinstance(gains, AvoidanceGains) else AvoidanceGains(**(gains or {}))
+
+    def reset(self, state: SimState, goal: np.ndarray) -> None:
+        pass
+
+    def command(self, state: SimState, goal: np.ndarray, world: BulletWorld) -> np.ndarray:
+        nearest = None
+        if world.obstacle_spec is not None and state.link_spheres is not None:
+            nearest = nearest_obstacles(state.link_spheres, world.sphere_radii, world.obstacle_centers,
+                                        world.obstacle_spec.radius, world.obstacle_active)
+        return avoidance_q_dot(self.gains, self.robot, state, goal, world.jacobians(state.q), nearest)

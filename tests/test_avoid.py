@@ -1,0 +1,166 @@
+"""The analytic avoidance controller (jailer/controllers/avoid.py), the world's Jacobians it uses and
+its distillation into the policy (bench/distill.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from conftest import ROOT
+from tensordict import TensorDict
+
+from bench.distill import distill, teacher_actions
+from bench.evaluate import _simulate
+from bench.suite import DistillConfig, ProtocolConfig, load_suite
+from bench.training import EnvShape, Learner
+from jailer.controllers import AvoidanceGains, make_controller
+from jailer.controllers.avoid import avoidance_q_dot
+from jailer.env import ReachingEnv, observation_size
+from jailer.obstacles import ObstacleConfig, nearest_obstacles
+from jailer.sim import BulletWorld, ObstacleBodies, ParallelWorld
+from jailer.workspaces import PartialTorus
+
+R4 = PartialTorus(major_radius=0.45, minor_radius=0.30, angle_deg=180, center=(0, 0, 0.2755))
+
+
+def test_jacobians_predict_the_motion_of_the_hand_and_of_every_link_sphere(jaco):
+    """J(q) dq equals the change of the end-effector point and of each link sphere centre for a
+    small dq (the spheres' offsets are in the link frame, pybullet's Jacobian point in the inertial
+    frame: a wrong conversion fails this)."""
+    world = BulletWorld(jaco, 2, link_spheres=True)
+    try:
+        rng = np.random.default_rng(0)
+        q = np.asarray(jaco.home) + rng.uniform(-0.5, 0.5, (2, 6))
+        before = world.reset(np.arange(2), q)
+        jacobians = world.jacobians(q)
+        assert jacobians.shape == (2, 1 + len(jaco.link_spheres), 3, 6)
+        dq = rng.normal(size=(2, 6)) * 1e-4
+        after = world.reset(np.arange(2), q + dq)
+        points_before = np.concatenate([before.end_effector[:, None], before.link_spheres], axis=1)
+        points_after = np.concatenate([after.end_effector[:, None], after.link_spheres], axis=1)
+        predicted = np.einsum("nkij,nj->nki", jacobians, dq)
+        np.testing.assert_allclose(points_after - points_before, predicted, atol=2e-7)
+        assert np.abs(predicted).max() > 1e-5
+    finally:
+        world.close()
+
+
+def test_parallel_world_gives_the_same_jacobians(jaco):
+    q = np.asarray(jaco.home) + np.random.default_rng(1).uniform(-0.3, 0.3, (5, 6))
+    one, split = BulletWorld(jaco, 5, link_spheres=True), ParallelWorld(jaco, 5, workers=2, link_spheres=True)
+    try:
+        one.reset(np.arange(5), q)
+        split.reset(np.arange(5), q)
+        np.testing.assert_allclose(split.jacobians(q), one.jacobians(q), atol=1e-9)
+    finally:
+        one.close()
+        split.close()
+
+
+def test_avoidance_controller_reaches_a_goal_without_obstacles(jaco):
+    world = BulletWorld(jaco, 2)
+    try:
+        home = world.read()
+        goals = home.end_effector + np.array([[0.0, 0.15, 0.05], [-0.1, -0.1, -0.1]])
+        controller = make_controller("avoid", robot=jaco, gains=AvoidanceGains())
+        result, _ = _simulate(world, controller, np.asarray(home.q), goals,
+                              ProtocolConfig(trials=2, max_time_s=10.0, batch=2, workers=0), 0.01)
+        assert result["settled"].all()
+        assert (result["final_error_m"] < 0.01).all(), result["final_error_m"]
+    finally:
+        world.close()
+
+
+def test_repulsion_moves_a_near_link_sphere_away_at_the_wanted_speed(jaco):
+    """A hand sphere 2 cm from an obstacle that the reaching motion would drive it into: with the
+    repulsion its velocity away from the obstacle is at least close to v_rep (1 − g/ρ); without the
+    obstacle, the same command moves it towards the obstacle's place."""
+    world = BulletWorld(jaco, 1, link_spheres=True)
+    try:
+        state = world.read()
+        hand = state.link_spheres[0, -1]
+        radius = 0.08
+        direction = np.array([0.0, 1.0, 0.0])
+        gap = 0.02
+        center = hand + direction * (gap + radius + world.sphere_radii[-1])
+        goal = (hand + 0.3 * direction)[None]
+        jacobians = world.jacobians(state.q)
+        gains = AvoidanceGains()
+        nearest = nearest_obstacles(state.link_spheres, world.sphere_radii, center[None, None], radius,
+                                    np.ones((1, 1), bool))
+        avoiding = avoidance_q_dot(gains, jaco, state, goal, jacobians, nearest)
+        blind = avoidance_q_dot(gains, jaco, state, goal, jacobians, None)
+        toward = direction @ jacobians[0, -1] @ blind[0]
+        away = -direction @ jacobians[0, -1] @ avoiding[0]
+        wanted = gains.repulsion_speed * (1 - nearest.gap[0, -1] / gains.influence)
+        assert toward > 0.1
+        assert away > 0.8 * wanted
+    finally:
+        world.close()
+
+
+def test_avoidance_controller_touches_obstacles_less_than_osc_a_on_blocking_trials(jaco):
+    """Four seeded trials whose goal lies behind an obstacle on the straight path: OSC-A drives into
+    it in every one, the avoidance controller in fewer."""
+    from bench.evaluate import make_trials
+    from jailer.sim import TorqueWorld
+
+    cfg = ObstacleConfig(count_min=1, count_max=1, blocking_share=1.0)
+    trials = make_trials(jaco, R4, 8, 11, cfg, 1, R4, blocking=True)
+    protocol = ProtocolConfig(trials=8, max_time_s=6.0, batch=8, workers=0)
+    collided = {}
+    for kind, world_class, params in (("avoid", BulletWorld, {"gains": AvoidanceGains()}),
+                                      ("osc_a", TorqueWorld, {"gains": {"kappa_p": 16.0, "kappa_d": 8.0, "k_d": 4.0,
+                                                                        "alpha": 1.0}})):
+        world = world_class(jaco, 8, spacing=3.0, geometry="collision", link_spheres=True,
+                            obstacles=ObstacleBodies(1, cfg.radius, cfg.friction))
+        try:
+            world.set_obstacles(np.arange(8), trials.obstacles, trials.obstacle_active)
+            result, _ = _simulate(world, make_controller(kind, robot=jaco, **params), trials.start_q, trials.goals,
+                                  protocol, 0.01)
+            collided[kind] = int(result["collided"].sum())
+        finally:
+            world.close()
+    assert collided["avoid"] < collided["osc_a"], collided
+
+
+def test_distillation_fits_the_teacher_and_round_one_is_the_teachers_alone(jaco):
+    suite, _ = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
+    env_cfg = suite.env.model_copy(update={"num_robots": 8, "workers": 0})
+    env = ReachingEnv(jaco, env_cfg, suite.reward, suite.regions[-1], seed=3, obstacles=suite.obstacles,
+                      obstacle_region=suite.obstacle_region)
+    try:
+        size = observation_size(jaco, suite.obstacles)
+        obs = TensorDict({"policy": torch.zeros(8, size)}, batch_size=[8])
+        learner = Learner(obs, EnvShape(8, 6), _ppo_cfg(suite))
+        actor = learner.alg.get_policy()
+        cfg = DistillConfig(env_steps=8 * 300, rounds=2, epochs=20, batch_size=256, learning_rate=1e-3)
+        rows = distill(actor, env, cfg, AvoidanceGains(), seed=0, echo=lambda _: None)
+        assert [r.beta for r in rows] == [1.0, 0.5]
+        assert rows[0].policy_rollouts == 0
+        assert rows[0].loss_after < 0.5 * rows[0].loss_before
+        assert rows[1].dataset == 2 * rows[0].dataset == 8 * 300
+        # The fitted actor acts like the teacher where it now stands.
+        with torch.no_grad():
+            own = actor(env.get_observations()).numpy()
+        target = teacher_actions(env, AvoidanceGains())
+        assert np.mean((own - target)**2) < rows[0].loss_before
+    finally:
+        env.close()
+
+
+def _ppo_cfg(suite):
+    from bench.trainer import ppo_train_cfg
+
+    return ppo_train_cfg(suite)
+
+
+def test_distillation_needs_an_obstacle_suite(tmp_path, capsys):
+    from bench.cli import main
+
+    text = (ROOT / "suites" / "jaco_reach.yaml").read_text().replace(
+        "  max_env_steps: 28000000\n", "  max_env_steps: 28000000\n  distill: {env_steps: 1000}\n")
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    assert main(["validate", str(path)]) != 0
+    err = capsys.readouterr().err
+    assert "training.distill" in err and "obstacles" in err and "Traceback" not in err

@@ -12,6 +12,14 @@ obstacle inputs describe, in the policy's action space. So the policy first imit
 teacher's action clip(q̇_teacher / q̇_max, −1, 1), adds the pairs to one growing data set and fits
 the actor's mean to it (mean squared error, Adam). PPO then continues from the cloned policy.
 
+With ``teacher: avoid_near_obstacles`` the label is the avoidance controller's only where a link
+sphere is within ρ of an obstacle, and elsewhere the action of the policy the run started from (the
+reaching policy, widened: it ignores the obstacle inputs). The student starts as that policy, so away
+from obstacles it already fits its labels and keeps the reaching policy's precision; a fitted
+regression of the whole avoidance controller is too coarse at the goal, where its commands are
+small (measured: mean squared error 0.03 over all pairs after 20 k Adam steps, 0.002 within 2 cm of the
+goal, where the labels average 0.045 in magnitude).
+
 The environment is the suite's training environment on its final region (start shares, obstacle
 placement, penetration rule); the actor keeps the normaliser it was initialised with. Only the
 actor's mean is fitted: the critic and the action std are PPO's.
@@ -19,6 +27,7 @@ actor's mean is fitted: the critic and the action std are PPO's.
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -51,14 +60,20 @@ class DistillRound:
     wall_time_s: float
 
 
-def teacher_actions(env: ReachingEnv, gains: AvoidanceGains) -> np.ndarray:
-    """The teacher's action (N, n) for the environment's current state, in units of the velocity limits."""
+def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | None = None) -> np.ndarray:
+    """The teacher's action (N, n) for the environment's current state, in units of the velocity
+    limits: the avoidance controller's, or, with ``far`` (N, n), that action only for the arms with
+    a link sphere within ρ of an obstacle and ``far`` for the others."""
     scene, state = env.scene, env.state
     nearest = None
     if scene is not None:
         nearest = nearest_obstacles(state.link_spheres, env.sphere_radii, scene.centers, scene.cfg.radius, scene.active)
     q_dot = avoidance_q_dot(gains, env.robot, state, env.goal, env.world.jacobians(state.q), nearest)
-    return np.clip(q_dot / env.velocity_limits, -1.0, 1.0)
+    action = np.clip(q_dot / env.velocity_limits, -1.0, 1.0)
+    if far is None:
+        return action
+    near = np.zeros(env.num_envs, bool) if nearest is None else (nearest.gap < gains.influence).any(axis=-1)
+    return np.where(near[:, None], action, far)
 
 
 def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGains, seed: int,
@@ -67,6 +82,7 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
     docstring); ``cfg`` is the suite's :class:`bench.suite.DistillConfig`. ``stop`` is polled every
     step (a stop ends the round there and fits what was collected). Returns one row per round."""
     rng = np.random.default_rng([seed, 7])
+    initial = copy.deepcopy(actor) if cfg.teacher == "avoid_near_obstacles" else None
     generator = torch.Generator().manual_seed(seed)
     parameters = [p for name, p in actor.named_parameters() if not name.startswith("distribution")]
     optimizer = torch.optim.Adam(parameters, lr=cfg.learning_rate)
@@ -84,9 +100,10 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
         for _ in range(steps_per_round):
             if stop():
                 break
-            target = teacher_actions(env, teacher)
             with torch.no_grad():
                 own = actor(obs).numpy()
+                far = None if initial is None else initial(obs).numpy()
+            target = teacher_actions(env, teacher, far)
             observations.append(obs["policy"].clone())
             labels.append(torch.as_tensor(target, dtype=torch.float32))
             action = np.where(by_teacher[:, None], target, own)

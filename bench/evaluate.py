@@ -848,14 +848,16 @@ BLOCKING_SEED_OFFSET = 1000
 def controller_params(suite: Suite, kind: str, policy_file: str | Path | None) -> dict:
     """Constructor parameters of a controller besides ``robot``, taken from the suite (a policy of a
     suite with obstacles is given the obstacle inputs; a plug-in gets the control period ``dt``)."""
-    if kind not in ("policy", "osc_v", "osc_a", "avoid"):
+    if kind not in ("policy", "policy_filtered", "osc_v", "osc_a", "avoid"):
         return {"dt": suite.env.dt}
-    if kind == "policy":
+    if kind in ("policy", "policy_filtered"):
         if policy_file is None:
-            raise ValueError("the policy controller needs a policy file")
+            raise ValueError(f"the {kind} controller needs a policy file")
         params = {"policy_file": str(policy_file)}
         if suite.obstacles is not None:
             params["obstacles"] = suite.obstacles.model_dump()
+        if kind == "policy_filtered":
+            params["gains"] = suite.baselines.avoid.model_dump()
         return params
     return {"gains": getattr(suite.baselines, kind).model_dump(), "dt": suite.env.dt}
 

@@ -118,7 +118,8 @@ class RegionEvaluation:
         trainer.learner.alg.train_mode()
         # With obstacles a rollout whose link spheres entered an obstacle does not count as a success.
         score = (final["success_at_1cm"] - final.get("sphere_collision_rate", 0.0), -final["mean_error_cm"])
-        if self.suite.training.validation_trials == 0 and st.iteration > 0 and (
+        # Iteration 0 is the policy the run started from, unless training.distill has trained it.
+        if self.suite.training.validation_trials == 0 and (st.iteration > 0 or trainer.distilled) and (
                 st.best_score is None or score > st.best_score):
             st.best_score, st.best_iteration = score, st.iteration
             trainer.save(self.out / "best.pt")

@@ -115,9 +115,12 @@ class PPOConfig(_Frozen):
 
 
 class DistillConfig(_Frozen):
-    """Behaviour cloning of the analytic avoidance controller (``baselines.avoid``, the teacher)
-    into the policy before PPO (:mod:`bench.distill`; obstacle suites)."""
+    """Behaviour cloning of the analytic avoidance controller (``baselines.avoid``) into the policy
+    before PPO (:mod:`bench.distill`; obstacle suites). ``teacher``: ``avoid`` everywhere, or
+    ``avoid_near_obstacles``: the avoidance controller while a link sphere is within its ρ of an
+    obstacle and the policy the run started from (``training.init_from``) elsewhere."""
 
+    teacher: Literal["avoid", "avoid_near_obstacles"] = "avoid_near_obstacles"
     env_steps: int = Field(ge=1, le=10**9, description="robot-steps collected over all rounds")
     rounds: int = Field(4, ge=1, le=100, description="DAgger rounds; the first is driven by the teacher alone")
     teacher_share_decay: float = Field(0.5, ge=0, le=1, description="share of rollouts the teacher drives in "
@@ -130,7 +133,8 @@ class DistillConfig(_Frozen):
 class TrainingConfig(_Frozen):
     """Budget and bookkeeping of a training run."""
 
-    max_env_steps: int = Field(ge=1, le=10**11, description="robot-steps over all robots")
+    max_env_steps: int = Field(ge=0, le=10**11, description="robot-steps over all robots (0: none, after "
+                                                            "training.distill)")
     checkpoint_interval: int = Field(100, ge=1, description="iterations between checkpoints")
     eval_interval: int = Field(100, ge=1, description="iterations between evaluations on every region")
     progress_interval: int = Field(10, ge=1, description="iterations between progress lines")
@@ -248,6 +252,12 @@ class Suite(_Frozen):
                                "needs a position suite without obstacles (the Table I protocol scores positions)")
         if self.training.distill is not None and self.obstacles is None:
             raise FieldProblem("training.distill", "needs obstacles: the teacher is the obstacle-avoiding controller")
+        if self.training.max_env_steps == 0 and self.training.distill is None:
+            raise FieldProblem("training.max_env_steps", "must be at least 1 (0 only after training.distill)")
+        if (self.training.distill is not None and self.training.distill.teacher == "avoid_near_obstacles"
+                and self.training.init_from is None):
+            raise FieldProblem("training.distill.teacher", "avoid_near_obstacles needs training.init_from: away "
+                                                           "from obstacles the teacher is the policy the run starts from")
         if self.obstacles is not None:
             if self.pose is not None:
                 raise ValueError("pose and obstacles cannot be combined (pose suites are obstacle-free)")

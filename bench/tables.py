@@ -404,7 +404,8 @@ TABLE2_SUITE = "suites/jaco_obstacles.yaml"
 # An obstacle-aware policy is run with the suite of its own run folder, which says which inputs it takes
 # (results/policies/jaco_obstacles/: our setting, suites/jaco_obstacles.yaml;
 # results/policies/jaco_obstacles_paper/: the paper's, suites/jaco_obstacles_paper.yaml). A row whose
-# policy is not committed is skipped.
+# policy is not committed is skipped. ``avoid`` is the analytic avoidance controller
+# (jailer/controllers/avoid.py), the teacher the obstacle-aware policy is distilled from.
 TABLE2 = (
     Entry("policy_obstacles", "results/policies/jaco_obstacles/suite.yaml", "policy",
           "results/policies/jaco_obstacles/policy.pt"),
@@ -412,6 +413,7 @@ TABLE2 = (
           "results/policies/jaco_obstacles_paper/policy.pt"),
     Entry("policy", "suites/jaco_reach.yaml", "policy", "results/policies/jaco_reach/policy.pt"),
     Entry("osc_a", "suites/jaco_reach.yaml", "osc_a"),
+    Entry("avoid", TABLE2_SUITE, "avoid"),
 )
 PLACEMENTS = ("random", "blocking")
 """Table II trial sets: the paper's uniform obstacles (the main rows), and trials whose first

@@ -194,6 +194,8 @@ class Trainer:
         self._terminates = suite.obstacles is not None and suite.obstacles.end_rollout_on_penetration
         self.rule = CurriculumRule(len(suite.regions), suite.curriculum.threshold_cm / 100,
                                    suite.curriculum.window_rollouts)
+        self.distilled = False
+        """Whether ``training.distill`` has trained the policy before the first PPO iteration."""
         self.init_iteration: int | None = None
         """The iteration of the ``training.init_from`` checkpoint, if any."""
         if suite.training.init_from is not None:
@@ -433,6 +435,7 @@ class Trainer:
             env.close()
         write_csv(pd.DataFrame([asdict(r) for r in rows]), self.out / "distill.csv")
         self.save(self.checkpoint_dir / "distilled.pt")
+        self.distilled = True
 
     def _run_hooks(self, when: Callable[[Hook], bool]) -> None:
         for hook in self.hooks:

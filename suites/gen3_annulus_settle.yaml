@@ -7,6 +7,11 @@
 # the command in units of the velocity limits: the chattering costs about 0.08 per step, the exploration noise
 # (std about 0.15) about 0.003. It starts from results/policies/gen3_annulus/best.pt with its Adam state, trains
 # on R4 only (the curriculum is behind it), and best.pt is chosen on 200 validation trials (seed 4711).
+# Measured (8 M steps in 17:28, not committed as a policy): no validation trial settled at any of the five
+# validations (iterations 400-1954), and 14 / 13 / 11 / 20 / 20 of the 200 ended more than 5 cm away (the
+# committed policy: 9); the training mean of the action-rate term went from -0.028 to -0.015 per step in 700
+# iterations and then stayed, with the adaptive learning rate at its 1e-5 floor for most iterations, as in every
+# other second stage from a converged policy (README, issue 13). The chattering stays.
 name: gen3_annulus_settle
 robot: gen3
 seed: 0

@@ -4,6 +4,7 @@ its distillation into the policy (bench/distill.py)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 from conftest import ROOT
 from tensordict import TensorDict
@@ -133,7 +134,8 @@ def test_distillation_fits_the_teacher_and_round_one_is_the_teachers_alone(jaco)
         obs = TensorDict({"policy": torch.zeros(8, size)}, batch_size=[8])
         learner = Learner(obs, EnvShape(8, 6), _ppo_cfg(suite))
         actor = learner.alg.get_policy()
-        cfg = DistillConfig(env_steps=8 * 300, rounds=2, epochs=20, batch_size=256, learning_rate=1e-3)
+        cfg = DistillConfig(env_steps=8 * 300, rounds=2, epochs=20, batch_size=256, learning_rate=1e-3,
+                            teacher="avoid")
         rows = distill(actor, env, cfg, AvoidanceGains(), seed=0, echo=lambda _: None)
         assert [r.beta for r in rows] == [1.0, 0.5]
         assert rows[0].policy_rollouts == 0
@@ -146,6 +148,46 @@ def test_distillation_fits_the_teacher_and_round_one_is_the_teachers_alone(jaco)
         assert np.mean((own - target)**2) < rows[0].loss_before
     finally:
         env.close()
+
+
+def test_teacher_near_obstacles_is_the_avoidance_controller_and_elsewhere_the_given_policy(jaco):
+    suite, _ = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
+    env_cfg = suite.env.model_copy(update={"num_robots": 16, "workers": 0})
+    env = ReachingEnv(jaco, env_cfg, suite.reward, suite.regions[-1], seed=4, obstacles=suite.obstacles,
+                      obstacle_region=suite.obstacle_region)
+    try:
+        gains = AvoidanceGains()
+        scene = env.scene
+        for _ in range(40):
+            nearest = nearest_obstacles(env.state.link_spheres, env.sphere_radii, scene.centers, scene.cfg.radius,
+                                        scene.active)
+            near = (nearest.gap < gains.influence).any(axis=-1)
+            if near.any() and not near.all():
+                break
+            env.step(torch.as_tensor(teacher_actions(env, gains), dtype=torch.float32))
+        assert near.any() and not near.all()
+        far = np.full((16, 6), 0.123)
+        mixed = teacher_actions(env, gains, far)
+        np.testing.assert_array_equal(mixed[~near], far[~near])
+        np.testing.assert_array_equal(mixed[near], teacher_actions(env, gains)[near])
+    finally:
+        env.close()
+
+
+def test_distillation_settings_are_checked(tmp_path):
+    from bench.suite import SuiteError
+
+    text = (ROOT / "suites" / "jaco_obstacles.yaml").read_text()
+    no_init = text.replace("  init_from: results/policies/jaco_reach/best.pt\n", "").replace(
+        "  max_env_steps: 24000000\n", "  max_env_steps: 24000000\n  distill: {env_steps: 1000}\n")
+    path = tmp_path / "no_init.yaml"
+    path.write_text(no_init)
+    with pytest.raises(SuiteError, match="init_from"):
+        load_suite(path)
+    zero = text.replace("  max_env_steps: 24000000\n", "  max_env_steps: 0\n")
+    path.write_text(zero)
+    with pytest.raises(SuiteError, match="max_env_steps"):
+        load_suite(path)
 
 
 def _ppo_cfg(suite):

@@ -13,7 +13,7 @@ from __future__ import annotations
 import importlib
 from importlib.metadata import entry_points
 
-from jailer.controllers.avoid import AvoidanceGains, RepulsiveRateControl
+from jailer.controllers.avoid import AvoidanceGains, FilteredPolicy, RepulsiveRateControl
 from jailer.controllers.base import Controller
 from jailer.controllers.osc import OSCA, OSCV, OSCGains
 from jailer.controllers.policy import PolicyController
@@ -23,6 +23,7 @@ CONTROLLERS: dict[str, type] = {
     "osc_v": OSCV,
     "osc_a": OSCA,
     "avoid": RepulsiveRateControl,
+    "policy_filtered": FilteredPolicy,
 }
 ENTRY_POINT_GROUP = "jailer_bench.controllers"
 CONTROL_MODES = ("velocity", "torque")

@@ -28,7 +28,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from jailer.controllers.osc import _null_space_force
-from jailer.obstacles import NearestObstacles, nearest_obstacles
+from jailer.controllers.policy import PolicyController
+from jailer.obstacles import NearestObstacles, ObstacleConfig, nearest_obstacles
 from jailer.robots import Robot
 from jailer.sim import BulletWorld, SimState
 
@@ -69,18 +70,44 @@ def avoidance_q_dot(
     if nearest is None:
         return q_dot
     for i in np.flatnonzero((nearest.gap < g.influence).any(axis=-1)):
-        rows, targets = [jacobian[i]], [x_dot_r[i]]
-        for k in np.flatnonzero(nearest.gap[i] < g.influence):
-            away = -nearest.offset[i, k] / max(float(np.linalg.norm(nearest.offset[i, k])), 1e-9)
-            closeness = 1.0 - nearest.gap[i, k] / g.influence
-            row = away @ jacobians[i, 1 + k]
-            wanted = g.repulsion_speed * closeness
-            if row @ q_dot[i] < wanted:
-                rows.append(g.weight * closeness * row[None])
-                targets.append(np.array([g.weight * closeness * wanted]))
-        if len(rows) > 1:
-            q_dot[i] = _damped_solve(np.vstack(rows)[None], np.concatenate(targets)[None], g.damping)[0] + null_space[i]
+        rows, targets = _repulsion_rows(g, i, q_dot[i], jacobians, nearest)
+        if rows:
+            a = np.vstack([jacobian[i], *rows])[None]
+            b = np.concatenate([x_dot_r[i], *targets])[None]
+            q_dot[i] = _damped_solve(a, b, g.damping)[0] + null_space[i]
     return q_dot
+
+
+def avoidance_filter(gains: AvoidanceGains, nominal: np.ndarray, jacobians: np.ndarray,
+                     nearest: NearestObstacles | None) -> np.ndarray:
+    """The smallest change (damped least squares) of another controller's q̇_d ``nominal`` (N, n) that
+    meets the repulsion rows of :func:`avoidance_q_dot` taken against it: a safety filter that leaves
+    the command alone wherever no link sphere is within ρ of an obstacle."""
+    q_dot = nominal.copy()
+    if nearest is None:
+        return q_dot
+    for i in np.flatnonzero((nearest.gap < gains.influence).any(axis=-1)):
+        rows, targets = _repulsion_rows(gains, i, nominal[i], jacobians, nearest)
+        if rows:
+            a, b = np.vstack(rows), np.concatenate(targets)
+            q_dot[i] += _damped_solve(a[None], (b - a @ nominal[i])[None], gains.damping)[0]
+    return q_dot
+
+
+def _repulsion_rows(g: AvoidanceGains, i: int, reference: np.ndarray, jacobians: np.ndarray,
+                    nearest: NearestObstacles) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Arm ``i``'s weighted rows w_l u_lᵀ J_l and targets w_l ẋ_l for the links within ρ of an
+    obstacle that ``reference`` (n,) does not already move away from it at least that fast."""
+    rows, targets = [], []
+    for k in np.flatnonzero(nearest.gap[i] < g.influence):
+        away = -nearest.offset[i, k] / max(float(np.linalg.norm(nearest.offset[i, k])), 1e-9)
+        closeness = 1.0 - nearest.gap[i, k] / g.influence
+        row = away @ jacobians[i, 1 + k]
+        wanted = g.repulsion_speed * closeness
+        if row @ reference < wanted:
+            rows.append(g.weight * closeness * row[None])
+            targets.append(np.array([g.weight * closeness * wanted]))
+    return rows, targets
 
 
 def _damped_solve(a: np.ndarray, b: np.ndarray, damping: float) -> np.ndarray:
@@ -109,3 +136,29 @@ class RepulsiveRateControl:
             nearest = nearest_obstacles(state.link_spheres, world.sphere_radii, world.obstacle_centers,
                                         world.obstacle_spec.radius, world.obstacle_active)
         return avoidance_q_dot(self.gains, self.robot, state, goal, world.jacobians(state.q), nearest)
+
+
+class FilteredPolicy(PolicyController):
+    """A policy export (see :class:`PolicyController`) guarded near obstacles: ``mode="filter"`` passes
+    its q̇_d through :func:`avoidance_filter`; ``mode="switch"`` hands the arm to
+    :func:`avoidance_q_dot` while any link sphere is within ρ of an obstacle."""
+
+    def __init__(self, robot: Robot, policy_file: str, obstacles: ObstacleConfig | dict | None = None,
+                 gains: AvoidanceGains | dict | None = None, mode: str = "filter") -> None:
+        super().__init__(robot, policy_file, obstacles)
+        self.gains = gains if isinstance(gains, AvoidanceGains) else AvoidanceGains(**(gains or {}))
+        self.mode = mode
+
+    def command(self, state: SimState, goal: np.ndarray, world: BulletWorld) -> np.ndarray:
+        nominal = super().command(state, goal, world)
+        nearest = None
+        if world.obstacle_spec is not None and state.link_spheres is not None:
+            nearest = nearest_obstacles(state.link_spheres, world.sphere_radii, world.obstacle_centers,
+                                        world.obstacle_spec.radius, world.obstacle_active)
+        if nearest is None:
+            return nominal
+        if self.mode == "filter":
+            return avoidance_filter(self.gains, nominal, world.jacobians(state.q), nearest)
+        near = (nearest.gap < self.gains.influence).any(axis=-1)
+        analytic = avoidance_q_dot(self.gains, self.robot, state, goal, world.jacobians(state.q), nearest)
+        return np.where(near[:, None], analytic, nominal)

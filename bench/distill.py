@@ -12,8 +12,8 @@ obstacle inputs describe, in the policy's action space. So the policy first imit
 teacher's action clip(q̇_teacher / q̇_max, −1, 1), adds the pairs to one growing data set and fits
 the actor's mean to it (mean squared error, Adam). PPO then continues from the cloned policy.
 
-With ``teacher: avoid_near_obstacles`` the label is the avoidance controller's only where a link
-sphere is within ρ of an obstacle, and elsewhere the action of the policy the run started from (the
+With ``teacher: avoid_near_obstacles`` the label is the avoidance controller's only near obstacles
+(:func:`teacher_actions`), and elsewhere the action of the policy the run started from (the
 reaching policy, widened: it ignores the obstacle inputs). The student starts as that policy, so away
 from obstacles it already fits its labels and keeps the reaching policy's precision; a fitted
 regression of the whole avoidance controller is too coarse at the goal, where its commands are
@@ -62,8 +62,10 @@ class DistillRound:
 
 def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | None = None) -> np.ndarray:
     """The teacher's action (N, n) for the environment's current state, in units of the velocity
-    limits: the avoidance controller's, or, with ``far`` (N, n), that action only for the arms with
-    a link sphere within ρ of an obstacle and ``far`` for the others."""
+    limits: the avoidance controller's a_avoid, or, with ``far`` (N, n), w a_avoid + (1 − w) far with
+    w = clip((ρ − g) / (ρ / 2), 0, 1) of each arm's smallest link-sphere gap g: ``far`` where no
+    sphere is within ρ of an obstacle, the avoidance controller's within ρ / 2, a continuous label
+    in between (a switch at ρ left the fit blending two unrelated commands there)."""
     scene, state = env.scene, env.state
     nearest = None
     if scene is not None:
@@ -72,8 +74,10 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
     action = np.clip(q_dot / env.velocity_limits, -1.0, 1.0)
     if far is None:
         return action
-    near = np.zeros(env.num_envs, bool) if nearest is None else (nearest.gap < gains.influence).any(axis=-1)
-    return np.where(near[:, None], action, far)
+    if nearest is None:
+        return far
+    weight = np.clip((gains.influence - nearest.gap.min(axis=-1)) / (gains.influence / 2), 0.0, 1.0)
+    return weight[:, None] * action + (1.0 - weight[:, None]) * far
 
 
 def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGains, seed: int,

@@ -117,8 +117,8 @@ class PPOConfig(_Frozen):
 class DistillConfig(_Frozen):
     """Behaviour cloning of the analytic avoidance controller (``baselines.avoid``) into the policy
     before PPO (:mod:`bench.distill`; obstacle suites). ``teacher``: ``avoid`` everywhere, or
-    ``avoid_near_obstacles``: the avoidance controller while a link sphere is within its ρ of an
-    obstacle and the policy the run started from (``training.init_from``) elsewhere."""
+    ``avoid_near_obstacles``: the avoidance controller within ρ / 2 of an obstacle, the policy the
+    run started from (``training.init_from``) beyond ρ, blended in between."""
 
     teacher: Literal["avoid", "avoid_near_obstacles"] = "avoid_near_obstacles"
     env_steps: int = Field(ge=1, le=10**9, description="robot-steps collected over all rounds")

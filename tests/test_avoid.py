@@ -150,7 +150,7 @@ def test_distillation_fits_the_teacher_and_round_one_is_the_teachers_alone(jaco)
         env.close()
 
 
-def test_teacher_near_obstacles_is_the_avoidance_controller_and_elsewhere_the_given_policy(jaco):
+def test_teacher_near_obstacles_is_the_avoidance_controller_and_away_from_them_the_given_policy(jaco):
     suite, _ = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
     env_cfg = suite.env.model_copy(update={"num_robots": 16, "workers": 0})
     env = ReachingEnv(jaco, env_cfg, suite.reward, suite.regions[-1], seed=4, obstacles=suite.obstacles,
@@ -161,15 +161,20 @@ def test_teacher_near_obstacles_is_the_avoidance_controller_and_elsewhere_the_gi
         for _ in range(40):
             nearest = nearest_obstacles(env.state.link_spheres, env.sphere_radii, scene.centers, scene.cfg.radius,
                                         scene.active)
-            near = (nearest.gap < gains.influence).any(axis=-1)
-            if near.any() and not near.all():
+            gap = nearest.gap.min(axis=-1)
+            near, away = gap < gains.influence / 2, gap >= gains.influence
+            if near.any() and away.any():
                 break
             env.step(torch.as_tensor(teacher_actions(env, gains), dtype=torch.float32))
-        assert near.any() and not near.all()
+        assert near.any() and away.any()
         far = np.full((16, 6), 0.123)
-        mixed = teacher_actions(env, gains, far)
-        np.testing.assert_array_equal(mixed[~near], far[~near])
-        np.testing.assert_array_equal(mixed[near], teacher_actions(env, gains)[near])
+        mixed, avoiding = teacher_actions(env, gains, far), teacher_actions(env, gains)
+        np.testing.assert_array_equal(mixed[away], far[away])
+        np.testing.assert_allclose(mixed[near], avoiding[near], atol=1e-12)
+        between = ~near & ~away
+        weight = (gains.influence - gap[between]) / (gains.influence / 2)
+        np.testing.assert_allclose(mixed[between], weight[:, None] * avoiding[between]
+                                   + (1 - weight[:, None]) * far[between], atol=1e-12)
     finally:
         env.close()
 

@@ -17,6 +17,11 @@
 #   entry negative whatever the reaching terms. lambda_obs stays 0.1: 1.0 cost precision (see the paper suite).
 # - observe_centers: each link also sees its nearest obstacle's centre (relative to the link sphere) and
 #   radius, as the peer's policy does: 60 inputs instead of 36.
+# None of the three, nor thirteen PPO variants (below), made the obstacle inputs matter: PPO's exploration never
+# samples the 9-13 cm detour a blocking obstacle needs. So the policy is now distilled (training.distill, DAgger)
+# from the analytic avoidance controller (baselines.avoid, jailer/controllers/avoid.py: resolved-rate reaching with
+# link-sphere repulsion, the same spheres and obstacles that d_i describes), blended with the reaching policy away
+# from obstacles (teacher avoid_near_obstacles), and no PPO follows (max_env_steps 0).
 name: jaco_obstacles
 robot: jaco
 seed: 0
@@ -67,7 +72,8 @@ ppo:
 # regions quickly); it trains for the whole budget and keeps the checkpoint whose R4 evaluation has the
 # highest success@1cm minus the fraction of rollouts in which a link sphere entered an obstacle.
 # The exploration noise is raised back to 0.25 (the reaching policy ended near 0.14).
-# The committed run (results/policies/jaco_obstacles/) was stopped at 5.5 M steps: its link spheres still
+# The PPO run committed before the distillation (results/policies/jaco_obstacles/ up to commit 0d68abf) was stopped
+# at 5.5 M steps: its link spheres still
 # entered obstacles in 41-45 % of the R4 evaluation rollouts, as at the start, and in 42-47 % of the
 # training rollouts; best.pt is iteration 800. Three variants, each stopped when its entry rate had not
 # moved (README, Table II): no entropy bonus with desired_kl 0.02 (std 0.21 -> 0.09, 44 % at 2.5 M steps);
@@ -98,11 +104,17 @@ ppo:
 # error 0.13 -> 0.35 cm at iteration 400, training entries 38 / 42 / 45 % in iterations 0-99 / 100-199 / 200-299.
 # And a fixed learning rate of 1e-4, ten times the adaptive floor (ppo.schedule: fixed): 4.9 M steps, R4 success 100 %
 # and error 0.13 -> 0.46 cm, training entries 37 % in iterations 0-99 and 43-48 % in every later block of 100.
-# Budget for about an hour with collection overlapped with the update (ppo.overlap) at about 10 k env-steps/s:
-# 24 M steps are 40 min of training; the evaluations (every 200 iterations = 0.82 M steps, 4 regions x
-# 32 arms x 2 goals x 10 s each) take most of the rest.
+# Distillation (bench/distill.py): 4 M robot-steps in 4 DAgger rounds on R4 (the teacher drives every rollout in
+# round 1, then half, a quarter, an eighth), 8 passes of Adam (batch 2048) over the growing data set after each
+# round; about 12 min here. Measured on 200 validation trials per count (seed 4711 + count, never Table II's),
+# collision-free / success@1cm: 1 obstacle 95.5 % / 92.5 % (reaching policy 89.5 / 97.5, avoidance controller
+# 98.0 / 93.5), 3 obstacles 79.0 / 74.0 % (68.5 / 82.0, 94.5 / 87.5). A switch from the reaching policy to the
+# controller at rho instead of the blend: 95.5 / 85.0 % and 76.5 / 65.0 %. The controller's labels everywhere
+# (teacher: avoid, 2 M steps, 5 passes): 16 % of the R4 evaluation rollouts into obstacles but 4.95 cm mean error.
+# The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
 training:
-  max_env_steps: 24000000
+  max_env_steps: 0
+  distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8}
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10

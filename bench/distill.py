@@ -84,7 +84,8 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
             stop: Callable[[], bool] = lambda: False, echo=print) -> list[DistillRound]:
     """Fit ``actor`` (rsl-rl's actor model) to the ``teacher`` by DAgger in ``env`` (module
     docstring); ``cfg`` is the suite's :class:`bench.suite.DistillConfig`. ``stop`` is polled every
-    step (a stop ends the round there and fits what was collected). Returns one row per round."""
+    step: a stop ends the distillation there, leaving the actor as the rounds before fitted it.
+    Returns one row per fitted round."""
     rng = np.random.default_rng([seed, 7])
     initial = copy.deepcopy(actor) if cfg.teacher == "avoid_near_obstacles" else None
     generator = torch.Generator().manual_seed(seed)
@@ -120,7 +121,7 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
                     ended[who][0] += int(rows_of.sum())
                     ended[who][1] += int((terminated & rows_of).sum())
                 by_teacher[done] = rng.random(int(done.sum())) < beta
-        if not observations:
+        if stop() or not observations:
             break
         x, y = torch.cat(observations), torch.cat(labels)
         before = _fit(actor, optimizer, x, y, cfg, generator)
@@ -133,8 +134,6 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
              f"loss {before:.4f} -> {after:.4f}; rollouts ended by a penetration: policy "
              f"{row.policy_penetrated:.1%} of {row.policy_rollouts}, teacher {row.teacher_penetrated:.1%} of "
              f"{row.teacher_rollouts} ({row.wall_time_s:.0f} s)")
-        if stop():
-            break
     return rows
 
 

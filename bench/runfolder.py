@@ -31,6 +31,7 @@ RUN_OUTPUTS = (
     "suite.yaml", "checkpoints", "best.pt", "train_log.csv", "curriculum_eval.csv", "curriculum.png",
     "policy.pt", "policy.onnx", "policy.onnx.data", "policy.json", "policy_before.pt", "summary.json",
     "table2.csv", "table2.md", "eval", "logs", "finetune.json", "finetune_before.csv", "finetune_after.csv",
+    "distill.csv",
 )
 """What ``bench run`` and ``bench finetune`` write into a run folder (and ``--force`` removes)."""
 

@@ -348,7 +348,8 @@ class Trainer:
         if st.iteration == 0 and not resume:
             if suite.training.distill is not None:
                 self._distill()
-            self._run_hooks(lambda hook: hook.due(self))
+            if not self.stop_requested:
+                self._run_hooks(lambda hook: hook.due(self))
         self.log.open(f"train_R{cur.region + 1}", self.iterations, cur.region + 1, st.iteration)
         while (st.env_steps < budget and not self.stop_requested
                and not (cur.final_region_passed and suite.training.stop_when_final_region_passes)):

@@ -183,14 +183,13 @@ def test_distillation_settings_are_checked(tmp_path):
     from bench.suite import SuiteError
 
     text = (ROOT / "suites" / "jaco_obstacles.yaml").read_text()
-    no_init = text.replace("  init_from: results/policies/jaco_reach/best.pt\n", "").replace(
-        "  max_env_steps: 24000000\n", "  max_env_steps: 24000000\n  distill: {env_steps: 1000}\n")
+    assert "  max_env_steps: 0\n" in text and "  distill: {" in text
     path = tmp_path / "no_init.yaml"
-    path.write_text(no_init)
+    path.write_text(text.replace("  init_from: results/policies/jaco_reach/best.pt\n", ""))
     with pytest.raises(SuiteError, match="init_from"):
         load_suite(path)
-    zero = text.replace("  max_env_steps: 24000000\n", "  max_env_steps: 0\n")
-    path.write_text(zero)
+    no_distill = "".join(line for line in text.splitlines(keepends=True) if not line.startswith("  distill: {"))
+    path.write_text(no_distill)
     with pytest.raises(SuiteError, match="max_env_steps"):
         load_suite(path)
 
@@ -211,3 +210,28 @@ def test_distillation_needs_an_obstacle_suite(tmp_path, capsys):
     assert main(["validate", str(path)]) != 0
     err = capsys.readouterr().err
     assert "training.distill" in err and "obstacles" in err and "Traceback" not in err
+
+
+def test_a_stop_during_distillation_keeps_the_rounds_already_fitted(jaco):
+    suite, _ = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
+    env_cfg = suite.env.model_copy(update={"num_robots": 4, "workers": 0})
+    env = ReachingEnv(jaco, env_cfg, suite.reward, suite.regions[-1], seed=5, obstacles=suite.obstacles,
+                      obstacle_region=suite.obstacle_region)
+    try:
+        obs = TensorDict({"policy": torch.zeros(4, observation_size(jaco, suite.obstacles))}, batch_size=[4])
+        actor = Learner(obs, EnvShape(4, 6), _ppo_cfg(suite)).alg.get_policy()
+        polls = iter(range(10**6))
+        cfg = DistillConfig(env_steps=4 * 50 * 3, rounds=3, epochs=1, batch_size=64, teacher="avoid")
+        fitted = {}
+
+        def stop():
+            n = next(polls)
+            if n == 51:     # polls 0-49: round 1's steps, 50: before its fit, 51: round 2's first step
+                fitted.update({k: v.clone() for k, v in actor.state_dict().items()})
+            return n >= 60
+        rows = distill(actor, env, cfg, AvoidanceGains(), seed=0, stop=stop, echo=lambda _: None)
+        assert [r.round for r in rows] == [0]
+        for key, value in actor.state_dict().items():
+            torch.testing.assert_close(value, fitted[key])
+    finally:
+        env.close()

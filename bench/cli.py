@@ -178,7 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("eval", help="run the paper's evaluation protocol for one controller")
     p.add_argument("suite")
     p.add_argument("--controller", required=True,
-                   help="policy, osc_v, osc_a, an entry point of jailer_bench.controllers or package.module:Class "
+                   help="policy, osc_v, osc_a, avoid, policy_filtered, an entry point of jailer_bench.controllers or package.module:Class "
                         "(a plug-in, built as Class(robot=..., dt=...); see jailer/controllers/base.py)")
     p.add_argument("--trials", type=TRIALS, help="number of trials (default: the suite's protocol.trials, or "
                                                  "protocol.obstacle_trials with --obstacles)")

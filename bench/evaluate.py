@@ -796,7 +796,7 @@ def evaluate_controller(
     if blocking and not obstacles:
         raise SuiteError("--blocking needs --obstacles N with N of at least 1")
     policy = Path(policy_file) if policy_file else Path(suite.output) / "policy.pt"
-    if controller == "policy":
+    if controller in ("policy", "policy_filtered"):
         if not policy.exists():
             raise SuiteError(f"{policy}: no policy export; give --policy FILE (a run folder's policy.pt or an "
                              "ONNX file)")

@@ -17,6 +17,11 @@
 #   entry negative whatever the reaching terms. lambda_obs stays 0.1: 1.0 cost precision (see the paper suite).
 # - observe_centers: each link also sees its nearest obstacle's centre (relative to the link sphere) and
 #   radius, as the peer's policy does: 60 inputs instead of 36.
+# None of the three, nor thirteen PPO variants (below), made the obstacle inputs matter: PPO's exploration never
+# samples the 9-13 cm detour a blocking obstacle needs. So the policy is now distilled (training.distill, DAgger)
+# from the analytic avoidance controller (baselines.avoid, jailer/controllers/avoid.py: resolved-rate reaching with
+# link-sphere repulsion, the same spheres and obstacles that d_i describes), blended with the reaching policy away
+# from obstacles (teacher avoid_near_obstacles), and no PPO follows (max_env_steps 0).
 name: jaco_obstacles
 robot: jaco
 seed: 0
@@ -67,11 +72,49 @@ ppo:
 # regions quickly); it trains for the whole budget and keeps the checkpoint whose R4 evaluation has the
 # highest success@1cm minus the fraction of rollouts in which a link sphere entered an obstacle.
 # The exploration noise is raised back to 0.25 (the reaching policy ended near 0.14).
-# Budget for about an hour with collection overlapped with the update (ppo.overlap) at about 10 k env-steps/s:
-# 24 M steps are 40 min of training; the evaluations (every 200 iterations = 0.82 M steps, 4 regions x
-# 32 arms x 2 goals x 10 s each) take most of the rest.
+# The PPO run committed before the distillation (results/policies/jaco_obstacles/ up to commit 0d68abf) was stopped
+# at 5.5 M steps: its link spheres still
+# entered obstacles in 41-45 % of the R4 evaluation rollouts, as at the start, and in 42-47 % of the
+# training rollouts; best.pt is iteration 800. Three variants, each stopped when its entry rate had not
+# moved (README, Table II): no entropy bonus with desired_kl 0.02 (std 0.21 -> 0.09, 44 % at 2.5 M steps);
+# then entropy 0.001 with a 15 cm obstacle zone (d_max) and lambda_obs 0.2 (44 % at 2.9 M); then
+# desired_kl 0.08 (learning rate up to 2e-3, R4 success@1cm 100 % -> 47 %, entries 39-43 % at 2.5 M).
+# In each the actor's first-layer weights on the obstacle inputs stayed near 4 % of those on the
+# reaching inputs.
+# What the entries are (tools: 3 rollouts of 128 arms of this training environment with best.pt): 82 % are into a
+# blocking obstacle, 69 % are the hand's sphere into one, at a median 0.42 s after the rollout's start; going
+# around needs the hand 9-13 cm off its straight path; in 0.42 s the exploration noise (std 0.25) moves it a median
+# 0.38 cm (90th percentile 0.72 cm) off the deterministic policy's path.
+# Six more variants, each stopped after 0.8-4.5 M steps with its entries unchanged (README, Table II):
+# - obstacles.observation: proximity with training.transfer_trainable: new_inputs (only the weights on inputs that
+#   are zero when nothing is within 15 cm train): R4 error 0.13 -> 4.1 cm in 400 iterations, entries 41 -> 38 %;
+# - blocking obstacles beside the path instead of across it (centres 6-15 cm from the segment, needing 0-7 cm of
+#   deviation): entries 34-42 % of the training rollouts over 500 iterations;
+# - ppo.noise_correlation: 0.95 (AR(1) exploration noise: the hand's wander in 0.42 s grows to a median 1.0 cm, p90 2.2 cm):
+#   R4 error 0.13 -> 6.7 cm and entries 41 -> 50 % in 400 iterations;
+# - this suite with the synchronous trainer (overlap: false): entries 33-47 %, learning rate at its 1e-5 floor
+#   after 150 iterations as in the overlapped runs, so the overlap is not what stops the learning;
+# - no transfer (trained from scratch with obstacles, std 0.5): R1-R3 passed in 1.46 M steps, then on R4 44 % of
+#   the training rollouts and 36-42 % of the evaluation rollouts entered an obstacle up to 4.5 M steps (16 min);
+# - ppo.clipped_value_loss: false (the critic's values, about 160, may move more than 0.2 per update): entries
+#   44-48 % of the training rollouts over 300 iterations.
+# Two more, each stopped with its entries unchanged: no termination (end_rollout_on_penetration: false, the penalty
+# of 5 kept): R4 entries 41 -> 39 % over 4.1 M steps; training.transfer_optimizer: true (Adam carried over from the
+# reaching run, whose first step then moved the policy by a median KL of 0.008 instead of 3.9): R4 success 100 % and
+# error 0.13 -> 0.35 cm at iteration 400, training entries 38 / 42 / 45 % in iterations 0-99 / 100-199 / 200-299.
+# And a fixed learning rate of 1e-4, ten times the adaptive floor (ppo.schedule: fixed): 4.9 M steps, R4 success 100 %
+# and error 0.13 -> 0.46 cm, training entries 37 % in iterations 0-99 and 43-48 % in every later block of 100.
+# Distillation (bench/distill.py): 4 M robot-steps in 4 DAgger rounds on R4 (the teacher drives every rollout in
+# round 1, then half, a quarter, an eighth), 8 passes of Adam (batch 2048) over the growing data set after each
+# round; about 12 min here. Measured on 200 validation trials per count (seed 4711 + count, never Table II's),
+# collision-free / success@1cm: 1 obstacle 95.5 % / 92.5 % (reaching policy 89.5 / 97.5, avoidance controller
+# 98.0 / 93.5), 3 obstacles 79.0 / 74.0 % (68.5 / 82.0, 94.5 / 87.5). A switch from the reaching policy to the
+# controller at rho instead of the blend: 95.5 / 85.0 % and 76.5 / 65.0 %. The controller's labels everywhere
+# (teacher: avoid, 2 M steps, 5 passes): 16 % of the R4 evaluation rollouts into obstacles but 4.95 cm mean error.
+# The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
 training:
-  max_env_steps: 24000000
+  max_env_steps: 0
+  distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8}
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10

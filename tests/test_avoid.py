@@ -125,10 +125,7 @@ def test_avoidance_controller_touches_obstacles_less_than_osc_a_on_blocking_tria
 
 
 def test_distillation_fits_the_teacher_and_round_one_is_the_teachers_alone(jaco):
-    suite, _ = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
-    env_cfg = suite.env.model_copy(update={"num_robots": 8, "workers": 0})
-    env = ReachingEnv(jaco, env_cfg, suite.reward, suite.regions[-1], seed=3, obstacles=suite.obstacles,
-                      obstacle_region=suite.obstacle_region)
+    suite, env = _training_env(jaco, 8, seed=3)
     try:
         size = observation_size(jaco, suite.obstacles)
         obs = TensorDict({"policy": torch.zeros(8, size)}, batch_size=[8])
@@ -151,10 +148,7 @@ def test_distillation_fits_the_teacher_and_round_one_is_the_teachers_alone(jaco)
 
 
 def test_teacher_near_obstacles_is_the_avoidance_controller_and_away_from_them_the_given_policy(jaco):
-    suite, _ = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
-    env_cfg = suite.env.model_copy(update={"num_robots": 16, "workers": 0})
-    env = ReachingEnv(jaco, env_cfg, suite.reward, suite.regions[-1], seed=4, obstacles=suite.obstacles,
-                      obstacle_region=suite.obstacle_region)
+    _, env = _training_env(jaco, 16, seed=4)
     try:
         gains = AvoidanceGains()
         scene = env.scene
@@ -194,6 +188,14 @@ def test_distillation_settings_are_checked(tmp_path):
         load_suite(path)
 
 
+def _training_env(jaco, num_robots: int, seed: int):
+    """The jaco_obstacles suite and its training environment on R4 with ``num_robots`` arms in this process."""
+    suite, _ = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
+    env_cfg = suite.env.model_copy(update={"num_robots": num_robots, "workers": 0})
+    return suite, ReachingEnv(jaco, env_cfg, suite.reward, suite.regions[-1], seed=seed, obstacles=suite.obstacles,
+                              obstacle_region=suite.obstacle_region)
+
+
 def _ppo_cfg(suite):
     from bench.trainer import ppo_train_cfg
 
@@ -213,10 +215,7 @@ def test_distillation_needs_an_obstacle_suite(tmp_path, capsys):
 
 
 def test_a_stop_during_distillation_keeps_the_rounds_already_fitted(jaco):
-    suite, _ = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
-    env_cfg = suite.env.model_copy(update={"num_robots": 4, "workers": 0})
-    env = ReachingEnv(jaco, env_cfg, suite.reward, suite.regions[-1], seed=5, obstacles=suite.obstacles,
-                      obstacle_region=suite.obstacle_region)
+    suite, env = _training_env(jaco, 4, seed=5)
     try:
         obs = TensorDict({"policy": torch.zeros(4, observation_size(jaco, suite.obstacles))}, batch_size=[4])
         actor = Learner(obs, EnvShape(4, 6), _ppo_cfg(suite)).alg.get_policy()

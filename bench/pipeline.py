@@ -266,7 +266,8 @@ def tabulate(trainer: Trainer, evaluation: RegionEvaluation, validation: Validat
     from bench.plots import plot_curriculum
 
     suite, st, out, echo = trainer.suite, trainer.state, trainer.out, trainer.echo
-    plot_curriculum(pd.DataFrame(evaluation.rows), st.region_switches, suite, out / "curriculum.png")
+    if evaluation.rows:         # a stop during training.distill comes before the first evaluation
+        plot_curriculum(pd.DataFrame(evaluation.rows), st.region_switches, suite, out / "curriculum.png")
     summary = {
         "suite": suite.name,
         "suite_hash": suite_hash(trainer.suite_text),

@@ -234,3 +234,30 @@ def test_a_stop_during_distillation_keeps_the_rounds_already_fitted(jaco):
             torch.testing.assert_close(value, fitted[key])
     finally:
         env.close()
+
+
+@pytest.mark.slow
+def test_a_distill_only_run_exports_and_evaluates_the_distilled_policy(tmp_path):
+    """``training.distill`` with ``max_env_steps: 0`` on the smoke scale: the run distils, writes
+    distill.csv and checkpoints/distilled.pt, keeps the distilled policy as best.pt (iteration 0) and
+    fills Table II; the export differs from the reaching policy it started from."""
+    import pandas as pd
+
+    from bench.cli import main
+
+    text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text()
+    text = text.replace("  max_env_steps: 640\n", "  max_env_steps: 0\n"
+                        "  distill: {env_steps: 640, rounds: 2, epochs: 2, batch_size: 64}\n")
+    text = text.replace("obstacle_counts: [1, 3]}", "obstacle_counts: [1]}")
+    suite_file = tmp_path / "distill.yaml"
+    suite_file.write_text(text)
+    out = tmp_path / "run"
+    assert main(["run", str(suite_file), "--out", str(out)]) == 0
+    rounds = pd.read_csv(out / "distill.csv")
+    assert list(rounds["round"]) == [0, 1] and rounds["dataset"].iloc[-1] == 640
+    assert (out / "checkpoints" / "distilled.pt").exists() and (out / "best.pt").exists()
+    distilled = torch.load(out / "best.pt", weights_only=False)["actor_state_dict"]
+    reaching = torch.load(ROOT / "results" / "policies" / "jaco_reach" / "best.pt", weights_only=False)["actor_state_dict"]
+    assert distilled["mlp.0.weight"].shape[1] > reaching["mlp.0.weight"].shape[1]
+    assert not torch.equal(distilled["mlp.6.weight"], reaching["mlp.6.weight"])
+    assert (out / "table2.csv").exists()

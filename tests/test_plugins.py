@@ -55,7 +55,7 @@ def broken_module(tmp_path, monkeypatch):
     ("my_controllers:NoCommand", "NoCommand is not a controller: it has no command method"),
     ("my_controllers:INSTANCE", "is a NoMode, not a controller class"),
     ("my_controllers:NeedsGains", "NeedsGains(robot=…, dt=…) raised TypeError"),
-    ("not_a_controller", ("not a registered controller (osc_a, osc_v, policy), nor an entry point of "
+    ("not_a_controller", ("not a registered controller (avoid, osc_a, osc_v, policy, policy_filtered), nor an entry point of "
                          "jailer_bench.controllers")),
 ], ids=["missing-module", "missing-class", "no-control-mode", "no-command", "not-a-class", "bad-constructor",
         "unknown-name"])

@@ -180,7 +180,7 @@ def test_obstacle_run_writes_table2(obstacle_run):
     # This run's policy, the committed obstacle-aware ones (ours renamed: it is another policy than this
     # run's; the paper setting's), the references.
     assert set(table["controller"]) == {"policy_obstacles", "policy_obstacles_committed", "policy_obstacles_paper",
-                                        "policy", "osc_a"}
+                                        "policy", "osc_a", "avoid"}
     assert set(table["placement"]) == {"random"}        # the smoke suite has no blocking trials
     assert sorted(set(table["obstacles"])) == [1, 3]
     assert (table["trials"] == 4).all() and table["collision_free"].between(0, 1).all()

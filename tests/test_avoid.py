@@ -14,7 +14,7 @@ from bench.evaluate import _simulate
 from bench.suite import DistillConfig, ProtocolConfig, load_suite
 from bench.training import EnvShape, Learner
 from jailer.controllers import AvoidanceGains, make_controller
-from jailer.controllers.avoid import avoidance_q_dot
+from jailer.controllers.avoid import avoidance_filter, avoidance_q_dot
 from jailer.env import ReachingEnv, observation_size
 from jailer.obstacles import ObstacleConfig, nearest_obstacles
 from jailer.sim import BulletWorld, ObstacleBodies, ParallelWorld
@@ -95,6 +95,11 @@ def test_repulsion_moves_a_near_link_sphere_away_at_the_wanted_speed(jaco):
         wanted = gains.repulsion_speed * (1 - nearest.gap[0, -1] / gains.influence)
         assert toward > 0.1
         assert away > 0.8 * wanted
+        # The safety filter of another command: unchanged without a near obstacle, else moved away.
+        filtered = avoidance_filter(gains, blind, jacobians, nearest)
+        assert -direction @ jacobians[0, -1] @ filtered[0] > 0.8 * wanted
+        far = nearest._replace(gap=np.full_like(nearest.gap, 1.0))
+        np.testing.assert_array_equal(avoidance_filter(gains, blind, jacobians, far), blind)
     finally:
         world.close()
 

@@ -117,6 +117,14 @@ def _damped_solve(a: np.ndarray, b: np.ndarray, damping: float) -> np.ndarray:
     return np.einsum("nmj,nm->nj", a, np.linalg.solve(gram, b[..., None])[..., 0])
 
 
+def _world_nearest(state: SimState, world: BulletWorld) -> NearestObstacles | None:
+    """Each link sphere's nearest obstacle body of ``world`` (None: the world has no obstacles)."""
+    if world.obstacle_spec is None or state.link_spheres is None:
+        return None
+    return nearest_obstacles(state.link_spheres, world.sphere_radii, world.obstacle_centers,
+                             world.obstacle_spec.radius, world.obstacle_active)
+
+
 class RepulsiveRateControl:
     """The module's law as a Table II controller (velocity mode; the world's real obstacle spheres)."""
 
@@ -131,11 +139,7 @@ class RepulsiveRateControl:
         pass
 
     def command(self, state: SimState, goal: np.ndarray, world: BulletWorld) -> np.ndarray:
-        nearest = None
-        if world.obstacle_spec is not None and state.link_spheres is not None:
-            nearest = nearest_obstacles(state.link_spheres, world.sphere_radii, world.obstacle_centers,
-                                        world.obstacle_spec.radius, world.obstacle_active)
-        return avoidance_q_dot(self.gains, self.robot, state, goal, world.jacobians(state.q), nearest)
+        return avoidance_q_dot(self.gains, self.robot, state, goal, world.jacobians(state.q), _world_nearest(state, world))
 
 
 class FilteredPolicy(PolicyController):
@@ -151,10 +155,7 @@ class FilteredPolicy(PolicyController):
 
     def command(self, state: SimState, goal: np.ndarray, world: BulletWorld) -> np.ndarray:
         nominal = super().command(state, goal, world)
-        nearest = None
-        if world.obstacle_spec is not None and state.link_spheres is not None:
-            nearest = nearest_obstacles(state.link_spheres, world.sphere_radii, world.obstacle_centers,
-                                        world.obstacle_spec.radius, world.obstacle_active)
+        nearest = _world_nearest(state, world)
         if nearest is None:
             return nominal
         if self.mode == "filter":

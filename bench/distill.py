@@ -126,7 +126,7 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
         x, y = torch.cat(observations), torch.cat(labels)
         before = _fit(actor, optimizer, x, y, cfg, generator)
         after = _loss(actor, x, y)
-        row = DistillRound(r, beta, len(x) - sum(done.samples for done in rows), len(x), before, after, ended[False][0],
+        row = DistillRound(r, beta, len(x) - (rows[-1].dataset if rows else 0), len(x), before, after, ended[False][0],
                            ended[False][1] / max(ended[False][0], 1), ended[True][0],
                            ended[True][1] / max(ended[True][0], 1), round(time.time() - started, 1))
         rows.append(row)

@@ -101,6 +101,7 @@ __all__ = [
     "AvoidanceGains",
     "Controller",
     "ControllerSpecError",
+    "FilteredPolicy",
     "OSCGains",
     "PolicyController",
     "RepulsiveRateControl",

@@ -79,14 +79,18 @@ class ParallelWorld:
         self._local = BulletWorld(robot, b - a, **kwargs)
         self._gather(self._local.read())
 
-    def _gather(self, local: SimState) -> SimState:
-        parts = [local]
+    def _replies(self) -> list:
+        """Every worker's reply to the command just sent, in robot order."""
+        replies = []
         for conn in self._conns:
             try:
-                _, state = conn.recv()
+                replies.append(conn.recv()[1])
             except EOFError:
                 raise RuntimeError("a simulation worker process died") from None
-            parts.append(state)
+        return replies
+
+    def _gather(self, local: SimState) -> SimState:
+        parts = [local, *self._replies()]
         return SimState(
             q=np.concatenate([p.q for p in parts]),
             q_dot=np.concatenate([p.q_dot for p in parts]),
@@ -123,14 +127,7 @@ class ParallelWorld:
         for conn, (a, b) in zip(self._conns, self.blocks[1:]):
             conn.send(("jacobians", q[a:b]))
         a, b = self.blocks[0]
-        local = self._local.jacobians(q[a:b])
-        parts = [local]
-        for conn in self._conns:
-            try:
-                parts.append(conn.recv()[1])
-            except EOFError:
-                raise RuntimeError("a simulation worker process died") from None
-        return np.concatenate(parts)
+        return np.concatenate([self._local.jacobians(q[a:b]), *self._replies()])
 
     def close(self) -> None:
         for conn in self._conns:

@@ -31,7 +31,7 @@ from bench.suite import Suite, SuiteError, parsed_suite_hash, suite_hash
 from bench.training import EnvShape, EnvSpec, Learner, OverlapTrainer, SyncTrainer
 from jailer.curriculum import CurriculumRule, CurriculumState
 from jailer.env import ReachingEnv, Transition, observation_size
-from jailer.policy import train_only_new_inputs, widen_inputs, widen_optimizer_state
+from jailer.policy import hidden_widths, train_only_new_inputs, widen_hidden, widen_inputs, widen_optimizer_state
 from jailer.robots import get_robot
 
 
@@ -217,14 +217,17 @@ class Trainer:
         inputs of an obstacle suite (and the nearest obstacles' centres and radii with
         ``obstacles.observe_centers``), or for the δp_k inputs of a pose suite; these start with the
         normaliser spread of the clipped d_i (clip/3), or of the policy's own δx entries. The new
-        weights are zero, so the widened network starts as the reaching policy."""
+        weights are zero, so the widened network starts as the reaching policy. Hidden layers wider
+        in ``ppo.hidden_dims`` than in the checkpoint are widened too (:func:`jailer.policy.widen_hidden`),
+        again computing what the checkpoint did."""
         if not path.is_file():
             raise SuiteError(f"training.init_from: no checkpoint at {path}")
         loaded = torch.load(path, weights_only=False, map_location="cpu")
         self.init_iteration = loaded.get("iter")
         obstacles, pose = self.suite.obstacles is not None, self.suite.pose is not None
         wanted = observation_size(self.robot, self.suite.obstacles, pose)
-        widened = False
+        widened = hidden = False
+        generator = torch.Generator().manual_seed(self.suite.seed)
         for key in ("actor_state_dict", "critic_state_dict"):
             state = loaded[key]
             have = state["mlp.0.weight"].shape[1]
@@ -239,6 +242,15 @@ class Trainer:
                     extra_std = float(state["obs_normalizer._std"][0, :3].mean()) if "obs_normalizer._std" in state else 1.0
                 state = widen_inputs(state, wanted - have, extra_std)
                 widened = True
+            if hidden_widths(state) != tuple(self.suite.ppo.hidden_dims):
+                try:
+                    state = widen_hidden(state, tuple(self.suite.ppo.hidden_dims), generator)
+                except ValueError as error:
+                    raise SuiteError(f"ppo.hidden_dims: {path} has {error}; only wider layers are allowed") from None
+                if self.suite.training.transfer_optimizer:
+                    raise SuiteError("training.transfer_optimizer: the checkpoint's Adam moments do not fit "
+                                     "wider hidden layers (ppo.hidden_dims)")
+                hidden = True
             loaded[key] = state
         self.learner.alg.load(loaded, {"actor": True, "critic": True}, strict=True)
         if self.suite.training.transfer_optimizer:
@@ -256,7 +268,9 @@ class Trainer:
                                  f"this suite's {wanted} (init_from {path} has as many)")
             train_only_new_inputs(self.learner.alg.get_policy(), observation_size(self.robot))
         inputs = "obstacle" if obstacles else "pose"
-        self.echo(f"initialised from {path}" + (f" (first layer widened for the {inputs} inputs)" if widened else ""))
+        notes = ([f"first layer widened for the {inputs} inputs"] if widened else []) + (
+            [f"hidden layers widened to {list(self.suite.ppo.hidden_dims)}"] if hidden else [])
+        self.echo(f"initialised from {path}" + (f" ({'; '.join(notes)})" if notes else ""))
 
     # --- files ------------------------------------------------------------------------------
     @property

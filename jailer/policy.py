@@ -60,6 +60,45 @@ def widen_inputs(state_dict: dict, extra_inputs: int, extra_std: float) -> dict:
     return widened
 
 
+def hidden_widths(state_dict: dict) -> tuple[int, ...]:
+    """The hidden layer widths of an actor's or critic's state dict (rsl-rl's ``mlp.{2i}`` Linears)."""
+    layers = sorted(int(key.split(".")[1]) for key in state_dict if key.startswith("mlp.") and key.endswith(".weight"))
+    return tuple(state_dict[f"mlp.{i}.weight"].shape[0] for i in layers[:-1])
+
+
+def widen_hidden(state_dict: dict, hidden_dims: tuple[int, ...], generator: torch.Generator) -> dict:
+    """The state dict of a trained actor or critic with its hidden layers widened to ``hidden_dims``
+    (each at least the trained width), computing exactly what the trained network did.
+
+    A new unit's incoming weights and bias are drawn as torch's ``nn.Linear`` draws them
+    (U(±1/√fan_in), from ``generator``), so it is active and its outgoing weights get a gradient;
+    its outgoing weights are zero, and so are the old units' weights on it, so no old unit's input
+    and not the output change (function-preserving widening, Chen et al. 2016, "Net2Net", with
+    zero instead of copied outgoing weights). The student of the distillation (:mod:`bench.distill`)
+    uses it to start as the reaching policy with more capacity to imitate the avoidance controller.
+    """
+    old = hidden_widths(state_dict)
+    if len(old) != len(hidden_dims) or any(new < have for new, have in zip(hidden_dims, old)):
+        raise ValueError(f"hidden layers {list(old)} do not widen to {list(hidden_dims)}")
+    widened = dict(state_dict)
+    for i in range(len(old) + 1):
+        weight, bias = state_dict[f"mlp.{2 * i}.weight"], state_dict[f"mlp.{2 * i}.bias"]
+        rows = hidden_dims[i] if i < len(old) else weight.shape[0]
+        cols = weight.shape[1] if i == 0 else hidden_dims[i - 1]
+        bound = 1.0 / cols**0.5
+        new_weight = weight.new_zeros(rows, cols)
+        new_weight[: weight.shape[0], : weight.shape[1]] = weight
+        new_bias = weight.new_zeros(rows)
+        new_bias[: weight.shape[0]] = bias
+        if rows > weight.shape[0]:
+            draw = torch.rand(rows - weight.shape[0], cols, generator=generator, dtype=weight.dtype)
+            new_weight[weight.shape[0]:] = (2 * draw - 1) * bound
+            draw = torch.rand(rows - weight.shape[0], generator=generator, dtype=weight.dtype)
+            new_bias[weight.shape[0]:] = (2 * draw - 1) * bound
+        widened[f"mlp.{2 * i}.weight"], widened[f"mlp.{2 * i}.bias"] = new_weight, new_bias
+    return widened
+
+
 def widen_optimizer_state(optimizer_state: dict, parameters: list[torch.Tensor]) -> dict:
     """The Adam state of a trained policy (``optimizer.state_dict()``) for the widened networks of
     :func:`widen_inputs`: each moment whose parameter gained input columns gets zero moments there,

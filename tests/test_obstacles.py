@@ -24,7 +24,7 @@ from jailer.obstacles import (
     proximity_vectors,
     segment_distance,
 )
-from jailer.policy import LayerwiseMLPModel, widen_inputs
+from jailer.policy import LayerwiseMLPModel, hidden_widths, widen_hidden, widen_inputs
 from jailer.sim import BulletWorld, ObstacleBodies
 from jailer.workspaces import PartialTorus
 
@@ -117,9 +117,9 @@ def test_suite_with_unmeetable_clearance_is_rejected(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "obstacles" in err and str(bad) in err
 
 
-def _actor(obs_dim: int) -> LayerwiseMLPModel:
+def _actor(obs_dim: int, hidden_dims=(128, 128, 128)) -> LayerwiseMLPModel:
     obs = TensorDict({"policy": torch.zeros(1, obs_dim)}, batch_size=[1])
-    return LayerwiseMLPModel(obs, {"actor": ["policy"]}, "actor", 6, obs_normalization=True,
+    return LayerwiseMLPModel(obs, {"actor": ["policy"]}, "actor", 6, hidden_dims=hidden_dims, obs_normalization=True,
                              distribution_cfg={"class_name": "GaussianDistribution", "init_std": 0.5})
 
 
@@ -139,6 +139,26 @@ def test_widened_policy_acts_like_the_reaching_policy():
     out = widened(TensorDict({"policy": torch.cat([base, torch.randn(64, 18)], dim=1)}, batch_size=[64]))
     out.sum().backward()
     assert widened.mlp[0].weight.grad[:, 18:].abs().sum() > 0
+
+
+def test_wider_hidden_layers_start_as_the_reaching_policy_and_train():
+    state = torch.load(ROOT / "results" / "policies" / "jaco_reach" / "best.pt", weights_only=False)["actor_state_dict"]
+    state = widen_inputs(state, 18, 0.1)
+    original, wider = _actor(36), _actor(36, (256, 192, 256))
+    original.load_state_dict(state)
+    wide_state = widen_hidden(state, (256, 192, 256), torch.Generator().manual_seed(0))
+    assert hidden_widths(wide_state) == (256, 192, 256)
+    wider.load_state_dict(wide_state)
+    original.eval(), wider.eval()
+    x = TensorDict({"policy": torch.randn(64, 36)}, batch_size=[64])
+    with torch.no_grad():
+        torch.testing.assert_close(original(x), wider(x))
+    # The new units are active, so their outgoing weights learn; all of the first layer's new rows differ.
+    wider(x).sum().backward()
+    assert wider.mlp[6].weight.grad[:, 128:].abs().min(dim=0).values.gt(0).all()
+    assert (wide_state["mlp.0.weight"][128:].abs().sum(dim=1) > 0).all()
+    with pytest.raises(ValueError, match="do not widen"):
+        widen_hidden(state, (64, 128, 128), torch.Generator())
 
 
 def test_contact_events_aggregate_known_forces():

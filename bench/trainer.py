@@ -31,7 +31,13 @@ from bench.suite import Suite, SuiteError, parsed_suite_hash, suite_hash
 from bench.training import EnvShape, EnvSpec, Learner, OverlapTrainer, SyncTrainer
 from jailer.curriculum import CurriculumRule, CurriculumState
 from jailer.env import ReachingEnv, Transition, observation_size
-from jailer.policy import hidden_widths, train_only_new_inputs, widen_hidden, widen_inputs, widen_optimizer_state
+from jailer.policy import (
+    hidden_widths,
+    train_only_new_inputs,
+    widen_hidden,
+    widen_inputs,
+    widen_optimizer_state,
+)
 from jailer.robots import get_robot
 
 

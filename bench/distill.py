@@ -28,7 +28,6 @@ actor's mean is fitted: the critic and the action std are PPO's.
 from __future__ import annotations
 
 import copy
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -145,27 +144,22 @@ def _loss(actor: torch.nn.Module, x: torch.Tensor, y: torch.Tensor, chunk: int =
 
 
 def _fit(actor, optimizer, x: torch.Tensor, y: torch.Tensor, cfg, generator: torch.Generator) -> float:
-    """``cfg.epochs`` passes of minibatch Adam over (x, y), on ``cfg.fit_threads`` torch threads, the
-    learning rate constant or annealed along a half cosine (``cfg.schedule``); returns the loss
-    before them."""
+    """``cfg.epochs`` passes of minibatch Adam over (x, y) on ``cfg.fit_threads`` torch threads;
+    returns the loss before them. (A learning rate annealed along a half cosine in every round, from
+    1e-3, left the loss after the last round at 0.053 instead of 0.056 and the student no safer:
+    76.5 % collision-free on the 3-obstacle validation trials instead of 79.0 %.)"""
     before = _loss(actor, x, y)
     threads = torch.get_num_threads()
     torch.set_num_threads(cfg.fit_threads)
     try:
-        steps = cfg.epochs * -(-len(x) // cfg.batch_size)
-        step = 0
         for _ in range(cfg.epochs):
             order = torch.randperm(len(x), generator=generator)
             for i in range(0, len(x), cfg.batch_size):
-                if cfg.schedule == "cosine":
-                    for group in optimizer.param_groups:
-                        group["lr"] = cfg.learning_rate * 0.5 * (1.0 + math.cos(math.pi * step / steps))
                 batch = order[i:i + cfg.batch_size]
                 loss = ((actor(_td(x[batch])) - y[batch])**2).mean()
                 optimizer.zero_grad()
                 loss.backward()
                 optimizer.step()
-                step += 1
     finally:
         torch.set_num_threads(threads)
     return before

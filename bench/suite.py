@@ -128,9 +128,6 @@ class DistillConfig(_Frozen):
     epochs: int = Field(5, ge=1, le=1000, description="passes over the data set after each round")
     batch_size: int = Field(4096, ge=1)
     learning_rate: float = Field(5e-4, gt=0, le=1)
-    schedule: Literal["constant", "cosine"] = Field(
-        "constant", description="learning rate within each round's passes: constant, or falling from "
-        "learning_rate to 0 along a half cosine (restarted every round)")
     fit_threads: int = Field(1, ge=1, le=256, description="torch threads of the fit, while the simulation "
                                                           "workers wait")
 

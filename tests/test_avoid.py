@@ -137,8 +137,14 @@ def test_distillation_fits_the_teacher_and_round_one_is_the_teachers_alone(jaco)
         learner = Learner(obs, EnvShape(8, 6), _ppo_cfg(suite))
         actor = learner.alg.get_policy()
         cfg = DistillConfig(env_steps=8 * 300, rounds=2, epochs=20, batch_size=256, learning_rate=1e-3,
-                            teacher="avoid")
-        rows = distill(actor, env, cfg, AvoidanceGains(), seed=0, echo=lambda _: None)
+                            teacher="avoid", fit_threads=2)
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            rows = distill(actor, env, cfg, AvoidanceGains(), seed=0, echo=lambda _: None)
+            assert torch.get_num_threads() == 1  # the fit's threads are the fit's only
+        finally:
+            torch.set_num_threads(threads)
         assert [r.beta for r in rows] == [1.0, 0.5]
         assert rows[0].policy_rollouts == 0
         assert rows[0].loss_after < 0.5 * rows[0].loss_before

@@ -263,6 +263,31 @@ def nearest_obstacles(
     return NearestObstacles(d, gap_min, np.where(np.isfinite(gap_min)[..., None], offset_min, 0.0))
 
 
+def per_link(nearest: NearestObstacles, link_index: np.ndarray, links: int) -> tuple[NearestObstacles, np.ndarray]:
+    """What each link sees, the paper's d_i from its point set L_i (Sec. II-A): of the link's spheres
+    (``link_index``, per sphere, into ``links`` links; :attr:`jailer.robots.Robot.sphere_link_index`)
+    the one nearest to an obstacle. Returns the per-link (N, links, ·) view of ``nearest`` and the
+    index (N, links) of the sphere chosen; without obstacles a link's first sphere."""
+    link_index = np.asarray(link_index)
+    if len(link_index) == links:
+        return nearest, np.broadcast_to(np.arange(links), nearest.gap.shape)
+    member = link_index[None, :] == np.arange(links)[:, None]                    # (links, S)
+    finite_gap = np.where(np.isfinite(nearest.gap), nearest.gap, np.finfo(float).max)
+    choice = np.argmin(np.where(member[None], finite_gap[:, None, :], np.inf), axis=-1)     # (N, links)
+    pick = np.take_along_axis
+    return NearestObstacles(pick(nearest.d, choice[..., None], axis=1), pick(nearest.gap, choice, axis=1),
+                            pick(nearest.offset, choice[..., None], axis=1)), choice
+
+
+def per_link_gap(gap: np.ndarray, link_index: np.ndarray, links: int) -> np.ndarray:
+    """The signed gap (N, links) of each link's point set: the smallest of its spheres' gaps (N, S)."""
+    link_index = np.asarray(link_index)
+    if len(link_index) == links:
+        return gap
+    member = link_index[None, :] == np.arange(links)[:, None]
+    return np.where(member[None], gap[:, None, :], np.inf).min(axis=-1)
+
+
 def observed_vectors(d: np.ndarray, gap: np.ndarray, clip: float) -> np.ndarray:
     """The policy's view of d_i (N, L, 3): length clamped to ``clip`` with its direction kept, and
     (0, 0, clip) where a robot has no obstacle (see the module docstring)."""
@@ -287,10 +312,11 @@ def observed_centers(
     offset: np.ndarray, gap: np.ndarray, sphere_radii: np.ndarray, obstacle_radius: float, clip: float
 ) -> np.ndarray:
     """The policy's view of the nearest obstacle per link sphere (N, L, 4): the offset o − c from
-    the link sphere's centre to the obstacle's centre and the obstacle's radius. The offset is
+    the link sphere's centre to the obstacle's centre and the obstacle's radius (``sphere_radii``:
+    (L,) or per arm (N, L)). The offset is
     clamped like d_i: to the length r_l + r_o + ``clip`` (direction kept), the distance at which d_i
     reaches its own clamp; without an obstacle it is (0, 0, r_l + r_o + clip), "far above"."""
-    reach = np.asarray(sphere_radii, dtype=float)[None, :, None] + obstacle_radius + clip
+    reach = np.broadcast_to(np.asarray(sphere_radii, dtype=float), gap.shape)[..., None] + obstacle_radius + clip
     length = np.linalg.norm(offset, axis=-1, keepdims=True)
     clamped = offset * np.where(length > reach, reach / np.maximum(length, 1e-12), 1.0)
     seen = np.where(np.isfinite(gap)[..., None], clamped, reach * FAR_DIRECTION)

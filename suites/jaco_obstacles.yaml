@@ -65,7 +65,7 @@ ppo:
   num_learning_epochs: 5
   num_mini_batches: 4
   init_std: 0.5
-  hidden_dims: [128, 128, 128]
+  hidden_dims: [256, 256, 256]
   activations: [tanh, tanh, elu]
   overlap: true
 # Unlike the reaching suite the run does not stop when R4 passes (the transferred policy passes the
@@ -114,7 +114,7 @@ ppo:
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
 training:
   max_env_steps: 0
-  distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8}
+  distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2}
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10

@@ -226,7 +226,8 @@ def test_logged_obstacle_trials_replay_with_spheres_vectors_and_contacts(tmp_pat
     path = next(tmp_path.glob("*.mcap"))
     log = read_log(path)[0]
     assert log.obstacles.shape[1:] == (4, 3, 4) and np.allclose(log.obstacles[0, :, :, :3], trials.obstacles)
-    assert log.link_spheres.shape[1:] == (4, 6, 4) and log.link_obstacle_vectors.shape[1:] == (4, 6, 3)
+    spheres = len(get_robot("jaco").link_spheres)
+    assert log.link_spheres.shape[1:] == (4, spheres, 4) and log.link_obstacle_vectors.shape[1:] == (4, spheres, 3)
     touching = np.isfinite(log.contact_points).all(axis=-1)
     assert touching.any(axis=0).tolist() == frame["collided"].tolist()
     robot = int(np.argmax(frame["collided"])) if frame["collided"].any() else 0

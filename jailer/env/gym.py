@@ -72,7 +72,7 @@ def observation_bounds(robot: Robot, workspace: Region,
     inputs within the clipped length and [0, obstacle radius]."""
     continuous = np.asarray(robot.continuous)
     reach = farthest_point(workspace) + chain_length(robot)
-    links = len(robot.link_spheres)
+    links = len(robot.sphere_links)
     bounds = {
         "delta_x": lambda: (np.full(3, -reach), np.full(3, reach)),
         "q": lambda: (np.asarray(robot.joint_lower)[~continuous] - JOINT_LIMIT_SLACK,
@@ -90,7 +90,7 @@ def observation_bounds(robot: Robot, workspace: Region,
 
 def _center_bounds(robot: Robot, obstacles: ObstacleConfig) -> tuple[np.ndarray, np.ndarray]:
     far = max(s.radius for s in robot.link_spheres) + obstacles.radius + obstacles.observe_clip
-    links = len(robot.link_spheres)
+    links = len(robot.sphere_links)
     return np.tile([-far, -far, -far, 0.0], links), np.tile([far, far, far, obstacles.radius], links)
 
 

@@ -28,6 +28,8 @@ from jailer.obstacles import (
     observed_centers,
     observed_vectors,
     obstacle_penalty,
+    per_link,
+    per_link_gap,
     proximity_vectors,
 )
 from jailer.pose import PoseConfig, pose_distance, three_point_delta
@@ -101,7 +103,7 @@ def observation_terms(
     """The policy input s (paper, Sec. II-A) in order: δx (3); the bounded joints' angles ``q``;
     for continuous joints ``sin_q`` and ``cos_q`` (their raw angle grows without bound); ``q_dot``
     (n); for poses ``delta_p``, δp_1, δp_2, δp_3 of :func:`jailer.pose.three_point_delta` (9); with
-    obstacles per link sphere the d_i of eq. 3 as the policy sees them (``d``, clipped) or the
+    obstacles per link (its sphere nearest to an obstacle, :func:`jailer.obstacles.per_link`) the d_i of eq. 3 as the policy sees them (``d``, clipped) or the
     proximity vectors (``proximity``), 3 each, then with ``observe_centers`` the nearest centres
     and radii (``obstacle_centers``, 4 each)."""
     continuous = np.asarray(robot.continuous)
@@ -135,22 +137,28 @@ def _pose_delta_term(offset: float) -> Callable[[ObservationInputs], np.ndarray]
 
 def _obstacle_observation_terms(robot: Robot, cfg: ObstacleConfig) -> list[ObservationTerm]:
     """The obstacle inputs (paper, Sec. II-A: d_i per link), see :mod:`jailer.obstacles`."""
-    links = len(robot.link_spheres)
+    links, link_index = len(robot.sphere_links), robot.sphere_link_index
     radii = np.array([s.radius for s in robot.link_spheres], dtype=float)
 
     def flat(values: np.ndarray) -> np.ndarray:
         return values.reshape(len(values), -1)
 
+    def seen(i: ObservationInputs):
+        return per_link(i.obstacles, link_index, links)
+
     if cfg.observation == "proximity":
         vectors = ObservationTerm("proximity", 3 * links, lambda i: flat(
-            proximity_vectors(i.obstacles.offset, i.obstacles.gap, cfg.proximity_range)))
+            proximity_vectors(seen(i)[0].offset, seen(i)[0].gap, cfg.proximity_range)))
     else:
         vectors = ObservationTerm("d", 3 * links, lambda i: flat(
-            observed_vectors(i.obstacles.d, i.obstacles.gap, cfg.observe_clip)))
+            observed_vectors(seen(i)[0].d, seen(i)[0].gap, cfg.observe_clip)))
     terms = [vectors]
     if cfg.observe_centers:
-        terms.append(ObservationTerm("obstacle_centers", 4 * links, lambda i: flat(
-            observed_centers(i.obstacles.offset, i.obstacles.gap, radii, cfg.radius, cfg.observe_clip))))
+        def centers(i: ObservationInputs) -> np.ndarray:
+            nearest, choice = seen(i)
+            return flat(observed_centers(nearest.offset, nearest.gap, radii[choice], cfg.radius, cfg.observe_clip))
+
+        terms.append(ObservationTerm("obstacle_centers", 4 * links, centers))
     return terms
 
 
@@ -198,7 +206,8 @@ def reward_terms(cfg: RewardConfig, robot: Robot, obstacles: ObstacleConfig | No
     exp(−λ_err‖δx‖²) and ``effort`` −λ_eff‖q̈‖, then ``precision``, ``distance``, ``velocity`` and
     ``action_excess`` (always present, so the logs keep their columns; weight 0 by default), then
     ``joint_limit``, ``posture`` and ``action_rate`` where their weights are not zero (``robot``'s limits, home). With
-    obstacles eq. 2's ``obstacle`` −λ_obs Σ_i ψ_i (:func:`jailer.obstacles.obstacle_penalty`) and,
+    obstacles eq. 2's ``obstacle`` −λ_obs Σ_i ψ_i over the links (:func:`jailer.obstacles.obstacle_penalty` of
+    the gap of each link's nearest sphere) and,
     with a ``penetration_penalty``, ``penetration``: −penalty on the step a link sphere enters one."""
     lower, upper = np.asarray(robot.joint_lower), np.asarray(robot.joint_upper)
     home, bounded = np.asarray(robot.home, dtype=float), ~np.asarray(robot.continuous)
@@ -222,8 +231,10 @@ def reward_terms(cfg: RewardConfig, robot: Robot, obstacles: ObstacleConfig | No
         terms.append(RewardTerm("action_rate", -cfg.action_rate_weight,
                                 lambda i: np.sum((np.clip(i.action, -1.0, 1.0) - i.previous_action)**2, axis=-1)))
     if obstacles is not None:
+        links, link_index = len(robot.sphere_links), robot.sphere_link_index
         terms.append(RewardTerm("obstacle", -obstacles.lambda_obs,
-                                lambda i: obstacle_penalty(i.obstacle_gap, obstacles.d_max).sum(axis=-1)))
+                                lambda i: obstacle_penalty(per_link_gap(i.obstacle_gap, link_index, links),
+                                                           obstacles.d_max).sum(axis=-1)))
         if obstacles.penetration_penalty > 0:
             terms.append(RewardTerm("penetration", -obstacles.penetration_penalty, lambda i: i.entered))
     return tuple(terms)

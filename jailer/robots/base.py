@@ -9,6 +9,8 @@ from importlib import metadata, resources
 from pathlib import Path
 from xml.etree import ElementTree
 
+import numpy as np
+
 BUNDLED = "jailer"
 """The ``urdf_package`` of a robot whose URDF ships with this package, in ``jailer/robots/urdf``."""
 
@@ -69,6 +71,18 @@ class Robot:
     @property
     def num_joints(self) -> int:
         return len(self.joints)
+
+    @property
+    def sphere_links(self) -> tuple[str, ...]:
+        """The links that carry spheres, in the order of their first sphere: the paper's links i,
+        each with its point set L_i (one or more of ``link_spheres``) and one d_i input."""
+        return tuple(dict.fromkeys(sphere.link for sphere in self.link_spheres))
+
+    @property
+    def sphere_link_index(self) -> np.ndarray:
+        """For each of ``link_spheres``, the index of its link in :attr:`sphere_links`."""
+        links = self.sphere_links
+        return np.array([links.index(sphere.link) for sphere in self.link_spheres], dtype=int)
 
     @property
     def urdf_file(self) -> Path:

@@ -11,8 +11,12 @@ def jaco_j2s6s200() -> Robot:
     Limits, velocities and efforts are those of the URDF. q = 0 violates the limits of joints 2, 3
     and 5, so the home pose is a valid, folded-forward posture whose end effector sits at
     (0.45, 0, 0.276) m in the base frame, on the centre circle of the paper's torus.
-    Joints 1, 4 and 6 are continuous. One sphere per moving link, centred on the link's centre of
-    mass, for the obstacle inputs d_i.
+    Joints 1, 4 and 6 are continuous. The obstacle inputs d_i are per moving link, from its point
+    set L_i (paper, Sec. II-A): spheres along the link's length that cover its collision mesh, 15 in
+    all (four along the 41 cm upper arm, three along the forearm, four on the hand and its open fingers).
+    One sphere per link at its centre of mass, as before, left the ends of the upper arm and the
+    fingers uncovered: on validation obstacle trials the meshes of a distilled policy touched an
+    obstacle while every sphere was still 2-9 cm (median 5.5 cm) from it (issue 14).
     """
     return Robot(
         name="jaco",
@@ -31,10 +35,15 @@ def jaco_j2s6s200() -> Robot:
         base_yaw=(0, -1.0),
         link_spheres=(
             LinkSphere("j2s6s200_link_1", (0.0, -0.002, -0.0605), 0.055),
-            LinkSphere("j2s6s200_link_2", (0.0, -0.2065, -0.01), 0.05),
+            *(LinkSphere("j2s6s200_link_2", (0.0, y, -0.01), 0.05) for y in (-0.05, -0.153, -0.257, -0.36)),
+            LinkSphere("j2s6s200_link_3", (0.0, 0.0, -0.005), 0.05),
             LinkSphere("j2s6s200_link_3", (0.0, 0.081, -0.0086), 0.045),
+            LinkSphere("j2s6s200_link_3", (0.0, 0.16, -0.01), 0.04),
             LinkSphere("j2s6s200_link_4", (0.0, 0.0028848942, -0.0541932613), 0.04),
+            LinkSphere("j2s6s200_link_4", (0.0, 0.0, -0.10), 0.04),
             LinkSphere("j2s6s200_link_5", (0.0, 0.0497208855, -0.0028562765), 0.04),
             LinkSphere("j2s6s200_link_6", (0.0, 0.0, -0.06), 0.05),
+            LinkSphere("j2s6s200_link_6", (0.0, 0.0, -0.13), 0.045),
+            *(LinkSphere("j2s6s200_link_6", (-0.0025, y, -0.15), 0.03) for y in (0.08, -0.08)),   # fingertips
         ),
     )

@@ -30,3 +30,24 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if TRAINING_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.slow)
+
+
+JACO_ONE_SPHERE_PER_LINK = (
+    ("j2s6s200_link_1", (0.0, -0.002, -0.0605), 0.055),
+    ("j2s6s200_link_2", (0.0, -0.2065, -0.01), 0.05),
+    ("j2s6s200_link_3", (0.0, 0.081, -0.0086), 0.045),
+    ("j2s6s200_link_4", (0.0, 0.0028848942, -0.0541932613), 0.04),
+    ("j2s6s200_link_5", (0.0, 0.0497208855, -0.0028562765), 0.04),
+    ("j2s6s200_link_6", (0.0, 0.0, -0.06), 0.05),
+)
+"""The Jaco's link spheres before they covered the meshes (one per link at its centre of mass): the
+robot of the environment reference traces in tests/data, made before the change."""
+
+
+def jaco_one_sphere_per_link():
+    """The Jaco with :data:`JACO_ONE_SPHERE_PER_LINK` (the reference traces' robot)."""
+    from dataclasses import replace
+
+    from jailer.robots import LinkSphere, get_robot
+
+    return replace(get_robot("jaco"), link_spheres=tuple(LinkSphere(*s) for s in JACO_ONE_SPHERE_PER_LINK))

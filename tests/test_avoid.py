@@ -39,7 +39,7 @@ def test_jacobians_predict_the_motion_of_the_hand_and_of_every_link_sphere(jaco)
         points_before = np.concatenate([before.end_effector[:, None], before.link_spheres], axis=1)
         points_after = np.concatenate([after.end_effector[:, None], after.link_spheres], axis=1)
         predicted = np.einsum("nkij,nj->nki", jacobians, dq)
-        np.testing.assert_allclose(points_after - points_before, predicted, atol=2e-7)
+        np.testing.assert_allclose(points_after - points_before, predicted, atol=3e-7)  # float32 link positions
         assert np.abs(predicted).max() > 1e-5
     finally:
         world.close()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from conftest import SUITES
+from conftest import SUITES, jaco_one_sphere_per_link
 from tensordict import TensorDict
 
 from jailer.env import (
@@ -195,9 +195,11 @@ def test_listeners_see_every_step_before_the_reset(env, jaco):
     np.testing.assert_allclose(last.reward, sum(last.reward_terms.values()))
 
 
-def test_obstacle_env_observes_d_i_and_pays_the_obstacle_penalty(jaco):
+def test_obstacle_env_observes_d_i_and_pays_the_obstacle_penalty():
+    """One sphere per link (several per link: tests/test_obstacles.py)."""
     from jailer.obstacles import ObstacleConfig, link_obstacle_vectors, observed_vectors, obstacle_penalty
 
+    jaco = jaco_one_sphere_per_link()
     cfg = ObstacleConfig()
     workspace = PartialTorus(major_radius=0.45, minor_radius=0.30, angle_deg=180, center=(0, 0, 0.2755))
     env = ReachingEnv(jaco, EnvConfig(num_robots=4, workers=0, rollout_s=0.1), RewardConfig(), REGION, seed=0,

@@ -439,7 +439,8 @@ def test_parquet_export_has_a_row_per_robot_step(logged_run, tmp_path):
         "rollout",
         "done",
     } <= set(frame.columns)
-    assert row.link_sphere_3_x == on_wire(records[7].link_spheres[2, 3, 0])
+    # Derived by the reader's kinematics: equal to float32 rounding (README, "Logging").
+    assert row.link_sphere_3_x == pytest.approx(float(records[7].link_spheres[2, 3, 0]), abs=1e-6)
     assert np.array_equal(row[["contact_point_x", "contact_point_y", "contact_point_z"]].to_numpy(float),
                           on_wire(records[7].contact_points[2]), equal_nan=True)
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from conftest import ROOT
+from conftest import ROOT, jaco_one_sphere_per_link
 from tensordict import TensorDict
 
 from bench.cli import main
@@ -486,11 +486,13 @@ def test_training_only_the_new_inputs_needs_a_widened_policy(tmp_path, capsys):
     assert "transfer_trainable" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
-def test_observation_with_centers_matches_a_sphere_placed_at_a_known_position(jaco):
+def test_observation_with_centers_matches_a_sphere_placed_at_a_known_position():
     """In the environment, an obstacle 20 cm above the hand's link sphere is what the hand sees:
-    d along +z of length 0.2 − r_hand − 0.08 and the centre input (0, 0, 0.2, 0.08)."""
+    d along +z of length 0.2 − r_hand − 0.08 and the centre input (0, 0, 0.2, 0.08) (one sphere
+    per link; several per link: the next test)."""
     from jailer.env import EnvConfig, ReachingEnv, RewardConfig, observation_size
 
+    jaco = jaco_one_sphere_per_link()
     cfg = ObstacleConfig(count_min=1, count_max=1, observe_centers=True)
     env = ReachingEnv(jaco, EnvConfig(num_robots=2, workers=0, rollout_s=1.0), RewardConfig(), R4, seed=0,
                       obstacles=cfg, obstacle_region=R4)
@@ -517,6 +519,76 @@ def test_observation_with_centers_matches_a_sphere_placed_at_a_known_position(ja
         np.testing.assert_allclose(centers[:, 3], 0.08)
     finally:
         env.close()
+
+
+def test_each_link_sees_its_sphere_nearest_to_an_obstacle(jaco):
+    """With several spheres per link (the Jaco's cover its meshes), d_i, the centre inputs and the
+    obstacle penalty are those of the link's sphere nearest to an obstacle: the paper's d_i from
+    the link's point set L_i (Sec. II-A); the penetration rule watches every sphere."""
+    from jailer.env import EnvConfig, ReachingEnv, RewardConfig
+
+    assert len(jaco.link_spheres) > len(jaco.sphere_links) == 6
+    cfg = ObstacleConfig(count_min=1, count_max=3, observe_centers=True)
+    env = ReachingEnv(jaco, EnvConfig(num_robots=8, workers=0, rollout_s=1.0), RewardConfig(), R4, seed=2,
+                      obstacles=cfg, obstacle_region=R4)
+    try:
+        links, index = len(jaco.sphere_links), jaco.sphere_link_index
+        radii = np.array([s.radius for s in jaco.link_spheres])
+        for _ in range(5):
+            env.step(torch.zeros(8, 6))
+        state, scene = env.state, env.scene
+        d, gap = link_obstacle_vectors(state.link_spheres, radii, scene.centers, cfg.radius, scene.active)
+        obs = env.get_observations()["policy"].numpy()
+        seen_d = obs[:, 18:18 + 3 * links].reshape(8, links, 3)
+        seen_centers = obs[:, 18 + 3 * links:].reshape(8, links, 4)
+        for arm in range(8):
+            for link in range(links):
+                spheres = np.flatnonzero(index == link)
+                best = spheres[np.argmin(gap[arm, spheres])]
+                np.testing.assert_allclose(seen_d[arm, link], observed_vectors(d, gap, cfg.observe_clip)[arm, best],
+                                           atol=1e-6)
+                offset = scene.centers[arm] - state.link_spheres[arm, best]
+                nearest = offset[np.argmin(np.where(scene.active[arm], np.linalg.norm(offset, axis=-1), np.inf))]
+                reach = radii[best] + cfg.radius + cfg.observe_clip
+                expected = nearest * min(1.0, reach / np.linalg.norm(nearest))
+                np.testing.assert_allclose(seen_centers[arm, link, :3], expected, atol=1e-6)
+        env.step(torch.zeros(8, 6))
+        d, gap = link_obstacle_vectors(env.state.link_spheres, radii, env.scene.centers, cfg.radius, env.scene.active)
+        link_gap = np.stack([gap[:, index == link].min(axis=1) for link in range(links)], axis=1)
+        np.testing.assert_allclose(env.last_terms["obstacle"],
+                                   -cfg.lambda_obs * obstacle_penalty(link_gap, cfg.d_max).sum(axis=-1))
+    finally:
+        env.close()
+
+
+def test_link_spheres_cover_the_jacos_collision_meshes(jaco):
+    """Where the link spheres say an 8 cm obstacle is 2 cm or more away, the arm's collision meshes
+    do not touch it (random postures, obstacles around the arm; the fixed base, which no motion can
+    move away, left out). One sphere per link, the set before, fails this: it left the ends of the
+    upper arm and the open fingers uncovered."""
+    rng = np.random.default_rng(0)
+    n = 40
+    radii = np.array([s.radius for s in jaco.link_spheres])
+    world = BulletWorld(jaco, n, spacing=3.0, geometry="collision", link_spheres=True,
+                        obstacles=ObstacleBodies(1, 0.08))
+    try:
+        placed = touched = 0
+        for _ in range(15):
+            q = np.clip(np.asarray(jaco.home) + rng.uniform(-1.0, 1.0, (n, 6)), jaco.joint_lower, jaco.joint_upper)
+            state = world.reset(np.arange(n), q)
+            sphere = rng.integers(len(radii), size=n)
+            direction = rng.normal(size=(n, 3))
+            direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+            centers = state.link_spheres[np.arange(n), sphere] + direction * (radii[sphere] + 0.08 + rng.uniform(0.02, 0.06, n))[:, None]
+            _, gap = link_obstacle_vectors(state.link_spheres, radii, centers[:, None], 0.08, np.ones((n, 1), bool))
+            clear = (gap.min(axis=1) >= 0.02) & (np.hypot(centers[:, 0], centers[:, 1]) > 0.16)
+            world.set_obstacles(np.arange(n), centers[:, None], clear[:, None])
+            world.step(np.zeros((n, 6)))
+            placed += int(clear.sum())
+            touched += int((world.contact.touching & clear).sum())
+        assert placed > 150 and touched == 0, (placed, touched)
+    finally:
+        world.close()
 
 
 def _penetration_env(jaco, **options):
@@ -611,12 +683,13 @@ def test_penetration_penalty_is_paid_once_per_entry(jaco):
 def test_default_obstacle_environment_is_unchanged():
     """The paper's obstacle setting (every issue-14 option at its default) steps exactly as it did
     before them: observations, rewards, dones, time-outs and obstacle draws of 60 steps against a
-    reference made with the code of main before issue 14 (tests/data/obstacle_env_reference.npz)."""
+    reference made with the code of main before issue 14 (tests/data/obstacle_env_reference.npz), with
+    the Jaco's spheres of then (one per link)."""
     from jailer.env import EnvConfig, ReachingEnv, RewardConfig
     from jailer.robots import get_robot
 
     reference = np.load(ROOT / "tests" / "data" / "obstacle_env_reference.npz")
-    env = ReachingEnv(get_robot("jaco"), EnvConfig(num_robots=6, workers=0, rollout_s=0.25), RewardConfig(),
+    env = ReachingEnv(jaco_one_sphere_per_link(), EnvConfig(num_robots=6, workers=0, rollout_s=0.25), RewardConfig(),
                       R4, seed=3, obstacles=ObstacleConfig(), obstacle_region=R4)
     gen = torch.Generator().manual_seed(5)
     try:

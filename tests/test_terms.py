@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import jaco_one_sphere_per_link
 
 ROOT = Path(__file__).resolve().parents[1]
 SUITES = sorted((ROOT / "suites").glob("*.yaml"))
@@ -45,7 +46,8 @@ def _trace(robot_name: str, variant: str) -> dict[str, np.ndarray]:
     region = PartialTorus(major_radius=0.45, minor_radius=0.15, angle_deg=90, center=(0, 0, 0.2755))
     workspace = PartialTorus(major_radius=0.45, minor_radius=0.30, angle_deg=180, center=(0, 0, 0.2755))
     settings = _variants()[variant]
-    robot = get_robot(robot_name)
+    # The reference traces were made before the Jaco's spheres covered its meshes (conftest).
+    robot = jaco_one_sphere_per_link() if robot_name == "jaco" else get_robot(robot_name)
     obstacles = settings.get("obstacles")
     env = ReachingEnv(robot, EnvConfig(num_robots=3, workers=0, rollout_s=0.12), settings.get("reward", RewardConfig()),
                       region, seed=3, obstacles=obstacles, obstacle_region=workspace if obstacles else None,

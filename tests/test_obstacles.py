@@ -686,7 +686,6 @@ def test_default_obstacle_environment_is_unchanged():
     reference made with the code of main before issue 14 (tests/data/obstacle_env_reference.npz), with
     the Jaco's spheres of then (one per link)."""
     from jailer.env import EnvConfig, ReachingEnv, RewardConfig
-    from jailer.robots import get_robot
 
     reference = np.load(ROOT / "tests" / "data" / "obstacle_env_reference.npz")
     env = ReachingEnv(jaco_one_sphere_per_link(), EnvConfig(num_robots=6, workers=0, rollout_s=0.25), RewardConfig(),

@@ -14,7 +14,7 @@ from bench.evaluate import _simulate
 from bench.suite import DistillConfig, ProtocolConfig, load_suite
 from bench.training import EnvShape, Learner
 from jailer.controllers import AvoidanceGains, make_controller
-from jailer.controllers.avoid import avoidance_filter, avoidance_q_dot
+from jailer.controllers.avoid import avoidance_filter, avoidance_q_dot, near_spheres
 from jailer.env import ReachingEnv, observation_size
 from jailer.obstacles import ObstacleConfig, nearest_obstacles
 from jailer.sim import BulletWorld, ObstacleBodies, ParallelWorld
@@ -52,6 +52,8 @@ def test_parallel_world_gives_the_same_jacobians(jaco):
         one.reset(np.arange(5), q)
         split.reset(np.arange(5), q)
         np.testing.assert_allclose(split.jacobians(q), one.jacobians(q), atol=1e-9)
+        mask = np.random.default_rng(1).random((5, len(jaco.link_spheres))) < 0.3
+        np.testing.assert_allclose(split.jacobians(q, mask), one.jacobians(q, mask), atol=1e-9)   # NaN where masked
     finally:
         one.close()
         split.close()
@@ -197,6 +199,30 @@ def test_distillation_settings_are_checked(tmp_path):
     path.write_text(no_distill)
     with pytest.raises(SuiteError, match="max_env_steps"):
         load_suite(path)
+
+
+def test_the_law_reads_only_the_jacobians_of_spheres_near_an_obstacle(jaco):
+    """Asking pybullet only for the spheres within ρ gives the same commands, to the last bit, as
+    all Jacobians; the others come back NaN, so a law that read them would fail here."""
+    _, env = _training_env(jaco, 16, seed=4)
+    try:
+        gains = AvoidanceGains()
+        for _ in range(30):
+            env.step(torch.as_tensor(teacher_actions(env, gains), dtype=torch.float32))
+        state, scene = env.state, env.scene
+        nearest = nearest_obstacles(state.link_spheres, env.sphere_radii, scene.centers, scene.cfg.radius, scene.active)
+        mask = near_spheres(gains, nearest)
+        assert mask.any() and not mask.all()
+        some = env.world.jacobians(state.q, mask)
+        assert np.isnan(some[:, 1:][~mask]).all() and np.isfinite(some[:, 1:][mask]).all()
+        every = env.world.jacobians(state.q)
+        np.testing.assert_array_equal(some[:, 1:][mask], every[:, 1:][mask])
+        np.testing.assert_array_equal(avoidance_q_dot(gains, jaco, state, env.goal, some, nearest),
+                                      avoidance_q_dot(gains, jaco, state, env.goal, every, nearest))
+        np.testing.assert_array_equal(avoidance_filter(gains, np.zeros((16, 6)), some, nearest),
+                                      avoidance_filter(gains, np.zeros((16, 6)), every, nearest))
+    finally:
+        env.close()
 
 
 def _training_env(jaco, num_robots: int, seed: int):

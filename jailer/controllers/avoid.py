@@ -117,6 +117,12 @@ def _damped_solve(a: np.ndarray, b: np.ndarray, damping: float) -> np.ndarray:
     return np.einsum("nmj,nm->nj", a, np.linalg.solve(gram, b[..., None])[..., 0])
 
 
+def near_spheres(gains: AvoidanceGains, nearest: NearestObstacles | None) -> np.ndarray | None:
+    """(N, L) the link spheres within ρ of an obstacle, the only ones whose Jacobians the law reads
+    (the ``spheres`` of :meth:`jailer.sim.BulletWorld.jacobians`); None without obstacles."""
+    return None if nearest is None else nearest.gap < gains.influence
+
+
 def _world_nearest(state: SimState, world: BulletWorld) -> NearestObstacles | None:
     """Each link sphere's nearest obstacle body of ``world`` (None: the world has no obstacles)."""
     if world.obstacle_spec is None or state.link_spheres is None:
@@ -139,7 +145,9 @@ class RepulsiveRateControl:
         pass
 
     def command(self, state: SimState, goal: np.ndarray, world: BulletWorld) -> np.ndarray:
-        return avoidance_q_dot(self.gains, self.robot, state, goal, world.jacobians(state.q), _world_nearest(state, world))
+        nearest = _world_nearest(state, world)
+        return avoidance_q_dot(self.gains, self.robot, state, goal, world.jacobians(state.q, near_spheres(self.gains, nearest)),
+                               nearest)
 
 
 class FilteredPolicy(PolicyController):
@@ -159,7 +167,8 @@ class FilteredPolicy(PolicyController):
         if nearest is None:
             return nominal
         if self.mode == "filter":
-            return avoidance_filter(self.gains, nominal, world.jacobians(state.q), nearest)
+            return avoidance_filter(self.gains, nominal, world.jacobians(state.q, near_spheres(self.gains, nearest)), nearest)
         near = (nearest.gap < self.gains.influence).any(axis=-1)
-        analytic = avoidance_q_dot(self.gains, self.robot, state, goal, world.jacobians(state.q), nearest)
+        analytic = avoidance_q_dot(self.gains, self.robot, state, goal, world.jacobians(state.q, near_spheres(self.gains, nearest)),
+                                   nearest)
         return np.where(near[:, None], analytic, nominal)

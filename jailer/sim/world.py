@@ -399,19 +399,24 @@ class BulletWorld:
         )
         return np.asarray(linear)[:, self._columns]
 
-    def jacobians(self, q: np.ndarray) -> np.ndarray:
+    def jacobians(self, q: np.ndarray, spheres: np.ndarray | None = None) -> np.ndarray:
         """Position Jacobians (N, 1 + L, 3, n) of every robot at angles ``q`` (N, n): the end-effector
         point's, then each link sphere centre's (the held joints where they are; columns of the
-        controlled joints)."""
+        controlled joints). ``spheres`` (N, L) bool: only those spheres' Jacobians, the others NaN
+        (each is a pybullet call; the avoidance law needs only the spheres near an obstacle)."""
         zeros = [0.0] * len(self._movable)
         # pybullet 3.2.7 takes the Jacobian's point in the URDF link frame, as the sphere offsets are
         # given (measured against finite differences: tests/test_avoid.py).
         points = [(self.end_effector_index, [0.0, 0.0, 0.0]), *zip(self.sphere_links, self.sphere_offsets.tolist())]
+        wanted = np.ones((self.num_robots, len(points)), dtype=bool)
+        if spheres is not None:
+            wanted[:, 1:] = spheres
         jacobian, cid = pybullet.calculateJacobian, self._cid
-        out = np.empty((self.num_robots, len(points), 3, len(self._movable)))
+        out = np.full((self.num_robots, len(points), 3, len(self._movable)), np.nan)
         for i, body in enumerate(self.bodies):
             q_all = self._all_joint_values(i, q[i])
-            for k, (link, point) in enumerate(points):
+            for k in np.flatnonzero(wanted[i]):
+                link, point = points[k]
                 out[i, k] = jacobian(body, link, point, q_all, zeros, zeros, physicsClientId=cid)[0]
         return out[..., self._columns]
 

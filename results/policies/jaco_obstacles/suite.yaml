@@ -65,7 +65,7 @@ ppo:
   num_learning_epochs: 5
   num_mini_batches: 4
   init_std: 0.5
-  hidden_dims: [128, 128, 128]
+  hidden_dims: [256, 256, 256]
   activations: [tanh, tanh, elu]
   overlap: true
 # Unlike the reaching suite the run does not stop when R4 passes (the transferred policy passes the
@@ -114,7 +114,7 @@ ppo:
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
 training:
   max_env_steps: 0
-  distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8}
+  distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2}
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10
@@ -131,9 +131,15 @@ evaluation: {num_robots: 32, rollouts_per_robot: 2, rollout_s: 10.0, seed: 12345
 protocol: {trials: 1000, seed: 2024, max_time_s: 30.0, settle_speed: 0.02, settle_hold_s: 0.5, batch: 50, workers: 2,
            blocking_trials: 200}
 # OSC gains of the Appendix's controllers, tuned once on 50 trials of another seed (see the README).
+# The avoidance controller (jailer/controllers/avoid.py, the distillation's teacher and Table II's avoid row) with
+# its influence distance rho lowered from 10 to 5 cm, chosen on 200 validation trials with 3 obstacles (seed 4711 + 3,
+# never Table II's), now that the link spheres cover the arm's meshes: collision-free / success@1cm 99.0 / 79.0 % at
+# rho 10 cm, 99.0 / 91.5 % at 7 cm, 100 / 94.0 % at 5 cm (5 cm with repulsion_speed 0.3: 98.0 / 94.5 %); at 5 cm
+# 100 / 95.0 % with 1 obstacle, 98.0 / 96.5 % with 2. The wider margin kept the hand off goals near obstacles.
 baselines:
   osc_v: {kappa_p: 2.0, k_d: 20.0, alpha: 0.5}
   osc_a: {kappa_p: 16.0, kappa_d: 8.0, k_d: 4.0, alpha: 1.0}
+  avoid: {influence: 0.05}
 obstacles:
   count_min: 1
   count_max: 3

@@ -105,12 +105,24 @@ ppo:
 # And a fixed learning rate of 1e-4, ten times the adaptive floor (ppo.schedule: fixed): 4.9 M steps, R4 success 100 %
 # and error 0.13 -> 0.46 cm, training entries 37 % in iterations 0-99 and 43-48 % in every later block of 100.
 # Distillation (bench/distill.py): 4 M robot-steps in 4 DAgger rounds on R4 (the teacher drives every rollout in
-# round 1, then half, a quarter, an eighth), 8 passes of Adam (batch 2048) over the growing data set after each
-# round; about 12 min here. Measured on 200 validation trials per count (seed 4711 + count, never Table II's),
-# collision-free / success@1cm: 1 obstacle 95.5 % / 92.5 % (reaching policy 89.5 / 97.5, avoidance controller
-# 98.0 / 93.5), 3 obstacles 79.0 / 74.0 % (68.5 / 82.0, 94.5 / 87.5). A switch from the reaching policy to the
-# controller at rho instead of the blend: 95.5 / 85.0 % and 76.5 / 65.0 %. The controller's labels everywhere
-# (teacher: avoid, 2 M steps, 5 passes): 16 % of the R4 evaluation rollouts into obstacles but 4.95 cm mean error.
+# round 1, then half, a quarter, an eighth), 8 passes of Adam (batch 2048, on 2 threads while the simulation waits)
+# over the growing data set after each round; 15 min here. Measured on 200 validation trials per count (seed
+# 4711 + count, never Table II's), collision-free / success@1cm, 1 and 3 obstacles, in the order tried:
+# - 128 units, one sphere per link, rho 10 cm: 95.5 / 92.5 % and 79.0 / 74.0 % (reaching policy 89.5 / 97.5 and
+#   68.5 / 82.0, the controller 98.0 / 93.5 and 94.5 / 87.5). A switch from the reaching policy to the controller
+#   at rho instead of the blend: 95.5 / 85.0 % and 76.5 / 65.0 %. The controller's labels everywhere (teacher:
+#   avoid, 2 M steps, 5 passes): 16 % of the R4 evaluation rollouts into obstacles but 4.95 cm mean error.
+# - a learning rate annealed along a half cosine in each round: 3 obstacles 76.5 / 73.5 % (fit 0.053, was 0.056);
+# - 256 units (ppo.hidden_dims, the reaching policy's layers widened without changing what it computes): the
+#   fit's loss halved (0.029), the policy no safer: 93.5 / 93.0 % and 77.0 / 74.5 %. What limited it was not
+#   the fit: its meshes touched obstacles while every link sphere was still 2-9 cm away (the spheres did not
+#   cover the arm; see jailer/robots/jaco.py);
+# - spheres covering the arm, 256 units, rho 10 cm: 97.0 / 86.5 % and 87.5 / 66.0 % (too wide a margin: the
+#   controller itself 100 / 91.5 % and 99.0 / 79.0 %);
+# - the same with rho 5 cm (committed): 97.5 / 95.0 % and 82.5 / 80.5 %; over the collision-free trials 96.4 %
+#   and 90.9 % success, 0.75 and 1.20 cm average error. In training its rollouts ended by a penetration
+#   51.7 -> 30.8 -> 29.9 % over rounds 2-4, the teacher's 15-18 %: the student imitates the controller less
+#   well near obstacles than the blend away from them.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
 training:
   max_env_steps: 0

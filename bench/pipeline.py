@@ -289,13 +289,20 @@ def tabulate(trainer: Trainer, evaluation: RegionEvaluation, validation: Validat
         "best_validation": next((r for r in validation.rows if r["iteration"] == st.best_iteration), None),
         "final_evaluation": final,
     }
+    if trainer.distill_rows:
+        last = trainer.distill_rows[-1]
+        summary["distillation"] = {"rounds": len(trainer.distill_rows), "env_steps": last.dataset,
+                                   "wall_time_s": last.wall_time_s}
     if suite.obstacles is not None and suite.protocol.obstacle_trials > 0 and tables:
         if trainer.stop_requested:
             echo("stopped early: Table II is left to `python -m bench tables --table 2`")
         else:
             summary["table2"] = table2(suite, out, echo)
     write_json(out / "summary.json", summary)
+    distilled = summary.get("distillation")
     echo(
+        (f"distilled: {distilled['env_steps'] / 1e6:.2f} M steps in {distilled['rounds']} rounds, "
+         f"{fmt_time(distilled['wall_time_s'])}; " if distilled else "") +
         f"done: {st.env_steps / 1e6:.2f} M steps in {fmt_time(st.wall_time_s)}, passed {len(st.region_switches)}"
         f"/{len(suite.regions)} regions. Final evaluation of {final['checkpoint']} on "
         f"R{len(suite.regions)} ({final['rollouts']} rollouts): mean {final['mean_error_cm']:.2f} cm, "

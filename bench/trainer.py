@@ -202,6 +202,8 @@ class Trainer:
                                    suite.curriculum.window_rollouts)
         self.distilled = False
         """Whether ``training.distill`` has trained the policy before the first PPO iteration."""
+        self.distill_rows: list = []
+        """The fitted DAgger rounds of ``training.distill`` (:class:`bench.distill.DistillRound`) in this process."""
         self.init_iteration: int | None = None
         """The iteration of the ``training.init_from`` checkpoint, if any."""
         if suite.training.init_from is not None:
@@ -457,6 +459,7 @@ class Trainer:
         write_csv(pd.DataFrame([asdict(r) for r in rows]), self.out / "distill.csv")
         self.save(self.checkpoint_dir / "distilled.pt")
         self.distilled = True
+        self.distill_rows = rows
 
     def _run_hooks(self, when: Callable[[Hook], bool]) -> None:
         for hook in self.hooks:

@@ -278,6 +278,8 @@ def test_a_distill_only_run_exports_and_evaluates_the_distilled_policy(tmp_path)
     """``training.distill`` with ``max_env_steps: 0`` on the smoke scale: the run distils, writes
     distill.csv and checkpoints/distilled.pt, keeps the distilled policy as best.pt (iteration 0) and
     fills Table II; the export differs from the reaching policy it started from."""
+    import json
+
     import pandas as pd
 
     from bench.cli import main
@@ -292,6 +294,9 @@ def test_a_distill_only_run_exports_and_evaluates_the_distilled_policy(tmp_path)
     assert main(["run", str(suite_file), "--out", str(out)]) == 0
     rounds = pd.read_csv(out / "distill.csv")
     assert list(rounds["round"]) == [0, 1] and rounds["dataset"].iloc[-1] == 640
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["env_steps"] == 0 and summary["distillation"]["env_steps"] == 640
+    assert summary["distillation"]["rounds"] == 2 and summary["distillation"]["wall_time_s"] > 0
     assert (out / "checkpoints" / "distilled.pt").exists() and (out / "best.pt").exists()
     distilled = torch.load(out / "best.pt", weights_only=False)["actor_state_dict"]
     reaching = torch.load(ROOT / "results" / "policies" / "jaco_reach" / "best.pt", weights_only=False)["actor_state_dict"]

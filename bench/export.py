@@ -37,7 +37,7 @@ def observation_layout(robot: Robot, suite: Suite) -> list[dict]:
     :func:`jailer.env.observation_terms` for the suite, with its unit and meaning."""
     bounded = [j for j, c in zip(robot.joints, robot.continuous) if not c]
     continuous = [j for j, c in zip(robot.joints, robot.continuous) if c]
-    links = [s.link for s in robot.link_spheres]
+    links = list(robot.sphere_links)
     obstacles, pose = suite.obstacles, suite.pose
     described = {
         "delta_x": lambda: {"unit": "m", "meaning": "goal minus end-effector position (x, y, z) in the robot's "
@@ -51,15 +51,16 @@ def observation_layout(robot: Robot, suite: Suite) -> list[dict]:
                                                      f"p_3 ({pose.point_offset_m:g} m along the frame's x, y, z "
                                                      "axes), xyz each")},
         "proximity": lambda: {"unit": "1", "links": links, "meaning": (
-            f"per link sphere, min(2, max(0, 1 - g / {obstacles.proximity_range:g} m)) times the unit vector from "
-            "its centre towards the nearest obstacle's centre (xyz), g the gap between the two surfaces; zero "
-            f"without an obstacle within {obstacles.proximity_range:g} m")},
+            f"per link (its sphere nearest to an obstacle), min(2, max(0, 1 - g / {obstacles.proximity_range:g} m)) "
+            "times the unit vector from the sphere's centre towards the nearest obstacle's centre (xyz), g the gap "
+            f"between the two surfaces; zero without an obstacle within {obstacles.proximity_range:g} m")},
         "d": lambda: {"unit": "m", "links": links, "meaning": (
-            "per link sphere, the vector from its surface to the nearest obstacle's surface (xyz), length clipped "
+            "per link, the vector from the surface of its sphere nearest to an obstacle to that obstacle's surface "
+            "(xyz), length clipped "
             f"to {obstacles.observe_clip:g} m; (0, 0, {obstacles.observe_clip:g}) without an obstacle")},
         "obstacle_centers": lambda: {"unit": "m", "links": links, "meaning": (
-            "per link sphere, four values: the vector from its centre to the centre of the obstacle its d is taken "
-            "to (xyz), its length clipped to the link sphere's radius + the obstacle's + "
+            "per link, four values: the vector from the centre of the sphere its d is taken from to the centre of "
+            "the obstacle its d is taken to (xyz), its length clipped to that sphere's radius + the obstacle's + "
             f"{obstacles.observe_clip:g} m, then that obstacle's radius; (0, 0, that length) and the obstacle "
             "radius without an obstacle")},
     }

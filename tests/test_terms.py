@@ -121,6 +121,10 @@ def test_observation_size_is_the_sum_of_the_term_sizes(path):
         layout = observation_layout(robot, suite)
         assert [(s["name"], s["size"]) for s in layout] == [(t.name, t.size) for t in env.observation_terms]
         assert layout[-1]["offset"] + layout[-1]["size"] == size
+        per_link = {"d": 3, "proximity": 3, "obstacle_centers": 4}
+        for segment in layout:   # one entry per link that carries spheres, whatever its number of spheres
+            if segment["name"] in per_link:
+                assert len(segment["links"]) * per_link[segment["name"]] == segment["size"], segment["name"]
     finally:
         env.close()
 

@@ -268,10 +268,9 @@ def per_link(nearest: NearestObstacles, link_index: np.ndarray, links: int) -> t
     (``link_index``, per sphere, into ``links`` links; :attr:`jailer.robots.Robot.sphere_link_index`)
     the one nearest to an obstacle. Returns the per-link (N, links, ·) view of ``nearest`` and the
     index (N, links) of the sphere chosen; without obstacles a link's first sphere."""
-    link_index = np.asarray(link_index)
     if len(link_index) == links:
         return nearest, np.broadcast_to(np.arange(links), nearest.gap.shape)
-    member = link_index[None, :] == np.arange(links)[:, None]                    # (links, S)
+    member = _members(link_index, links)
     finite_gap = np.where(np.isfinite(nearest.gap), nearest.gap, np.finfo(float).max)
     choice = np.argmin(np.where(member[None], finite_gap[:, None, :], np.inf), axis=-1)     # (N, links)
     pick = np.take_along_axis
@@ -281,11 +280,14 @@ def per_link(nearest: NearestObstacles, link_index: np.ndarray, links: int) -> t
 
 def per_link_gap(gap: np.ndarray, link_index: np.ndarray, links: int) -> np.ndarray:
     """The signed gap (N, links) of each link's point set: the smallest of its spheres' gaps (N, S)."""
-    link_index = np.asarray(link_index)
     if len(link_index) == links:
         return gap
-    member = link_index[None, :] == np.arange(links)[:, None]
-    return np.where(member[None], gap[:, None, :], np.inf).min(axis=-1)
+    return np.where(_members(link_index, links)[None], gap[:, None, :], np.inf).min(axis=-1)
+
+
+def _members(link_index: np.ndarray, links: int) -> np.ndarray:
+    """(links, S): whether sphere s belongs to link l."""
+    return np.asarray(link_index)[None, :] == np.arange(links)[:, None]
 
 
 def observed_vectors(d: np.ndarray, gap: np.ndarray, clip: float) -> np.ndarray:

@@ -146,13 +146,13 @@ def _obstacle_observation_terms(robot: Robot, cfg: ObstacleConfig) -> list[Obser
     def seen(i: ObservationInputs):
         return per_link(i.obstacles, link_index, links)
 
-    if cfg.observation == "proximity":
-        vectors = ObservationTerm("proximity", 3 * links, lambda i: flat(
-            proximity_vectors(seen(i)[0].offset, seen(i)[0].gap, cfg.proximity_range)))
-    else:
-        vectors = ObservationTerm("d", 3 * links, lambda i: flat(
-            observed_vectors(seen(i)[0].d, seen(i)[0].gap, cfg.observe_clip)))
-    terms = [vectors]
+    def vectors(i: ObservationInputs) -> np.ndarray:
+        nearest, _ = seen(i)
+        if cfg.observation == "proximity":
+            return flat(proximity_vectors(nearest.offset, nearest.gap, cfg.proximity_range))
+        return flat(observed_vectors(nearest.d, nearest.gap, cfg.observe_clip))
+
+    terms = [ObservationTerm("proximity" if cfg.observation == "proximity" else "d", 3 * links, vectors)]
     if cfg.observe_centers:
         def centers(i: ObservationInputs) -> np.ndarray:
             nearest, choice = seen(i)

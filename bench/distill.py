@@ -36,7 +36,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from jailer.controllers.avoid import AvoidanceGains, avoidance_q_dot, near_spheres
+from jailer.controllers.avoid import AvoidanceGains, avoidance_q_dot, law_jacobians
 from jailer.env import ReachingEnv
 from jailer.obstacles import nearest_obstacles
 
@@ -70,8 +70,7 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
     nearest = None
     if scene is not None:
         nearest = nearest_obstacles(state.link_spheres, env.sphere_radii, scene.centers, scene.cfg.radius, scene.active)
-    q_dot = avoidance_q_dot(gains, env.robot, state, env.goal, env.world.jacobians(state.q, near_spheres(gains, nearest)),
-                            nearest)
+    q_dot = avoidance_q_dot(gains, env.robot, state, env.goal, law_jacobians(env.world, state.q, gains, nearest), nearest)
     action = np.clip(q_dot / env.velocity_limits, -1.0, 1.0)
     if far is None:
         return action

@@ -14,7 +14,7 @@ from bench.evaluate import _simulate
 from bench.suite import DistillConfig, ProtocolConfig, load_suite
 from bench.training import EnvShape, Learner
 from jailer.controllers import AvoidanceGains, make_controller
-from jailer.controllers.avoid import avoidance_filter, avoidance_q_dot, near_spheres
+from jailer.controllers.avoid import avoidance_filter, avoidance_q_dot, law_jacobians
 from jailer.env import ReachingEnv, observation_size
 from jailer.obstacles import ObstacleConfig, nearest_obstacles
 from jailer.sim import BulletWorld, ObstacleBodies, ParallelWorld
@@ -211,9 +211,9 @@ def test_the_law_reads_only_the_jacobians_of_spheres_near_an_obstacle(jaco):
             env.step(torch.as_tensor(teacher_actions(env, gains), dtype=torch.float32))
         state, scene = env.state, env.scene
         nearest = nearest_obstacles(state.link_spheres, env.sphere_radii, scene.centers, scene.cfg.radius, scene.active)
-        mask = near_spheres(gains, nearest)
+        mask = nearest.gap < gains.influence
         assert mask.any() and not mask.all()
-        some = env.world.jacobians(state.q, mask)
+        some = law_jacobians(env.world, state.q, gains, nearest)
         assert np.isnan(some[:, 1:][~mask]).all() and np.isfinite(some[:, 1:][mask]).all()
         every = env.world.jacobians(state.q)
         np.testing.assert_array_equal(some[:, 1:][mask], every[:, 1:][mask])

@@ -117,10 +117,11 @@ def _damped_solve(a: np.ndarray, b: np.ndarray, damping: float) -> np.ndarray:
     return np.einsum("nmj,nm->nj", a, np.linalg.solve(gram, b[..., None])[..., 0])
 
 
-def near_spheres(gains: AvoidanceGains, nearest: NearestObstacles | None) -> np.ndarray | None:
-    """(N, L) the link spheres within ρ of an obstacle, the only ones whose Jacobians the law reads
-    (the ``spheres`` of :meth:`jailer.sim.BulletWorld.jacobians`); None without obstacles."""
-    return None if nearest is None else nearest.gap < gains.influence
+def law_jacobians(world: BulletWorld, q: np.ndarray, gains: AvoidanceGains,
+                  nearest: NearestObstacles | None) -> np.ndarray:
+    """The Jacobians the law reads: the hand's and those of the link spheres within ρ of an obstacle
+    (:meth:`jailer.sim.BulletWorld.jacobians`, the others NaN; all of them without obstacles)."""
+    return world.jacobians(q, None if nearest is None else nearest.gap < gains.influence)
 
 
 def _world_nearest(state: SimState, world: BulletWorld) -> NearestObstacles | None:
@@ -146,7 +147,7 @@ class RepulsiveRateControl:
 
     def command(self, state: SimState, goal: np.ndarray, world: BulletWorld) -> np.ndarray:
         nearest = _world_nearest(state, world)
-        return avoidance_q_dot(self.gains, self.robot, state, goal, world.jacobians(state.q, near_spheres(self.gains, nearest)),
+        return avoidance_q_dot(self.gains, self.robot, state, goal, law_jacobians(world, state.q, self.gains, nearest),
                                nearest)
 
 
@@ -167,8 +168,8 @@ class FilteredPolicy(PolicyController):
         if nearest is None:
             return nominal
         if self.mode == "filter":
-            return avoidance_filter(self.gains, nominal, world.jacobians(state.q, near_spheres(self.gains, nearest)), nearest)
+            return avoidance_filter(self.gains, nominal, law_jacobians(world, state.q, self.gains, nearest), nearest)
         near = (nearest.gap < self.gains.influence).any(axis=-1)
-        analytic = avoidance_q_dot(self.gains, self.robot, state, goal, world.jacobians(state.q, near_spheres(self.gains, nearest)),
+        analytic = avoidance_q_dot(self.gains, self.robot, state, goal, law_jacobians(world, state.q, self.gains, nearest),
                                    nearest)
         return np.where(near[:, None], analytic, nominal)

@@ -563,6 +563,10 @@ def _simulate(world, controller, start_q, goals, protocol: ProtocolConfig, dt: f
         final_error[newly] = error[newly]
         if on_step is not None:
             on_step(t, state, command, newly, active & ~newly & (t == steps))
+        if newly.any():
+            # A settled trial is over: nothing of it is measured any more, so its arm leaves the
+            # simulation (most trials settle long before the slowest of their batch).
+            world.retire(np.flatnonzero(newly))
         if not active.any():
             break
     contacts.finish()

@@ -75,6 +75,65 @@ def test_settling_detector_accepts_rest_and_rejects_a_moving_arm(jaco):
         world.close()
 
 
+class _NeverRetires:
+    """A world mixin whose robots stay in the simulation after their trial ended."""
+
+    def retire(self, ids):
+        pass
+
+
+@pytest.mark.parametrize("kind", ["policy", "osc_a"])
+def test_retiring_settled_arms_leaves_every_trial_as_it_was(jaco, kind):
+    """Arms whose trial settled leave the simulation; the others' trials, contacts included, come
+    out the same to the bit as with every arm simulated to the end (the reaching policy in a
+    position-controlled world, OSC-A in a torque-controlled one; both run into obstacles)."""
+    from bench.suite import load_suite
+    from jailer.sim import ObstacleBodies
+
+    cfg = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")[0].obstacles
+    trials = make_trials(jaco, R4, 6, 12, cfg, 3, R4)
+    protocol = ProtocolConfig(trials=6, max_time_s=6.0, batch=6, workers=0)
+    base = TorqueWorld if kind == "osc_a" else BulletWorld
+    params = {"gains": Baselines().osc_a} if kind == "osc_a" else {"policy_file": str(ROOT_POLICY)}
+    outcomes = []
+    for world_class in (base, type("Kept", (_NeverRetires, base), {})):
+        world = world_class(jaco, 6, spacing=3.0, geometry="collision", link_spheres=True,
+                            obstacles=ObstacleBodies(3, cfg.radius, cfg.friction))
+        try:
+            world.set_obstacles(np.arange(6), trials.obstacles, trials.obstacle_active)
+            outcomes.append(_simulate(world, make_controller(kind, robot=jaco, **params), trials.start_q,
+                                      trials.goals, protocol, 0.01))
+        finally:
+            world.close()
+    (retired, retired_events), (kept, kept_events) = outcomes
+    settle = retired["settle_time_s"]
+    assert retired["settled"].any() and settle.min() < settle.max(), settle
+    assert retired["collided"].any(), "no contact: the trials do not test the contact record"
+    for name, column in kept.items():
+        np.testing.assert_array_equal(retired[name], column, err_msg=name)
+    np.testing.assert_array_equal(retired_events, kept_events)
+
+
+def test_a_retired_arm_stands_still_until_it_is_reset(jaco):
+    world = BulletWorld(jaco, 2)
+    try:
+        start = world.read()
+        command = np.full((2, jaco.num_joints), 0.5)
+        world.retire(np.array([0]))
+        for _ in range(50):
+            state = world.step(command)
+        np.testing.assert_array_equal(state.q[0], start.q[0])
+        assert np.abs(state.q[1] - start.q[1]).max() > 0.2
+        world.reset(np.arange(2), start.q)
+        for _ in range(50):
+            state = world.step(command)
+        assert not world.retired.any()
+        np.testing.assert_allclose(state.q[0], state.q[1], atol=1e-9)
+        assert np.abs(state.q[0] - start.q[0]).max() > 0.2
+    finally:
+        world.close()
+
+
 def test_inverse_kinematics_places_r4_starts(jaco):
     rng = np.random.default_rng(11)
     targets = R4.sample(rng, 40)

@@ -225,6 +225,8 @@ class BulletWorld:
         if obstacles is not None:
             self._create_obstacles(obstacles)
         self.q_desired = np.tile(np.asarray(robot.home, dtype=float), (num_robots, 1))
+        self.retired = np.zeros(num_robots, dtype=bool)
+        self._last: SimState | None = None
         self.reset(np.arange(num_robots), self.q_desired.copy())
 
     def _create_obstacles(self, spec: ObstacleBodies) -> None:
@@ -306,7 +308,9 @@ class BulletWorld:
 
     def reset(self, ids: np.ndarray, q: np.ndarray) -> SimState:
         """Place robots ``ids`` at angles ``q`` (len(ids), n) at rest, with q_d = q."""
-        for k, i in enumerate(np.asarray(ids, dtype=int)):
+        ids = np.asarray(ids, dtype=int)
+        self._wake(ids[self.retired[ids]])
+        for k, i in enumerate(ids):
             body = self.bodies[i]
             for j, angle in zip(self.joint_indices, q[k]):
                 self.client.resetJointState(body, j, float(angle), 0.0)
@@ -341,7 +345,9 @@ class BulletWorld:
         target = self.q_desired + q_dot_desired * self.dt if q_reference is None else q_reference
         self.q_desired = np.clip(target, self.lower, self.upper)
         motors, cid, joints = pybullet.setJointMotorControlArray, self._cid, self.joint_indices
-        for body, q_d, q_dot_d in zip(self.bodies, self.q_desired.tolist(), q_dot_desired.tolist()):
+        for body, q_d, q_dot_d, gone in zip(self.bodies, self.q_desired.tolist(), q_dot_desired.tolist(), self.retired):
+            if gone:
+                continue
             motors(body, joints, pybullet.POSITION_CONTROL, targetPositions=q_d, targetVelocities=q_dot_d,
                    positionGains=self._kp, velocityGains=self._kd, forces=self._efforts, physicsClientId=cid)
         self._simulate_period()
@@ -351,25 +357,70 @@ class BulletWorld:
         """Batch read of q, q̇ and the end-effector position of every robot (and, when tracked,
         of the link-sphere centres: link frame position + R · the sphere's offset). The pybullet
         replies of all robots are gathered first and turned into arrays at once."""
+        if not self.retired.any():
+            self._last = self._read(self.bodies, self.base_positions)
+            return self._last
+        live = np.flatnonzero(~self.retired)
+        fresh = self._read([self.bodies[i] for i in live], self.base_positions[live])
+        merged = {}
+        for name, old in vars(self._last).items():
+            if old is not None:
+                old = old.copy()
+                old[live] = getattr(fresh, name)
+            merged[name] = old
+        self._last = SimState(**merged)
+        return self._last
+
+    def retire(self, ids: np.ndarray) -> None:
+        """Take robots ``ids`` out of the simulation until their next :meth:`reset` (a trial that has ended): their bodies
+        are put to sleep, which Bullet's solver and integrator skip (about an eighth of an awake
+        robot's cost), they are no longer commanded, and :meth:`read` keeps their last state. The
+        other robots' motion does not change, to the bit (tests/test_evaluate.py); removing the
+        bodies instead would be cheaper still, but it reorders Bullet's contact manifolds and moves
+        other robots' trials by up to millimetres."""
+        ids = np.asarray(ids, dtype=int)
+        cid = self._cid
+        for i in ids[~self.retired[ids]]:
+            body = self.bodies[i]
+            for link in range(-1, pybullet.getNumJoints(body, physicsClientId=cid)):
+                pybullet.changeDynamics(body, link, activationState=pybullet.ACTIVATION_STATE_ENABLE_SLEEPING,
+                                        physicsClientId=cid)
+                pybullet.changeDynamics(body, link, activationState=pybullet.ACTIVATION_STATE_SLEEP,
+                                        physicsClientId=cid)
+        self.retired[ids] = True
+
+    def _wake(self, ids: np.ndarray) -> None:
+        """Bring retired robots ``ids`` back: awake, and never put to sleep by Bullet (as loaded)."""
+        cid = self._cid
+        for i in ids:
+            body = self.bodies[i]
+            for link in range(-1, pybullet.getNumJoints(body, physicsClientId=cid)):
+                pybullet.changeDynamics(body, link, activationState=pybullet.ACTIVATION_STATE_WAKE_UP,
+                                        physicsClientId=cid)
+                pybullet.changeDynamics(body, link, activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING,
+                                        physicsClientId=cid)
+        self.retired[ids] = False
+
+    def _read(self, bodies: list[int], base_positions: np.ndarray) -> SimState:
         joint_states, link_state, link_states = pybullet.getJointStates, pybullet.getLinkState, pybullet.getLinkStates
-        cid, joints = self._cid, self.joint_indices
-        states = [joint_states(body, joints, physicsClientId=cid) for body in self.bodies]
-        q = np.array([[s[0] for s in robot] for robot in states], dtype=float).reshape(self.num_robots, len(joints))
+        cid, joints, n = self._cid, self.joint_indices, len(bodies)
+        states = [joint_states(body, joints, physicsClientId=cid) for body in bodies]
+        q = np.array([[s[0] for s in robot] for robot in states], dtype=float).reshape(n, len(joints))
         q_dot = np.array([[s[1] for s in robot] for robot in states], dtype=float).reshape(q.shape)
         if not self.track_link_spheres:
             ee = [link_state(body, self.end_effector_index, computeForwardKinematics=True, physicsClientId=cid)
-                  for body in self.bodies]
-            position = np.array([link[4] for link in ee], dtype=float).reshape(self.num_robots, 3)
-            orientation = np.array([link[5] for link in ee], dtype=float).reshape(self.num_robots, 4)
-            return SimState(q=q, q_dot=q_dot, end_effector=position - self.base_positions,
+                  for body in bodies]
+            position = np.array([link[4] for link in ee], dtype=float).reshape(n, 3)
+            orientation = np.array([link[5] for link in ee], dtype=float).reshape(n, 4)
+            return SimState(q=q, q_dot=q_dot, end_effector=position - base_positions,
                             end_effector_orientation=orientation)
         links = [self.end_effector_index, *self.sphere_links]
-        replies = [link_states(body, links, computeForwardKinematics=True, physicsClientId=cid) for body in self.bodies]
+        replies = [link_states(body, links, computeForwardKinematics=True, physicsClientId=cid) for body in bodies]
         positions = np.array([[link[4] for link in robot] for robot in replies], dtype=float)
         orientations = np.array([[link[5] for link in robot] for robot in replies], dtype=float)
-        positions = positions.reshape(self.num_robots, len(links), 3)
-        orientations = orientations.reshape(self.num_robots, len(links), 4)
-        positions -= self.base_positions[:, None]
+        positions = positions.reshape(n, len(links), 3)
+        orientations = orientations.reshape(n, len(links), 4)
+        positions -= base_positions[:, None]
         spheres = positions[:, 1:] + rotate(orientations[:, 1:], np.broadcast_to(self.sphere_offsets, positions[:, 1:].shape))
         return SimState(q=q, q_dot=q_dot, end_effector=positions[:, 0], end_effector_orientation=orientations[:, 0],
                         link_spheres=spheres)
@@ -403,7 +454,8 @@ class BulletWorld:
         """Position Jacobians (N, 1 + L, 3, n) of every robot at angles ``q`` (N, n): the end-effector
         point's, then each link sphere centre's (the held joints where they are; columns of the
         controlled joints). ``spheres`` (N, L) bool: only those spheres' Jacobians, the others NaN
-        (each is a pybullet call; the avoidance law needs only the spheres near an obstacle)."""
+        (each is a pybullet call; the avoidance law needs only the spheres near an obstacle).
+        Retired robots' rows are zero (:meth:`retire`: their commands are not used)."""
         zeros = [0.0] * len(self._movable)
         # pybullet 3.2.7 takes the Jacobian's point in the URDF link frame, as the sphere offsets are
         # given (measured against finite differences: tests/test_avoid.py).
@@ -413,7 +465,9 @@ class BulletWorld:
             wanted[:, 1:] = spheres
         jacobian, cid = pybullet.calculateJacobian, self._cid
         out = np.full((self.num_robots, len(points), 3, len(self._movable)), np.nan)
-        for i, body in enumerate(self.bodies):
+        out[self.retired] = 0.0
+        for i in np.flatnonzero(~self.retired):
+            body = self.bodies[i]
             q_all = self._all_joint_values(i, q[i])
             for k in np.flatnonzero(wanted[i]):
                 link, point = points[k]
@@ -451,31 +505,31 @@ class TorqueWorld(BulletWorld):
     def step(self, torques: np.ndarray) -> SimState:  # type: ignore[override]
         """Apply joint torques τ (N, n), clipped to the efforts, for one control period."""
         torques = np.clip(torques, -self.efforts, self.efforts)
-        for i, body in enumerate(self.bodies):
-            self.client.setJointMotorControlArray(body, self.joint_indices, pybullet.TORQUE_CONTROL,
+        for i in np.flatnonzero(~self.retired):
+            self.client.setJointMotorControlArray(self.bodies[i], self.joint_indices, pybullet.TORQUE_CONTROL,
                                                   forces=torques[i].tolist())
         self._simulate_period()
         return self.read()
 
     def inverse_dynamics(self, q: np.ndarray, q_dot: np.ndarray, q_ddot: np.ndarray) -> np.ndarray:
         """τ = M(q) q̈ + C(q, q̇) q̇ + g(q), (N, n); with q̈ = 0 this is C q̇ + g. Held joints enter
-        at their current angles and at rest."""
-        return np.stack(
-            [
-                np.asarray(self.client.calculateInverseDynamics(
-                    b, self._all_joint_values(i, q[i]), self._all_joint_values(i, q_dot[i], "zero"),
-                    self._all_joint_values(i, q_ddot[i], "zero"),
-                ))[self._columns]
-                for i, b in enumerate(self.bodies)
-            ]
-        )
+        at their current angles and at rest. Zero for retired robots (:meth:`retire`)."""
+        tau = np.zeros((self.num_robots, len(self.joint_indices)))
+        for i in np.flatnonzero(~self.retired):
+            tau[i] = np.asarray(self.client.calculateInverseDynamics(
+                self.bodies[i], self._all_joint_values(i, q[i]), self._all_joint_values(i, q_dot[i], "zero"),
+                self._all_joint_values(i, q_ddot[i], "zero"),
+            ))[self._columns]
+        return tau
 
     def jacobian_terms(self, state: SimState) -> tuple[np.ndarray, np.ndarray]:
-        """End-effector position Jacobian J (N, 3, n) and drift J̇q̇ (N, 3)."""
-        jac = np.stack([self.end_effector_jacobian(i, state.q[i]) for i in range(self.num_robots)])
-        ahead = np.stack(
-            [self.end_effector_jacobian(i, state.q[i] + self.JDOT_EPS * state.q_dot[i]) for i in range(self.num_robots)]
-        )
+        """End-effector position Jacobian J (N, 3, n) and drift J̇q̇ (N, 3); zero for retired robots
+        (:meth:`retire`)."""
+        jac = np.zeros((self.num_robots, 3, len(self.joint_indices)))
+        ahead = np.zeros_like(jac)
+        for i in np.flatnonzero(~self.retired):
+            jac[i] = self.end_effector_jacobian(i, state.q[i])
+            ahead[i] = self.end_effector_jacobian(i, state.q[i] + self.JDOT_EPS * state.q_dot[i])
         return jac, np.einsum("nij,nj->ni", ahead - jac, state.q_dot) / self.JDOT_EPS
 
 

@@ -13,7 +13,7 @@ teacher's action clip(q̇_teacher / q̇_max, −1, 1), adds the pairs to one gro
 the actor's mean to it (mean squared error, Adam). PPO then continues from the cloned policy.
 
 With ``teacher: avoid_near_obstacles`` the label is the avoidance controller's only near obstacles
-(:func:`teacher_actions`), and elsewhere the action of the policy the run started from (the
+(within ``teacher_blend`` of ρ, :func:`teacher_actions`), and elsewhere the action of the policy the run started from (the
 reaching policy, widened: it ignores the obstacle inputs). The student starts as that policy, so away
 from obstacles it already fits its labels and keeps the reaching policy's precision; a fitted
 regression of the whole avoidance controller is too coarse at the goal, where its commands are
@@ -60,12 +60,19 @@ class DistillRound:
     wall_time_s: float
 
 
-def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | None = None) -> np.ndarray:
+def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | None = None,
+                    blend: tuple[float, float] = (1.5, 3.0)) -> np.ndarray:
     """The teacher's action (N, n) for the environment's current state, in units of the velocity
     limits: the avoidance controller's a_avoid, or, with ``far`` (N, n), w a_avoid + (1 − w) far with
-    w = clip((ρ − g) / (ρ / 2), 0, 1) of each arm's smallest link-sphere gap g: ``far`` where no
-    sphere is within ρ of an obstacle, the avoidance controller's within ρ / 2, a continuous label
-    in between (a switch at ρ left the fit blending two unrelated commands there)."""
+    w = clip((b₁ρ − g) / ((b₁ − b₀)ρ), 0, 1) of each arm's smallest link-sphere gap g and
+    ``blend`` = (b₀, b₁): the avoidance controller's within b₀ρ, ``far`` beyond b₁ρ, a continuous
+    label in between (a switch left the fit blending two unrelated commands there).
+
+    The blend stays outside ρ, where the controller's repulsion acts: blended inside it (b = 0.5, 1),
+    the start policy's pull toward the goal and the repulsion balanced, and the blended teacher
+    itself hovered or chattered there (200 validation trials with 3 obstacles, collision-free /
+    success over them / mean error over them: 97.5 % / 84.6 % / 2.21 cm; with b = 1, 2: 97.5 / 95.4 /
+    1.12; b = 1.5, 3: 98.5 / 95.9 / 0.91; the controller alone 100 / 94.0 / 0.54)."""
     scene, state = env.scene, env.state
     nearest = None
     if scene is not None:
@@ -76,7 +83,8 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
         return action
     if nearest is None:
         return far
-    weight = np.clip((gains.influence - nearest.gap.min(axis=-1)) / (gains.influence / 2), 0.0, 1.0)
+    inner, outer = blend[0] * gains.influence, blend[1] * gains.influence
+    weight = np.clip((outer - nearest.gap.min(axis=-1)) / (outer - inner), 0.0, 1.0)
     return weight[:, None] * action + (1.0 - weight[:, None]) * far
 
 
@@ -108,7 +116,7 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
             with torch.no_grad():
                 own = actor(obs).numpy()
                 far = None if initial is None else initial(obs).numpy()
-            target = teacher_actions(env, teacher, far)
+            target = teacher_actions(env, teacher, far, cfg.teacher_blend)
             observations.append(obs["policy"].clone())
             labels.append(torch.as_tensor(target, dtype=torch.float32))
             action = np.where(by_teacher[:, None], target, own)

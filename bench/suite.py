@@ -117,10 +117,14 @@ class PPOConfig(_Frozen):
 class DistillConfig(_Frozen):
     """Behaviour cloning of the analytic avoidance controller (``baselines.avoid``) into the policy
     before PPO (:mod:`bench.distill`; obstacle suites). ``teacher``: ``avoid`` everywhere, or
-    ``avoid_near_obstacles``: the avoidance controller within ρ / 2 of an obstacle, the policy the
-    run started from (``training.init_from``) beyond ρ, blended in between."""
+    ``avoid_near_obstacles``: the avoidance controller where an arm's nearest link sphere is within
+    ``teacher_blend[0]`` · ρ of an obstacle, the policy the run started from (``training.init_from``)
+    beyond ``teacher_blend[1]`` · ρ, blended linearly in between."""
 
     teacher: Literal["avoid", "avoid_near_obstacles"] = "avoid_near_obstacles"
+    teacher_blend: tuple[float, float] = Field(
+        (1.5, 3.0), description="gaps, in units of the avoidance controller's influence distance ρ, below which "
+        "the label is the controller's alone and above which it is the start policy's alone")
     env_steps: int = Field(ge=1, le=10**9, description="robot-steps collected over all rounds")
     rounds: int = Field(4, ge=1, le=100, description="DAgger rounds; the first is driven by the teacher alone")
     teacher_share_decay: float = Field(0.5, ge=0, le=1, description="share of rollouts the teacher drives in "
@@ -130,6 +134,14 @@ class DistillConfig(_Frozen):
     learning_rate: float = Field(5e-4, gt=0, le=1)
     fit_threads: int = Field(1, ge=1, le=256, description="torch threads of the fit, while the simulation "
                                                           "workers wait")
+
+    @model_validator(mode="after")
+    def _blend(self) -> DistillConfig:
+        inner, outer = self.teacher_blend
+        if not 0 <= inner < outer:
+            raise FieldProblem("teacher_blend", f"must be two gaps [inner, outer] with 0 <= inner < outer, in units "
+                                                f"of ρ (got {list(self.teacher_blend)})")
+        return self
 
 
 class TrainingConfig(_Frozen):

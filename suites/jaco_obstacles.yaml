@@ -126,7 +126,7 @@ ppo:
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
 training:
   max_env_steps: 0
-  distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2}
+  distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, teacher_blend: [1.5, 3.0]}
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10

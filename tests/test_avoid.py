@@ -169,17 +169,17 @@ def test_teacher_near_obstacles_is_the_avoidance_controller_and_away_from_them_t
             nearest = nearest_obstacles(env.state.link_spheres, env.sphere_radii, scene.centers, scene.cfg.radius,
                                         scene.active)
             gap = nearest.gap.min(axis=-1)
-            near, away = gap < gains.influence / 2, gap >= gains.influence
-            if near.any() and away.any():
+            near, away = gap < 1.5 * gains.influence, gap >= 3.0 * gains.influence
+            between = ~near & ~away
+            if near.any() and away.any() and between.any():
                 break
             env.step(torch.as_tensor(teacher_actions(env, gains), dtype=torch.float32))
-        assert near.any() and away.any()
+        assert near.any() and away.any() and between.any()
         far = np.full((16, 6), 0.123)
-        mixed, avoiding = teacher_actions(env, gains, far), teacher_actions(env, gains)
+        mixed, avoiding = teacher_actions(env, gains, far, (1.5, 3.0)), teacher_actions(env, gains)
         np.testing.assert_array_equal(mixed[away], far[away])
         np.testing.assert_allclose(mixed[near], avoiding[near], atol=1e-12)
-        between = ~near & ~away
-        weight = (gains.influence - gap[between]) / (gains.influence / 2)
+        weight = (3.0 * gains.influence - gap[between]) / (1.5 * gains.influence)
         np.testing.assert_allclose(mixed[between], weight[:, None] * avoiding[between]
                                    + (1 - weight[:, None]) * far[between], atol=1e-12)
     finally:
@@ -194,6 +194,9 @@ def test_distillation_settings_are_checked(tmp_path):
     path = tmp_path / "no_init.yaml"
     path.write_text(text.replace("  init_from: results/policies/jaco_reach/best.pt\n", ""))
     with pytest.raises(SuiteError, match="init_from"):
+        load_suite(path)
+    path.write_text(text.replace("teacher_blend: [1.5, 3.0]", "teacher_blend: [3.0, 1.5]"))
+    with pytest.raises(SuiteError, match="teacher_blend"):
         load_suite(path)
     no_distill = "".join(line for line in text.splitlines(keepends=True) if not line.startswith("  distill: {"))
     path.write_text(no_distill)

@@ -195,7 +195,9 @@ def test_obstacle_suite_of_main_gives_the_same_numbers(obstacle_run):
     """Every issue-14 option at its default: suites/smoke_obstacles.yaml trains and evaluates exactly as
     with the code of main before those options (tests/data/smoke_obstacles_main: its training log
     without wall times, its Fig. 3 evaluations and its Table II per-trial and per-event CSVs; remade
-    once since, when the Jaco's link spheres came to cover its meshes, the run's only change)."""
+    when the Jaco's link spheres came to cover its meshes, the run's only change, and its Table II
+    CSVs when the collision meshes kept only their hull vertices: one contact force sum moved by
+    4e-14 of itself)."""
     reference = ROOT / "tests" / "data" / "smoke_obstacles_main"
     log = pd.read_csv(obstacle_run / "train_log.csv").drop(columns=["wall_time_s"])
     pd.testing.assert_frame_equal(log, pd.read_csv(reference / "train_log.csv"), check_exact=True)

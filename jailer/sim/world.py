@@ -57,16 +57,21 @@ def _hull_points_obj(source: Path, folder: Path) -> Path:
     pybullet collides with the convex hull of a mesh's vertices, and building that hull from the
     Jaco's full meshes (up to 26 k vertices a link) costs about 0.45 s per robot. The kept points
     are real vertices, so the hull shrinks by less than a grid cell (the link AABBs agree within
-    0.1 mm); the triangles only group the points, as the OBJ reader needs faces.
+    0.1 mm); of them only the vertices of their convex hull are written (the same hull; pybullet
+    then builds it from 4 k points a robot instead of 22 k, 2-3 times faster). The triangles only
+    group the points, as the OBJ reader needs faces.
     """
     import trimesh
 
-    digest = hashlib.sha256(f"{source}:{HULL_GRID_M}".encode()).hexdigest()[:8]
+    from scipy.spatial import ConvexHull
+
+    digest = hashlib.sha256(f"{source}:{HULL_GRID_M}:hull-vertices".encode()).hexdigest()[:8]
     target = folder / f"{source.stem}-hull-{digest}.obj"
     if not target.exists():
         vertices = np.asarray(trimesh.load(str(source), force="mesh").vertices)
         _, keep = np.unique(np.round(vertices / HULL_GRID_M).astype(np.int64), axis=0, return_index=True)
         points = vertices[np.sort(keep)]
+        points = points[np.sort(ConvexHull(points).vertices)]
         points = np.concatenate([points, points[: (-len(points)) % 3]])
         lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in points]
         lines += [f"f {i + 1} {i + 2} {i + 3}" for i in range(0, len(points), 3)]

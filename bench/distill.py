@@ -61,18 +61,20 @@ class DistillRound:
 
 
 def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | None = None,
-                    blend: tuple[float, float] = (1.5, 3.0)) -> np.ndarray:
+                    blend: tuple[float, float] = (0.5, 1.0)) -> np.ndarray:
     """The teacher's action (N, n) for the environment's current state, in units of the velocity
     limits: the avoidance controller's a_avoid, or, with ``far`` (N, n), w a_avoid + (1 − w) far with
     w = clip((b₁ρ − g) / ((b₁ − b₀)ρ), 0, 1) of each arm's smallest link-sphere gap g and
     ``blend`` = (b₀, b₁): the avoidance controller's within b₀ρ, ``far`` beyond b₁ρ, a continuous
     label in between (a switch left the fit blending two unrelated commands there).
 
-    The blend stays outside ρ, where the controller's repulsion acts: blended inside it (b = 0.5, 1),
-    the start policy's pull toward the goal and the repulsion balanced, and the blended teacher
-    itself hovered or chattered there (200 validation trials with 3 obstacles, collision-free /
-    success over them / mean error over them: 97.5 % / 84.6 % / 2.21 cm; with b = 1, 2: 97.5 / 95.4 /
-    1.12; b = 1.5, 3: 98.5 / 95.9 / 0.91; the controller alone 100 / 94.0 / 0.54)."""
+    Blended inside ρ (b = 0.5, 1, the suite's), where the controller's repulsion acts, the start
+    policy's pull toward the goal and the repulsion balance, and the blended teacher itself hovers
+    or chatters there (200 validation trials with 3 obstacles, collision-free / success over them /
+    mean error over them: 97.5 % / 84.6 % / 2.21 cm; b = 1, 2: 97.5 / 95.4 / 1.12; b = 1.5, 3:
+    98.5 / 95.9 / 0.91; the controller alone 100 / 94.0 / 0.54). The students of the blends outside
+    ρ were still less precise (suites/jaco_obstacles.yaml): more states carry the controller's
+    labels, which the network fits about half as well."""
     scene, state = env.scene, env.state
     nearest = None
     if scene is not None:

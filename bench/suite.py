@@ -123,7 +123,7 @@ class DistillConfig(_Frozen):
 
     teacher: Literal["avoid", "avoid_near_obstacles"] = "avoid_near_obstacles"
     teacher_blend: tuple[float, float] = Field(
-        (1.5, 3.0), description="gaps, in units of the avoidance controller's influence distance ρ, below which "
+        (0.5, 1.0), description="gaps, in units of the avoidance controller's influence distance ρ, below which "
         "the label is the controller's alone and above which it is the start policy's alone")
     env_steps: int = Field(ge=1, le=10**9, description="robot-steps collected over all rounds")
     rounds: int = Field(4, ge=1, le=100, description="DAgger rounds; the first is driven by the teacher alone")

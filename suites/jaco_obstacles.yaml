@@ -123,10 +123,17 @@ ppo:
 #   and 90.9 % success, 0.75 and 1.20 cm average error. In training its rollouts ended by a penetration
 #   51.7 -> 30.8 -> 29.9 % over rounds 2-4, the teacher's 15-18 %: the student imitates the controller less
 #   well near obstacles than the blend away from them.
+# - The blended teacher itself, run as a controller on the same trials (3 obstacles), hovers or chatters 3-4 cm from
+#   obstacles, where the reaching policy's pull and the repulsion cancel: collision-free 97.5 %, success over those
+#   84.6 %, their mean error 2.21 cm; with the blend outside rho (teacher_blend [1, 2] 97.5 / 95.4 % / 1.12 cm,
+#   [1.5, 3] 98.5 / 95.9 % / 0.91 cm) it does not. Students of those teachers were no better: teacher_blend
+#   [1.5, 3] 86.5 / 67.0 % at 3 obstacles (over the collision-free trials 75.1 %, 1.04 cm) and 97.0 / 89.5 % at 1;
+#   [1.0, 1.5] 84.5 / 71.5 % (79.9 %, 1.96 cm) and 96.0 / 92.0 %. Their fits end at 0.059 and 0.056 instead
+#   of 0.030: more states carry the controller's labels, which the network fits less well, and precision goes.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
 training:
   max_env_steps: 0
-  distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, teacher_blend: [1.5, 3.0]}
+  distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, teacher_blend: [0.5, 1.0]}
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10

@@ -195,7 +195,7 @@ def test_distillation_settings_are_checked(tmp_path):
     path.write_text(text.replace("  init_from: results/policies/jaco_reach/best.pt\n", ""))
     with pytest.raises(SuiteError, match="init_from"):
         load_suite(path)
-    path.write_text(text.replace("teacher_blend: [1.5, 3.0]", "teacher_blend: [3.0, 1.5]"))
+    path.write_text(text.replace("teacher_blend: [0.5, 1.0]", "teacher_blend: [1.0, 0.5]"))
     with pytest.raises(SuiteError, match="teacher_blend"):
         load_suite(path)
     no_distill = "".join(line for line in text.splitlines(keepends=True) if not line.startswith("  distill: {"))

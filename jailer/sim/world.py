@@ -62,7 +62,6 @@ def _hull_points_obj(source: Path, folder: Path) -> Path:
     group the points, as the OBJ reader needs faces.
     """
     import trimesh
-
     from scipy.spatial import ConvexHull
 
     digest = hashlib.sha256(f"{source}:{HULL_GRID_M}:hull-vertices".encode()).hexdigest()[:8]

@@ -376,34 +376,30 @@ class BulletWorld:
         return self._last
 
     def retire(self, ids: np.ndarray) -> None:
-        """Take robots ``ids`` out of the simulation until their next :meth:`reset` (a trial that has ended): their bodies
-        are put to sleep, which Bullet's solver and integrator skip (about an eighth of an awake
-        robot's cost), they are no longer commanded, and :meth:`read` keeps their last state. The
-        other robots' motion does not change, to the bit (tests/test_evaluate.py); removing the
-        bodies instead would be cheaper still, but it reorders Bullet's contact manifolds and moves
-        other robots' trials by up to millimetres."""
+        """Take robots ``ids`` out of the simulation until their next :meth:`reset` (a trial that has
+        ended): their bodies are put to sleep, which Bullet's solver and integrator skip (about an
+        eighth of an awake robot's cost), they are no longer commanded, and :meth:`read` keeps their
+        last state. The other robots' motion does not change, to the bit (tests/test_evaluate.py);
+        removing the bodies instead would be cheaper still, but it reorders Bullet's contact
+        manifolds and moves other robots' trials by up to millimetres."""
         ids = np.asarray(ids, dtype=int)
-        cid = self._cid
-        for i in ids[~self.retired[ids]]:
-            body = self.bodies[i]
-            for link in range(-1, pybullet.getNumJoints(body, physicsClientId=cid)):
-                pybullet.changeDynamics(body, link, activationState=pybullet.ACTIVATION_STATE_ENABLE_SLEEPING,
-                                        physicsClientId=cid)
-                pybullet.changeDynamics(body, link, activationState=pybullet.ACTIVATION_STATE_SLEEP,
-                                        physicsClientId=cid)
+        self._set_activation(ids[~self.retired[ids]], pybullet.ACTIVATION_STATE_ENABLE_SLEEPING,
+                             pybullet.ACTIVATION_STATE_SLEEP)
         self.retired[ids] = True
 
     def _wake(self, ids: np.ndarray) -> None:
         """Bring retired robots ``ids`` back: awake, and never put to sleep by Bullet (as loaded)."""
+        self._set_activation(ids, pybullet.ACTIVATION_STATE_WAKE_UP, pybullet.ACTIVATION_STATE_DISABLE_SLEEPING)
+        self.retired[ids] = False
+
+    def _set_activation(self, ids: np.ndarray, *states: int) -> None:
+        """Apply Bullet's activation ``states``, in order, to every link of robots ``ids``."""
         cid = self._cid
         for i in ids:
             body = self.bodies[i]
             for link in range(-1, pybullet.getNumJoints(body, physicsClientId=cid)):
-                pybullet.changeDynamics(body, link, activationState=pybullet.ACTIVATION_STATE_WAKE_UP,
-                                        physicsClientId=cid)
-                pybullet.changeDynamics(body, link, activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING,
-                                        physicsClientId=cid)
-        self.retired[ids] = False
+                for state in states:
+                    pybullet.changeDynamics(body, link, activationState=state, physicsClientId=cid)
 
     def _read(self, bodies: list[int], base_positions: np.ndarray) -> SimState:
         joint_states, link_state, link_states = pybullet.getJointStates, pybullet.getLinkState, pybullet.getLinkStates

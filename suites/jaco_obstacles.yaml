@@ -128,8 +128,9 @@ ppo:
 #   84.6 %, their mean error 2.21 cm; with the blend outside rho (teacher_blend [1, 2] 97.5 / 95.4 % / 1.12 cm,
 #   [1.5, 3] 98.5 / 95.9 % / 0.91 cm) it does not. Students of those teachers were no better: teacher_blend
 #   [1.5, 3] 86.5 / 67.0 % at 3 obstacles (over the collision-free trials 75.1 %, 1.04 cm) and 97.0 / 89.5 % at 1;
-#   [1.0, 1.5] 84.5 / 71.5 % (79.9 %, 1.96 cm) and 96.0 / 92.0 %. Their fits end at 0.059 and 0.056 instead
-#   of 0.030: more states carry the controller's labels, which the network fits less well, and precision goes.
+#   [1.0, 1.5] 84.5 / 71.5 % (79.9 %, 1.96 cm) and 96.0 / 92.0 %; [1.0, 2.0] with 16 passes (epochs: 16, 25 min)
+#   86.0 / 69.5 % (76.2 %, 1.64 cm) and 98.0 / 90.0 %. Their fits end at 0.059, 0.056 and 0.043 instead of
+#   0.030: more states carry the controller's labels, which the network fits less well, and precision goes.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
 training:
   max_env_steps: 0

@@ -13,8 +13,8 @@ teacher's action clip(q̇_teacher / q̇_max, −1, 1), adds the pairs to one gro
 the actor's mean to it (mean squared error, Adam). PPO then continues from the cloned policy.
 
 With ``teacher: avoid_near_obstacles`` the label is the avoidance controller's only near obstacles
-(within ``teacher_blend`` of ρ, :func:`teacher_actions`), and elsewhere the action of the policy the run started from (the
-reaching policy, widened: it ignores the obstacle inputs). The student starts as that policy, so away
+(within ``teacher_blend`` of ρ, :func:`teacher_actions`), and elsewhere the action of the policy the
+run started from (the reaching policy, widened: it ignores the obstacle inputs). The student starts as that policy, so away
 from obstacles it already fits its labels and keeps the reaching policy's precision; a fitted
 regression of the whole avoidance controller is too coarse at the goal, where its commands are
 small (measured: mean squared error 0.03 over all pairs after 20 k Adam steps, 0.002 within 2 cm of the

@@ -137,7 +137,12 @@ def test_overlapped_resume_continues_and_is_deterministic(overlap_suite, overlap
 def test_sync_path_reproduces_the_committed_runs_first_iterations():
     """The synchronous trainer on the suite of the first committed jaco_reach run (2.9 M steps,
     synchronous; its suite.yaml and first training-log rows are kept in tests/data) gives those
-    rows to the last printed digit: learning rate, action std, every reward term."""
+    rows: the adaptive learning rate to the bit, the action std and every reward term to 1e-6 of
+    itself. The rows were recorded on another machine; on an AMD EPYC with AVX-512 (numpy 2.4.6,
+    2026-12-20) the same code gives the learning rate and std to the bit and the reward terms within
+    4e-8 of themselves (the simulation's floating point differs in its last digits between machines
+    and the rollouts carry it), while any change to what the synchronous path computes (seeds, the
+    order of draws, the update, the reward) moves them by far more than 1e-6."""
     suite, text = load_suite(ROOT / "tests" / "data" / "jaco_reach_sync_suite.yaml")
     assert not suite.ppo.overlap
     committed = pd.read_csv(ROOT / "tests" / "data" / "jaco_reach_sync_first_iterations.csv")
@@ -148,9 +153,10 @@ def test_sync_path_reproduces_the_committed_runs_first_iterations():
             run.iterations.update()
             assert run.learner.alg.learning_rate == row["learning_rate"]
             assert len(outcome.reward_terms) == 6
-            assert float(run.learner.alg.get_policy().output_std.detach().mean()) == row["action_std"]
+            std = float(run.learner.alg.get_policy().output_std.detach().mean())
+            assert std == pytest.approx(row["action_std"], rel=1e-6, abs=0)
             for term, value in outcome.reward_terms.items():
-                assert value == row[f"reward_{term}"], term
+                assert value == pytest.approx(row[f"reward_{term}"], rel=1e-6, abs=1e-12), term
     finally:
         run.close()
 

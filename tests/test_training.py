@@ -192,22 +192,27 @@ def test_obstacle_run_writes_table2(obstacle_run):
 
 
 def test_obstacle_suite_of_main_gives_the_same_numbers(obstacle_run):
-    """Every issue-14 option at its default: suites/smoke_obstacles.yaml trains and evaluates exactly as
-    with the code of main before those options (tests/data/smoke_obstacles_main: its training log
-    without wall times, its Fig. 3 evaluations and its Table II per-trial and per-event CSVs; remade
-    when the Jaco's link spheres came to cover its meshes, the run's only change, and its Table II
-    CSVs when the collision meshes kept only their hull vertices: one contact force sum moved by
-    4e-14 of itself)."""
+    """Every issue-14 option at its default: suites/smoke_obstacles.yaml trains and evaluates as with
+    the code of main before those options (tests/data/smoke_obstacles_main: its training log without
+    wall times, its Fig. 3 evaluations and its Table II per-trial and per-event CSVs; remade when the
+    Jaco's link spheres came to cover its meshes, the run's only change, and its Table II CSVs when
+    the collision meshes kept only their hull vertices: one contact force sum moved by 4e-14 of
+    itself). Exact on the machine that made them; on another (2026-12-20, AMD EPYC with AVX-512, the
+    same code and packages) the last digits of the floating point differ and the rollouts carry them:
+    up to 9e-6 of itself in the training log and the per-trial errors, 1.7e-2 in one contact force
+    sum. So every value is compared to 1e-3 of itself (contact sums 0.1); a changed default moves
+    the training log by far more."""
     reference = ROOT / "tests" / "data" / "smoke_obstacles_main"
     log = pd.read_csv(obstacle_run / "train_log.csv").drop(columns=["wall_time_s"])
-    pd.testing.assert_frame_equal(log, pd.read_csv(reference / "train_log.csv"), check_exact=True)
+    pd.testing.assert_frame_equal(log, pd.read_csv(reference / "train_log.csv"), check_exact=False, rtol=1e-3)
     pd.testing.assert_frame_equal(pd.read_csv(obstacle_run / "curriculum_eval.csv"),
-                                  pd.read_csv(reference / "curriculum_eval.csv"), check_exact=True)
+                                  pd.read_csv(reference / "curriculum_eval.csv"), check_exact=False, rtol=1e-3)
     files = sorted(reference.glob("table2-*.csv"))
     assert len(files) == 12
     for path in files:
+        rtol = 0.1 if path.stem.endswith("-contacts") else 1e-3
         pd.testing.assert_frame_equal(pd.read_csv(obstacle_run / "eval" / path.name), pd.read_csv(path),
-                                      check_exact=True, obj=path.name)
+                                      check_exact=False, rtol=rtol, obj=path.name)
 
 
 @pytest.mark.slow

@@ -97,7 +97,9 @@ class PPOConfig(_Frozen):
     overlap: bool = Field(False, description="collect rollout k+1 with θ_k in worker processes while the learner "
                                              "updates θ_k → θ_{k+1} (bench.training.OverlapTrainer)")
     overlap_weight_clip: float = Field(2.0, gt=0, description="truncation of the importance weight "
-                                                              "π_θk / π_θk−1 of overlapped updates")
+                                                              "π_θk / π_θk−1 of overlapped updates (2: the "
+                                                              "committed policies; 1 passed R3 within 1.3 × "
+                                                              "the synchronous steps on 3 seeds, README)")
     noise_correlation: float = Field(0.0, ge=0, lt=1, description="ρ per control step of the AR(1) process "
                                      "that drives the exploration noise (overlap only; 0: independent noise)")
 

@@ -99,7 +99,8 @@ class PPOConfig(_Frozen):
     overlap_weight_clip: float = Field(2.0, gt=0, description="truncation of the importance weight "
                                                               "π_θk / π_θk−1 of overlapped updates (2: the "
                                                               "committed policies; 1 passed R3 within 1.3 × "
-                                                              "the synchronous steps on 3 seeds, README)")
+                                                              "the synchronous steps on 3 seeds, but gave no "
+                                                              "better policy on validation: README)")
     noise_correlation: float = Field(0.0, ge=0, lt=1, description="ρ per control step of the AR(1) process "
                                      "that drives the exploration noise (overlap only; 0: independent noise)")
 

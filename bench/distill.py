@@ -61,7 +61,7 @@ class DistillRound:
 
 
 def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | None = None,
-                    blend: tuple[float, float] = (0.5, 1.0)) -> np.ndarray:
+                    blend: tuple[float, float] = (0.5, 1.0), with_weight: bool = False):
     """The teacher's action (N, n) for the environment's current state, in units of the velocity
     limits: the avoidance controller's a_avoid, or, with ``far`` (N, n), w a_avoid + (1 − w) far with
     w = clip((b₁ρ − g) / ((b₁ − b₀)ρ), 0, 1) of each arm's smallest link-sphere gap g and
@@ -74,7 +74,10 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
     mean error over them: 97.5 % / 84.6 % / 2.21 cm; b = 1, 2: 97.5 / 95.4 / 1.12; b = 1.5, 3:
     98.5 / 95.9 / 0.91; the controller alone 100 / 94.0 / 0.54). The students of the blends outside
     ρ were still less precise (suites/jaco_obstacles.yaml): more states carry the controller's
-    labels, which the network fits about half as well."""
+    labels, which the network fits about half as well.
+
+    With ``with_weight`` it returns (action, w), w (N,) the controller's share of each label (1
+    everywhere without ``far``, 0 where no obstacle is near)."""
     scene, state = env.scene, env.state
     nearest = None
     if scene is not None:
@@ -82,12 +85,14 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
     q_dot = avoidance_q_dot(gains, env.robot, state, env.goal, law_jacobians(env.world, state.q, gains, nearest), nearest)
     action = np.clip(q_dot / env.velocity_limits, -1.0, 1.0)
     if far is None:
-        return action
-    if nearest is None:
-        return far
-    inner, outer = blend[0] * gains.influence, blend[1] * gains.influence
-    weight = np.clip((outer - nearest.gap.min(axis=-1)) / (outer - inner), 0.0, 1.0)
-    return weight[:, None] * action + (1.0 - weight[:, None]) * far
+        weight = np.ones(len(action))
+    elif nearest is None:
+        action, weight = far, np.zeros(len(far))
+    else:
+        inner, outer = blend[0] * gains.influence, blend[1] * gains.influence
+        weight = np.clip((outer - nearest.gap.min(axis=-1)) / (outer - inner), 0.0, 1.0)
+        action = weight[:, None] * action + (1.0 - weight[:, None]) * far
+    return (action, weight) if with_weight else action
 
 
 def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGains, seed: int,
@@ -105,6 +110,7 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
     steps_per_round = max(1, cfg.env_steps // (cfg.rounds * n))
     observations: list[torch.Tensor] = []
     labels: list[torch.Tensor] = []
+    sample_weights: list[torch.Tensor] = []
     rows: list[DistillRound] = []
     obs = env.get_observations()
     started = time.time()
@@ -118,9 +124,10 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
             with torch.no_grad():
                 own = actor(obs).numpy()
                 far = None if initial is None else initial(obs).numpy()
-            target = teacher_actions(env, teacher, far, cfg.teacher_blend)
+            target, near = teacher_actions(env, teacher, far, cfg.teacher_blend, with_weight=True)
             observations.append(obs["policy"].clone())
             labels.append(torch.as_tensor(target, dtype=torch.float32))
+            sample_weights.append(torch.as_tensor(1.0 + (cfg.near_weight - 1.0) * near, dtype=torch.float32))
             action = np.where(by_teacher[:, None], target, own)
             obs, _, done, extras = env.step(torch.as_tensor(action, dtype=torch.float32))
             done = done.numpy().astype(bool)
@@ -133,8 +140,8 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
                 by_teacher[done] = rng.random(int(done.sum())) < beta
         if stop() or not observations:
             break
-        x, y = torch.cat(observations), torch.cat(labels)
-        before = _fit(actor, optimizer, x, y, cfg, generator)
+        x, y, w = torch.cat(observations), torch.cat(labels), torch.cat(sample_weights)
+        before = _fit(actor, optimizer, x, y, w, cfg, generator)
         after = _loss(actor, x, y)
         row = DistillRound(r, beta, len(x) - (rows[-1].dataset if rows else 0), len(x), before, after, ended[False][0],
                            ended[False][1] / max(ended[False][0], 1), ended[True][0],
@@ -153,9 +160,12 @@ def _loss(actor: torch.nn.Module, x: torch.Tensor, y: torch.Tensor, chunk: int =
     return total / (len(x) * y.shape[1])
 
 
-def _fit(actor, optimizer, x: torch.Tensor, y: torch.Tensor, cfg, generator: torch.Generator) -> float:
-    """``cfg.epochs`` passes of minibatch Adam over (x, y) on ``cfg.fit_threads`` torch threads;
-    returns the loss before them. (A learning rate annealed along a half cosine in every round, from
+def _fit(actor, optimizer, x: torch.Tensor, y: torch.Tensor, w: torch.Tensor, cfg,
+         generator: torch.Generator) -> float:
+    """``cfg.epochs`` passes of minibatch Adam over (x, y) on ``cfg.fit_threads`` torch threads, each
+    pair's squared error weighted by w (``cfg.near_weight`` where the label is the controller's, 1
+    where it is the start policy's; normalised by the batch's weight sum); returns the unweighted
+    loss before them. (A learning rate annealed along a half cosine in every round, from
     1e-3, left the loss after the last round at 0.053 instead of 0.056 and the student no safer:
     76.5 % collision-free on the 3-obstacle validation trials instead of 79.0 %.)"""
     before = _loss(actor, x, y)
@@ -166,7 +176,8 @@ def _fit(actor, optimizer, x: torch.Tensor, y: torch.Tensor, cfg, generator: tor
             order = torch.randperm(len(x), generator=generator)
             for i in range(0, len(x), cfg.batch_size):
                 batch = order[i:i + cfg.batch_size]
-                loss = ((actor(_td(x[batch])) - y[batch])**2).mean()
+                weight = w[batch]
+                loss = (((actor(_td(x[batch])) - y[batch])**2).mean(dim=1) * weight).sum() / weight.sum()
                 optimizer.zero_grad()
                 loss.backward()
                 optimizer.step()

@@ -182,8 +182,36 @@ def test_teacher_near_obstacles_is_the_avoidance_controller_and_away_from_them_t
         weight = (3.0 * gains.influence - gap[between]) / (1.5 * gains.influence)
         np.testing.assert_allclose(mixed[between], weight[:, None] * avoiding[between]
                                    + (1 - weight[:, None]) * far[between], atol=1e-12)
+        labelled, share = teacher_actions(env, gains, far, (1.5, 3.0), with_weight=True)
+        np.testing.assert_array_equal(labelled, mixed)
+        np.testing.assert_array_equal(share[near], 1.0)
+        np.testing.assert_array_equal(share[away], 0.0)
+        np.testing.assert_allclose(share[between], weight, atol=1e-12)
     finally:
         env.close()
+
+
+def test_the_fit_weights_each_pair_by_its_near_weight():
+    """Two labels for the same input, one weighted 9 and one 1: the fitted output is their weighted
+    mean (0.9 a + 0.1 b), not the plain mean the unweighted fit gives."""
+    from bench.distill import _fit
+
+    class Mean(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.bias = torch.nn.Parameter(torch.zeros(2))
+
+        def forward(self, td):
+            return td["policy"][:, :2] * 0 + self.bias
+
+    x = torch.zeros(200, 2)
+    y = torch.cat([torch.full((100, 2), 1.0), torch.full((100, 2), -1.0)])
+    cfg = DistillConfig(env_steps=1, epochs=300, batch_size=200, learning_rate=0.02)
+    for weights, expected in ((torch.cat([torch.full((100,), 9.0), torch.ones(100)]), 0.8), (torch.ones(200), 0.0)):
+        actor = Mean()
+        _fit(actor, torch.optim.Adam(actor.parameters(), lr=cfg.learning_rate), x, y, weights, cfg,
+             torch.Generator().manual_seed(0))
+        np.testing.assert_allclose(actor.bias.detach().numpy(), expected, atol=0.02)
 
 
 def test_distillation_settings_are_checked(tmp_path):

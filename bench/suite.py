@@ -135,7 +135,7 @@ class DistillConfig(_Frozen):
     epochs: int = Field(5, ge=1, le=1000, description="passes over the data set after each round")
     near_weight: float = Field(1.0, ge=1.0, le=1000.0, description="weight in the fit of a pair whose label is "
                                "the avoidance controller's, relative to one whose label is the start policy's "
-                               "(linear in the blend)")
+                               "(linear in the blend); 4 was measured no better than 1 (suites/jaco_obstacles.yaml)")
     batch_size: int = Field(4096, ge=1)
     learning_rate: float = Field(5e-4, gt=0, le=1)
     fit_threads: int = Field(1, ge=1, le=256, description="torch threads of the fit, while the simulation "

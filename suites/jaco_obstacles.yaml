@@ -131,6 +131,17 @@ ppo:
 #   [1.0, 1.5] 84.5 / 71.5 % (79.9 %, 1.96 cm) and 96.0 / 92.0 %; [1.0, 2.0] with 16 passes (epochs: 16, 25 min)
 #   86.0 / 69.5 % (76.2 %, 1.64 cm) and 98.0 / 90.0 %. Their fits end at 0.059, 0.056 and 0.043 instead of
 #   0.030: more states carry the controller's labels, which the network fits less well, and precision goes.
+# Two more, 2026-12-20, on another machine (AMD EPYC; the committed policy re-measured there on the same validation
+# trials: collision-free 97.0 / 89.5 / 82.5 % for 1 / 2 / 3 obstacles, over those success@1cm 95.9 / 96.1 / 90.9 %
+# and mean error 1.26 / 0.86 / 1.21 cm):
+# - obstacles.observation: proximity, proximity_range 0.10 (inputs exactly zero unless an obstacle is within 10 cm,
+#   1 at contact, where the teacher's label departs from the reaching policy's): the student's rollouts ended by a
+#   penetration in 45.5 -> 26.0 -> 19.8 % over rounds 2-4 (committed 51.7 -> 30.8 -> 29.9 %); collision-free
+#   96.5 / 96.0 / 87.5 %, but over those 94.8 / 90.6 / 85.1 % success and 0.87 / 1.61 / 1.49 cm: safer, less
+#   precise (15 of its 175 collision-free 3-obstacle trials end 1-3 cm from the goal, the committed 9 of 165).
+# - training.distill.near_weight 4 (pairs labelled by the controller weigh four times those labelled by the
+#   reaching policy in the fit): collision-free 95.0 / 88.0 / 82.5 %, over those 93.7 / 91.5 / 83.0 % success and 1.11 / 1.02 / 1.37 cm, no better
+#   anywhere; its rollouts ended by a penetration in 52.6 -> 33.3 -> 28.1 % over rounds 2-4 (fit 0.036, committed 0.030).
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
 training:
   max_env_steps: 0

@@ -140,8 +140,9 @@ ppo:
 #   96.5 / 96.0 / 87.5 %, but over those 94.8 / 90.6 / 85.1 % success and 0.87 / 1.61 / 1.49 cm: safer, less
 #   precise (15 of its 175 collision-free 3-obstacle trials end 1-3 cm from the goal, the committed 9 of 165).
 # - training.distill.near_weight 4 (pairs labelled by the controller weigh four times those labelled by the
-#   reaching policy in the fit): collision-free 95.0 / 88.0 / 82.5 %, over those 93.7 / 91.5 / 83.0 % success and 1.11 / 1.02 / 1.37 cm, no better
-#   anywhere; its rollouts ended by a penetration in 52.6 -> 33.3 -> 28.1 % over rounds 2-4 (fit 0.036, committed 0.030).
+#   reaching policy in the fit): collision-free 95.0 / 88.0 / 82.5 %, over those 93.7 / 91.5 / 83.0 % success and
+#   1.11 / 1.02 / 1.37 cm, no better anywhere; its rollouts ended by a penetration in 52.6 -> 33.3 -> 28.1 % over
+#   rounds 2-4 (fit 0.036, committed 0.030).
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
 training:
   max_env_steps: 0

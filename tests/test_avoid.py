@@ -202,7 +202,7 @@ def test_the_fit_weights_each_pair_by_its_near_weight():
             self.bias = torch.nn.Parameter(torch.zeros(2))
 
         def forward(self, td):
-            return td["policy"][:, :2] * 0 + self.bias
+            return self.bias.expand(len(td["policy"]), 2)
 
     x = torch.zeros(200, 2)
     y = torch.cat([torch.full((100, 2), 1.0), torch.full((100, 2), -1.0)])

@@ -258,11 +258,6 @@ class Trials:
     def __len__(self) -> int:
         return len(self.goals)
 
-    def subset(self, n: int) -> Trials:
-        cut = (lambda a: None if a is None else a[:n])
-        return Trials(self.start_points[:n], self.start_q[:n], self.goals[:n], self.ik_residual[:n], self.seed,
-                      cut(self.obstacles), cut(self.obstacle_active), self.obstacle_cfg)
-
 
 BLOCKING_ROUNDS = 50
 """Rounds of new start/goal pairs :func:`make_trials` draws for blocking trials before it gives up."""

@@ -38,6 +38,7 @@ from tensordict import TensorDict
 
 from jailer.controllers.avoid import AvoidanceGains, avoidance_q_dot, law_jacobians
 from jailer.env import ReachingEnv
+from jailer.env.terms import joint_limit_proximity
 from jailer.obstacles import nearest_obstacles
 
 
@@ -61,7 +62,8 @@ class DistillRound:
 
 
 def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | None = None,
-                    blend: tuple[float, float] = (0.5, 1.0), with_weight: bool = False):
+                    blend: tuple[float, float] = (0.5, 1.0), with_weight: bool = False,
+                    limit_margin: float = 0.0):
     """The teacher's action (N, n) for the environment's current state, in units of the velocity
     limits: the avoidance controller's a_avoid, or, with ``far`` (N, n), w a_avoid + (1 − w) far with
     w = clip((b₁ρ − g) / ((b₁ − b₀)ρ), 0, 1) of each arm's smallest link-sphere gap g and
@@ -76,8 +78,13 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
     ρ were still less precise (suites/jaco_obstacles.yaml): more states carry the controller's
     labels, which the network fits about half as well.
 
+    With ``limit_margin`` > 0 (rad) the controller's share is at least max(0, 1 − d / margin), d the
+    distance of the bounded joint nearest its limit (:func:`jailer.env.terms.joint_limit_proximity`):
+    the start policy's own action is no label where it is trapped, and its trap is a joint at its
+    limit (README, Table I: the elbow at its upper limit in 13 of its 15 gross failures).
+
     With ``with_weight`` it returns (action, w), w (N,) the controller's share of each label (1
-    everywhere without ``far``, 0 where no obstacle is near)."""
+    everywhere without ``far``, 0 where no obstacle is near and no joint near its limit)."""
     scene, state = env.scene, env.state
     nearest = None
     if scene is not None:
@@ -86,11 +93,16 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
     action = np.clip(q_dot / env.velocity_limits, -1.0, 1.0)
     if far is None:
         weight = np.ones(len(action))
-    elif nearest is None:
-        action, weight = far, np.zeros(len(far))
     else:
-        inner, outer = blend[0] * gains.influence, blend[1] * gains.influence
-        weight = np.clip((outer - nearest.gap.min(axis=-1)) / (outer - inner), 0.0, 1.0)
+        weight = np.zeros(len(far))
+        if nearest is not None:
+            inner, outer = blend[0] * gains.influence, blend[1] * gains.influence
+            weight = np.clip((outer - nearest.gap.min(axis=-1)) / (outer - inner), 0.0, 1.0)
+        if limit_margin > 0:
+            robot = env.robot
+            at_limit = joint_limit_proximity(state.q, np.asarray(robot.joint_lower), np.asarray(robot.joint_upper),
+                                             limit_margin).max(axis=-1)
+            weight = np.maximum(weight, at_limit)
         action = weight[:, None] * action + (1.0 - weight[:, None]) * far
     return (action, weight) if with_weight else action
 
@@ -124,7 +136,8 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
             with torch.no_grad():
                 own = actor(obs).numpy()
                 far = None if initial is None else initial(obs).numpy()
-            target, near = teacher_actions(env, teacher, far, cfg.teacher_blend, with_weight=True)
+            target, near = teacher_actions(env, teacher, far, cfg.teacher_blend, with_weight=True,
+                                           limit_margin=cfg.limit_margin)
             observations.append(obs["policy"].clone())
             labels.append(torch.as_tensor(target, dtype=torch.float32))
             sample_weights.append(torch.as_tensor(1.0 + (cfg.near_weight - 1.0) * near, dtype=torch.float32))

@@ -136,6 +136,9 @@ class DistillConfig(_Frozen):
     near_weight: float = Field(1.0, ge=1.0, le=1000.0, description="weight in the fit of a pair whose label is "
                                "the avoidance controller's, relative to one whose label is the start policy's "
                                "(linear in the blend); 4 was measured no better than 1 (suites/jaco_obstacles.yaml)")
+    limit_margin: float = Field(0.0, ge=0.0, le=3.0, description="with avoid_near_obstacles, rad: within this of a "
+                                "bounded joint's limit the label is the avoidance controller's too, linearly to "
+                                "all of it at the limit (0: off)")
     batch_size: int = Field(4096, ge=1)
     learning_rate: float = Field(5e-4, gt=0, le=1)
     fit_threads: int = Field(1, ge=1, le=256, description="torch threads of the fit, while the simulation "
@@ -270,8 +273,10 @@ class Suite(_Frozen):
         if self.training.validation_trials and (self.obstacles is not None or self.pose is not None):
             raise FieldProblem("training.validation_trials",
                                "needs a position suite without obstacles (the Table I protocol scores positions)")
-        if self.training.distill is not None and self.obstacles is None:
-            raise FieldProblem("training.distill", "needs obstacles: the teacher is the obstacle-avoiding controller")
+        if self.training.distill is not None and self.obstacles is None and self.training.distill.limit_margin == 0:
+            raise FieldProblem("training.distill", "needs obstacles (the teacher is the obstacle-avoiding controller), "
+                                                   "or without them training.distill.limit_margin > 0 (the "
+                                                   "controller's labels near the joint limits)")
         if self.training.max_env_steps == 0 and self.training.distill is None:
             raise FieldProblem("training.max_env_steps", "must be at least 1 (0 only after training.distill)")
         if (self.training.distill is not None and self.training.distill.teacher == "avoid_near_obstacles"

@@ -191,6 +191,30 @@ def test_teacher_near_obstacles_is_the_avoidance_controller_and_away_from_them_t
         env.close()
 
 
+def test_near_a_joint_limit_the_teacher_is_the_avoidance_controller(jaco):
+    """With ``limit_margin`` the controller's share of a label is max(share by obstacle gap,
+    1 − d / margin), d the distance of the bounded joint nearest its limit: all of it at a limit,
+    none from a continuous joint however far it has wound."""
+    _, env = _training_env(jaco, 6, seed=5)
+    try:
+        upper = np.asarray(jaco.joint_upper)
+        q = np.tile(np.asarray(jaco.home), (6, 1))
+        q[0, 2] = upper[2]                  # the elbow at its upper limit: all the controller's
+        q[1, 2] = upper[2] - 0.15           # 0.15 rad inside a 0.2 rad margin: a quarter
+        q[2, 1] = jaco.joint_lower[1] + 0.1  # the shoulder 0.1 rad above its lower limit: half
+        q[3, 0] += 40.0                      # a continuous joint wound far: nothing
+        env.state = env.world.reset(np.arange(6), q)
+        gains, far = AvoidanceGains(), np.full((6, 6), 0.123)
+        avoiding = teacher_actions(env, gains)
+        _, by_gap = teacher_actions(env, gains, far, with_weight=True)
+        labelled, share = teacher_actions(env, gains, far, with_weight=True, limit_margin=0.2)
+        np.testing.assert_allclose(share, np.maximum(by_gap, [1.0, 0.25, 0.5, 0.0, 0.0, 0.0]), atol=1e-9)
+        assert share[0] == 1.0 and by_gap[0] < 1.0
+        np.testing.assert_allclose(labelled, share[:, None] * avoiding + (1 - share[:, None]) * far, atol=1e-12)
+    finally:
+        env.close()
+
+
 def test_the_fit_weights_each_pair_by_its_near_weight():
     """Two labels for the same input, one weighted 9 and one 1: the fitted output is their weighted
     mean (0.9 a + 0.1 b), not the plain mean the unweighted fit gives."""
@@ -280,6 +304,10 @@ def test_distillation_needs_an_obstacle_suite(tmp_path, capsys):
     assert main(["validate", str(path)]) != 0
     err = capsys.readouterr().err
     assert "training.distill" in err and "obstacles" in err and "Traceback" not in err
+    # Without obstacles the controller's labels near the joint limits are a teacher of their own.
+    path.write_text(text.replace("distill: {env_steps: 1000}", "distill: {env_steps: 1000, limit_margin: 0.3}\n"
+                                 "  init_from: results/policies/jaco_reach/best.pt"))
+    assert main(["validate", str(path)]) == 0
 
 
 def test_a_stop_during_distillation_keeps_the_rounds_already_fitted(jaco):

@@ -321,8 +321,11 @@ class Suite(_Frozen):
                 raise ValueError(f"obstacles: {exc}") from None
 
     @property
-    def obstacle_region(self) -> Region:
-        """Where obstacle centres are drawn: ``obstacles.placement``, else the workspace."""
+    def obstacle_region(self) -> Region | None:
+        """Where obstacle centres are drawn: ``obstacles.placement``, else the workspace (None without
+        obstacles)."""
+        if self.obstacles is None:
+            return None
         return self.obstacles.placement or self.workspace
 
     @property

@@ -100,8 +100,8 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
             weight = np.clip((outer - nearest.gap.min(axis=-1)) / (outer - inner), 0.0, 1.0)
         if limit_margin > 0:
             robot = env.robot
-            at_limit = joint_limit_proximity(state.q, np.asarray(robot.joint_lower), np.asarray(robot.joint_upper),
-                                             limit_margin).max(axis=-1)
+            at_limit = joint_limit_proximity(state.q, np.asarray(robot.joint_lower),
+                                             np.asarray(robot.joint_upper), limit_margin).max(axis=-1)
             weight = np.maximum(weight, at_limit)
         action = weight[:, None] * action + (1.0 - weight[:, None]) * far
     return (action, weight) if with_weight else action

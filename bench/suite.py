@@ -119,10 +119,10 @@ class PPOConfig(_Frozen):
 
 class DistillConfig(_Frozen):
     """Behaviour cloning of the analytic avoidance controller (``baselines.avoid``) into the policy
-    before PPO (:mod:`bench.distill`; obstacle suites). ``teacher``: ``avoid`` everywhere, or
-    ``avoid_near_obstacles``: the avoidance controller where an arm's nearest link sphere is within
-    ``teacher_blend[0]`` · ρ of an obstacle, the policy the run started from (``training.init_from``)
-    beyond ``teacher_blend[1]`` · ρ, blended linearly in between."""
+    before PPO (:mod:`bench.distill`; obstacle suites, or any suite with ``limit_margin``).
+    ``teacher``: ``avoid`` everywhere, or ``avoid_near_obstacles``: the avoidance controller where an
+    arm's nearest link sphere is within ``teacher_blend[0]`` · ρ of an obstacle, the policy the run
+    started from (``training.init_from``) beyond ``teacher_blend[1]`` · ρ, blended linearly in between."""
 
     teacher: Literal["avoid", "avoid_near_obstacles"] = "avoid_near_obstacles"
     teacher_blend: tuple[float, float] = Field(
@@ -138,7 +138,8 @@ class DistillConfig(_Frozen):
                                "(linear in the blend); 4 was measured no better than 1 (suites/jaco_obstacles.yaml)")
     limit_margin: float = Field(0.0, ge=0.0, le=3.0, description="with avoid_near_obstacles, rad: within this of a "
                                 "bounded joint's limit the label is the avoidance controller's too, linearly to "
-                                "all of it at the limit (0: off)")
+                                "all of it at the limit (0: off; 0.3 on the reaching suite left its tail as it was: "
+                                "README, Table I)")
     batch_size: int = Field(4096, ge=1)
     learning_rate: float = Field(5e-4, gt=0, le=1)
     fit_threads: int = Field(1, ge=1, le=256, description="torch threads of the fit, while the simulation "
@@ -179,7 +180,8 @@ class TrainingConfig(_Frozen):
     validation_seed: int = Field(4711, ge=0, description="seed of the validation trials; never the protocol's")
     validation_interval: int = Field(500, ge=1, description="iterations between validations on the final region")
     distill: DistillConfig | None = Field(None, description="before PPO, clone the analytic avoidance controller "
-                                                            "into the policy (obstacle suites)")
+                                                            "into the policy (obstacle suites; without obstacles "
+                                                            "near joint limits)")
 
 
 class EvaluationConfig(_Frozen):

@@ -45,7 +45,7 @@ def _parts(suite: str | Path | Suite, region: int | None, seed: int | None, env:
     return {"robot": get_robot(suite.robot), "cfg": type(suite.env).model_validate(cfg.model_dump()),
             "reward": suite.reward, "region": suite.regions[region - 1], "workspace": suite.workspace,
             "seed": suite.seed if seed is None else seed, "obstacles": suite.obstacles,
-            "obstacle_region": suite.obstacle_region if suite.obstacles is not None else None}
+            "obstacle_region": suite.obstacle_region}
 
 
 def make_reach_env(suite: str | Path | Suite, region: int | None = None, seed: int | None = None, **env):

@@ -85,9 +85,8 @@ class RegionEvaluation:
         # evaluation scores the same goals; the entries are counted (sphere_collision_rate).
         eval_obstacles = (None if suite.obstacles is None else
                           suite.obstacles.model_copy(update={"end_rollout_on_penetration": False}))
-        placement = suite.obstacle_region if suite.obstacles is not None else None
         self.env = ReachingEnv(get_robot(suite.robot), eval_cfg, suite.reward, suite.regions[-1], seed=ev.seed,
-                               obstacles=eval_obstacles, obstacle_region=placement, pose=suite.pose)
+                               obstacles=eval_obstacles, obstacle_region=suite.obstacle_region, pose=suite.pose)
 
     def due(self, trainer: Trainer) -> bool:
         return trainer.state.iteration % self.suite.training.eval_interval == 0

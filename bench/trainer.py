@@ -182,8 +182,8 @@ class Trainer:
         self.robot = get_robot(suite.robot)
         torch.manual_seed(suite.seed)
         torch.set_num_threads(suite.training.torch_threads)
-        placement = suite.obstacle_region if suite.obstacles is not None else None
-        spec = EnvSpec(self.robot, suite.env, suite.reward, suite.regions[0], suite.obstacles, placement, suite.pose)
+        spec = EnvSpec(self.robot, suite.env, suite.reward, suite.regions[0], suite.obstacles, suite.obstacle_region,
+                       suite.pose)
         if suite.ppo.overlap:
             size = observation_size(self.robot, suite.obstacles, suite.pose is not None)
             n = suite.env.num_robots
@@ -194,7 +194,7 @@ class Trainer:
                 suite.ppo.overlap_weight_clip, suite.ppo.noise_correlation)
         else:
             env = ReachingEnv(self.robot, suite.env, suite.reward, suite.regions[0], seed=suite.seed,
-                              obstacles=suite.obstacles, obstacle_region=placement, pose=suite.pose)
+                              obstacles=suite.obstacles, obstacle_region=suite.obstacle_region, pose=suite.pose)
             self.learner = Learner(env.get_observations(), env, ppo_train_cfg(suite))
             self.iterations = SyncTrainer(self.learner, env, suite.ppo.num_steps_per_env)
         self._terminates = suite.obstacles is not None and suite.obstacles.end_rollout_on_penetration

@@ -143,6 +143,11 @@ ppo:
 #   reaching policy in the fit): collision-free 95.0 / 88.0 / 82.5 %, over those 93.7 / 91.5 / 83.0 % success and
 #   1.11 / 1.02 / 1.37 cm, no better anywhere; its rollouts ended by a penetration in 52.6 -> 33.3 -> 28.1 % over
 #   rounds 2-4 (fit 0.036, committed 0.030).
+# - training.distill.limit_margin 0.3 (near a joint limit the label is the controller's too; 2 M steps in 4 rounds,
+#   half the committed budget, 37:57 on this slower machine): collision-free 95.5 / 88.0 / 80.5 %, over those
+#   96.9 / 94.3 / 87.0 % success and 0.37 / 0.44 / 0.84 cm, the first variant under 1 cm at every count (1, 2 and
+#   3 of its collision-free trials above 5 cm); its rollouts ended by a penetration in 54.1 -> 41.5 -> 36.7 % over
+#   rounds 2-4. Not committed: 87 % success at 3 obstacles and no safer; 4 M steps with it is next.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
 training:
   max_env_steps: 0

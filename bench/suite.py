@@ -151,6 +151,9 @@ class DistillConfig(_Frozen):
         if not 0 <= inner < outer:
             raise FieldProblem("teacher_blend", f"must be two gaps [inner, outer] with 0 <= inner < outer, in units "
                                                 f"of ρ (got {list(self.teacher_blend)})")
+        if self.limit_margin > 0 and self.teacher != "avoid_near_obstacles":
+            raise FieldProblem("limit_margin", "needs teacher: avoid_near_obstacles (with teacher: avoid every label "
+                                               f"is the controller's already) (got {self.limit_margin:g})")
         return self
 
 

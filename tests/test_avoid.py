@@ -308,6 +308,13 @@ def test_distillation_needs_an_obstacle_suite(tmp_path, capsys):
     path.write_text(text.replace("distill: {env_steps: 1000}", "distill: {env_steps: 1000, limit_margin: 0.3}\n"
                                  "  init_from: results/policies/jaco_reach/best.pt"))
     assert main(["validate", str(path)]) == 0
+    # With teacher: avoid every label is the controller's, so a margin would say nothing.
+    path.write_text(text.replace("distill: {env_steps: 1000}", "distill: {env_steps: 1000, limit_margin: 0.3, "
+                                 "teacher: avoid}"))
+    capsys.readouterr()
+    assert main(["validate", str(path)]) != 0
+    err = capsys.readouterr().err
+    assert "limit_margin" in err and "avoid_near_obstacles" in err and "Traceback" not in err
 
 
 def test_a_stop_during_distillation_keeps_the_rounds_already_fitted(jaco):

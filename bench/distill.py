@@ -63,7 +63,7 @@ class DistillRound:
 
 def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | None = None,
                     blend: tuple[float, float] = (0.5, 1.0), with_weight: bool = False,
-                    limit_margin: float = 0.0):
+                    limit_margin: float = 0.0, goal_margin: float = 0.0):
     """The teacher's action (N, n) for the environment's current state, in units of the velocity
     limits: the avoidance controller's a_avoid, or, with ``far`` (N, n), w a_avoid + (1 − w) far with
     w = clip((b₁ρ − g) / ((b₁ − b₀)ρ), 0, 1) of each arm's smallest link-sphere gap g and
@@ -82,6 +82,10 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
     distance of the bounded joint nearest its limit (:func:`jailer.env.terms.joint_limit_proximity`):
     the start policy's own action is no label where it is trapped, and its trap is a joint at its
     limit (README, Table I: the elbow at its upper limit in 13 of its 15 gross failures).
+
+    With ``goal_margin`` > 0 (m) the share is also at least max(0, 1 − ‖δx‖ / margin): at the goal the
+    controller's resolved rate κ δx comes to rest, where a policy may hold a chattering limit cycle
+    (README, the Gen3).
 
     With ``with_weight`` it returns (action, w), w (N,) the controller's share of each label (1
     everywhere without ``far``, 0 where no obstacle is near and no joint near its limit)."""
@@ -103,6 +107,9 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
             at_limit = joint_limit_proximity(state.q, np.asarray(robot.joint_lower),
                                              np.asarray(robot.joint_upper), limit_margin).max(axis=-1)
             weight = np.maximum(weight, at_limit)
+        if goal_margin > 0:
+            distance = np.linalg.norm(env.goal - state.end_effector, axis=-1)
+            weight = np.maximum(weight, np.clip(1.0 - distance / goal_margin, 0.0, 1.0))
         action = weight[:, None] * action + (1.0 - weight[:, None]) * far
     return (action, weight) if with_weight else action
 
@@ -137,7 +144,7 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
                 own = actor(obs).numpy()
                 far = None if initial is None else initial(obs).numpy()
             target, near = teacher_actions(env, teacher, far, cfg.teacher_blend, with_weight=True,
-                                           limit_margin=cfg.limit_margin)
+                                           limit_margin=cfg.limit_margin, goal_margin=cfg.goal_margin)
             observations.append(obs["policy"].clone())
             labels.append(torch.as_tensor(target, dtype=torch.float32))
             sample_weights.append(torch.as_tensor(1.0 + (cfg.near_weight - 1.0) * near, dtype=torch.float32))

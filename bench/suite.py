@@ -119,7 +119,7 @@ class PPOConfig(_Frozen):
 
 class DistillConfig(_Frozen):
     """Behaviour cloning of the analytic avoidance controller (``baselines.avoid``) into the policy
-    before PPO (:mod:`bench.distill`; obstacle suites, or any suite with ``limit_margin``).
+    before PPO (:mod:`bench.distill`; obstacle suites, or any suite with ``limit_margin`` or ``goal_margin``).
     ``teacher``: ``avoid`` everywhere, or ``avoid_near_obstacles``: the avoidance controller where an
     arm's nearest link sphere is within ``teacher_blend[0]`` · ρ of an obstacle, the policy the run
     started from (``training.init_from``) beyond ``teacher_blend[1]`` · ρ, blended linearly in between."""
@@ -140,6 +140,9 @@ class DistillConfig(_Frozen):
                                 "bounded joint's limit the label is the avoidance controller's too, linearly to "
                                 "all of it at the limit (0: off; 0.3 on the reaching suite left its tail as it was: "
                                 "README, Table I)")
+    goal_margin: float = Field(0.0, ge=0.0, le=1.0, description="with avoid_near_obstacles, m: within this of the "
+                               "goal the label is the avoidance controller's too, linearly to all of it at the goal "
+                               "(0: off): the controller comes to rest there, where a policy may chatter")
     batch_size: int = Field(4096, ge=1)
     learning_rate: float = Field(5e-4, gt=0, le=1)
     fit_threads: int = Field(1, ge=1, le=256, description="torch threads of the fit, while the simulation "
@@ -151,9 +154,10 @@ class DistillConfig(_Frozen):
         if not 0 <= inner < outer:
             raise FieldProblem("teacher_blend", f"must be two gaps [inner, outer] with 0 <= inner < outer, in units "
                                                 f"of ρ (got {list(self.teacher_blend)})")
-        if self.limit_margin > 0 and self.teacher != "avoid_near_obstacles":
-            raise FieldProblem("limit_margin", "needs teacher: avoid_near_obstacles (with teacher: avoid every label "
-                                               f"is the controller's already) (got {self.limit_margin:g})")
+        for name in ("limit_margin", "goal_margin"):
+            if getattr(self, name) > 0 and self.teacher != "avoid_near_obstacles":
+                raise FieldProblem(name, "needs teacher: avoid_near_obstacles (with teacher: avoid every label is "
+                                         f"the controller's already) (got {getattr(self, name):g})")
         return self
 
 
@@ -278,10 +282,11 @@ class Suite(_Frozen):
         if self.training.validation_trials and (self.obstacles is not None or self.pose is not None):
             raise FieldProblem("training.validation_trials",
                                "needs a position suite without obstacles (the Table I protocol scores positions)")
-        if self.training.distill is not None and self.obstacles is None and self.training.distill.limit_margin == 0:
+        distill = self.training.distill
+        if distill is not None and self.obstacles is None and distill.limit_margin == 0 and distill.goal_margin == 0:
             raise FieldProblem("training.distill", "needs obstacles (the teacher is the obstacle-avoiding controller), "
-                                                   "or without them training.distill.limit_margin > 0 (the "
-                                                   "controller's labels near the joint limits)")
+                                                   "or without them training.distill.limit_margin > 0 or goal_margin > 0 "
+                                                   "(the controller's labels near the joint limits or the goal)")
         if self.training.max_env_steps == 0 and self.training.distill is None:
             raise FieldProblem("training.max_env_steps", "must be at least 1 (0 only after training.distill)")
         if (self.training.distill is not None and self.training.distill.teacher == "avoid_near_obstacles"

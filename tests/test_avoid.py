@@ -106,6 +106,41 @@ def test_repulsion_moves_a_near_link_sphere_away_at_the_wanted_speed(jaco):
         world.close()
 
 
+def test_the_damper_caps_the_approach_and_lets_the_arm_rest_near_an_obstacle(jaco):
+    """The velocity damper: a fingertip sphere 3 cm from an obstacle (ρ 5 cm, g_s 1 cm) that the reaching
+    motion drives toward it approaches at about ξ (g − g_s)/(ρ − g_s), not at the reaching speed; an
+    arm at rest at its goal there is left at rest, where the "push" law drives it off the goal."""
+    world = BulletWorld(jaco, 1, link_spheres=True)
+    try:
+        state = world.read()
+        hand = state.link_spheres[0, -1]
+        radius, direction, gap = 0.08, np.array([0.0, -1.0, 0.0]), 0.03   # beside the outer fingertip
+        center = hand + direction * (gap + radius + world.sphere_radii[-1])
+        jacobians = world.jacobians(state.q)
+        nearest = nearest_obstacles(state.link_spheres, world.sphere_radii, center[None, None], radius,
+                                    np.ones((1, 1), bool))
+        damper = AvoidanceGains(influence=0.05, repulsion="damper", safety_gap=0.01, approach_speed=0.2)
+        push = AvoidanceGains(influence=0.05)
+        toward_goal = (hand + 0.3 * direction)[None]
+        blind = avoidance_q_dot(damper, jaco, state, toward_goal, jacobians, None)
+        capped = avoidance_q_dot(damper, jaco, state, toward_goal, jacobians, nearest)
+        allowed = damper.approach_speed * (nearest.gap[0, -1] - 0.01) / (0.05 - 0.01)
+        assert direction @ jacobians[0, -1] @ blind[0] > 2 * allowed
+        assert 0.0 < direction @ jacobians[0, -1] @ capped[0] < 1.3 * allowed
+        at_goal = state.end_effector
+        np.testing.assert_allclose(avoidance_q_dot(damper, jaco, state, at_goal, jacobians, nearest),
+                                   avoidance_q_dot(damper, jaco, state, at_goal, jacobians, None))
+        pushed = avoidance_q_dot(push, jaco, state, at_goal, jacobians, nearest)
+        assert -direction @ jacobians[0, -1] @ pushed[0] > 0.05
+    finally:
+        world.close()
+
+
+def test_the_damper_needs_its_safety_gap_inside_the_influence():
+    with pytest.raises(ValueError, match="safety_gap"):
+        AvoidanceGains(influence=0.05, repulsion="damper", safety_gap=0.05)
+
+
 def test_avoidance_controller_touches_obstacles_less_than_osc_a_on_blocking_trials(jaco):
     """Four seeded trials whose goal lies behind an obstacle on the straight path: OSC-A drives into
     it in every one, the avoidance controller in fewer."""
@@ -215,6 +250,27 @@ def test_near_a_joint_limit_the_teacher_is_the_avoidance_controller(jaco):
         env.close()
 
 
+def test_near_the_goal_the_teacher_is_the_avoidance_controller(jaco):
+    """With ``goal_margin`` the controller's share is at least max(0, 1 − ‖δx‖ / margin): all of it
+    at the goal, half at half the margin, none beyond it (arms far from any obstacle)."""
+    _, env = _training_env(jaco, 4, seed=6)
+    try:
+        q = np.tile(np.asarray(jaco.home), (4, 1))
+        env.state = env.world.reset(np.arange(4), q)
+        env.scene.active[:] = False                      # no obstacle: the gap share is 0
+        offsets = np.array([0.0, 0.025, 0.05, 0.2])
+        env.goal = env.state.end_effector + offsets[:, None] * np.array([0.0, 0.0, 1.0])
+        gains, far = AvoidanceGains(), np.full((4, 6), 0.123)
+        _, by_gap = teacher_actions(env, gains, far, with_weight=True)
+        labelled, share = teacher_actions(env, gains, far, with_weight=True, goal_margin=0.05)
+        np.testing.assert_array_equal(by_gap, 0.0)
+        np.testing.assert_allclose(share, [1.0, 0.5, 0.0, 0.0], atol=1e-6)
+        avoiding = teacher_actions(env, gains)
+        np.testing.assert_allclose(labelled, share[:, None] * avoiding + (1 - share[:, None]) * far, atol=1e-12)
+    finally:
+        env.close()
+
+
 def test_the_fit_weights_each_pair_by_its_near_weight():
     """Two labels for the same input, one weighted 9 and one 1: the fitted output is their weighted
     mean (0.9 a + 0.1 b), not the plain mean the unweighted fit gives."""
@@ -315,6 +371,16 @@ def test_distillation_needs_an_obstacle_suite(tmp_path, capsys):
     assert main(["validate", str(path)]) != 0
     err = capsys.readouterr().err
     assert "limit_margin" in err and "avoid_near_obstacles" in err and "Traceback" not in err
+    # So are its labels near the goal, with the same rule.
+    path.write_text(text.replace("distill: {env_steps: 1000}", "distill: {env_steps: 1000, goal_margin: 0.05}\n"
+                                 "  init_from: results/policies/jaco_reach/best.pt"))
+    assert main(["validate", str(path)]) == 0
+    path.write_text(text.replace("distill: {env_steps: 1000}", "distill: {env_steps: 1000, goal_margin: 0.05, "
+                                 "teacher: avoid}"))
+    capsys.readouterr()
+    assert main(["validate", str(path)]) != 0
+    err = capsys.readouterr().err
+    assert "goal_margin" in err and "avoid_near_obstacles" in err and "Traceback" not in err
 
 
 def test_a_stop_during_distillation_keeps_the_rounds_already_fitted(jaco):

@@ -10,22 +10,29 @@ of link sphere l, J_l its Jacobian, g_l the signed gap to its nearest obstacle a
 vector from that obstacle's centre to c_l:
 
     ẋ_r = κ (x_d − x), its length capped at v_max                          (reaching)
-    ẋ_l = v_rep (1 − g_l / ρ) along u_l, for each link with g_l < ρ          (repulsion)
+    ẋ_l = v_rep (1 − g_l / ρ) along u_l, for each link with g_l < ρ          (repulsion "push")
+    ẋ_l = −ξ (g_l − g_s) / (ρ − g_s) along u_l                               (repulsion "damper")
 
 q̇_d solves, by damped least squares (damping λ), J q̇ = ẋ_r together with the rows
 w_l u_lᵀ J_l q̇ = w_l ẋ_l, w_l = w (1 − g_l / ρ), of the links that the reaching motion alone would
-not move away from their obstacle at least that fast (a one-step active set: the repulsion is a
-lower bound on the speed away, not a speed to hold), plus the null-space pull −α (I − J⁺J) f
-toward home (f = q − q_home, as in the OSC baselines). Near an obstacle the weighted rows dominate
-and the hand slides around it; an obstacle centred on the line to the goal is a saddle of this
-field, which the rest of the arm's motion usually breaks. The default gains were set once, before
-any Table II trial was run, and are not tuned on them.
+not move away from their obstacle at least that fast (a one-step active set: ẋ_l is a lower bound
+on the speed away, not a speed to hold), plus the null-space pull −α (I − J⁺J) f toward home
+(f = q − q_home, as in the OSC baselines). "push" drives every link within ρ away, so an arm at
+rest at a goal near an obstacle is pushed off it (by about ρ − g_l). "damper" is the velocity
+damper of Faverjon and Tournassoud (ICRA 1987): it only caps the speed of approach, at ξ on
+entering ρ and falling linearly to zero at the safety gap g_s (inside g_s it pushes away), so an
+arm may rest anywhere farther than g_s from the obstacles, at a goal near one too. Near an
+obstacle the weighted rows dominate and the hand slides around it; an obstacle centred on the line
+to the goal is a saddle of this field, which the rest of the arm's motion usually breaks. The
+default gains were set once, before any Table II trial was run, and are not tuned on them.
 """
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from jailer.controllers.osc import _null_space_force
 from jailer.controllers.policy import PolicyController
@@ -46,6 +53,16 @@ class AvoidanceGains(BaseModel):
     weight: float = Field(10.0, ge=0)
     damping: float = Field(0.02, ge=0)
     alpha: float = Field(0.5, ge=0)
+    repulsion: Literal["push", "damper"] = Field(
+        "push", description="push: move away at v_rep (1 − g/ρ); damper: approach at most ξ (g − g_s)/(ρ − g_s)")
+    safety_gap: float = Field(0.01, ge=0, description="g_s (m) of the damper: the gap at which approach stops")
+    approach_speed: float = Field(0.2, gt=0, description="ξ (m/s) of the damper: the approach speed allowed at ρ")
+
+    @model_validator(mode="after")
+    def _safety_gap_inside_influence(self) -> AvoidanceGains:
+        if self.repulsion == "damper" and self.safety_gap >= self.influence:
+            raise ValueError(f"safety_gap ({self.safety_gap} m) must be below influence ({self.influence} m)")
+        return self
 
 
 def avoidance_q_dot(
@@ -103,11 +120,19 @@ def _repulsion_rows(g: AvoidanceGains, i: int, reference: np.ndarray, jacobians:
         away = -nearest.offset[i, k] / max(float(np.linalg.norm(nearest.offset[i, k])), 1e-9)
         closeness = 1.0 - nearest.gap[i, k] / g.influence
         row = away @ jacobians[i, 1 + k]
-        wanted = g.repulsion_speed * closeness
+        wanted = _speed_away(g, float(nearest.gap[i, k]))
         if row @ reference < wanted:
             rows.append(g.weight * closeness * row[None])
             targets.append(np.array([g.weight * closeness * wanted]))
     return rows, targets
+
+
+def _speed_away(g: AvoidanceGains, gap: float) -> float:
+    """The least speed ẋ_l (m/s) of a link sphere away from its obstacle at ``gap`` (negative: the
+    most speed of approach) of the module's two repulsion laws."""
+    if g.repulsion == "push":
+        return g.repulsion_speed * (1.0 - gap / g.influence)
+    return -g.approach_speed * (gap - g.safety_gap) / (g.influence - g.safety_gap)
 
 
 def _damped_solve(a: np.ndarray, b: np.ndarray, damping: float) -> np.ndarray:

@@ -147,7 +147,11 @@ ppo:
 #   half the committed budget, 37:57 on this slower machine): collision-free 95.5 / 88.0 / 80.5 %, over those
 #   96.9 / 94.3 / 87.0 % success and 0.37 / 0.44 / 0.84 cm, the first variant under 1 cm at every count (1, 2 and
 #   3 of its collision-free trials above 5 cm); its rollouts ended by a penetration in 54.1 -> 41.5 -> 36.7 % over
-#   rounds 2-4. Not committed: 87 % success at 3 obstacles and no safer; 4 M steps with it is next.
+#   rounds 2-4. Not committed: 87 % success at 3 obstacles and no safer. With the full 4 M steps (58:23):
+#   collision-free 96.5 / 91.0 / 86.5 %, over those 94.8 / 92.9 / 87.3 % success and 1.48 / 0.60 / 1.33 cm
+#   (3 / 2 / 10 of its collision-free trials above 5 cm); rollouts ended by a penetration 54.7 -> 35.5 -> 24.2 %
+#   over rounds 2-4. Safer at 3 obstacles (+4 points, inside the intervals of 200 trials), less precise: not
+#   committed either.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
 training:
   max_env_steps: 0

@@ -83,9 +83,11 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
     the start policy's own action is no label where it is trapped, and its trap is a joint at its
     limit (README, Table I: the elbow at its upper limit in 13 of its 15 gross failures).
 
-    With ``goal_margin`` > 0 (m) the share is also at least max(0, 1 − ‖δx‖ / margin): at the goal the
-    controller's resolved rate κ δx comes to rest, where a policy may hold a chattering limit cycle
-    (README, the Gen3).
+    With ``goal_margin`` > 0 (m) the share is also at least clip(2 − ‖δx‖ / margin, 0, 1): all of it
+    within the margin, none beyond twice it. At the goal the controller's resolved rate κ δx comes to
+    rest, where a policy may hold a chattering limit cycle (README, the Gen3); a share that only
+    reached 1 at the goal itself (1 − ‖δx‖ / margin) kept a few per cent of the chattering start
+    policy in every label there, and the student chattered at that amplitude.
 
     With ``with_weight`` it returns (action, w), w (N,) the controller's share of each label (1
     everywhere without ``far``, 0 where no obstacle is near and no joint near its limit)."""
@@ -109,7 +111,7 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
             weight = np.maximum(weight, at_limit)
         if goal_margin > 0:
             distance = np.linalg.norm(env.goal - state.end_effector, axis=-1)
-            weight = np.maximum(weight, np.clip(1.0 - distance / goal_margin, 0.0, 1.0))
+            weight = np.maximum(weight, np.clip(2.0 - distance / goal_margin, 0.0, 1.0))
         action = weight[:, None] * action + (1.0 - weight[:, None]) * far
     return (action, weight) if with_weight else action
 

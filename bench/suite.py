@@ -141,7 +141,7 @@ class DistillConfig(_Frozen):
                                 "all of it at the limit (0: off; 0.3 on the reaching suite left its tail as it was: "
                                 "README, Table I)")
     goal_margin: float = Field(0.0, ge=0.0, le=1.0, description="with avoid_near_obstacles, m: within this of the "
-                               "goal the label is the avoidance controller's too, linearly to all of it at the goal "
+                               "goal the label is the avoidance controller's alone, blended linearly to none at twice it "
                                "(0: off): the controller comes to rest there, where a policy may chatter")
     batch_size: int = Field(4096, ge=1)
     learning_rate: float = Field(5e-4, gt=0, le=1)

@@ -251,20 +251,20 @@ def test_near_a_joint_limit_the_teacher_is_the_avoidance_controller(jaco):
 
 
 def test_near_the_goal_the_teacher_is_the_avoidance_controller(jaco):
-    """With ``goal_margin`` the controller's share is at least max(0, 1 − ‖δx‖ / margin): all of it
-    at the goal, half at half the margin, none beyond it (arms far from any obstacle)."""
+    """With ``goal_margin`` the controller's share is at least clip(2 − ‖δx‖ / margin, 0, 1): all of
+    it within the margin, half at 1.5 margins, none beyond two (arms far from any obstacle)."""
     _, env = _training_env(jaco, 4, seed=6)
     try:
         q = np.tile(np.asarray(jaco.home), (4, 1))
         env.state = env.world.reset(np.arange(4), q)
         env.scene.active[:] = False                      # no obstacle: the gap share is 0
-        offsets = np.array([0.0, 0.025, 0.05, 0.2])
+        offsets = np.array([0.0, 0.04, 0.075, 0.2])
         env.goal = env.state.end_effector + offsets[:, None] * np.array([0.0, 0.0, 1.0])
         gains, far = AvoidanceGains(), np.full((4, 6), 0.123)
         _, by_gap = teacher_actions(env, gains, far, with_weight=True)
         labelled, share = teacher_actions(env, gains, far, with_weight=True, goal_margin=0.05)
         np.testing.assert_array_equal(by_gap, 0.0)
-        np.testing.assert_allclose(share, [1.0, 0.5, 0.0, 0.0], atol=1e-6)
+        np.testing.assert_allclose(share, [1.0, 1.0, 0.5, 0.0], atol=1e-6)
         avoiding = teacher_actions(env, gains)
         np.testing.assert_allclose(labelled, share[:, None] * avoiding + (1 - share[:, None]) * far, atol=1e-12)
     finally:

@@ -46,7 +46,8 @@ from jailer.obstacles import nearest_obstacles
 class DistillRound:
     """What one DAgger round did: its teacher share β, the pairs collected and held, the fit's
     mean squared error before and after (normalised actions), and, of the rollouts that ended
-    in the round, the share the policy drove and the share of those a penetration ended."""
+    in the round, the share the policy drove and the share of those a termination ended (a
+    penetration, or the reset to home: without obstacles only the latter)."""
 
     round: int
     beta: float
@@ -170,7 +171,7 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
                            ended[True][1] / max(ended[True][0], 1), round(time.time() - started, 1))
         rows.append(row)
         echo(f"distill round {r + 1}/{cfg.rounds}: teacher share {beta:.2f}, {len(x) / 1e6:.2f} M pairs, "
-             f"loss {before:.4f} -> {after:.4f}; rollouts ended by a penetration: policy "
+             f"loss {before:.4f} -> {after:.4f}; rollouts terminated (penetration or reset): policy "
              f"{row.policy_penetrated:.1%} of {row.policy_rollouts}, teacher {row.teacher_penetrated:.1%} of "
              f"{row.teacher_rollouts} ({row.wall_time_s:.0f} s)")
     return rows

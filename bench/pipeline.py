@@ -159,7 +159,9 @@ class Validation:
         self._trials = None
 
     def _on(self, trainer: Trainer) -> bool:
-        return self.suite.training.validation_trials > 0 and trainer.rule.on_final_region(trainer.state.curriculum)
+        # A distilled policy was trained on the final region, wherever the curriculum stands.
+        return self.suite.training.validation_trials > 0 and (
+            trainer.rule.on_final_region(trainer.state.curriculum) or (trainer.distilled and trainer.state.iteration == 0))
 
     def due(self, trainer: Trainer) -> bool:
         it = trainer.state.iteration

@@ -440,19 +440,24 @@ def test_a_distill_only_run_exports_and_evaluates_the_distilled_policy(tmp_path)
 @pytest.mark.slow
 def test_a_reaching_suite_distils_from_the_controller_near_joint_limits(tmp_path):
     """``training.distill.limit_margin`` without obstacles (suites/smoke.yaml from the committed
-    reaching policy): the run distils, keeps the distilled policy as best.pt and changes it."""
+    reaching policy): the run distils, keeps the distilled policy as best.pt and changes it. With
+    validation trials, best.pt is chosen by them, and the distilled policy is validated though the
+    curriculum never left R1."""
     import pandas as pd
 
     from bench.cli import main
 
     text = (ROOT / "suites" / "smoke.yaml").read_text().replace(
         "  max_env_steps: 1280\n", "  max_env_steps: 0\n  init_from: results/policies/jaco_reach/best.pt\n"
-        "  distill: {env_steps: 640, rounds: 2, epochs: 2, batch_size: 64, limit_margin: 3.0}\n")
+        "  distill: {env_steps: 640, rounds: 2, epochs: 2, batch_size: 64, limit_margin: 3.0}\n"
+        "  validation_trials: 2\n  validation_seed: 99\n"
+    ) + "protocol: {trials: 2, seed: 5, max_time_s: 0.5, batch: 2, workers: 0}\n"
     suite_file = tmp_path / "distill.yaml"
     suite_file.write_text(text)
     out = tmp_path / "run"
     assert main(["run", str(suite_file), "--out", str(out), "--no-tables"]) == 0
     assert list(pd.read_csv(out / "distill.csv")["dataset"]) == [320, 640]
+    assert list(pd.read_csv(out / "validation.csv")["iteration"]) == [0]
     distilled = torch.load(out / "best.pt", weights_only=False)["actor_state_dict"]
     reaching = torch.load(ROOT / "results" / "policies" / "jaco_reach" / "best.pt", weights_only=False)["actor_state_dict"]
     assert distilled["mlp.0.weight"].shape == reaching["mlp.0.weight"].shape

@@ -631,8 +631,8 @@ ROBOT_ROWS = (
     RobotRow("Baxter, 30x40x30 cm box", "suites/baxter_box_deployment.yaml",
              "results/policies/baxter_box_finetune/policy.pt", "deployment mismatch, fine-tuned", 0.7, None,
              "real Baxter after fine-tuning"),
-    RobotRow("Gen3, 120 deg annulus", "suites/gen3_annulus.yaml", "results/policies/gen3_annulus/policy.pt", "ideal",
-             0.5, None, "real Gen3"),
+    RobotRow("Gen3, 120 deg annulus", "suites/gen3_annulus_distill.yaml",
+             "results/policies/gen3_annulus_distill/policy.pt", "ideal", 0.5, None, "real Gen3"),
 )
 
 

@@ -91,7 +91,7 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
     policy in every label there, and the student chattered at that amplitude.
 
     With ``with_weight`` it returns (action, w), w (N,) the controller's share of each label (1
-    everywhere without ``far``, 0 where no obstacle is near and no joint near its limit)."""
+    everywhere without ``far``, 0 where no obstacle, joint limit or goal is within its margin)."""
     scene, state = env.scene, env.state
     nearest = None
     if scene is not None:

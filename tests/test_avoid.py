@@ -360,27 +360,18 @@ def test_distillation_needs_an_obstacle_suite(tmp_path, capsys):
     assert main(["validate", str(path)]) != 0
     err = capsys.readouterr().err
     assert "training.distill" in err and "obstacles" in err and "Traceback" not in err
-    # Without obstacles the controller's labels near the joint limits are a teacher of their own.
-    path.write_text(text.replace("distill: {env_steps: 1000}", "distill: {env_steps: 1000, limit_margin: 0.3}\n"
-                                 "  init_from: results/policies/jaco_reach/best.pt"))
-    assert main(["validate", str(path)]) == 0
-    # With teacher: avoid every label is the controller's, so a margin would say nothing.
-    path.write_text(text.replace("distill: {env_steps: 1000}", "distill: {env_steps: 1000, limit_margin: 0.3, "
-                                 "teacher: avoid}"))
-    capsys.readouterr()
-    assert main(["validate", str(path)]) != 0
-    err = capsys.readouterr().err
-    assert "limit_margin" in err and "avoid_near_obstacles" in err and "Traceback" not in err
-    # So are its labels near the goal, with the same rule.
-    path.write_text(text.replace("distill: {env_steps: 1000}", "distill: {env_steps: 1000, goal_margin: 0.05}\n"
-                                 "  init_from: results/policies/jaco_reach/best.pt"))
-    assert main(["validate", str(path)]) == 0
-    path.write_text(text.replace("distill: {env_steps: 1000}", "distill: {env_steps: 1000, goal_margin: 0.05, "
-                                 "teacher: avoid}"))
-    capsys.readouterr()
-    assert main(["validate", str(path)]) != 0
-    err = capsys.readouterr().err
-    assert "goal_margin" in err and "avoid_near_obstacles" in err and "Traceback" not in err
+    # Without obstacles the controller's labels near the joint limits or the goal are a teacher of their
+    # own; with teacher: avoid every label is the controller's, so a margin would say nothing.
+    for margin in ("limit_margin: 0.3", "goal_margin: 0.05"):
+        path.write_text(text.replace("distill: {env_steps: 1000}", f"distill: {{env_steps: 1000, {margin}}}\n"
+                                     "  init_from: results/policies/jaco_reach/best.pt"))
+        assert main(["validate", str(path)]) == 0
+        path.write_text(text.replace("distill: {env_steps: 1000}", f"distill: {{env_steps: 1000, {margin}, "
+                                     "teacher: avoid}"))
+        capsys.readouterr()
+        assert main(["validate", str(path)]) != 0
+        err = capsys.readouterr().err
+        assert margin.split(":")[0] in err and "avoid_near_obstacles" in err and "Traceback" not in err
 
 
 def test_a_stop_during_distillation_keeps_the_rounds_already_fitted(jaco):

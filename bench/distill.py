@@ -36,7 +36,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from jailer.controllers.avoid import AvoidanceGains, avoidance_q_dot, law_jacobians
+from jailer.controllers.avoid import AvoidanceGains, avoidance_q_dot, law_jacobians, pose_task
 from jailer.env import ReachingEnv
 from jailer.env.terms import joint_limit_proximity
 from jailer.obstacles import nearest_obstacles
@@ -84,6 +84,10 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
     the start policy's own action is no label where it is trapped, and its trap is a joint at its
     limit (README, Table I: the elbow at its upper limit in 13 of its 15 gross failures).
 
+    For a pose suite the controller's reaching rows are the three-point pose rows
+    (:func:`jailer.controllers.avoid.pose_task`) and ‖δx‖ below is the rollout error, the mean point
+    distance (jailer/pose.py).
+
     With ``goal_margin`` > 0 (m) the share is also at least clip(2 − ‖δx‖ / margin, 0, 1): all of it
     within the margin, none beyond twice it. At the goal the controller's resolved rate κ δx comes to
     rest, where a policy may hold a chattering limit cycle (README, the Gen3); a share that only
@@ -96,7 +100,12 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
     nearest = None
     if scene is not None:
         nearest = nearest_obstacles(state.link_spheres, env.sphere_radii, scene.centers, scene.cfg.radius, scene.active)
-    q_dot = avoidance_q_dot(gains, env.robot, state, env.goal, law_jacobians(env.world, state.q, gains, nearest), nearest)
+    pose = env.pose
+    hand_points = None if pose is None else pose.point_offset_m * np.eye(3)
+    jacobians = law_jacobians(env.world, state.q, gains, nearest, hand_points)
+    task = None if pose is None else pose_task(gains, state, env.goal, env.goal_orientation, pose.point_offset_m,
+                                               jacobians[:, -3:])
+    q_dot = avoidance_q_dot(gains, env.robot, state, env.goal, jacobians, nearest, task)
     action = np.clip(q_dot / env.velocity_limits, -1.0, 1.0)
     if far is None:
         weight = np.ones(len(action))
@@ -111,7 +120,7 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
                                              np.asarray(robot.joint_upper), limit_margin).max(axis=-1)
             weight = np.maximum(weight, at_limit)
         if goal_margin > 0:
-            distance = np.linalg.norm(env.goal - state.end_effector, axis=-1)
+            distance = env.goal_distance(env.goal, env.goal_orientation, state).error
             weight = np.maximum(weight, np.clip(2.0 - distance / goal_margin, 0.0, 1.0))
         action = weight[:, None] * action + (1.0 - weight[:, None]) * far
     return (action, weight) if with_weight else action

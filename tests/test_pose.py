@@ -19,13 +19,14 @@ from jailer.pose import (
     PoseConfig,
     orientation_error_deg,
     pose_distance,
+    pose_points,
     quaternion_from_rotation_vector,
     quaternion_multiply,
     rotate,
     sample_goal_orientations,
     three_point_delta,
 )
-from jailer.sim import BulletWorld
+from jailer.sim import BulletWorld, ParallelWorld
 from jailer.workspaces import PartialTorus
 
 REGION = PartialTorus(major_radius=0.45, minor_radius=0.15, angle_deg=90, center=(0, 0, 0.2755))
@@ -205,3 +206,56 @@ def test_pose_run_widens_the_reaching_policy_and_reports_orientation(tmp_path, m
     assert "Arrows3D:vectors" in entities["/robot_0/goal_frame"]
     assert "Arrows3D:vectors" in entities["/robot_0/hand_frame"]
     assert "Scalars:scalars" in entities["/plots/robot_0/orientation_error"]
+
+
+def test_hand_point_jacobians_predict_the_motion_of_the_three_points(jaco):
+    """J_k(q) dq equals the change of the pose points p_k = o + L R e_k for a small dq, in one world
+    and split over two processes (the points are fixed in the hand's link frame, as the state's
+    orientation is that frame's)."""
+    one, split = BulletWorld(jaco, 3), ParallelWorld(jaco, 3, workers=2)
+    try:
+        rng = np.random.default_rng(3)
+        q = np.asarray(jaco.home) + rng.uniform(-0.5, 0.5, (3, 6))
+        before = one.reset(np.arange(3), q)
+        split.reset(np.arange(3), q)
+        jacobians = one.jacobians(q, hand_points=L * np.eye(3))
+        assert jacobians.shape == (3, 1 + len(jaco.link_spheres) + 3, 3, 6)
+        np.testing.assert_allclose(split.jacobians(q, hand_points=L * np.eye(3)), jacobians, atol=1e-9)
+        dq = rng.normal(size=(3, 6)) * 1e-4
+        after = one.reset(np.arange(3), q + dq)
+        moved = (pose_points(after.end_effector, after.end_effector_orientation, L)
+                 - pose_points(before.end_effector, before.end_effector_orientation, L))
+        predicted = np.einsum("nkij,nj->nki", jacobians[:, -3:], dq)
+        np.testing.assert_allclose(moved, predicted, atol=3e-7)            # float32 link states
+        assert np.abs(predicted - np.einsum("nij,nj->ni", jacobians[:, 0], dq)[:, None]).max() > 1e-6  # not the origin's
+    finally:
+        one.close()
+        split.close()
+
+
+def test_the_pose_law_reaches_position_and_orientation(jaco):
+    """From home, the avoidance controller's pose rows (the distillation's teacher for a pose suite)
+    bring the hand to the goal position and orientation; the position rows alone leave the turn."""
+    from bench.distill import teacher_actions
+    from jailer.controllers.avoid import AvoidanceGains
+
+    cfg = EnvConfig(num_robots=4, workers=0, rollout_s=30.0)
+    env = ReachingEnv(jaco, cfg, RewardConfig(), REGION, seed=7, pose=PoseConfig(point_offset_m=L, max_angle_deg=20))
+    try:
+        env.get_observations()
+        home = env.state.end_effector_orientation.copy()
+        turned = orientation_error_deg(env.goal_orientation, home) > 5
+        assert turned.sum() >= 3
+        for _ in range(400):       # 4 s (slower near the wrist's singularity, where damping holds it back)
+            env.step(torch.as_tensor(teacher_actions(env, AvoidanceGains()), dtype=torch.float32))
+        state = env.state
+        assert np.linalg.norm(env.goal - state.end_effector, axis=-1).max() < 1e-3
+        assert orientation_error_deg(env.goal_orientation, state.end_effector_orientation).max() < 0.5
+        env.pose = None                                    # the teacher's position rows only
+        env.state = env.world.reset(np.arange(4), np.tile(np.asarray(jaco.home), (4, 1)))
+        for _ in range(300):
+            env.step(torch.as_tensor(teacher_actions(env, AvoidanceGains()), dtype=torch.float32))
+        assert np.linalg.norm(env.goal - env.state.end_effector, axis=-1).max() < 1e-3
+        assert (orientation_error_deg(env.goal_orientation, env.state.end_effector_orientation)[turned] > 2).all()
+    finally:
+        env.close()

@@ -17,7 +17,8 @@ q̇_d solves, by damped least squares (damping λ), J q̇ = ẋ_r together with 
 w_l u_lᵀ J_l q̇ = w_l ẋ_l, w_l = w (1 − g_l / ρ), of the links that the reaching motion alone would
 not move away from their obstacle at least that fast (a one-step active set: ẋ_l is a lower bound
 on the speed away, not a speed to hold), plus the null-space pull −α (I − J⁺J) f toward home
-(f = q − q_home, as in the OSC baselines). "push" drives every link within ρ away, so an arm at
+(f = q − q_home, as in the OSC baselines). For a pose goal (jailer/pose.py) the reaching rows are
+those of the three hand points, J_k q̇ = κ δp_k (:func:`pose_task`). "push" drives every link within ρ away, so an arm at
 rest at a goal near an obstacle is pushed off it (by about ρ − g_l). "damper" is the velocity
 damper of Faverjon and Tournassoud (ICRA 1987): it only caps the speed of approach, at ξ on
 entering ρ and falling linearly to zero at the safety gap g_s (inside g_s it pushes away), so an
@@ -37,6 +38,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from jailer.controllers.osc import _null_space_force
 from jailer.controllers.policy import PolicyController
 from jailer.obstacles import NearestObstacles, ObstacleConfig, nearest_obstacles
+from jailer.pose import three_point_delta
 from jailer.robots import Robot
 from jailer.sim import BulletWorld, SimState
 
@@ -72,14 +74,18 @@ def avoidance_q_dot(
     goal: np.ndarray,
     jacobians: np.ndarray,
     nearest: NearestObstacles | None,
+    task: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """q̇_d (N, n) of the module's law from the state, the goals (N, 3), the Jacobians (N, 1 + L, 3, n)
-    of :meth:`jailer.sim.BulletWorld.jacobians` and each link sphere's nearest obstacle (None: none)."""
+    of :meth:`jailer.sim.BulletWorld.jacobians` and each link sphere's nearest obstacle (None: none).
+    ``task`` (rows (N, m, n), targets (N, m)) replaces the reaching rows J q̇ = ẋ_r, e.g. by the
+    pose rows of :func:`pose_task`."""
     g = gains
-    x_dot_r = g.kappa * (goal - state.end_effector)
-    speed = np.linalg.norm(x_dot_r, axis=-1, keepdims=True)
-    x_dot_r *= np.minimum(1.0, g.max_speed / np.maximum(speed, 1e-12))
-    jacobian = jacobians[:, 0]
+    if task is None:
+        x_dot_r = _capped(g, goal - state.end_effector)
+        jacobian = jacobians[:, 0]
+    else:
+        jacobian, x_dot_r = task
     pinv = np.linalg.pinv(jacobian)
     projector = np.eye(robot.num_joints) - pinv @ jacobian
     null_space = -g.alpha * np.einsum("nij,nj->ni", projector, _null_space_force(robot, state.q))
@@ -93,6 +99,26 @@ def avoidance_q_dot(
             b = np.concatenate([x_dot_r[i], *targets])[None]
             q_dot[i] = _damped_solve(a, b, g.damping)[0] + null_space[i]
     return q_dot
+
+
+def pose_task(gains: AvoidanceGains, state: SimState, goal: np.ndarray, goal_orientation: np.ndarray,
+              offset: float, point_jacobians: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The law's reaching rows for a pose goal: J_k q̇ = κ δp_k for the three points p_k = o + L R e_k
+    of the hand frame (:func:`jailer.pose.three_point_delta`, L = ``offset``; ``point_jacobians``
+    (N, 3, 3, n) their Jacobians, :meth:`jailer.sim.BulletWorld.jacobians` with ``hand_points`` L·I),
+    each point's target capped at v_max. The paper's pose δx (Sec. II-B) driven to zero at the rate
+    κ of the position law: an offset δ of the hand moves all three points by δ, a turn only the
+    points. Returns the rows (N, 9, n) and targets (N, 9) for :func:`avoidance_q_dot`'s ``task``."""
+    delta = three_point_delta(goal, goal_orientation, state.end_effector, state.end_effector_orientation, offset)
+    n = len(delta)
+    return point_jacobians.reshape(n, 9, -1), _capped(gains, delta).reshape(n, 9)
+
+
+def _capped(g: AvoidanceGains, delta: np.ndarray) -> np.ndarray:
+    """κ δ (..., 3), each vector's length capped at v_max."""
+    x_dot = g.kappa * delta
+    speed = np.linalg.norm(x_dot, axis=-1, keepdims=True)
+    return x_dot * np.minimum(1.0, g.max_speed / np.maximum(speed, 1e-12))
 
 
 def avoidance_filter(gains: AvoidanceGains, nominal: np.ndarray, jacobians: np.ndarray,
@@ -143,10 +169,11 @@ def _damped_solve(a: np.ndarray, b: np.ndarray, damping: float) -> np.ndarray:
 
 
 def law_jacobians(world: BulletWorld, q: np.ndarray, gains: AvoidanceGains,
-                  nearest: NearestObstacles | None) -> np.ndarray:
+                  nearest: NearestObstacles | None, hand_points: np.ndarray | None = None) -> np.ndarray:
     """The Jacobians the law reads: the hand's and those of the link spheres within ρ of an obstacle
-    (:meth:`jailer.sim.BulletWorld.jacobians`, the others NaN; all of them without obstacles)."""
-    return world.jacobians(q, None if nearest is None else nearest.gap < gains.influence)
+    (:meth:`jailer.sim.BulletWorld.jacobians`, the others NaN; all of them without obstacles), then
+    those of ``hand_points`` (the pose rows' points)."""
+    return world.jacobians(q, None if nearest is None else nearest.gap < gains.influence, hand_points)
 
 
 def _world_nearest(state: SimState, world: BulletWorld) -> NearestObstacles | None:

@@ -37,7 +37,7 @@ def _serve(conn: Connection, robot: Robot, num_robots: int, kwargs: dict) -> Non
             elif command == "read":
                 conn.send(("ok", world.read()))
             elif command == "jacobians":
-                conn.send(("ok", world.jacobians(args[0], args[1])))
+                conn.send(("ok", world.jacobians(*args)))
             elif command == "close":
                 break
     except EOFError:
@@ -122,15 +122,16 @@ class ParallelWorld:
             conn.send(("read",))
         return self._gather(self._local.read())
 
-    def jacobians(self, q: np.ndarray, spheres: np.ndarray | None = None) -> np.ndarray:
+    def jacobians(self, q: np.ndarray, spheres: np.ndarray | None = None,
+                  hand_points: np.ndarray | None = None) -> np.ndarray:
         """:meth:`BulletWorld.jacobians` of every robot, each block in its own process."""
         def rows(a: int, b: int) -> np.ndarray | None:
             return None if spheres is None else spheres[a:b]
 
         for conn, (a, b) in zip(self._conns, self.blocks[1:]):
-            conn.send(("jacobians", q[a:b], rows(a, b)))
+            conn.send(("jacobians", q[a:b], rows(a, b), hand_points))
         a, b = self.blocks[0]
-        return np.concatenate([self._local.jacobians(q[a:b], rows(a, b)), *self._replies()])
+        return np.concatenate([self._local.jacobians(q[a:b], rows(a, b), hand_points), *self._replies()])
 
     def close(self) -> None:
         for conn in self._conns:

@@ -450,19 +450,24 @@ class BulletWorld:
         )
         return np.asarray(linear)[:, self._columns]
 
-    def jacobians(self, q: np.ndarray, spheres: np.ndarray | None = None) -> np.ndarray:
-        """Position Jacobians (N, 1 + L, 3, n) of every robot at angles ``q`` (N, n): the end-effector
-        point's, then each link sphere centre's (the held joints where they are; columns of the
-        controlled joints). ``spheres`` (N, L) bool: only those spheres' Jacobians, the others NaN
-        (each is a pybullet call; the avoidance law needs only the spheres near an obstacle).
-        Retired robots' rows are zero (:meth:`retire`: their commands are not used)."""
+    def jacobians(self, q: np.ndarray, spheres: np.ndarray | None = None,
+                  hand_points: np.ndarray | None = None) -> np.ndarray:
+        """Position Jacobians (N, 1 + L + P, 3, n) of every robot at angles ``q`` (N, n): the
+        end-effector point's, then each link sphere centre's, then those of ``hand_points`` (P, 3),
+        points fixed in the end-effector's link frame (the pose law's three points, jailer/pose.py);
+        the held joints where they are, columns of the controlled joints. ``spheres`` (N, L) bool:
+        only those spheres' Jacobians, the others NaN (each is a pybullet call; the avoidance law
+        needs only the spheres near an obstacle). Retired robots' rows are zero (:meth:`retire`:
+        their commands are not used)."""
         zeros = [0.0] * len(self._movable)
         # pybullet 3.2.7 takes the Jacobian's point in the URDF link frame, as the sphere offsets are
         # given (measured against finite differences: tests/test_avoid.py).
-        points = [(self.end_effector_index, [0.0, 0.0, 0.0]), *zip(self.sphere_links, self.sphere_offsets.tolist())]
+        extra = [] if hand_points is None else [(self.end_effector_index, p) for p in np.asarray(hand_points).tolist()]
+        points = [(self.end_effector_index, [0.0, 0.0, 0.0]), *zip(self.sphere_links, self.sphere_offsets.tolist()),
+                  *extra]
         wanted = np.ones((self.num_robots, len(points)), dtype=bool)
         if spheres is not None:
-            wanted[:, 1:] = spheres
+            wanted[:, 1:1 + len(self.sphere_links)] = spheres
         jacobian, cid = pybullet.calculateJacobian, self._cid
         out = np.full((self.num_robots, len(points), 3, len(self._movable)), np.nan)
         out[self.retired] = 0.0

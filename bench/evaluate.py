@@ -31,7 +31,7 @@ import torch
 from bench.logging import RolloutLogger, StepRecord
 from bench.suite import ProtocolConfig, Suite
 from jailer.controllers import make_controller
-from jailer.env import EndedRollouts, ReachingEnv
+from jailer.env import EndedRollouts, EnvConfig, ReachingEnv
 from jailer.obstacles import (
     ObstacleConfig,
     ObstaclePlacementError,
@@ -58,6 +58,15 @@ SUCCESS_RADII_CM = (5.0, 2.0, 1.0, 0.5)
 IK_CHUNK = 50
 OBSTACLE_SPACING_M = 3.0
 """Robots of an obstacle world stand this far apart, so no arm reaches another's obstacles."""
+
+
+def chained_env_config(env_cfg: EnvConfig, **update) -> EnvConfig:
+    """The environment settings of an evaluation of sequential goals (the robots table, the region
+    evaluations): ``env_cfg`` with ``update`` and no training starts (``start_*_share`` 0), so each
+    goal's rollout starts where the last one ended, as the protocol says, and no start draw shifts
+    the goals of the seeded generator."""
+    return env_cfg.model_copy(update={**update, "start_home_share": 0.0, "start_random_share": 0.0,
+                                      "start_joint_share": 0.0, "start_branch_share": 0.0})
 
 
 def rollout_outcomes(
@@ -123,8 +132,8 @@ def sequential_evaluation(suite, policy_file: str | Path, robots: int, goals_per
     ``env.interface`` applies, so a deployment suite scores the policy under its mismatch. Returns
     :func:`summarize` (and :func:`pose_summary` for pose suites) of the end-of-goal errors."""
     robot = get_robot(suite.robot)
-    cfg = suite.env.model_copy(update={"num_robots": robots, "rollout_s": suite.evaluation.rollout_s,
-                                       "workers": min(suite.env.workers, robots)})
+    cfg = chained_env_config(suite.env, num_robots=robots, rollout_s=suite.evaluation.rollout_s,
+                             workers=min(suite.env.workers, robots))
     env = ReachingEnv(robot, cfg, suite.reward, suite.regions[-1], seed=seed, pose=suite.pose)
     exported = torch.jit.load(str(policy_file), map_location="cpu")
     exported.eval()

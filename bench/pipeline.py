@@ -30,6 +30,7 @@ from pathlib import Path
 import pandas as pd
 
 from bench.evaluate import (
+    chained_env_config,
     controller_params,
     make_trials,
     pose_summary,
@@ -78,9 +79,8 @@ class RegionEvaluation:
         self.echo = echo
         self.rows: list[dict] = []
         ev = suite.evaluation
-        eval_cfg = suite.env.model_copy(
-            update={"num_robots": ev.num_robots, "rollout_s": ev.rollout_s, "workers": min(suite.env.workers, ev.num_robots)}
-        )
+        eval_cfg = chained_env_config(suite.env, num_robots=ev.num_robots, rollout_s=ev.rollout_s,
+                                      workers=min(suite.env.workers, ev.num_robots))
         # Evaluation rollouts last their full length (a penetration ends none of them), so every
         # evaluation scores the same goals; the entries are counted (sphere_collision_rate).
         eval_obstacles = (None if suite.obstacles is None else

@@ -236,6 +236,11 @@ def test_sequential_evaluation_scores_the_committed_policy_and_feels_the_mismatc
     mismatch = sequential_evaluation(mismatch_suite, policy, 4, 2, seed=5)
     assert ideal["rollouts"] == mismatch["rollouts"] == 8
     assert ideal == again
+    # The suite's training starts (10 % home, 30 % IK) play no part: each goal starts where the last ended.
+    assert ideal_suite.env.start_home_share > 0
+    chained = ideal_suite.model_copy(update={"env": ideal_suite.env.model_copy(
+        update={"start_home_share": 0.0, "start_random_share": 0.0})})
+    assert sequential_evaluation(chained, policy, 4, 2, seed=5) == ideal
     assert ideal["mean_error_cm"] < 3.0                        # the committed policy reaches R4 goals
     assert mismatch["mean_error_cm"] != ideal["mean_error_cm"]
 

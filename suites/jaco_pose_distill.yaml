@@ -11,6 +11,15 @@
 # The training starts of suites/jaco_reach.yaml (a tenth at home, three tenths at rest at an IK solution) are
 # added, so the distillation visits home, where the robots table starts.
 # 2 M robot-steps in 4 rounds from results/policies/jaco_pose/best.pt, no PPO after (max_env_steps 0).
+# Measured (2026-12-21, a copy of this suite with absolute paths, 1:02:38 beside another run; policy-driven
+# rollouts ended by the 0.8 m reset in 8.3 / 4.4 / 3.2 % of rounds 2-4, fit loss 0.027 at the end), on the
+# robots table's protocol with a validation seed (32 arms from home x 8 chained goals, seed 4711, not the
+# table's 4242), against the committed jaco_pose policy: median position error 0.55 cm (0.71), median
+# orientation error 1.7 deg (7.2), goals within 1 cm and 5 deg 64 % (33 %), but mean position error 12.4 cm
+# (4.6) and mean orientation error 26.6 deg (12.7): fewer misses, grosser ones. The misses follow the turn a
+# chained goal needs: 20 / 22 / 38 / 74 % of the goals needing 0-30 / 30-60 / 60-90 / over 90 deg (the
+# committed policy 57 / 68 / 68 / 81 %, with smaller errors), and 34 of the 94 end with joint 2 or 3 (or 5)
+# within 0.05 rad of a limit. Not committed as a policy: the robots table's pose row stays jaco_pose.
 # The first stage (suites/jaco_pose.yaml):
 # Kinova Jaco (6 DoF) reaching a position and an orientation (issue 6, item 3; paper Sec. II-B): the
 # reward's delta_x is the sum of the distances of three points 10 cm along the goal frame's x, y and z

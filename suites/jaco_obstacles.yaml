@@ -152,6 +152,11 @@ ppo:
 #   (3 / 2 / 10 of its collision-free trials above 5 cm); rollouts ended by a penetration 54.7 -> 35.5 -> 24.2 %
 #   over rounds 2-4. Safer at 3 obstacles (+4 points, inside the intervals of 200 trials), less precise: not
 #   committed either.
+# - the same 4 M steps with training.distill.goal_margin 0.05 as well (within 5 cm of the goal the label is the
+#   controller's alone, as for the Gen3; 2:06:52 beside other runs): collision-free 95.5 / 92.0 / 84.5 %, but over
+#   those 78.5 / 77.2 / 65.1 % success@1cm and 1.26 / 1.02 / 1.48 cm: near the goal the fitted controller is less
+#   precise than the reaching policy's labels it replaced (R4 evaluation median 0.99 cm, committed 0.28 cm); its
+#   rollouts ended by a penetration 54.9 -> 41.0 -> 28.5 % over rounds 2-4. Not committed.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
 training:
   max_env_steps: 0

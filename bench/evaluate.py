@@ -32,6 +32,7 @@ from bench.logging import RolloutLogger, StepRecord
 from bench.suite import ProtocolConfig, Suite
 from jailer.controllers import make_controller
 from jailer.env import EndedRollouts, EnvConfig, ReachingEnv
+from jailer.env.config import START_SHARE_FIELDS
 from jailer.obstacles import (
     ObstacleConfig,
     ObstaclePlacementError,
@@ -65,8 +66,7 @@ def chained_env_config(env_cfg: EnvConfig, **update) -> EnvConfig:
     evaluations): ``env_cfg`` with ``update`` and no training starts (``start_*_share`` 0), so each
     goal's rollout starts where the last one ended, as the protocol says, and no start draw shifts
     the goals of the seeded generator."""
-    return env_cfg.model_copy(update={**update, "start_home_share": 0.0, "start_random_share": 0.0,
-                                      "start_joint_share": 0.0, "start_branch_share": 0.0})
+    return env_cfg.model_copy(update={**update, **dict.fromkeys(START_SHARE_FIELDS, 0.0)})
 
 
 def rollout_outcomes(

@@ -19,10 +19,11 @@ not move away from their obstacle at least that fast (a one-step active set: ẋ
 on the speed away, not a speed to hold), plus the null-space pull −α (I − J⁺J) f toward home
 (f = q − q_home, as in the OSC baselines). For a pose goal (jailer/pose.py) the reaching rows are
 those of the three hand points, J_k q̇ = κ δp_k (:func:`pose_task`). "push" drives every link
-within ρ away, so an arm at rest at a goal near an obstacle is pushed off it (by about ρ − g_l). "damper" is the velocity
-damper of Faverjon and Tournassoud (ICRA 1987): it only caps the speed of approach, at ξ on
-entering ρ and falling linearly to zero at the safety gap g_s (inside g_s it pushes away), so an
-arm may rest anywhere farther than g_s from the obstacles, at a goal near one too. Near an
+within ρ away, so an arm at rest at a goal near an obstacle is pushed off it (by about ρ − g_l).
+"damper" is the velocity damper of Faverjon and Tournassoud (ICRA 1987): it only caps the speed
+of approach, at ξ on entering ρ and falling linearly to zero at the safety gap g_s (inside g_s it
+pushes away), so an arm may rest anywhere farther than g_s from the obstacles, at a goal near one
+too. Near an
 obstacle the weighted rows dominate and the hand slides around it; an obstacle centred on the line
 to the goal is a saddle of this field, which the rest of the arm's motion usually breaks. The
 default gains were set once, before any Table II trial was run, and are not tuned on them.

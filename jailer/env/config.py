@@ -44,6 +44,10 @@ class RewardConfig(_Frozen):
         "policy that alternates the sign of q̇_d at the goal never settles (the protocol's ‖q̇‖ < 0.02 rad/s)")
 
 
+START_SHARE_FIELDS = ("start_home_share", "start_random_share", "start_joint_share", "start_branch_share")
+"""The :class:`EnvConfig` fields of the training starts, in the order of :attr:`EnvConfig.start_shares`."""
+
+
 class EnvConfig(_Frozen):
     """Rollout timing, reset rule and parallelism (paper, Sec. III-A)."""
 
@@ -78,10 +82,10 @@ class EnvConfig(_Frozen):
                                                                    "failing starts lie")
 
     @property
-    def start_shares(self) -> tuple[float, float, float, float]:
+    def start_shares(self) -> tuple[float, ...]:
         """The shares of ended rollouts restarted at home, at an IK solution (home first), at uniform
         joint angles and at an IK solution of any branch; the rest chain (the paper's rule)."""
-        return self.start_home_share, self.start_random_share, self.start_joint_share, self.start_branch_share
+        return tuple(getattr(self, name) for name in START_SHARE_FIELDS)
 
     @model_validator(mode="after")
     def _shares(self) -> EnvConfig:

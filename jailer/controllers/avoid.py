@@ -60,6 +60,8 @@ class AvoidanceGains(BaseModel):
         "push", description="push: move away at v_rep (1 − g/ρ); damper: approach at most ξ (g − g_s)/(ρ − g_s)")
     safety_gap: float = Field(0.01, ge=0, description="g_s (m) of the damper: the gap at which approach stops")
     approach_speed: float = Field(0.2, gt=0, description="ξ (m/s) of the damper: the approach speed allowed at ρ")
+    limit_clamp: float = Field(0.0, ge=0, description="rad: a bounded joint within this of a limit that q̇_d drives "
+                               "further into it is clamped (held still) and the law re-solved without it; 0: never")
 
     @model_validator(mode="after")
     def _safety_gap_inside_influence(self) -> AvoidanceGains:
@@ -87,19 +89,41 @@ def avoidance_q_dot(
         jacobian = jacobians[:, 0]
     else:
         jacobian, x_dot_r = task
+    free = np.ones(jacobian.shape[::2], dtype=bool)
+    while True:
+        q_dot = _law(g, robot, state.q, jacobian, x_dot_r, jacobians, nearest, free)
+        if g.limit_clamp == 0:
+            return q_dot
+        pushing = _into_limits(robot, state.q, q_dot, g.limit_clamp) & free
+        if not pushing.any():
+            return q_dot
+        free &= ~pushing
+
+
+def _law(g: AvoidanceGains, robot: Robot, q: np.ndarray, jacobian: np.ndarray, x_dot_r: np.ndarray,
+         jacobians: np.ndarray, nearest: NearestObstacles | None, free: np.ndarray) -> np.ndarray:
+    """The law of :func:`avoidance_q_dot` with only the ``free`` (N, n) joints moving: the others'
+    columns of every row are zero, and so are their q̇ and null-space pull."""
+    jacobian = jacobian * free[:, None, :]
     pinv = np.linalg.pinv(jacobian)
     projector = np.eye(robot.num_joints) - pinv @ jacobian
-    null_space = -g.alpha * np.einsum("nij,nj->ni", projector, _null_space_force(robot, state.q))
+    null_space = -g.alpha * free * np.einsum("nij,nj->ni", projector, _null_space_force(robot, q))
     q_dot = _damped_solve(jacobian, x_dot_r, g.damping) + null_space
     if nearest is None:
         return q_dot
     for i in np.flatnonzero((nearest.gap < g.influence).any(axis=-1)):
         rows, targets = _repulsion_rows(g, i, q_dot[i], jacobians, nearest)
         if rows:
-            a = np.vstack([jacobian[i], *rows])[None]
+            a = np.vstack([jacobian[i], *rows])[None] * free[i]
             b = np.concatenate([x_dot_r[i], *targets])[None]
             q_dot[i] = _damped_solve(a, b, g.damping)[0] + null_space[i]
     return q_dot
+
+
+def _into_limits(robot: Robot, q: np.ndarray, q_dot: np.ndarray, margin: float) -> np.ndarray:
+    """(N, n): the bounded joints within ``margin`` (rad) of a limit that ``q_dot`` drives further into it."""
+    lower, upper = np.asarray(robot.joint_lower), np.asarray(robot.joint_upper)
+    return ((q - lower < margin) & (q_dot < 0)) | ((upper - q < margin) & (q_dot > 0))
 
 
 def pose_task(gains: AvoidanceGains, state: SimState, goal: np.ndarray, goal_orientation: np.ndarray,

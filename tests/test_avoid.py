@@ -73,6 +73,28 @@ def test_avoidance_controller_reaches_a_goal_without_obstacles(jaco):
         world.close()
 
 
+def test_limit_clamp_lets_the_law_reach_past_a_joint_at_its_limit(jaco):
+    """A goal near the base axis from a start with the elbow bent back (trial 81 of the Jaco's
+    validation trials): the law alone folds joint 3 into its lower limit, where the integrated q̇_d is
+    clipped, and stops 30 cm away; clamped there, the other joints take the motion over and reach it."""
+    start_q = np.array([[-0.31, 4.04, 1.26, 4.49, 3.18, -0.29]])
+    goal = np.array([[0.157, 0.059, 0.275]])
+    errors, lowest_elbow = {}, {}
+    for clamp in (0.0, 0.02):
+        world = BulletWorld(jaco, 1)
+        try:
+            controller = make_controller("avoid", robot=jaco, gains=AvoidanceGains(limit_clamp=clamp))
+            elbow = []
+            result, _ = _simulate(world, controller, start_q, goal,
+                                  ProtocolConfig(trials=1, max_time_s=10.0, batch=1, workers=0), 0.01,
+                                  on_step=lambda t, state, *_: elbow.append(state.q[0, 2]))
+            errors[clamp], lowest_elbow[clamp] = float(result["final_error_m"][0]), min(elbow)
+        finally:
+            world.close()
+    assert errors[0.0] > 0.2 and lowest_elbow[0.0] < jaco.joint_lower[2] + 0.01, (errors, lowest_elbow)
+    assert errors[0.02] < 0.001, errors
+
+
 def test_repulsion_moves_a_near_link_sphere_away_at_the_wanted_speed(jaco):
     """A hand sphere 2 cm from an obstacle that the reaching motion would drive it into: with the
     repulsion its velocity away from the obstacle is at least close to v_rep (1 − g/ρ); without the

@@ -64,7 +64,7 @@ class DistillRound:
 
 def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | None = None,
                     blend: tuple[float, float] = (0.5, 1.0), with_weight: bool = False,
-                    limit_margin: float = 0.0, goal_margin: float = 0.0):
+                    limit_margin: float = 0.0, goal_margin: float = 0.0, far_margin: float = 0.0):
     """The teacher's action (N, n) for the environment's current state, in units of the velocity
     limits: the avoidance controller's a_avoid, or, with ``far`` (N, n), w a_avoid + (1 − w) far with
     w = clip((b₁ρ − g) / ((b₁ − b₀)ρ), 0, 1) of each arm's smallest link-sphere gap g and
@@ -94,6 +94,12 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
     reached 1 at the goal itself (1 − ‖δx‖ / margin) kept a few per cent of the chattering start
     policy in every label there, and the student chattered at that amplitude.
 
+    With ``far_margin`` > 0 (m) the share is also at least clip(‖δx‖ / margin − 1, 0, 1): none within
+    the margin, all of it beyond twice it. The controller, clamped at the joint limits
+    (``AvoidanceGains.limit_clamp``), reaches the goal from every start (the Jaco's validation trials:
+    99.8 %), where a start policy may drive a folded arm away; near the goal the start policy's label
+    keeps its precision.
+
     With ``with_weight`` it returns (action, w), w (N,) the controller's share of each label (1
     everywhere without ``far``, 0 where no obstacle, joint limit or goal is within its margin)."""
     scene, state = env.scene, env.state
@@ -119,9 +125,12 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
             at_limit = joint_limit_proximity(state.q, np.asarray(robot.joint_lower),
                                              np.asarray(robot.joint_upper), limit_margin).max(axis=-1)
             weight = np.maximum(weight, at_limit)
-        if goal_margin > 0:
+        if goal_margin > 0 or far_margin > 0:
             distance = env.goal_distance(env.goal, env.goal_orientation, state).error
+        if goal_margin > 0:
             weight = np.maximum(weight, np.clip(2.0 - distance / goal_margin, 0.0, 1.0))
+        if far_margin > 0:
+            weight = np.maximum(weight, np.clip(distance / far_margin - 1.0, 0.0, 1.0))
         action = weight[:, None] * action + (1.0 - weight[:, None]) * far
     return (action, weight) if with_weight else action
 
@@ -156,7 +165,8 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
                 own = actor(obs).numpy()
                 far = None if initial is None else initial(obs).numpy()
             target, near = teacher_actions(env, teacher, far, cfg.teacher_blend, with_weight=True,
-                                           limit_margin=cfg.limit_margin, goal_margin=cfg.goal_margin)
+                                           limit_margin=cfg.limit_margin, goal_margin=cfg.goal_margin,
+                                           far_margin=cfg.far_margin)
             observations.append(obs["policy"].clone())
             labels.append(torch.as_tensor(target, dtype=torch.float32))
             sample_weights.append(torch.as_tensor(1.0 + (cfg.near_weight - 1.0) * near, dtype=torch.float32))

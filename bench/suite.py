@@ -143,6 +143,9 @@ class DistillConfig(_Frozen):
     goal_margin: float = Field(0.0, ge=0.0, le=1.0, description="with avoid_near_obstacles, m: within this of the "
                                "goal the label is the avoidance controller's alone, blended linearly to none at twice it "
                                "(0: off): the controller comes to rest there, where a policy may chatter")
+    far_margin: float = Field(0.0, ge=0.0, le=2.0, description="with avoid_near_obstacles, m: beyond twice this from "
+                              "the goal the label is the avoidance controller's alone, blended linearly to none at it "
+                              "(0: off): the controller gets there from any start, the start policy is precise at the goal")
     batch_size: int = Field(4096, ge=1)
     learning_rate: float = Field(5e-4, gt=0, le=1)
     fit_threads: int = Field(1, ge=1, le=256, description="torch threads of the fit, while the simulation "
@@ -154,7 +157,7 @@ class DistillConfig(_Frozen):
         if not 0 <= inner < outer:
             raise FieldProblem("teacher_blend", f"must be two gaps [inner, outer] with 0 <= inner < outer, in units "
                                                 f"of ρ (got {list(self.teacher_blend)})")
-        for name in ("limit_margin", "goal_margin"):
+        for name in ("limit_margin", "goal_margin", "far_margin"):
             if getattr(self, name) > 0 and self.teacher != "avoid_near_obstacles":
                 raise FieldProblem(name, "needs teacher: avoid_near_obstacles (with teacher: avoid every label is "
                                          f"the controller's already) (got {getattr(self, name):g})")
@@ -283,10 +286,12 @@ class Suite(_Frozen):
             raise FieldProblem("training.validation_trials",
                                "needs a position suite without obstacles (the Table I protocol scores positions)")
         distill = self.training.distill
-        if distill is not None and self.obstacles is None and distill.limit_margin == 0 and distill.goal_margin == 0:
+        if (distill is not None and self.obstacles is None
+                and distill.limit_margin == distill.goal_margin == distill.far_margin == 0):
             raise FieldProblem("training.distill", "needs obstacles (the teacher is the obstacle-avoiding controller), "
-                                                   "or without them training.distill.limit_margin > 0 or goal_margin > 0 "
-                                                   "(the controller's labels near the joint limits or the goal)")
+                                                   "or without them training.distill.limit_margin, goal_margin or "
+                                                   "far_margin > 0 (the controller's labels near the joint limits, near "
+                                                   "the goal or away from it)")
         if self.training.max_env_steps == 0 and self.training.distill is None:
             raise FieldProblem("training.max_env_steps", "must be at least 1 (0 only after training.distill)")
         if (self.training.distill is not None and self.training.distill.teacher == "avoid_near_obstacles"

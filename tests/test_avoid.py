@@ -73,6 +73,20 @@ def test_avoidance_controller_reaches_a_goal_without_obstacles(jaco):
         world.close()
 
 
+def _reach_with_clamp(robot, clamp: float, start_q: np.ndarray, goal: np.ndarray) -> tuple[float, float]:
+    """The final error (m) and the lowest joint-3 angle of one 10 s trial of the law with ``limit_clamp``."""
+    world = BulletWorld(robot, 1)
+    elbow = []
+    try:
+        controller = make_controller("avoid", robot=robot, gains=AvoidanceGains(limit_clamp=clamp))
+        result, _ = _simulate(world, controller, start_q, goal,
+                              ProtocolConfig(trials=1, max_time_s=10.0, batch=1, workers=0), 0.01,
+                              on_step=lambda t, state, *_: elbow.append(state.q[0, 2]))
+    finally:
+        world.close()
+    return float(result["final_error_m"][0]), min(elbow)
+
+
 def test_limit_clamp_lets_the_law_reach_past_a_joint_at_its_limit(jaco):
     """A goal near the base axis from a start with the elbow bent back (trial 81 of the Jaco's
     validation trials): the law alone folds joint 3 into its lower limit, where the integrated q̇_d is
@@ -81,16 +95,7 @@ def test_limit_clamp_lets_the_law_reach_past_a_joint_at_its_limit(jaco):
     goal = np.array([[0.157, 0.059, 0.275]])
     errors, lowest_elbow = {}, {}
     for clamp in (0.0, 0.02):
-        world = BulletWorld(jaco, 1)
-        try:
-            controller = make_controller("avoid", robot=jaco, gains=AvoidanceGains(limit_clamp=clamp))
-            elbow = []
-            result, _ = _simulate(world, controller, start_q, goal,
-                                  ProtocolConfig(trials=1, max_time_s=10.0, batch=1, workers=0), 0.01,
-                                  on_step=lambda t, state, *_: elbow.append(state.q[0, 2]))
-            errors[clamp], lowest_elbow[clamp] = float(result["final_error_m"][0]), min(elbow)
-        finally:
-            world.close()
+        errors[clamp], lowest_elbow[clamp] = _reach_with_clamp(jaco, clamp, start_q, goal)
     assert errors[0.0] > 0.2 and lowest_elbow[0.0] < jaco.joint_lower[2] + 0.01, (errors, lowest_elbow)
     assert errors[0.02] < 0.001, errors
 
@@ -293,6 +298,23 @@ def test_near_the_goal_the_teacher_is_the_avoidance_controller(jaco):
         env.close()
 
 
+def test_away_from_the_goal_the_teacher_is_the_avoidance_controller(jaco):
+    """With ``far_margin`` the controller's share is at least clip(‖δx‖ / margin − 1, 0, 1): none
+    within the margin, half at 1.5 margins, all of it beyond two (arms far from any obstacle)."""
+    _, env = _training_env(jaco, 4, seed=6)
+    try:
+        env.state = env.world.reset(np.arange(4), np.tile(np.asarray(jaco.home), (4, 1)))
+        env.scene.active[:] = False
+        env.goal = env.state.end_effector + np.array([0.0, 0.04, 0.075, 0.2])[:, None] * np.array([0.0, 0.0, 1.0])
+        gains, far = AvoidanceGains(), np.full((4, 6), 0.123)
+        labelled, share = teacher_actions(env, gains, far, with_weight=True, far_margin=0.05)
+        np.testing.assert_allclose(share, [0.0, 0.0, 0.5, 1.0], atol=1e-6)
+        avoiding = teacher_actions(env, gains)
+        np.testing.assert_allclose(labelled, share[:, None] * avoiding + (1 - share[:, None]) * far, atol=1e-12)
+    finally:
+        env.close()
+
+
 def test_the_fit_weights_each_pair_by_its_near_weight():
     """Two labels for the same input, one weighted 9 and one 1: the fitted output is their weighted
     mean (0.9 a + 0.1 b), not the plain mean the unweighted fit gives."""
@@ -384,7 +406,7 @@ def test_distillation_needs_an_obstacle_suite(tmp_path, capsys):
     assert "training.distill" in err and "obstacles" in err and "Traceback" not in err
     # Without obstacles the controller's labels near the joint limits or the goal are a teacher of their
     # own; with teacher: avoid every label is the controller's, so a margin would say nothing.
-    for margin in ("limit_margin: 0.3", "goal_margin: 0.05"):
+    for margin in ("limit_margin: 0.3", "goal_margin: 0.05", "far_margin: 0.05"):
         path.write_text(text.replace("distill: {env_steps: 1000}", f"distill: {{env_steps: 1000, {margin}}}\n"
                                      "  init_from: results/policies/jaco_reach/best.pt"))
         assert main(["validate", str(path)]) == 0

@@ -1,19 +1,24 @@
 # A second stage for the committed gen3_annulus policy (issue 13): it reaches (median 0.32 cm on 200
 # validation trials, seed 4711) but none of its protocol trials settles under 0.02 rad/s: at the goal it
 # commands q_dot_d of 1.2-1.4 rad/s on joints 1 and 2 whose sign flips on 57-82 % of the control steps
-# (suites/gen3_annulus_settle.yaml: an action-rate term did not stop it). This stage distils (DAgger,
-# training.distill) from the resolved-rate controller (baselines.avoid, here without obstacles: kappa 4/s,
-# null-space pull to home) where the policy chatters or is trapped, and keeps the policy elsewhere:
+# (suites/gen3_annulus_settle.yaml: an action-rate term did not stop it), and 9 of the 200 end more than
+# 5 cm away. This stage distils (DAgger, training.distill) from the resolved-rate controller
+# (baselines.avoid, here without obstacles: kappa 4/s, null-space pull to home, clamped at the joint
+# limits; alone on the 200 validation trials: 100 %, 0.01 cm, all settled):
 # - goal_margin 0.05: within 5 cm of the goal the label is the controller's alone (blended out to 10 cm),
-#   which comes to rest (100 % settled, 0.01 cm, on 100 protocol trials alone);
+#   which comes to rest;
+# - far_margin 0.05: beyond 10 cm from the goal the label is the controller's alone too (blended out to
+#   5 cm), where the start policy's gross failures begin;
 # - limit_margin 0.3: near a joint limit the label is the controller's too.
+# With both margins every label is at least half the controller's: this is close to cloning it outright.
 # 2 M robot-steps in 4 rounds from results/policies/gen3_annulus/best.pt, no PPO after (max_env_steps 0);
 # best.pt is the distilled policy, validated on 200 protocol trials (seed 4711).
-# Measured on those validation trials (run from a copy of this suite, same settings, 14:12): settled 95.0 %
-# (the start policy 0 %), success@1cm 95.0 % (95.5 %), median 0.21 cm (0.32), mean 3.32 cm (2.73): 10 trials
-# end more than 5 cm away (the start policy 9, seven of them the same trials), far from the goal, where the
-# labels are the start policy's. The same with the share 1 - d/margin (the start policy's label leaking in at
-# a few per cent near the goal): settled 5 %, the command still flipping sign on 85-90 % of steps.
+# Measured on those validation trials (the committed run, 10:05): success@1cm 100 %, mean 0.12 cm, all
+# settled. Before (goal_margin and limit_margin only, the unclamped controller, 14:12): settled 95.0 %
+# (the start policy 0 %), success@1cm 95.0 % (95.5 %), median 0.21 cm (0.32), mean 3.32 cm (2.73), 10
+# trials above 5 cm (the start policy 9, seven of them the same trials), far from the goal, where the
+# labels were the start policy's. With the share 1 - d/margin near the goal (the start policy's label
+# leaking in at a few per cent): settled 5 %, the command still flipping sign on 85-90 % of steps.
 # Reward, PPO and protocol as in suites/jaco_reach.yaml.
 name: gen3_annulus_distill
 robot: gen3
@@ -60,7 +65,7 @@ ppo:
   overlap: true
 training:
   max_env_steps: 0
-  distill: {env_steps: 2000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, goal_margin: 0.05, limit_margin: 0.3}
+  distill: {env_steps: 2000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, goal_margin: 0.05, limit_margin: 0.3, far_margin: 0.05}
   init_from: results/policies/gen3_annulus/best.pt
   checkpoint_interval: 100
   eval_interval: 200
@@ -77,3 +82,4 @@ protocol: {trials: 1000, seed: 2024, max_time_s: 30.0, settle_speed: 0.02, settl
 baselines:
   osc_v: {kappa_p: 2.0, k_d: 20.0, alpha: 0.5}
   osc_a: {kappa_p: 16.0, kappa_d: 8.0, k_d: 4.0, alpha: 1.0}
+  avoid: {limit_clamp: 0.02}

@@ -18,7 +18,7 @@
 name: gen3_annulus_distill
 robot: gen3
 seed: 0
-output: runs/gen3_annulus_distill
+output: /work/runs/lim/g_clamp
 workspace: {shape: annular_cylinder, inner_radius: 0.45, outer_radius: 0.85, height: 0.5, angle_deg: 120, center: [0, 0, 0.30]}
 curriculum:
   threshold_cm: 1.0
@@ -60,8 +60,8 @@ ppo:
   overlap: true
 training:
   max_env_steps: 0
-  distill: {env_steps: 2000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, goal_margin: 0.05, limit_margin: 0.3}
-  init_from: results/policies/gen3_annulus/best.pt
+  distill: {env_steps: 2000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, goal_margin: 0.05, limit_margin: 0.3, far_margin: 0.05}
+  init_from: /work/main/results/policies/gen3_annulus/best.pt
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10
@@ -77,3 +77,4 @@ protocol: {trials: 1000, seed: 2024, max_time_s: 30.0, settle_speed: 0.02, settl
 baselines:
   osc_v: {kappa_p: 2.0, k_d: 20.0, alpha: 0.5}
   osc_a: {kappa_p: 16.0, kappa_d: 8.0, k_d: 4.0, alpha: 1.0}
+  avoid: {limit_clamp: 0.02}

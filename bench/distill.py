@@ -64,7 +64,8 @@ class DistillRound:
 
 def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | None = None,
                     blend: tuple[float, float] = (0.5, 1.0), with_weight: bool = False,
-                    limit_margin: float = 0.0, goal_margin: float = 0.0, far_margin: float = 0.0):
+                    limit_margin: float = 0.0, goal_margin: float = 0.0, far_margin: float = 0.0,
+                    far_retreat: bool = False):
     """The teacher's action (N, n) for the environment's current state, in units of the velocity
     limits: the avoidance controller's a_avoid, or, with ``far`` (N, n), w a_avoid + (1 − w) far with
     w = clip((b₁ρ − g) / ((b₁ − b₀)ρ), 0, 1) of each arm's smallest link-sphere gap g and
@@ -98,7 +99,10 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
     the margin, all of it beyond twice it. The controller, clamped at the joint limits
     (``AvoidanceGains.limit_clamp``), reaches the goal from every start (the Jaco's validation trials:
     99.8 %), where a start policy may drive a folded arm away; near the goal the start policy's label
-    keeps its precision.
+    keeps its precision. With ``far_retreat`` too, beyond the margin the share is all of it wherever
+    the start policy's action moves the hand away from the goal ((J q̇_far) · δx < 0): in the blend
+    zone a start policy that drives the arm away and a controller that drives it back cancel, and the
+    student came to rest there (Table I: 7-9 cm from the goal, in the middle of the 5-10 cm blend).
 
     With ``with_weight`` it returns (action, w), w (N,) the controller's share of each label (1
     everywhere without ``far``, 0 where no obstacle, joint limit or goal is within its margin)."""
@@ -131,6 +135,10 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
             weight = np.maximum(weight, np.clip(2.0 - distance / goal_margin, 0.0, 1.0))
         if far_margin > 0:
             weight = np.maximum(weight, np.clip(distance / far_margin - 1.0, 0.0, 1.0))
+            if far_retreat:
+                hand_velocity = np.einsum("nij,nj->ni", jacobians[:, 0], far * env.velocity_limits)
+                retreating = np.einsum("ni,ni->n", hand_velocity, env.goal - state.end_effector) < 0
+                weight = np.where(retreating & (distance > far_margin), 1.0, weight)
         action = weight[:, None] * action + (1.0 - weight[:, None]) * far
     return (action, weight) if with_weight else action
 
@@ -166,7 +174,7 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
                 far = None if initial is None else initial(obs).numpy()
             target, near = teacher_actions(env, teacher, far, cfg.teacher_blend, with_weight=True,
                                            limit_margin=cfg.limit_margin, goal_margin=cfg.goal_margin,
-                                           far_margin=cfg.far_margin)
+                                           far_margin=cfg.far_margin, far_retreat=cfg.far_retreat)
             observations.append(obs["policy"].clone())
             labels.append(torch.as_tensor(target, dtype=torch.float32))
             sample_weights.append(torch.as_tensor(1.0 + (cfg.near_weight - 1.0) * near, dtype=torch.float32))

@@ -146,6 +146,9 @@ class DistillConfig(_Frozen):
     far_margin: float = Field(0.0, ge=0.0, le=2.0, description="with avoid_near_obstacles, m: beyond twice this from "
                               "the goal the label is the avoidance controller's alone, blended linearly to none at it "
                               "(0: off): the controller gets there from any start, the start policy is precise at the goal")
+    far_retreat: bool = Field(False, description="with far_margin: beyond the margin the label is the controller's "
+                              "alone wherever the start policy's action moves the hand away from the goal (a blend of "
+                              "the two opposed commands comes to rest between them)")
     batch_size: int = Field(4096, ge=1)
     learning_rate: float = Field(5e-4, gt=0, le=1)
     fit_threads: int = Field(1, ge=1, le=256, description="torch threads of the fit, while the simulation "
@@ -157,6 +160,8 @@ class DistillConfig(_Frozen):
         if not 0 <= inner < outer:
             raise FieldProblem("teacher_blend", f"must be two gaps [inner, outer] with 0 <= inner < outer, in units "
                                                 f"of ρ (got {list(self.teacher_blend)})")
+        if self.far_retreat and self.far_margin == 0:
+            raise FieldProblem("far_retreat", "needs far_margin > 0 (it acts beyond that margin)")
         for name in ("limit_margin", "goal_margin", "far_margin"):
             if getattr(self, name) > 0 and self.teacher != "avoid_near_obstacles":
                 raise FieldProblem(name, "needs teacher: avoid_near_obstacles (with teacher: avoid every label is "

@@ -41,7 +41,7 @@ from bench.suite import Suite, SuiteError, load_suite, suite_hash
 from jailer.robots import get_robot
 
 REGRESSION_TRIALS = 100
-REGRESSION_CONTROLLERS = ("policy", "osc_v", "osc_a")
+REGRESSION_CONTROLLERS = ("policy", "policy_distilled", "osc_v", "osc_a")
 # Allowed drift of a committed regression figure: 3 trials in 100, 0.15 cm, 0.5 s.
 REGRESSION_TOLERANCES = {"success_at_1cm": 0.03, "avg_error_cm": 0.15, "completion_time_mean_s": 0.5}
 
@@ -54,6 +54,9 @@ PAPER_TABLE1 = {
     # Our second stage of the policy (suites/jaco_reach_tail.yaml): the paper has no such row.
     "policy_branch_starts": {"success_at_1cm": NAN, "avg_error_cm": NAN, "completion_time_mean_s": NAN,
                              "completion_time_std_s": NAN},
+    # Our second stage distilled from the clamped resolved-rate controller (suites/jaco_reach_distill.yaml).
+    "policy_distilled": {"success_at_1cm": NAN, "avg_error_cm": NAN, "completion_time_mean_s": NAN,
+                         "completion_time_std_s": NAN},
     # The paper claims the 360° reach by the azimuth offset (Sec. III-A) but reports no figure for it.
     "policy_360": {"success_at_1cm": NAN, "avg_error_cm": NAN, "completion_time_mean_s": NAN,
                    "completion_time_std_s": NAN},
@@ -78,6 +81,8 @@ TABLE1 = (
     Entry("no_curriculum", "suites/jaco_no_curriculum.yaml", "policy", "results/policies/jaco_no_curriculum/policy.pt"),
     Entry("policy_branch_starts", "suites/jaco_reach_tail.yaml", "policy",
           "results/policies/jaco_reach_tail/policy.pt"),
+    Entry("policy_distilled", "suites/jaco_reach_distill.yaml", "policy",
+          "results/policies/jaco_reach_distill/policy.pt"),
     Entry("osc_v", "suites/jaco_reach.yaml", "osc_v"),
     Entry("osc_a", "suites/jaco_reach.yaml", "osc_a"),
     Entry("policy_360", "suites/jaco_reach.yaml", "policy", "results/policies/jaco_reach/policy.pt", azimuth_offset=True),

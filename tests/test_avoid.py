@@ -311,6 +311,12 @@ def test_away_from_the_goal_the_teacher_is_the_avoidance_controller(jaco):
         np.testing.assert_allclose(share, [0.0, 0.0, 0.5, 1.0], atol=1e-6)
         avoiding = teacher_actions(env, gains)
         np.testing.assert_allclose(labelled, share[:, None] * avoiding + (1 - share[:, None]) * far, atol=1e-12)
+        # far_retreat: beyond the margin a start policy that moves the hand away from the goal gives no
+        # label (the 7.5 cm arm's share 0.5 -> 1); one that moves it toward the goal keeps its share.
+        _, toward = teacher_actions(env, gains, avoiding, with_weight=True, far_margin=0.05, far_retreat=True)
+        _, away = teacher_actions(env, gains, -avoiding, with_weight=True, far_margin=0.05, far_retreat=True)
+        np.testing.assert_allclose(toward, [0.0, 0.0, 0.5, 1.0], atol=1e-6)
+        np.testing.assert_allclose(away, [0.0, 0.0, 1.0, 1.0], atol=1e-6)
     finally:
         env.close()
 
@@ -349,6 +355,9 @@ def test_distillation_settings_are_checked(tmp_path):
         load_suite(path)
     path.write_text(text.replace("teacher_blend: [0.5, 1.0]", "teacher_blend: [1.0, 0.5]"))
     with pytest.raises(SuiteError, match="teacher_blend"):
+        load_suite(path)
+    path.write_text(text.replace("teacher_blend: [0.5, 1.0]", "teacher_blend: [0.5, 1.0], far_retreat: true"))
+    with pytest.raises(SuiteError, match="far_retreat"):
         load_suite(path)
     no_distill = "".join(line for line in text.splitlines(keepends=True) if not line.startswith("  distill: {"))
     path.write_text(no_distill)

@@ -7,6 +7,9 @@
 # it (DAgger, training.distill) where the policy goes wrong and keeps the policy where it is precise:
 # - far_margin 0.05: beyond 10 cm from the goal the label is the controller's alone, blended to none at
 #   5 cm; within 5 cm it is the start policy's own action;
+# - far_retreat: beyond 5 cm the label is the controller's alone wherever the start policy drives the hand
+#   away from the goal. Without it the student rested 7-9 cm off on Table I's trials (97.5 %, 0.41 cm,
+#   18 of 1000 above 5 cm): in the 5-10 cm blend the start policy's retreat and the controller's return cancel;
 # - limit_margin 0.3: near a joint limit the label is the controller's too;
 # - 30 % of the rollouts start at IK solutions found from random angles (start_branch_share), the
 #   folded branches of Table I's misses.
@@ -66,7 +69,7 @@ ppo:
 # the validation seed (never Table I's).
 training:
   max_env_steps: 0
-  distill: {env_steps: 2000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, limit_margin: 0.3, far_margin: 0.05}
+  distill: {env_steps: 2000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, limit_margin: 0.3, far_margin: 0.05, far_retreat: true}
   init_from: results/policies/jaco_reach/best.pt
   checkpoint_interval: 100
   eval_interval: 200

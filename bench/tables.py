@@ -631,6 +631,8 @@ ROBOT_ROWS = (
              None, None, "none (the paper ran no orientation test)"),
     RobotRow("Baxter, 30x40x30 cm box", "suites/baxter_box.yaml", "results/policies/baxter_box/policy.pt", "ideal",
              0.9, 0.6, "real Baxter"),
+    RobotRow("Baxter, 30x40x30 cm box", "suites/baxter_box_distill.yaml", "results/policies/baxter_box_distill/policy.pt",
+             "ideal, distilled second stage", 0.9, 0.6, "real Baxter"),
     RobotRow("Baxter, 30x40x30 cm box", "suites/baxter_box_deployment.yaml", "results/policies/baxter_box/policy.pt",
              "deployment mismatch", 0.9, 0.6, "real Baxter"),
     RobotRow("Baxter, 30x40x30 cm box", "suites/baxter_box_deployment.yaml",

@@ -9,11 +9,17 @@ machine are noisy, so the figures that matter are ratios measured in the same ru
   env-step (summed over the simulation workers' ``process_time``) and u the update's CPU time per
   env-step (the learner's ``process_time``), both measured here;
 * the CPU share stolen from this machine during the run (``/proc/stat``'s steal column) beside
-  the absolute env-steps/s.
+  the absolute env-steps/s;
+* rsl-rl's update over a bare torch loop doing the same arithmetic (the same two MLPs, Gaussian
+  log-probabilities and entropy, clipped surrogate and value losses, the KL of the adaptive rate,
+  gradient-norm clipping and Adam, over the same 5 epochs × 4 mini-batches): the overhead of the
+  library's batching and model wrappers that a cheaper update could remove (issue 12).
 """
 
 from __future__ import annotations
 
+import copy
+import math
 import os
 import time
 
@@ -39,6 +45,57 @@ def _cpu_times() -> list[int]:
 def _steal_share(before: list[int], after: list[int]) -> float:
     delta = [b - a for a, b in zip(before, after)]
     return delta[7] / max(1, sum(delta))
+
+
+def _bare_update_cpu_s(learner: Learner, samples: int, iterations: int) -> float:
+    """CPU seconds per env-step of a plain torch PPO update with rsl-rl's arithmetic (see the module
+    docstring), on random data of one rollout's size."""
+    alg = learner.alg
+    actor, critic = copy.deepcopy(alg.actor.mlp), copy.deepcopy(alg.critic.mlp)
+    log_std = torch.nn.Parameter(torch.full((alg.actor.mlp[-1].out_features,), math.log(0.5)))
+    params = [*actor.parameters(), log_std, *critic.parameters()]
+    optimizer = torch.optim.Adam(params, lr=1e-3, foreach=True)
+    generator = torch.Generator().manual_seed(0)
+    obs = torch.randn(samples, actor[0].in_features, generator=generator)
+    actions = torch.randn(samples, log_std.numel(), generator=generator)
+    advantages, returns = torch.randn(samples, generator=generator), torch.randn(samples, generator=generator)
+    with torch.no_grad():
+        old_mean, old_values = actor(obs), critic(obs).squeeze(-1)
+        old_std = log_std.exp().expand_as(old_mean)
+        old_log_prob = torch.distributions.Normal(old_mean, old_std).log_prob(actions).sum(-1)
+    mean_obs, std_obs = obs.mean(0), obs.std(0) + 1e-2
+    clip, epochs, batches = alg.clip_param, alg.num_learning_epochs, alg.num_mini_batches
+    size = samples // batches
+    start = time.process_time()
+    for _ in range(iterations):
+        for _ in range(epochs):
+            order = torch.randperm(samples, generator=generator)
+            for b in range(batches):
+                index = order[b * size:(b + 1) * size]
+                x = (obs[index] - mean_obs) / std_obs
+                mean, values = actor(x), critic(x).squeeze(-1)
+                std = log_std.exp().expand_as(mean)
+                distribution = torch.distributions.Normal(mean, std)
+                log_prob = distribution.log_prob(actions[index]).sum(-1)
+                entropy = distribution.entropy().sum(-1)
+                with torch.no_grad():
+                    o_std = old_std[index]
+                    kl = (torch.log(std / o_std) + (o_std.square() + (old_mean[index] - mean).square())
+                          / (2 * std.square()) - 0.5).sum(-1).mean()
+                    kl.item()
+                ratio = torch.exp(log_prob - old_log_prob[index])
+                a = advantages[index]
+                surrogate = torch.max(-a * ratio, -a * ratio.clamp(1 - clip, 1 + clip)).mean()
+                v_old, r = old_values[index], returns[index]
+                v_clipped = v_old + (values - v_old).clamp(-clip, clip)
+                value_loss = torch.max((values - r).square(), (v_clipped - r).square()).mean()
+                loss = surrogate + alg.value_loss_coef * value_loss - alg.entropy_coef * entropy.mean()
+                optimizer.zero_grad()
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_([*actor.parameters(), log_std], alg.max_grad_norm)
+                torch.nn.utils.clip_grad_norm_(critic.parameters(), alg.max_grad_norm)
+                optimizer.step()
+    return (time.process_time() - start) / (iterations * samples)
 
 
 def _rates(iterations: int) -> dict[str, float]:
@@ -80,6 +137,7 @@ def _rates(iterations: int) -> dict[str, float]:
         overlap._launch = launch
         update = iterations * per_iteration / wall
         update_cpu = cpu / (iterations * per_iteration)
+        bare_update_cpu = _bare_update_cpu_s(learner, per_iteration, iterations)
         # overlapped: collect k+1 while updating on k
         overlap._ready = ready
         overlap.update()
@@ -111,6 +169,8 @@ def _rates(iterations: int) -> dict[str, float]:
         "update_alone_steps_per_s": update,
         "collection_cpu_us_per_step": 1e6 * collection_cpu,
         "update_cpu_us_per_step": 1e6 * update_cpu,
+        "bare_update_cpu_us_per_step": 1e6 * bare_update_cpu,
+        "update_over_bare_update": update_cpu / bare_update_cpu,
         "synchronous_steps_per_s": synchronous,
         "overlapped_steps_per_s": overlapped,
         "balanced_limit_steps_per_s": limit,

@@ -14,6 +14,12 @@
 # Measured on 500 validation trials (seed 4711; a run of this configuration, 11:08): 99.2 %, 0.22 cm mean,
 # p99 0.92 cm, 2 above 5 cm (the start policy: 99.0 %, 0.85 cm, 5). Without far_margin (limit_margin only,
 # same clamped teacher, 2 M steps): 99.0 %, 0.82 cm, 4 above 5 cm, the start policy's misses but one.
+# On 1000 validation trials (seed 4711): 98.4 %, 0.28 cm, p99 7.3 cm, 12 above 5 cm, 9 of them 5-10 cm off:
+# in the 5-10 cm blend a start policy that drives the hand away and the controller that drives it back
+# cancel, and the student rests there (Table I: 97.5 %, 0.41 cm, 18 above 5 cm, most 7-9 cm off).
+# training.distill.far_retreat (the controller's label alone beyond 5 cm wherever the start policy moves
+# the hand away) did not remove them: 18:01, 500 validation trials 98.4 %, 0.29 cm, 4 above 5 cm; 1000:
+# 96.9 %, 0.32 cm, 12 above 5 cm. Not kept.
 name: jaco_reach_distill
 robot: jaco
 seed: 0
@@ -66,7 +72,7 @@ ppo:
 # the validation seed (never Table I's).
 training:
   max_env_steps: 0
-  distill: {env_steps: 2000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, limit_margin: 0.3, far_margin: 0.05}
+  distill: {env_steps: 2000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, limit_margin: 0.3, goal_margin: 0.05, far_margin: 0.05}
   init_from: results/policies/jaco_reach/best.pt
   checkpoint_interval: 100
   eval_interval: 200

@@ -157,6 +157,10 @@ ppo:
 #   those 78.5 / 77.2 / 65.1 % success@1cm and 1.26 / 1.02 / 1.48 cm: near the goal the fitted controller is less
 #   precise than the reaching policy's labels it replaced (R4 evaluation median 0.99 cm, committed 0.28 cm); its
 #   rollouts ended by a penetration 54.9 -> 41.0 -> 28.5 % over rounds 2-4. Not committed.
+# - limit_margin 0.3 and far_margin 0.05 (beyond 10 cm of the goal the label is the controller's alone, blended out
+#   to 5 cm) with the clamped teacher (baselines.avoid.limit_clamp 0.02), 2 M steps (22:24, 2026-12-21): collision-free
+#   96.0 / 93.5 / 85.5 %, over those 94.8 / 92.5 / 84.8 % success and 0.76 / 0.63 / 2.11 cm; fit 0.054 (committed 0.030),
+#   rollouts ended by a penetration 47.6 -> 44.7 -> 40.7 % over rounds 2-4. Not committed.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
 training:
   max_env_steps: 0

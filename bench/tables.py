@@ -60,6 +60,8 @@ PAPER_TABLE1 = {
     # The paper claims the 360° reach by the azimuth offset (Sec. III-A) but reports no figure for it.
     "policy_360": {"success_at_1cm": NAN, "avg_error_cm": NAN, "completion_time_mean_s": NAN,
                    "completion_time_std_s": NAN},
+    "policy_distilled_360": {"success_at_1cm": NAN, "avg_error_cm": NAN, "completion_time_mean_s": NAN,
+                             "completion_time_std_s": NAN},
 }
 
 
@@ -86,6 +88,8 @@ TABLE1 = (
     Entry("osc_v", "suites/jaco_reach.yaml", "osc_v"),
     Entry("osc_a", "suites/jaco_reach.yaml", "osc_a"),
     Entry("policy_360", "suites/jaco_reach.yaml", "policy", "results/policies/jaco_reach/policy.pt", azimuth_offset=True),
+    Entry("policy_distilled_360", "suites/jaco_reach_distill.yaml", "policy",
+          "results/policies/jaco_reach_distill/policy.pt", azimuth_offset=True),
 )
 TRIAL_SUITE = "suites/jaco_reach.yaml"
 
@@ -165,8 +169,9 @@ def write_table1(project: Project, rows: list[dict], out: Path) -> pd.DataFrame:
     lines += [_table1_line(r) for r in records]
     lines += [
         "",
-        ("policy_360: the same policy over the full torus (every azimuth, R4's radii; starts solved turned), run "
-         "with the paper's azimuth offset; its trials are drawn from the same seed over 360°."),
+        ("policy_360, policy_distilled_360: the policy and its distilled second stage over the full torus (every "
+         "azimuth, R4's radii; starts solved turned), run with the paper's azimuth offset; their trials are drawn "
+         "from the same seed over 360°."),
         "",
         "Suite hashes: " + ", ".join(f"{r['controller']} `{r['suite_hash']}`" for r in records), "",
     ]

@@ -20,6 +20,12 @@
 # chained goal needs: 20 / 22 / 38 / 74 % of the goals needing 0-30 / 30-60 / 60-90 / over 90 deg (the
 # committed policy 57 / 68 / 68 / 81 %, with smaller errors), and 34 of the 94 end with joint 2 or 3 (or 5)
 # within 0.05 rad of a limit. Not committed as a policy: the robots table's pose row stays jaco_pose.
+# With far_margin 0.05 as well (beyond 10 cm the controller's label alone: every label at least half the controller's)
+# and the clamped controller (baselines.avoid.limit_clamp 0.02, which lifts the controller alone in this environment
+# from 85.9 to 93.8 % of 96 chained rollouts within 1 cm), 2 M steps (51:44 beside another run, 2026-12-21): median
+# position error 0.88 cm, median orientation error 3.6 deg, means 4.20 cm and 13.6 deg, 55 % of the goals within
+# 1 cm (same validation protocol); its fit ended at 0.056 (0.027 without far_margin): the pose law's labels far
+# from the goal are what the network fits worst. Not committed either.
 # The first stage (suites/jaco_pose.yaml):
 # Kinova Jaco (6 DoF) reaching a position and an orientation (issue 6, item 3; paper Sec. II-B): the
 # reward's delta_x is the sum of the distances of three points 10 cm along the goal frame's x, y and z

@@ -161,6 +161,10 @@ ppo:
 #   to 5 cm) with the clamped teacher (baselines.avoid.limit_clamp 0.02), 2 M steps (22:24, 2026-12-21): collision-free
 #   96.0 / 93.5 / 85.5 %, over those 94.8 / 92.5 / 84.8 % success and 0.76 / 0.63 / 2.11 cm; fit 0.054 (committed 0.030),
 #   rollouts ended by a penetration 47.6 -> 44.7 -> 40.7 % over rounds 2-4. Not committed.
+# - limit_margin 0.3 with the proximity inputs (observation: proximity, proximity_range 0.10; the unclamped teacher),
+#   2 M steps (1:12:38 beside other runs, 2026-12-21): collision-free 98.0 / 91.0 / 87.0 %, over those 93.9 / 90.1 /
+#   83.9 % success and 2.03 / 1.47 / 2.09 cm (6 / 9 / 12 of them above 5 cm); rollouts ended by a penetration
+#   49.5 -> 32.0 -> 22.6 % over rounds 2-4, fit 0.036. Safer at every count, less precise: not committed.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
 training:
   max_env_steps: 0

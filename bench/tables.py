@@ -46,22 +46,20 @@ REGRESSION_CONTROLLERS = ("policy", "policy_distilled", "osc_v", "osc_a")
 REGRESSION_TOLERANCES = {"success_at_1cm": 0.03, "avg_error_cm": 0.15, "completion_time_mean_s": 0.5}
 
 NAN = float("nan")
+# Our rows that the paper has no figure for (read only).
+NO_PAPER_FIGURE = {"success_at_1cm": NAN, "avg_error_cm": NAN, "completion_time_mean_s": NAN, "completion_time_std_s": NAN}
 PAPER_TABLE1 = {
     "no_curriculum": {"success_at_1cm": 0.066, "avg_error_cm": 2.9, "completion_time_mean_s": NAN, "completion_time_std_s": NAN},
     "policy": {"success_at_1cm": 0.965, "avg_error_cm": 0.4, "completion_time_mean_s": 14.3, "completion_time_std_s": 2.2},
     "osc_v": {"success_at_1cm": 0.531, "avg_error_cm": 0.8, "completion_time_mean_s": 20.8, "completion_time_std_s": 3.6},
     "osc_a": {"success_at_1cm": 0.979, "avg_error_cm": 0.4, "completion_time_mean_s": 13.8, "completion_time_std_s": 2.3},
-    # Our second stage of the policy (suites/jaco_reach_tail.yaml): the paper has no such row.
-    "policy_branch_starts": {"success_at_1cm": NAN, "avg_error_cm": NAN, "completion_time_mean_s": NAN,
-                             "completion_time_std_s": NAN},
-    # Our second stage distilled from the clamped resolved-rate controller (suites/jaco_reach_distill.yaml).
-    "policy_distilled": {"success_at_1cm": NAN, "avg_error_cm": NAN, "completion_time_mean_s": NAN,
-                         "completion_time_std_s": NAN},
-    # The paper claims the 360° reach by the azimuth offset (Sec. III-A) but reports no figure for it.
-    "policy_360": {"success_at_1cm": NAN, "avg_error_cm": NAN, "completion_time_mean_s": NAN,
-                   "completion_time_std_s": NAN},
-    "policy_distilled_360": {"success_at_1cm": NAN, "avg_error_cm": NAN, "completion_time_mean_s": NAN,
-                             "completion_time_std_s": NAN},
+    # Our second stages of the policy (suites/jaco_reach_tail.yaml; suites/jaco_reach_distill.yaml, distilled from
+    # the clamped resolved-rate controller) and the 360° rows: the paper claims the 360° reach by the azimuth
+    # offset (Sec. III-A) but reports no figure for it.
+    "policy_branch_starts": NO_PAPER_FIGURE,
+    "policy_distilled": NO_PAPER_FIGURE,
+    "policy_360": NO_PAPER_FIGURE,
+    "policy_distilled_360": NO_PAPER_FIGURE,
 }
 
 

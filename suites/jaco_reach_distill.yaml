@@ -11,7 +11,7 @@
 # - limit_margin 0.3: near a joint limit the label is the controller's too;
 # - 30 % of the rollouts start at IK solutions found from random angles (start_branch_share), the
 #   folded branches of Table I's misses.
-# 2 M robot-steps in 4 rounds from results/policies/jaco_reach/best.pt, no PPO after (max_env_steps 0).
+# 4 M robot-steps in 8 rounds from results/policies/jaco_reach/best.pt, no PPO after (max_env_steps 0).
 # Chosen on 1000 validation trials (seed 4711, `bench eval` with the protocol; never Table I's), success@1cm /
 # mean / p99 / trials above 5 cm, in the order tried (each 2 M steps, the clamped teacher, limit_margin 0.3):
 # - limit_margin only: 500 trials 99.0 %, 0.82 cm, 4 above 5 cm, the start policy's misses but one;
@@ -25,7 +25,15 @@
 #   narrower blend (12 trials rest 1-5 cm off);
 # - goal_margin 0.05 and far_margin 0.05 (this suite; 11:31): 97.9 %, 0.33 cm, p99 1.79 cm, 2 above 5 cm
 #   (median 0.24 cm, against 0.17 with far_margin 0.02: the cloned controller is a little less precise at the
-#   goal than the start policy, but it has no blend to rest in).
+#   goal than the start policy, but it has no blend to rest in); on 1000 more validation trials (seed 4713)
+#   98.6 %, 0.32 cm, median 0.24 cm, p99 1.43 cm, 3 above 5 cm;
+# - the same with 256-unit layers (ppo.hidden_dims, widened from the start policy; 16:59, fit 0.010 against 0.022):
+#   97.4 %, 0.32 cm, median 0.14 cm, p99 3.20 cm, 8 above 5 cm: finer at the goal, a longer tail;
+# - the same with 4 M steps in 8 rounds (this suite, 29:34; rounds 1-4 repeat the 2 M run's to the last digit, the
+#   student's rollouts ended by a reset 0.5 / 0.5 / 0.8 / 0.0 % in rounds 4-7): 98.1 %, 0.21 cm, median 0.12 cm,
+#   p99 2.01 cm, 4 above 5 cm; seed 4713: 98.7 %, 0.20 cm, median 0.12 cm, p99 1.55 cm, 3 above 5 cm. Over the 2000
+#   validation trials 98.4 % against 98.25 %, 0.21 against 0.33 cm, 7 above 5 cm against 5 (a difference that 2000
+#   trials do not resolve): committed for the halved median and the mean.
 name: jaco_reach_distill
 robot: jaco
 seed: 0
@@ -78,7 +86,7 @@ ppo:
 # the validation seed (never Table I's).
 training:
   max_env_steps: 0
-  distill: {env_steps: 2000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, limit_margin: 0.3, goal_margin: 0.05, far_margin: 0.05}
+  distill: {env_steps: 4000000, rounds: 8, batch_size: 2048, epochs: 8, fit_threads: 2, limit_margin: 0.3, goal_margin: 0.05, far_margin: 0.05}
   init_from: results/policies/jaco_reach/best.pt
   checkpoint_interval: 100
   eval_interval: 200

@@ -165,12 +165,13 @@ ppo:
 #   2 M steps (1:12:38 beside other runs, 2026-12-21): collision-free 98.0 / 91.0 / 87.0 %, over those 93.9 / 90.1 /
 #   83.9 % success and 2.03 / 1.47 / 2.09 cm (6 / 9 / 12 of them above 5 cm); rollouts ended by a penetration
 #   49.5 -> 32.0 -> 22.6 % over rounds 2-4, fit 0.036. Safer at every count, less precise: not committed.
-# - training.init_from: results/policies/jaco_reach_distill/best.pt (the distilled reaching stage, so the labels away
+# - training.init_from: results/policies/jaco_reach_distill/best.pt (the distilled reaching stage of 2 M steps in 4 rounds, committed
+#   until 2026-12-21 afternoon, so the labels away
 #   from obstacles are the cloned resolved-rate controller's, which gets there from any start), 4 M steps (38:40,
 #   2026-12-21): collision-free 97.0 / 91.5 / 91.0 %, but over those 90.2 / 87.4 / 73.1 % success and 1.02 / 1.07 /
 #   1.72 cm (median 0.69 cm at 3 obstacles against the committed 0.21): 28 of its 49 collision-free 3-obstacle misses
 #   rest 1-2 cm off, 23 of them settled at goals over 15 cm from any obstacle. A clone of a clone is coarse at the goal
-#   (the start policy's own Table I median is 0.24 cm, the PPO policy's 0.13). Fit 0.023, rollouts ended by a
+#   (that start policy's own Table I median was 0.24 cm, the PPO policy's 0.13). Fit 0.023, rollouts ended by a
 #   penetration 49.0 -> 35.4 -> 27.9 % over rounds 2-4. Safest at 3 obstacles, least precise: not committed.
 #   The committed policy's gross misses on the same trials (4 of its 165 collision-free 3-obstacle trials, 9-67 cm
 #   off, goals 9-31 cm from any obstacle) end with a link sphere 1.4-4 cm from an obstacle, inside the blend, where

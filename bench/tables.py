@@ -18,6 +18,7 @@ import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 import pandas as pd
@@ -46,8 +47,9 @@ REGRESSION_CONTROLLERS = ("policy", "policy_distilled", "osc_v", "osc_a")
 REGRESSION_TOLERANCES = {"success_at_1cm": 0.03, "avg_error_cm": 0.15, "completion_time_mean_s": 0.5}
 
 NAN = float("nan")
-# Our rows that the paper has no figure for (read only).
-NO_PAPER_FIGURE = {"success_at_1cm": NAN, "avg_error_cm": NAN, "completion_time_mean_s": NAN, "completion_time_std_s": NAN}
+# Our rows that the paper has no figure for; one mapping shared by those rows, so it is read only.
+NO_PAPER_FIGURE = MappingProxyType(
+    {"success_at_1cm": NAN, "avg_error_cm": NAN, "completion_time_mean_s": NAN, "completion_time_std_s": NAN})
 PAPER_TABLE1 = {
     "no_curriculum": {"success_at_1cm": 0.066, "avg_error_cm": 2.9, "completion_time_mean_s": NAN, "completion_time_std_s": NAN},
     "policy": {"success_at_1cm": 0.965, "avg_error_cm": 0.4, "completion_time_mean_s": 14.3, "completion_time_std_s": 2.2},

@@ -176,6 +176,12 @@ ppo:
 #   The committed policy's gross misses on the same trials (4 of its 165 collision-free 3-obstacle trials, 9-67 cm
 #   off, goals 9-31 cm from any obstacle) end with a link sphere 1.4-4 cm from an obstacle, inside the blend, where
 #   the start policy's pull and the repulsion cancel; the controller alone reaches three of them (0.05-0.16 cm).
+# - training.distill.rounds 8 (the same 4 M steps in 8 DAgger rounds, what halved the reaching stage's median and mean in
+#   suites/jaco_reach_distill.yaml; 55:14, 2026-12-21): collision-free 96.5 / 90.0 / 86.0 %, over those 96.4 / 94.4 / 86.0 %
+#   success and 0.70 / 1.36 / 1.21 cm (median 0.35 cm at 3 obstacles against 0.21; 20 of its 172 collision-free 3-obstacle
+#   trials 1-5 cm off against 11 of 165, 4 above 5 cm at every count as the committed policy); fit 0.0305 (committed
+#   0.030), rollouts ended by a penetration 47.7 -> 40.2 -> 25.0 -> 28.3 -> 24.3 -> 25.3 -> 28.3 % over rounds 2-8: the
+#   later rounds did not lower it. Safer at 3 obstacles (+3.5 points, inside the intervals), less precise: not committed.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
 training:
   max_env_steps: 0

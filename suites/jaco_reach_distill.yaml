@@ -11,7 +11,7 @@
 # - limit_margin 0.3: near a joint limit the label is the controller's too;
 # - 30 % of the rollouts start at IK solutions found from random angles (start_branch_share), the
 #   folded branches of Table I's misses.
-# 4 M robot-steps in 8 rounds from results/policies/jaco_reach/best.pt, no PPO after (max_env_steps 0).
+# 4 M robot-steps in 16 rounds from results/policies/jaco_reach/best.pt, no PPO after (max_env_steps 0).
 # Chosen on 1000 validation trials (seed 4711, `bench eval` with the protocol; never Table I's), success@1cm /
 # mean / p99 / trials above 5 cm, in the order tried (each 2 M steps, the clamped teacher, limit_margin 0.3):
 # - limit_margin only: 500 trials 99.0 %, 0.82 cm, 4 above 5 cm, the start policy's misses but one;
@@ -29,11 +29,21 @@
 #   98.6 %, 0.32 cm, median 0.24 cm, p99 1.43 cm, 3 above 5 cm;
 # - the same with 256-unit layers (ppo.hidden_dims, widened from the start policy; 16:59, fit 0.010 against 0.022):
 #   97.4 %, 0.32 cm, median 0.14 cm, p99 3.20 cm, 8 above 5 cm: finer at the goal, a longer tail;
-# - the same with 4 M steps in 8 rounds (this suite, 29:34; rounds 1-4 repeat the 2 M run's to the last digit, the
+# - the same with 4 M steps in 8 rounds (committed until 2026-12-21 evening, 29:34; rounds 1-4 repeat the 2 M run's to the last digit, the
 #   student's rollouts ended by a reset 0.5 / 0.5 / 0.8 / 0.0 % in rounds 4-7): 98.1 %, 0.21 cm, median 0.12 cm,
 #   p99 2.01 cm, 4 above 5 cm; seed 4713: 98.7 %, 0.20 cm, median 0.12 cm, p99 1.55 cm, 3 above 5 cm. Over the 2000
 #   validation trials 98.4 % against 98.25 %, 0.21 against 0.33 cm, 7 above 5 cm against 5 (a difference that 2000
-#   trials do not resolve): committed for the halved median and the mean.
+#   trials do not resolve): committed then for the halved median and the mean.
+# - the same 4 M steps in 16 rounds (this suite, 46:33, 2026-12-21): fit 0.0150 against 0.0198 after the last round, the
+#   student's rollouts ended by a reset 0.0-1.4 % in rounds 7-16; 97.9 %, 0.20 cm, median 0.14 cm, p99 2.17 cm, 1 above
+#   5 cm (9.9 cm); seed 4713: 98.7 %, 0.20 cm, median 0.14 cm, p99 1.36 cm, 4 above 5 cm. Over the 2000 validation trials
+#   98.3 % against 98.4 %, 0.20 against 0.21 cm, 5 above 5 cm against 7: committed for the tail, the one aim of Table I
+#   left open, though 2000 trials do not resolve 5 from 7 either (median 0.14 against 0.12 cm). The tail it aims at:
+#   the 8-round student's six validation trials above 3 cm (seed 4711) are all reached by the clamped controller
+#   alone (0.00 cm); the student follows it for a second, then takes another branch (on the 24 cm trial the
+#   controller turns joint 1 by 2.55 rad, the student does not) and stalls: states the data set barely holds.
+#   Table I after the choice: 98.2 %, 0.26 cm, median 0.14 cm, p99 2.93 cm, 4 above 5 cm (the 8-round stage's: 98.2 %,
+#   0.18 cm, p99 1.29 cm, 3): kept, as chosen on validation; the two miss different trials.
 name: jaco_reach_distill
 robot: jaco
 seed: 0
@@ -86,7 +96,7 @@ ppo:
 # the validation seed (never Table I's).
 training:
   max_env_steps: 0
-  distill: {env_steps: 4000000, rounds: 8, batch_size: 2048, epochs: 8, fit_threads: 2, limit_margin: 0.3, goal_margin: 0.05, far_margin: 0.05}
+  distill: {env_steps: 4000000, rounds: 16, batch_size: 2048, epochs: 8, fit_threads: 2, limit_margin: 0.3, goal_margin: 0.05, far_margin: 0.05}
   init_from: results/policies/jaco_reach/best.pt
   checkpoint_interval: 100
   eval_interval: 200

@@ -86,7 +86,7 @@ ppo:
 # the validation seed (never Table I's).
 training:
   max_env_steps: 0
-  distill: {env_steps: 4000000, rounds: 8, batch_size: 2048, epochs: 8, fit_threads: 2, limit_margin: 0.3, goal_margin: 0.05, far_margin: 0.05}
+  distill: {env_steps: 4000000, rounds: 16, batch_size: 2048, epochs: 8, fit_threads: 2, limit_margin: 0.3, goal_margin: 0.05, far_margin: 0.05}
   init_from: results/policies/jaco_reach/best.pt
   checkpoint_interval: 100
   eval_interval: 200

@@ -169,6 +169,18 @@ class DistillConfig(_Frozen):
         return self
 
 
+class CriticWarmup(_Frozen):
+    """PPO's first ``iterations`` train only the critic, at a fixed ``learning_rate``; the actor (mean
+    and std) is held. After a stage that fitted only the actor (``training.distill``) or a transfer
+    to another reward (the penetration termination), the start critic's values are those of another
+    task, and their advantages move a cloned actor before the critic has learnt its returns (the
+    warm-up of BC-then-RL fine-tuning, Ramrakhya et al., PIRLNav, CVPR 2023). PPO then continues at
+    ``ppo.learning_rate``."""
+
+    iterations: int = Field(ge=1, le=100_000)
+    learning_rate: float = Field(1e-3, gt=0, le=1)
+
+
 class TrainingConfig(_Frozen):
     """Budget and bookkeeping of a training run."""
 
@@ -197,6 +209,7 @@ class TrainingConfig(_Frozen):
     distill: DistillConfig | None = Field(None, description="before PPO, clone the analytic avoidance controller "
                                                             "into the policy (obstacle suites; without obstacles "
                                                             "near joint limits)")
+    critic_warmup: CriticWarmup | None = Field(None, description="first PPO iterations that train only the critic")
 
 
 class EvaluationConfig(_Frozen):

@@ -280,6 +280,29 @@ class Trainer:
             [f"hidden layers widened to {list(self.suite.ppo.hidden_dims)}"] if hidden else [])
         self.echo(f"initialised from {path}" + (f" ({'; '.join(notes)})" if notes else ""))
 
+    def _update(self) -> None:
+        """The PPO update of this iteration; within ``training.critic_warmup`` only the critic's, at
+        the warm-up's fixed learning rate (the actor's parameters take no gradient, so Adam leaves
+        them and the KL that adapts the rate is zero), and after its last iteration the rate
+        restarts at ``ppo.learning_rate``."""
+        warmup = self.suite.training.critic_warmup
+        if warmup is None or self.state.iteration > warmup.iterations:
+            self.iterations.update()
+            return
+        alg = self.learner.alg
+        actor_parameters = list(alg.actor.parameters())
+        trainable = [p.requires_grad for p in actor_parameters]
+        for parameter in actor_parameters:
+            parameter.requires_grad_(False)
+        _set_learning_rate(alg, warmup.learning_rate)
+        try:
+            self.iterations.update()
+        finally:
+            for parameter, was in zip(actor_parameters, trainable, strict=True):
+                parameter.requires_grad_(was)
+            last = self.state.iteration == warmup.iterations
+            _set_learning_rate(alg, self.suite.ppo.learning_rate if last else warmup.learning_rate)
+
     # --- files ------------------------------------------------------------------------------
     @property
     def checkpoint_dir(self) -> Path:
@@ -382,7 +405,7 @@ class Trainer:
             event, mean_err = reading.event, reading.mean_error
             if event == "advance":
                 self.iterations.set_region(suite.regions[cur.region])
-            self.iterations.update()
+            self._update()
             st.env_steps += steps_per_iteration
             recent_steps += steps_per_iteration
             st.wall_time_s = time.time() - started
@@ -477,3 +500,10 @@ def read_rows(path: Path, iteration: int) -> list[dict]:
         frame = pd.read_csv(path)
         return frame[frame["iteration"] <= iteration].to_dict("records")
     return []
+
+
+def _set_learning_rate(alg, learning_rate: float) -> None:
+    """Set rsl-rl PPO's learning rate, as its adaptive schedule does (the attribute and every group)."""
+    alg.learning_rate = learning_rate
+    for group in alg.optimizer.param_groups:
+        group["lr"] = learning_rate

@@ -475,3 +475,52 @@ def test_a_stop_while_the_run_starts_is_held_and_still_exports(tmp_path):
     assert "Traceback" not in rest and "KeyboardInterrupt" not in rest, rest
     summary = json.loads((out / "summary.json").read_text())
     assert summary["stopped_early"] is True and (out / "policy.pt").exists()
+
+
+def test_critic_warmup_trains_only_the_critic_then_ppo_goes_on(tmp_path):
+    """training.critic_warmup: in the first iterations the actor (mean and std) stays exactly as it
+    started and the critic moves, at the warm-up's fixed learning rate; after them the actor trains
+    and the rate restarts at ppo.learning_rate."""
+    from bench.suite import parse_suite
+
+    text = SMOKE.read_text().replace("  max_env_steps: 1280\n", "  max_env_steps: 1280\n"
+                                     "  critic_warmup: {iterations: 4, learning_rate: 0.002}\n")
+    suite = parse_suite(text)
+    assert suite.training.critic_warmup.iterations == 4
+    seen: list[tuple[int, dict, dict, float]] = []
+
+    def parameters(module: torch.nn.Module) -> dict:
+        return {k: v.clone() for k, v in module.state_dict().items() if not k.startswith("obs_normalizer")}
+
+    class Snapshot:
+        def due(self, trainer):
+            return True
+
+        def pending(self, trainer):
+            return not seen or seen[-1][0] != trainer.state.iteration
+
+        def __call__(self, trainer):
+            alg = trainer.learner.alg
+            seen.append((trainer.state.iteration, parameters(alg.actor), parameters(alg.critic), alg.learning_rate))
+
+        def write(self):
+            pass
+
+        def resume(self, iteration):
+            pass
+
+    trainer = Trainer(suite, text, tmp_path / "run", echo=lambda _: None)
+    try:
+        trainer.train(hooks=[Snapshot()])
+    finally:
+        trainer.close()
+    by_iteration = {it: (actor, critic, lr) for it, actor, critic, lr in seen}
+    start_actor, start_critic, _ = by_iteration[0]
+    for it in range(1, 5):
+        actor, critic, lr = by_iteration[it]
+        for key, value in start_actor.items():
+            torch.testing.assert_close(actor[key], value, rtol=0, atol=0, msg=f"iteration {it}: {key}")
+        assert any((critic[k] - v).abs().max() > 0 for k, v in start_critic.items())
+        assert lr == (0.002 if it < 4 else suite.ppo.learning_rate)
+    moved, _, _ = by_iteration[6]
+    assert any((moved[k] - v).abs().max() > 0 for k, v in start_actor.items())

@@ -182,7 +182,30 @@ ppo:
 #   trials 1-5 cm off against 11 of 165, 4 above 5 cm at every count as the committed policy); fit 0.0305 (committed
 #   0.030), rollouts ended by a penetration 47.7 -> 40.2 -> 25.0 -> 28.3 -> 24.3 -> 25.3 -> 28.3 % over rounds 2-8: the
 #   later rounds did not lower it. Safer at 3 obstacles (+3.5 points, inside the intervals), less precise: not committed.
-# The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0; not measured).
+# A PPO stage after the distillation (2026-12-21 night; a scratch suite: this one with no distill, max_env_steps 4 M,
+# training.init_from: results/policies/jaco_obstacles/best.pt, transfer_std 0.15; about 18 min each). Validation on
+# 600 trials per count (seed 4711 + count, 200, and seed 4811 + count, 400), collision-free / success@1cm over those /
+# their mean error / their median / above 5 cm, 1 / 2 / 3 obstacles; the committed policy on the same trials:
+# 96.5 / 91.0 / 85.8 %, 96.4 / 94.5 / 90.9 %, 0.70 / 0.81 / 1.37 cm, median 0.16 / 0.19 / 0.21 cm, 7 / 13 / 19.
+# - ppo.learning_rate 1e-3 (this suite's): the first updates wrecked the clone (R4 evaluation success 69 -> 20 %,
+#   entries 25 -> 38 % in 200 iterations); stopped. The critic is the reaching run's (the distillation fits only
+#   the actor), a fresh Adam moves every weight by the rate.
+# - learning_rate 1e-5 (the adaptive floor; it stayed there, the KL above 0.02): best.pt at iteration 800;
+#   94.5 / 88.5 / 84.7 %, 95.8 / 94.2 / 90.0 %, 0.53 / 0.96 / 0.88 cm, median 0.49 / 0.46 / 0.49 cm, 0 / 5 / 10:
+#   fewer gross misses, coarser at the goal, less safe; its training rollouts ended by a penetration 36 -> 19-29 %.
+# - the same with desired_kl 0.02: entries in training 27 -> 63 % within 300 iterations; stopped.
+# - learning_rate 1e-5 after training.critic_warmup {iterations: 100, learning_rate: 1e-3} (the critic alone first):
+#   best.pt at iteration 200; 97.0 / 90.3 / 86.7 %, 96.2 / 94.5 / 90.8 %, 0.77 / 0.72 / 1.04 cm, median 0.22 / 0.24 /
+#   0.27 cm, 7 / 8 / 12; its training rollouts ended by a penetration 20-34 % in every block of 50 iterations, no
+#   trend. Equal to the committed policy within the intervals. No PPO stage is committed: PPO lowers neither the
+#   entries nor, without coarsening the goal, the misses.
+# And a teacher that can not cancel was measured as a controller first (the reaching policy's q_dot_d through
+# jailer.controllers.avoid.avoidance_filter, the smallest change that meets the repulsion rows, rho 5 cm; 200
+# validation trials): collision-free 99.5 / 96.5 % at 1 / 3 obstacles, success over those 91.5 / 79.8 %, mean
+# error over those 1.06 / 5.24 cm, below the blended teacher (97.5 / 84.6 % / 2.21 cm at 3); it only changes the
+# policy's command along the links' away directions, so it does not steer the hand around (not traced per trial);
+# not distilled.
+# The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0).
 training:
   max_env_steps: 0
   distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, teacher_blend: [0.5, 1.0]}

@@ -197,7 +197,9 @@ ppo:
 # - learning_rate 1e-5 after training.critic_warmup {iterations: 100, learning_rate: 1e-3} (the critic alone first):
 #   best.pt at iteration 200; 97.0 / 90.3 / 86.7 %, 96.2 / 94.5 / 90.8 %, 0.77 / 0.72 / 1.04 cm, median 0.22 / 0.24 /
 #   0.27 cm, 7 / 8 / 12; its training rollouts ended by a penetration 20-34 % in every block of 50 iterations, no
-#   trend. Equal to the committed policy within the intervals. No PPO stage is committed: PPO lowers neither the
+#   trend. Equal to the committed policy within the intervals; its later checkpoints (iterations 400 / 600 / 977,
+#   200 trials with 3 obstacles) 81.5 / 83.5 / 80.5 % collision-free against best.pt's 85.5 %: PPO degrades the clone
+#   as it goes on. No PPO stage is committed: PPO lowers neither the
 #   entries nor, without coarsening the goal, the misses.
 # And a teacher that can not cancel was measured as a controller first (the reaching policy's q_dot_d through
 # jailer.controllers.avoid.avoidance_filter, the smallest change that meets the repulsion rows, rho 5 cm; 200

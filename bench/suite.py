@@ -149,6 +149,10 @@ class DistillConfig(_Frozen):
     far_retreat: bool = Field(False, description="with far_margin: beyond the margin the label is the controller's "
                               "alone wherever the start policy's action moves the hand away from the goal (a blend of "
                               "the two opposed commands comes to rest between them)")
+    teacher_influence: float | None = Field(None, gt=0, le=1.0, description="m: the teacher's ρ, its influence "
+                                            "distance and the unit of teacher_blend (default: baselines.avoid."
+                                            "influence, which Table II's avoid row keeps): a wider margin in the labels "
+                                            "only, headroom for the student's imitation error near obstacles")
     batch_size: int = Field(4096, ge=1)
     learning_rate: float = Field(5e-4, gt=0, le=1)
     fit_threads: int = Field(1, ge=1, le=256, description="torch threads of the fit, while the simulation "
@@ -167,6 +171,13 @@ class DistillConfig(_Frozen):
                 raise FieldProblem(name, "needs teacher: avoid_near_obstacles (with teacher: avoid every label is "
                                          f"the controller's already) (got {getattr(self, name):g})")
         return self
+
+    def teacher_gains(self, avoid: AvoidanceGains) -> AvoidanceGains:
+        """The avoidance controller that labels the pairs: ``baselines.avoid`` with its ρ replaced by
+        ``teacher_influence`` where that is set."""
+        if self.teacher_influence is None:
+            return avoid
+        return AvoidanceGains.model_validate({**avoid.model_dump(), "influence": self.teacher_influence})
 
 
 class CriticWarmup(_Frozen):
@@ -316,6 +327,13 @@ class Suite(_Frozen):
                 and self.training.init_from is None):
             raise FieldProblem("training.distill.teacher", "avoid_near_obstacles needs training.init_from: away "
                                                            "from obstacles the teacher is the policy the run starts from")
+        if distill is not None and distill.teacher_influence is not None:
+            try:
+                distill.teacher_gains(self.baselines.avoid)
+            except ValidationError:
+                raise FieldProblem("training.distill.teacher_influence",
+                                   f"must exceed baselines.avoid.safety_gap ({self.baselines.avoid.safety_gap:g} m) "
+                                   f"with the damper repulsion (got {distill.teacher_influence:g})") from None
         if self.obstacles is not None:
             if self.pose is not None:
                 raise ValueError("pose and obstacles cannot be combined (pose suites are obstacle-free)")

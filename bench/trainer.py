@@ -475,8 +475,8 @@ class Trainer:
         self.echo(f"distilling baselines.avoid into the policy: {cfg.env_steps / 1e6:g} M steps in {cfg.rounds} "
                   "DAgger rounds on the final region")
         try:
-            rows = distill(self.learner.alg.get_policy(), env, cfg, suite.baselines.avoid, suite.seed,
-                           stop=lambda: self.stop_requested, echo=self.echo)
+            rows = distill(self.learner.alg.get_policy(), env, cfg, cfg.teacher_gains(suite.baselines.avoid),
+                           suite.seed, stop=lambda: self.stop_requested, echo=self.echo)
         finally:
             env.close()
         write_csv(pd.DataFrame([asdict(r) for r in rows]), self.out / "distill.csv")

@@ -207,6 +207,16 @@ ppo:
 # error over those 1.06 / 5.24 cm, below the blended teacher (97.5 / 84.6 % / 2.21 cm at 3); it only changes the
 # policy's command along the links' away directions, so it does not steer the hand around (not traced per trial);
 # not distilled.
+# A wider margin in the labels only (training.distill.teacher_influence 0.07: the teacher's rho and the unit of its
+# blend, Table II's avoid row keeping 5 cm; 46 min, 2026-12-21 evening), on the same 600 validation trials per count:
+# rollouts ended by a penetration 54.2 -> 26.5 -> 24.0 % over rounds 2-4 (the teacher's 12-13 %); collision-free
+# 97.5 / 93.7 / 89.7 %, over those 94.0 / 89.7 / 86.1 % success, 0.82 / 1.57 / 1.99 cm, median 0.25 / 0.29 / 0.31 cm,
+# 13 / 25 / 28 above 5 cm: safer by 1-4 points, less precise. Not committed.
+# Then PPO from it (the scratch suite of the PPO stages above, init_from its best.pt): with critic_warmup {100, 1e-3}
+# then 1e-5 (22:59; best.pt at iteration 200): 98.5 / 93.7 / 88.5 %, 94.4 / 91.1 / 86.6 %, 0.85 / 1.16 / 1.17 cm,
+# median 0.32 / 0.36 / 0.41 cm, 11 / 23 / 17 above 5 cm; with 1e-5 alone (18:43; 200 trials per count) 97.5 / 90.0 /
+# 83.5 %, 92.8 / 91.1 / 87.4 %, 0.98 cm at 3: the safety lost again. Neither committed (success over the
+# collision-free trials under 90 % at 2 and 3 obstacles, mean error above 1 cm).
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0).
 training:
   max_env_steps: 0

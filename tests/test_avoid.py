@@ -359,6 +359,15 @@ def test_distillation_settings_are_checked(tmp_path):
     path.write_text(text.replace("teacher_blend: [0.5, 1.0]", "teacher_blend: [0.5, 1.0], far_retreat: true"))
     with pytest.raises(SuiteError, match="far_retreat"):
         load_suite(path)
+    damper = text.replace("  avoid: {influence: 0.05}", "  avoid: {influence: 0.05, repulsion: damper, safety_gap: 0.01}")
+    path.write_text(damper.replace("teacher_blend: [0.5, 1.0]", "teacher_blend: [0.5, 1.0], teacher_influence: 0.005"))
+    with pytest.raises(SuiteError, match="teacher_influence"):
+        load_suite(path)
+    path.write_text(damper.replace("teacher_blend: [0.5, 1.0]", "teacher_blend: [0.5, 1.0], teacher_influence: 0.07"))
+    suite, _ = load_suite(path)
+    teacher = suite.training.distill.teacher_gains(suite.baselines.avoid)
+    assert teacher.influence == 0.07 and suite.baselines.avoid.influence == 0.05
+    assert teacher.model_dump(exclude={"influence"}) == suite.baselines.avoid.model_dump(exclude={"influence"})
     no_distill = "".join(line for line in text.splitlines(keepends=True) if not line.startswith("  distill: {"))
     path.write_text(no_distill)
     with pytest.raises(SuiteError, match="max_env_steps"):
@@ -450,19 +459,29 @@ def test_a_stop_during_distillation_keeps_the_rounds_already_fitted(jaco):
 
 
 @pytest.mark.slow
-def test_a_distill_only_run_exports_and_evaluates_the_distilled_policy(tmp_path):
+def test_a_distill_only_run_exports_and_evaluates_the_distilled_policy(tmp_path, monkeypatch):
     """``training.distill`` with ``max_env_steps: 0`` on the smoke scale: the run distils, writes
     distill.csv and checkpoints/distilled.pt, keeps the distilled policy as best.pt (iteration 0) and
-    fills Table II; the export differs from the reaching policy it started from."""
+    fills Table II; the export differs from the reaching policy it started from. The labels come from
+    the controller with ``teacher_influence`` as its ρ, while the suite's own avoid baseline keeps its."""
     import json
 
     import pandas as pd
 
+    import bench.trainer
     from bench.cli import main
 
+    teachers = []
+    real_distill = bench.trainer.distill
+
+    def recording_distill(actor, env, cfg, teacher, *args, **kwargs):
+        teachers.append(teacher)
+        return real_distill(actor, env, cfg, teacher, *args, **kwargs)
+
+    monkeypatch.setattr(bench.trainer, "distill", recording_distill)
     text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text()
     text = text.replace("  max_env_steps: 640\n", "  max_env_steps: 0\n"
-                        "  distill: {env_steps: 640, rounds: 2, epochs: 2, batch_size: 64}\n")
+                        "  distill: {env_steps: 640, rounds: 2, epochs: 2, batch_size: 64, teacher_influence: 0.083}\n")
     text = text.replace("obstacle_counts: [1, 3]}", "obstacle_counts: [1]}")
     suite_file = tmp_path / "distill.yaml"
     suite_file.write_text(text)
@@ -479,6 +498,8 @@ def test_a_distill_only_run_exports_and_evaluates_the_distilled_policy(tmp_path)
     assert distilled["mlp.0.weight"].shape[1] > reaching["mlp.0.weight"].shape[1]
     assert not torch.equal(distilled["mlp.6.weight"], reaching["mlp.6.weight"])
     assert (out / "table2.csv").exists()
+    assert [t.influence for t in teachers] == [0.083]
+    assert load_suite(suite_file)[0].baselines.avoid.influence != 0.083
 
 
 @pytest.mark.slow

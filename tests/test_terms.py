@@ -13,6 +13,8 @@ from conftest import jaco_one_sphere_per_link
 ROOT = Path(__file__).resolve().parents[1]
 SUITES = sorted((ROOT / "suites").glob("*.yaml"))
 REFERENCE = ROOT / "tests" / "data" / "env_terms_reference.npz"
+FLOAT_ULPS = 4
+"""Relative tolerance, in units of float64 epsilon, of the reference comparison across CPUs."""
 BASE_REWARDS = ["tracking", "effort", "precision", "distance", "velocity", "action_excess"]
 STEPS = 20
 
@@ -76,14 +78,20 @@ CASES = [("jaco", v) for v in ("reach_extras", "pose_extras", "obstacles_centers
 
 @pytest.mark.parametrize(("robot_name", "variant"), CASES, ids=[f"{r}-{v}" for r, v in CASES])
 def test_terms_step_exactly_as_the_environment_before_them(robot_name, variant):
-    """Every observation entry, reward and reward term of 20 steps equals, to the bit, the reference
-    made with the branching environment of main before the terms (d4995dd)."""
+    """Every observation entry, reward and reward term of 20 steps equals the reference made with the
+    branching environment of main before the terms (d4995dd), to the bit on the AVX-512 machine that
+    made it and to FLOAT_ULPS elsewhere: numpy's float64 exp dispatches to another kernel on a CPU
+    without AVX-512 (measured: the tracking term and the rewards 1 ulp apart, every observation equal)."""
     reference = np.load(REFERENCE)
     trace = _trace(robot_name, variant)
     assert sorted(trace) == sorted(k for k in reference.files if k.startswith(f"{robot_name}/{variant}/"))
     for key, values in trace.items():
         assert values.dtype == reference[key].dtype and values.shape == reference[key].shape, key
-        np.testing.assert_array_equal(values, reference[key], err_msg=key)
+        if values.dtype.kind == "f":
+            np.testing.assert_allclose(values, reference[key], rtol=FLOAT_ULPS * np.finfo(values.dtype).eps, atol=0,
+                                       err_msg=key)
+        else:
+            np.testing.assert_array_equal(values, reference[key], err_msg=key)
 
 
 def _build(path: Path):

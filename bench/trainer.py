@@ -472,11 +472,12 @@ class Trainer:
         env = ReachingEnv(self.robot, suite.env, suite.reward, suite.regions[-1], seed=suite.seed + 1,
                           obstacles=suite.obstacles, obstacle_region=suite.obstacle_region, pose=suite.pose)
         cfg = suite.training.distill
-        self.echo(f"distilling baselines.avoid into the policy: {cfg.env_steps / 1e6:g} M steps in {cfg.rounds} "
-                  "DAgger rounds on the final region")
+        teacher = cfg.teacher_gains(suite.baselines.avoid)
+        self.echo(f"distilling baselines.avoid (ρ {teacher.influence * 100:g} cm) into the policy: "
+                  f"{cfg.env_steps / 1e6:g} M steps in {cfg.rounds} DAgger rounds on the final region")
         try:
-            rows = distill(self.learner.alg.get_policy(), env, cfg, cfg.teacher_gains(suite.baselines.avoid),
-                           suite.seed, stop=lambda: self.stop_requested, echo=self.echo)
+            rows = distill(self.learner.alg.get_policy(), env, cfg, teacher, suite.seed,
+                           stop=lambda: self.stop_requested, echo=self.echo)
         finally:
             env.close()
         write_csv(pd.DataFrame([asdict(r) for r in rows]), self.out / "distill.csv")

@@ -65,7 +65,7 @@ class DistillRound:
 def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | None = None,
                     blend: tuple[float, float] = (0.5, 1.0), with_weight: bool = False,
                     limit_margin: float = 0.0, goal_margin: float = 0.0, far_margin: float = 0.0,
-                    far_retreat: bool = False):
+                    far_retreat: bool = False, far_policy: np.ndarray | None = None):
     """The teacher's action (N, n) for the environment's current state, in units of the velocity
     limits: the avoidance controller's a_avoid, or, with ``far`` (N, n), w a_avoid + (1 − w) far with
     w = clip((b₁ρ − g) / ((b₁ − b₀)ρ), 0, 1) of each arm's smallest link-sphere gap g and
@@ -104,6 +104,14 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
     zone a start policy that drives the arm away and a controller that drives it back cancel, and the
     student came to rest there (Table I: 7-9 cm from the goal, in the middle of the 5-10 cm blend).
 
+    With ``far_policy`` (N, n) too, the action of another reaching policy (``training.distill.far_policy``)
+    takes the controller's place beyond the far margin: there the label is s far_policy + (1 − s) far,
+    s = clip(‖δx‖ / margin − 1, 0, 1), and the controller's share w comes from the obstacles, joint
+    limits and goal margin alone. A policy that was distilled from the clamped controller reaches
+    from the starts where the start policy is trapped (Table I: 4 of 1000 trials above 5 cm against
+    15), and the student keeps a network's label there, which it fits better than the clamped
+    controller's (the far labels of the controller left the fit at 0.054 against 0.030).
+
     With ``with_weight`` it returns (action, w), w (N,) the controller's share of each label (1
     everywhere without ``far``, 0 where no obstacle, joint limit or goal is within its margin)."""
     scene, state = env.scene, env.state
@@ -133,7 +141,10 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
             distance = env.goal_distance(env.goal, env.goal_orientation, state).error
         if goal_margin > 0:
             weight = np.maximum(weight, np.clip(2.0 - distance / goal_margin, 0.0, 1.0))
-        if far_margin > 0:
+        if far_margin > 0 and far_policy is not None:
+            share = np.clip(distance / far_margin - 1.0, 0.0, 1.0)[:, None]
+            far = share * far_policy + (1.0 - share) * far
+        elif far_margin > 0:
             weight = np.maximum(weight, np.clip(distance / far_margin - 1.0, 0.0, 1.0))
             if far_retreat:
                 hand_velocity = np.einsum("nij,nj->ni", jacobians[:, 0], far * env.velocity_limits)
@@ -144,9 +155,11 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
 
 
 def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGains, seed: int,
-            stop: Callable[[], bool] = lambda: False, echo=print) -> list[DistillRound]:
+            stop: Callable[[], bool] = lambda: False, echo=print,
+            far_policy: torch.nn.Module | None = None) -> list[DistillRound]:
     """Fit ``actor`` (rsl-rl's actor model) to the ``teacher`` by DAgger in ``env`` (module
-    docstring); ``cfg`` is the suite's :class:`bench.suite.DistillConfig`. ``stop`` is polled every
+    docstring); ``cfg`` is the suite's :class:`bench.suite.DistillConfig`, ``far_policy`` the actor
+    of ``cfg.far_policy`` in the student's network (:func:`teacher_actions`). ``stop`` is polled every
     step: a stop ends the distillation there, leaving the actor as the rounds before fitted it.
     Returns one row per fitted round."""
     rng = np.random.default_rng([seed, 7])
@@ -172,9 +185,11 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
             with torch.no_grad():
                 own = actor(obs).numpy()
                 far = None if initial is None else initial(obs).numpy()
+                distant = None if far_policy is None else far_policy(obs).numpy()
             target, near = teacher_actions(env, teacher, far, cfg.teacher_blend, with_weight=True,
                                            limit_margin=cfg.limit_margin, goal_margin=cfg.goal_margin,
-                                           far_margin=cfg.far_margin, far_retreat=cfg.far_retreat)
+                                           far_margin=cfg.far_margin, far_retreat=cfg.far_retreat,
+                                           far_policy=distant)
             observations.append(obs["policy"].clone())
             labels.append(torch.as_tensor(target, dtype=torch.float32))
             sample_weights.append(torch.as_tensor(1.0 + (cfg.near_weight - 1.0) * near, dtype=torch.float32))

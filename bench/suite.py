@@ -149,6 +149,11 @@ class DistillConfig(_Frozen):
     far_retreat: bool = Field(False, description="with far_margin: beyond the margin the label is the controller's "
                               "alone wherever the start policy's action moves the hand away from the goal (a blend of "
                               "the two opposed commands comes to rest between them)")
+    far_policy: str | None = Field(None, description="with far_margin: a reaching checkpoint (a run's best.pt, "
+                                   "widened like training.init_from; it ignores the obstacle inputs) whose action "
+                                   "is the label beyond the margin instead of the avoidance controller's: a policy "
+                                   "that reaches from every start, where the start policy is trapped at a joint "
+                                   "limit, and the start policy's precision near the goal")
     teacher_influence: float | None = Field(None, gt=0, le=1.0, description="m: the teacher's ρ, its influence "
                                             "distance and the unit of teacher_blend (default: baselines.avoid."
                                             "influence, which Table II's avoid row keeps): a wider margin in the labels "
@@ -166,6 +171,11 @@ class DistillConfig(_Frozen):
                                                 f"of ρ (got {list(self.teacher_blend)})")
         if self.far_retreat and self.far_margin == 0:
             raise FieldProblem("far_retreat", "needs far_margin > 0 (it acts beyond that margin)")
+        if self.far_policy is not None and self.far_margin == 0:
+            raise FieldProblem("far_policy", "needs far_margin > 0 (its label is the one beyond that margin)")
+        if self.far_policy is not None and self.far_retreat:
+            raise FieldProblem("far_retreat", "is the controller's label beyond far_margin; with far_policy that "
+                                              "label is the policy's (use one of them)")
         for name in ("limit_margin", "goal_margin", "far_margin"):
             if getattr(self, name) > 0 and self.teacher != "avoid_near_obstacles":
                 raise FieldProblem(name, "needs teacher: avoid_near_obstacles (with teacher: avoid every label is "

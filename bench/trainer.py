@@ -208,6 +208,8 @@ class Trainer:
         """The iteration of the ``training.init_from`` checkpoint, if any."""
         if suite.training.init_from is not None:
             self._transfer(Path(suite.training.init_from))
+        self.far_policy = self._far_policy()
+        """``training.distill.far_policy`` fitted to this suite's network, if set."""
         self.state = TrainingState()
         self.stop_requested = False
         self.stop_signal: str | None = None
@@ -232,34 +234,15 @@ class Trainer:
             raise SuiteError(f"training.init_from: no checkpoint at {path}")
         loaded = torch.load(path, weights_only=False, map_location="cpu")
         self.init_iteration = loaded.get("iter")
-        obstacles, pose = self.suite.obstacles is not None, self.suite.pose is not None
-        wanted = observation_size(self.robot, self.suite.obstacles, pose)
+        obstacles = self.suite.obstacles is not None
+        wanted = observation_size(self.robot, self.suite.obstacles, self.suite.pose is not None)
         widened = hidden = False
         generator = torch.Generator().manual_seed(self.suite.seed)
         for key in ("actor_state_dict", "critic_state_dict"):
-            state = loaded[key]
-            have = state["mlp.0.weight"].shape[1]
-            if have != wanted:
-                if not (obstacles or pose) or have != observation_size(self.robot):
-                    raise SuiteError(f"training.init_from: {path} takes {have} inputs, this suite's policy {wanted}")
-                if obstacles:
-                    # A third of the inputs' range: the d_i clip, or the proximity vectors' 1 at contact.
-                    proximity = self.suite.obstacles.observation == "proximity"
-                    extra_std = (1.0 if proximity else self.suite.obstacles.observe_clip) / 3
-                else:
-                    extra_std = float(state["obs_normalizer._std"][0, :3].mean()) if "obs_normalizer._std" in state else 1.0
-                state = widen_inputs(state, wanted - have, extra_std)
-                widened = True
-            if hidden_widths(state) != tuple(self.suite.ppo.hidden_dims):
-                try:
-                    state = widen_hidden(state, tuple(self.suite.ppo.hidden_dims), generator)
-                except ValueError as error:
-                    raise SuiteError(f"ppo.hidden_dims: {path} has {error}; only wider layers are allowed") from None
-                if self.suite.training.transfer_optimizer:
-                    raise SuiteError("training.transfer_optimizer: the checkpoint's Adam moments do not fit "
-                                     "wider hidden layers (ppo.hidden_dims)")
-                hidden = True
-            loaded[key] = state
+            loaded[key], widened, hidden = self._fitted_state(loaded[key], path, "training.init_from", generator)
+            if hidden and self.suite.training.transfer_optimizer:
+                raise SuiteError("training.transfer_optimizer: the checkpoint's Adam moments do not fit "
+                                 "wider hidden layers (ppo.hidden_dims)")
         self.learner.alg.load(loaded, {"actor": True, "critic": True}, strict=True)
         if self.suite.training.transfer_optimizer:
             alg = self.learner.alg
@@ -279,6 +262,52 @@ class Trainer:
         notes = ([f"first layer widened for the {inputs} inputs"] if widened else []) + (
             [f"hidden layers widened to {list(self.suite.ppo.hidden_dims)}"] if hidden else [])
         self.echo(f"initialised from {path}" + (f" ({'; '.join(notes)})" if notes else ""))
+
+    def _fitted_state(self, state: dict, path: Path, field: str,
+                      generator: torch.Generator) -> tuple[dict, bool, bool]:
+        """A checkpoint's actor or critic ``state`` made to fit this suite's network: its first layer
+        widened for the obstacle or pose inputs (new weights zero; normaliser spread of the clipped d_i,
+        clip/3, or of the policy's own δx entries) and its hidden layers widened to ``ppo.hidden_dims``,
+        each computing what the checkpoint did. Returns (state, inputs widened, hidden layers widened);
+        ``field`` names the suite field in the one-line error for a checkpoint that can not fit."""
+        obstacles, pose = self.suite.obstacles is not None, self.suite.pose is not None
+        wanted = observation_size(self.robot, self.suite.obstacles, pose)
+        widened = hidden = False
+        have = state["mlp.0.weight"].shape[1]
+        if have != wanted:
+            if not (obstacles or pose) or have != observation_size(self.robot):
+                raise SuiteError(f"{field}: {path} takes {have} inputs, this suite's policy {wanted}")
+            if obstacles:
+                # A third of the inputs' range: the d_i clip, or the proximity vectors' 1 at contact.
+                proximity = self.suite.obstacles.observation == "proximity"
+                extra_std = (1.0 if proximity else self.suite.obstacles.observe_clip) / 3
+            else:
+                extra_std = float(state["obs_normalizer._std"][0, :3].mean()) if "obs_normalizer._std" in state else 1.0
+            state = widen_inputs(state, wanted - have, extra_std)
+            widened = True
+        if hidden_widths(state) != tuple(self.suite.ppo.hidden_dims):
+            try:
+                state = widen_hidden(state, tuple(self.suite.ppo.hidden_dims), generator)
+            except ValueError as error:
+                raise SuiteError(f"ppo.hidden_dims: {path} has {error}; only wider layers are allowed") from None
+            hidden = True
+        return state, widened, hidden
+
+    def _far_policy(self) -> torch.nn.Module | None:
+        """``training.distill.far_policy``: that checkpoint's actor in this suite's network (its new
+        inputs' weights zero, so it ignores the obstacles), the distillation's label far from the goal."""
+        distill_cfg = self.suite.training.distill
+        path = None if distill_cfg is None else distill_cfg.far_policy
+        if path is None:
+            return None
+        if not Path(path).is_file():
+            raise SuiteError(f"training.distill.far_policy: no checkpoint at {path}")
+        loaded = torch.load(path, weights_only=False, map_location="cpu")
+        state, _, _ = self._fitted_state(loaded["actor_state_dict"], Path(path), "training.distill.far_policy",
+                                         torch.Generator().manual_seed(self.suite.seed))
+        actor = copy.deepcopy(self.learner.alg.get_policy())
+        actor.load_state_dict(state, strict=True)
+        return actor.eval()
 
     def _update(self) -> None:
         """The PPO update of this iteration; within ``training.critic_warmup`` only the critic's, at
@@ -477,7 +506,7 @@ class Trainer:
                   f"{cfg.env_steps / 1e6:g} M steps in {cfg.rounds} DAgger rounds on the final region")
         try:
             rows = distill(self.learner.alg.get_policy(), env, cfg, teacher, suite.seed,
-                           stop=lambda: self.stop_requested, echo=self.echo)
+                           stop=lambda: self.stop_requested, echo=self.echo, far_policy=self.far_policy)
         finally:
             env.close()
         write_csv(pd.DataFrame([asdict(r) for r in rows]), self.out / "distill.csv")

@@ -321,6 +321,31 @@ def test_away_from_the_goal_the_teacher_is_the_avoidance_controller(jaco):
         env.close()
 
 
+def test_away_from_the_goal_a_far_policy_takes_the_controllers_place(jaco):
+    """With ``far_policy`` the label beyond the far margin is that policy's, blended with the start
+    policy's by the same clip(‖δx‖ / margin − 1, 0, 1), and the controller's share stays 0 where no
+    obstacle or limit is near; near an obstacle the controller's share is what the gap gives."""
+    _, env = _training_env(jaco, 4, seed=6)
+    try:
+        env.state = env.world.reset(np.arange(4), np.tile(np.asarray(jaco.home), (4, 1)))
+        env.scene.active[:] = False
+        env.goal = env.state.end_effector + np.array([0.0, 0.04, 0.075, 0.2])[:, None] * np.array([0.0, 0.0, 1.0])
+        gains, far, distant = AvoidanceGains(), np.full((4, 6), 0.123), np.full((4, 6), -0.456)
+        labelled, share = teacher_actions(env, gains, far, with_weight=True, far_margin=0.05, far_policy=distant)
+        np.testing.assert_allclose(share, 0.0)
+        s = np.array([0.0, 0.0, 0.5, 1.0])[:, None]
+        np.testing.assert_allclose(labelled, s * distant + (1 - s) * far, atol=1e-6)
+        # An obstacle touching the hand: the controller's label alone, whatever the goal distance.
+        env.scene.active[:] = False
+        env.scene.active[:, 0] = True
+        env.scene.centers[:, 0] = env.state.end_effector
+        labelled, share = teacher_actions(env, gains, far, with_weight=True, far_margin=0.05, far_policy=distant)
+        np.testing.assert_allclose(share, 1.0)
+        np.testing.assert_allclose(labelled, teacher_actions(env, gains), atol=1e-12)
+    finally:
+        env.close()
+
+
 def test_the_fit_weights_each_pair_by_its_near_weight():
     """Two labels for the same input, one weighted 9 and one 1: the fitted output is their weighted
     mean (0.9 a + 0.1 b), not the plain mean the unweighted fit gives."""
@@ -359,6 +384,16 @@ def test_distillation_settings_are_checked(tmp_path):
     path.write_text(text.replace("teacher_blend: [0.5, 1.0]", "teacher_blend: [0.5, 1.0], far_retreat: true"))
     with pytest.raises(SuiteError, match="far_retreat"):
         load_suite(path)
+    far_policy = "far_policy: results/policies/jaco_reach_distill/best.pt"
+    path.write_text(text.replace("teacher_blend: [0.5, 1.0]", f"teacher_blend: [0.5, 1.0], {far_policy}"))
+    with pytest.raises(SuiteError, match="far_policy.*far_margin"):
+        load_suite(path)
+    path.write_text(text.replace("teacher_blend: [0.5, 1.0]",
+                                 f"teacher_blend: [0.5, 1.0], far_margin: 0.05, far_retreat: true, {far_policy}"))
+    with pytest.raises(SuiteError, match="far_retreat.*far_policy"):
+        load_suite(path)
+    path.write_text(text.replace("teacher_blend: [0.5, 1.0]", f"teacher_blend: [0.5, 1.0], far_margin: 0.05, {far_policy}"))
+    assert load_suite(path)[0].training.distill.far_policy == "results/policies/jaco_reach_distill/best.pt"
     damper = text.replace("  avoid: {influence: 0.05}", "  avoid: {influence: 0.05, repulsion: damper, safety_gap: 0.01}")
     path.write_text(damper.replace("teacher_blend: [0.5, 1.0]", "teacher_blend: [0.5, 1.0], teacher_influence: 0.005"))
     with pytest.raises(SuiteError, match="teacher_influence"):
@@ -463,7 +498,9 @@ def test_a_distill_only_run_exports_and_evaluates_the_distilled_policy(tmp_path,
     """``training.distill`` with ``max_env_steps: 0`` on the smoke scale: the run distils, writes
     distill.csv and checkpoints/distilled.pt, keeps the distilled policy as best.pt (iteration 0) and
     fills Table II; the export differs from the reaching policy it started from. The labels come from
-    the controller with ``teacher_influence`` as its ρ, while the suite's own avoid baseline keeps its."""
+    the controller with ``teacher_influence`` as its ρ, while the suite's own avoid baseline keeps its;
+    the far labels are ``far_policy``'s, the distilled reaching stage widened: it computes what that
+    checkpoint computes on the reaching inputs, whatever the obstacle inputs."""
     import json
 
     import pandas as pd
@@ -471,17 +508,19 @@ def test_a_distill_only_run_exports_and_evaluates_the_distilled_policy(tmp_path,
     import bench.trainer
     from bench.cli import main
 
-    teachers = []
+    teachers, far_policies = [], []
     real_distill = bench.trainer.distill
 
     def recording_distill(actor, env, cfg, teacher, *args, **kwargs):
         teachers.append(teacher)
+        far_policies.append(kwargs.get("far_policy"))
         return real_distill(actor, env, cfg, teacher, *args, **kwargs)
 
     monkeypatch.setattr(bench.trainer, "distill", recording_distill)
     text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text()
     text = text.replace("  max_env_steps: 640\n", "  max_env_steps: 0\n"
-                        "  distill: {env_steps: 640, rounds: 2, epochs: 2, batch_size: 64, teacher_influence: 0.083}\n")
+                        "  distill: {env_steps: 640, rounds: 2, epochs: 2, batch_size: 64, teacher_influence: 0.083,\n"
+                        "            far_margin: 0.05, far_policy: results/policies/jaco_reach_distill/best.pt}\n")
     text = text.replace("obstacle_counts: [1, 3]}", "obstacle_counts: [1]}")
     suite_file = tmp_path / "distill.yaml"
     suite_file.write_text(text)
@@ -500,6 +539,25 @@ def test_a_distill_only_run_exports_and_evaluates_the_distilled_policy(tmp_path,
     assert (out / "table2.csv").exists()
     assert [t.influence for t in teachers] == [0.083]
     assert load_suite(suite_file)[0].baselines.avoid.influence != 0.083
+    from jailer.policy import LayerwiseMLPModel
+
+    far_policy, = far_policies
+    checkpoints = ROOT / "results" / "policies"
+    expected = {}
+    for name in ("jaco_reach_distill", "jaco_reach"):
+        reference = LayerwiseMLPModel(TensorDict({"policy": torch.zeros(1, 18)}, batch_size=[1]), {"actor": ["policy"]},
+                                      "actor", 6, obs_normalization=True,
+                                      distribution_cfg={"class_name": "GaussianDistribution", "init_std": 0.5})
+        reference.load_state_dict(torch.load(checkpoints / name / "best.pt", weights_only=False)["actor_state_dict"])
+        expected[name] = reference.eval()
+    width = far_policy.mlp[0].in_features
+    base = torch.randn(64, 18, generator=torch.Generator().manual_seed(3))
+    with torch.no_grad():
+        want = expected["jaco_reach_distill"](TensorDict({"policy": base}, batch_size=[64]))
+        assert not torch.allclose(want, expected["jaco_reach"](TensorDict({"policy": base}, batch_size=[64])), atol=1e-3)
+        for extra in (torch.zeros(64, width - 18), torch.full((64, width - 18), 0.2)):
+            got = far_policy(TensorDict({"policy": torch.cat([base, extra], dim=1)}, batch_size=[64]))
+            torch.testing.assert_close(got, want)
 
 
 @pytest.mark.slow

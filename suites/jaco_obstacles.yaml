@@ -21,7 +21,10 @@
 # samples the 9-13 cm detour a blocking obstacle needs. So the policy is now distilled (training.distill, DAgger)
 # from the analytic avoidance controller (baselines.avoid, jailer/controllers/avoid.py: resolved-rate reaching with
 # link-sphere repulsion, the same spheres and obstacles that d_i describes), blended with the reaching policy away
-# from obstacles (teacher avoid_near_obstacles), and no PPO follows (max_env_steps 0).
+# from obstacles (teacher avoid_near_obstacles), and no PPO follows (max_env_steps 0). Beyond 10 cm of the goal the
+# label away from obstacles is the distilled reaching stage's (training.distill.far_policy, far_margin 0.05;
+# results/policies/jaco_reach_distill/), which reaches from the folded starts where the PPO reaching policy is
+# trapped at a joint limit; within 5 cm it stays the PPO policy's, the more precise at the goal (measured below).
 name: jaco_obstacles
 robot: jaco
 seed: 0
@@ -217,10 +220,25 @@ ppo:
 # median 0.32 / 0.36 / 0.41 cm, 11 / 23 / 17 above 5 cm; with 1e-5 alone (18:43; 200 trials per count) 97.5 / 90.0 /
 # 83.5 %, 92.8 / 91.1 / 87.4 %, 0.98 cm at 3: the safety lost again. Neither committed (success over the
 # collision-free trials under 90 % at 2 and 3 obstacles, mean error above 1 cm).
+# The far labels of a policy that reaches from every start (training.distill.far_policy: results/policies/
+# jaco_reach_distill/best.pt, far_margin 0.05: beyond 10 cm of the goal the label away from obstacles is that
+# policy's, blended to the PPO reaching policy's at 5 cm; 32:20, 2026-12-21 night, committed). Why: the committed
+# student's gross misses on the 200 1-obstacle validation trials of seed 4711 (6 of its 7 trials above 5 cm, 25-99 cm
+# off) held joint 2 or 3 at a limit for a while, two of them from starts with the obstacle 30 cm away, the trap of
+# the PPO reaching policy it imitates there (README, Table I); 10 % of all its trials touched a limit. The fit of a network's labels
+# stays near the committed one (0.0345 against 0.030; the clamped controller's far labels left it at 0.054), its
+# rollouts ended by a penetration 49.1 -> 47.0 -> 30.1 % over rounds 2-4. On the same 600 validation trials per
+# count: collision-free 95.8 / 91.7 / 87.7 %, over those 95.3 / 94.4 / 92.4 % success, 0.53 / 0.59 / 1.28 cm, median
+# 0.21 / 0.24 / 0.27 cm, 9 / 11 / 17 above 5 cm (the policy it replaces: 96.5 / 91.0 / 85.8 %, 96.4 / 94.5 / 90.9 %,
+# 0.70 / 0.81 / 1.37 cm, 0.16 / 0.19 / 0.21 cm, 7 / 13 / 19): safer and more precise at 2 and 3 obstacles, the
+# mean error lower at every count, a little coarser at the goal; the differences are inside the intervals of
+# 600 trials. Two of the 1-obstacle misses are still folded starts (17 and 30 cm off, one resting with joint 2 at
+# its lower limit).
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0).
 training:
   max_env_steps: 0
-  distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, teacher_blend: [0.5, 1.0]}
+  distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, teacher_blend: [0.5, 1.0],
+            far_margin: 0.05, far_policy: results/policies/jaco_reach_distill/best.pt}
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10

@@ -234,6 +234,11 @@ ppo:
 # mean error lower at every count, a little coarser at the goal; the differences are inside the intervals of
 # 600 trials. Two of the 1-obstacle misses are still folded starts (17 and 30 cm off, one resting with joint 2 at
 # its lower limit).
+# - the same with training.distill.teacher_influence 0.06 (40:11 beside other work, 2026-12-22): fit 0.038, student
+#   rollouts ended by a penetration 50.8 -> 42.6 -> 28.4 % over rounds 2-4 (teacher 13-16 %); collision-free 96.3 /
+#   93.0 / 89.0 %, over those 95.7 / 91.0 / 89.3 % success, 0.43 / 1.06 / 1.17 cm, median 0.19 / 0.23 / 0.27 cm, 9 / 17 /
+#   25 above 5 cm: safer by 0.5-1.3 points, success over the collision-free trials 3 points lower at 2 and 3
+#   obstacles (under 90 % at 3), as every wider margin before it. Not committed.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0).
 training:
   max_env_steps: 0

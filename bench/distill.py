@@ -141,11 +141,12 @@ def teacher_actions(env: ReachingEnv, gains: AvoidanceGains, far: np.ndarray | N
             distance = env.goal_distance(env.goal, env.goal_orientation, state).error
         if goal_margin > 0:
             weight = np.maximum(weight, np.clip(2.0 - distance / goal_margin, 0.0, 1.0))
-        if far_margin > 0 and far_policy is not None:
-            share = np.clip(distance / far_margin - 1.0, 0.0, 1.0)[:, None]
-            far = share * far_policy + (1.0 - share) * far
-        elif far_margin > 0:
-            weight = np.maximum(weight, np.clip(distance / far_margin - 1.0, 0.0, 1.0))
+        if far_margin > 0:
+            far_share = np.clip(distance / far_margin - 1.0, 0.0, 1.0)
+            if far_policy is not None:
+                far = far_share[:, None] * far_policy + (1.0 - far_share[:, None]) * far
+            else:
+                weight = np.maximum(weight, far_share)
             if far_retreat:
                 hand_velocity = np.einsum("nij,nj->ni", jacobians[:, 0], far * env.velocity_limits)
                 retreating = np.einsum("ni,ni->n", hand_velocity, env.goal - state.end_effector) < 0

@@ -374,6 +374,9 @@ def test_distillation_settings_are_checked(tmp_path):
 
     text = (ROOT / "suites" / "jaco_obstacles.yaml").read_text()
     assert "  max_env_steps: 0\n" in text and "  distill: {" in text
+    committed_far = ",\n            far_margin: 0.05, far_policy: results/policies/jaco_reach_distill/best.pt}"
+    assert committed_far in text
+    text = text.replace(committed_far, "}")  # the distillation without far labels, each option added below
     path = tmp_path / "no_init.yaml"
     path.write_text(text.replace("  init_from: results/policies/jaco_reach/best.pt\n", ""))
     with pytest.raises(SuiteError, match="init_from"):

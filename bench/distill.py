@@ -207,7 +207,9 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
         if stop() or not observations:
             break
         x, y, w = torch.cat(observations), torch.cat(labels), torch.cat(sample_weights)
-        before = _fit(actor, optimizer, x, y, w, cfg, generator)
+        before = _fit(actor, optimizer, x, y, w, cfg, generator, stop)
+        if before is None:
+            break
         after = _loss(actor, x, y)
         row = DistillRound(r, beta, len(x) - (rows[-1].dataset if rows else 0), len(x), before, after, ended[False][0],
                            ended[False][1] / max(ended[False][0], 1), ended[True][0],
@@ -227,20 +229,25 @@ def _loss(actor: torch.nn.Module, x: torch.Tensor, y: torch.Tensor, chunk: int =
 
 
 def _fit(actor, optimizer, x: torch.Tensor, y: torch.Tensor, w: torch.Tensor, cfg,
-         generator: torch.Generator) -> float:
+         generator: torch.Generator, stop: Callable[[], bool] = lambda: False) -> float | None:
     """``cfg.epochs`` passes of minibatch Adam over (x, y) on ``cfg.fit_threads`` torch threads, each
     pair's squared error weighted by w (``cfg.near_weight`` where the label is the controller's, 1
     where it is the start policy's; normalised by the batch's weight sum); returns the unweighted
-    loss before them. (A learning rate annealed along a half cosine in every round, from
+    loss before them. ``stop`` is polled before every minibatch (a late round's fit takes minutes): a
+    stop puts the actor back as it was before this fit and returns None. (A learning rate annealed along a half cosine in every round, from
     1e-3, left the loss after the last round at 0.053 instead of 0.056 and the student no safer:
     76.5 % collision-free on the 3-obstacle validation trials instead of 79.0 %.)"""
     before = _loss(actor, x, y)
+    unfitted = copy.deepcopy(actor.state_dict())
     threads = torch.get_num_threads()
     torch.set_num_threads(cfg.fit_threads)
     try:
         for _ in range(cfg.epochs):
             order = torch.randperm(len(x), generator=generator)
             for i in range(0, len(x), cfg.batch_size):
+                if stop():
+                    actor.load_state_dict(unfitted)
+                    return None
                 batch = order[i:i + cfg.batch_size]
                 weight = w[batch]
                 loss = (((actor(_td(x[batch])) - y[batch])**2).mean(dim=1) * weight).sum() / weight.sum()

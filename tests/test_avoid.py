@@ -474,7 +474,10 @@ def test_distillation_needs_an_obstacle_suite(tmp_path, capsys):
         assert margin.split(":")[0] in err and "avoid_near_obstacles" in err and "Traceback" not in err
 
 
-def test_a_stop_during_distillation_keeps_the_rounds_already_fitted(jaco):
+@pytest.mark.parametrize("stop_at", [60, 108], ids=["while_collecting", "while_fitting"])
+def test_a_stop_during_distillation_keeps_the_rounds_already_fitted(jaco, stop_at):
+    """A stop in round 2, while its rollouts run or while its fit runs, leaves the actor as round 1's
+    fit left it, and only round 1 is reported."""
     suite, env = _training_env(jaco, 4, seed=5)
     try:
         obs = TensorDict({"policy": torch.zeros(4, observation_size(jaco, suite.obstacles))}, batch_size=[4])
@@ -484,10 +487,12 @@ def test_a_stop_during_distillation_keeps_the_rounds_already_fitted(jaco):
         fitted = {}
 
         def stop():
+            # Polls 0-49: round 1's steps, 50: before its fit, 51-54: its 4 minibatches (200 pairs),
+            # 55-104: round 2's steps, 105: before its fit, 106-112: its 7 minibatches (400 pairs).
             n = next(polls)
-            if n == 51:     # polls 0-49: round 1's steps, 50: before its fit, 51: round 2's first step
+            if n == 55:
                 fitted.update({k: v.clone() for k, v in actor.state_dict().items()})
-            return n >= 60
+            return n >= stop_at
         rows = distill(actor, env, cfg, AvoidanceGains(), seed=0, stop=stop, echo=lambda _: None)
         assert [r.round for r in rows] == [0]
         for key, value in actor.state_dict().items():

@@ -161,7 +161,8 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
     """Fit ``actor`` (rsl-rl's actor model) to the ``teacher`` by DAgger in ``env`` (module
     docstring); ``cfg`` is the suite's :class:`bench.suite.DistillConfig`, ``far_policy`` the actor
     of ``cfg.far_policy`` in the student's network (:func:`teacher_actions`). ``stop`` is polled every
-    step: a stop ends the distillation there, leaving the actor as the rounds before fitted it.
+    step and before every minibatch of a fit: a stop ends the distillation there, leaving the actor as
+    the rounds before fitted it.
     Returns one row per fitted round."""
     rng = np.random.default_rng([seed, 7])
     initial = copy.deepcopy(actor) if cfg.teacher == "avoid_near_obstacles" else None
@@ -234,9 +235,10 @@ def _fit(actor, optimizer, x: torch.Tensor, y: torch.Tensor, w: torch.Tensor, cf
     pair's squared error weighted by w (``cfg.near_weight`` where the label is the controller's, 1
     where it is the start policy's; normalised by the batch's weight sum); returns the unweighted
     loss before them. ``stop`` is polled before every minibatch (a late round's fit takes minutes): a
-    stop puts the actor back as it was before this fit and returns None. (A learning rate annealed along a half cosine in every round, from
-    1e-3, left the loss after the last round at 0.053 instead of 0.056 and the student no safer:
-    76.5 % collision-free on the 3-obstacle validation trials instead of 79.0 %.)"""
+    stop puts the actor back as it was before this fit and returns None. (A learning rate annealed
+    along a half cosine in every round, from 1e-3, left the loss after the last round at 0.053
+    instead of 0.056 and the student no safer: 76.5 % collision-free on the 3-obstacle validation
+    trials instead of 79.0 %.)"""
     before = _loss(actor, x, y)
     unfitted = copy.deepcopy(actor.state_dict())
     threads = torch.get_num_threads()

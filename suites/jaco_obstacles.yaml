@@ -239,6 +239,10 @@ ppo:
 #   93.0 / 89.0 %, over those 95.7 / 91.0 / 89.3 % success, 0.43 / 1.06 / 1.17 cm, median 0.19 / 0.23 / 0.27 cm, 9 / 17 /
 #   25 above 5 cm: safer by 0.5-1.3 points, success over the collision-free trials 3 points lower at 2 and 3
 #   obstacles (under 90 % at 3), as every wider margin before it. Not committed.
+# - the same with teacher_influence 0.055 (1:21:47 beside another run, 2026-12-22): fit 0.0367, student rollouts ended
+#   by a penetration 44.8 -> 41.1 -> 29.3 % over rounds 2-4 (teacher 17-20 %); collision-free 97.0 / 90.8 / 89.2 %, over
+#   those 96.0 / 91.9 / 89.9 % success, 0.66 / 1.02 / 1.15 cm, median 0.22 / 0.25 / 0.30 cm, 12 / 18 / 19 above 5 cm:
+#   between the two, safer at 1 and 3 obstacles, less precise at 2 and 3. Not committed.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0).
 training:
   max_env_steps: 0

@@ -125,12 +125,12 @@ def pose_summary(position_errors: np.ndarray, orientation_errors_deg: np.ndarray
     }
 
 
-def sequential_evaluation(suite, policy_file: str | Path, robots: int, goals_per_robot: int, seed: int) -> dict:
+def sequential_outcomes(suite, policy_file: str | Path, robots: int, goals_per_robot: int, seed: int) -> EndedRollouts:
     """The real-robot tests' protocol (paper, Sec. III-D): ``robots`` arms start at home and reach
     ``goals_per_robot`` goals uniform in the suite's final region one after another, each for
     ``evaluation.rollout_s``, with no resets between goals (only the 0.8 m rule's). The suite's
     ``env.interface`` applies, so a deployment suite scores the policy under its mismatch. Returns
-    :func:`summarize` (and :func:`pose_summary` for pose suites) of the end-of-goal errors."""
+    the ended rollouts, one per goal (:class:`jailer.env.EndedRollouts`)."""
     robot = get_robot(suite.robot)
     cfg = chained_env_config(suite.env, num_robots=robots, rollout_s=suite.evaluation.rollout_s,
                              workers=min(suite.env.workers, robots))
@@ -138,13 +138,50 @@ def sequential_evaluation(suite, policy_file: str | Path, robots: int, goals_per
     exported = torch.jit.load(str(policy_file), map_location="cpu")
     exported.eval()
     try:
-        ended = rollout_outcomes(env, lambda obs: exported(obs["policy"]), suite.regions[-1], goals_per_robot, seed)
-        stats = summarize(ended.error)
-        if ended.pose_error is not None:
-            stats.update(pose_summary(*ended.pose_error))
+        return rollout_outcomes(env, lambda obs: exported(obs["policy"]), suite.regions[-1], goals_per_robot, seed)
     finally:
         env.close()
+
+
+def sequential_summary(ended: EndedRollouts) -> dict:
+    """:func:`summarize` of the end-of-goal errors (and :func:`pose_summary` for poses)."""
+    stats = summarize(ended.error)
+    if ended.pose_error is not None:
+        stats.update(pose_summary(*ended.pose_error))
     return stats
+
+
+def sequential_evaluation(suite, policy_file: str | Path, robots: int, goals_per_robot: int, seed: int) -> dict:
+    """:func:`sequential_summary` of :func:`sequential_outcomes`: the robots table's figures."""
+    return sequential_summary(sequential_outcomes(suite, policy_file, robots, goals_per_robot, seed))
+
+
+def sequential_frame(ended: EndedRollouts) -> pd.DataFrame:
+    """One row per goal, in the order the goals ended: the end-of-goal error (cm; poses: the mean
+    point distance) and, for poses, the hand's position error (cm) and orientation error (degrees)."""
+    columns = {"goal": np.arange(len(ended.error)), "final_error_cm": 100 * ended.error}
+    if ended.pose_error is not None:
+        columns["position_error_cm"] = 100 * ended.pose_error[0]
+        columns["orientation_error_deg"] = ended.pose_error[1]
+    return pd.DataFrame(columns)
+
+
+def sequential_line(frame: pd.DataFrame) -> str:
+    """The figures a validation of sequential goals is read by: the end-of-goal error's mean,
+    median, success@1cm, 99th percentile and goals above 5 cm (:func:`error_tail`); for poses
+    the same of the position error, and the orientation error's mean and median and the share of
+    goals within both 1 cm and 5 degrees."""
+    def figures(errors_cm: np.ndarray) -> str:
+        tail = error_tail(errors_cm)
+        return (f"mean {errors_cm.mean():.2f} cm, median {np.median(errors_cm):.2f} cm, "
+                f"{np.mean(errors_cm < 100 * SUCCESS_RADIUS_M):.1%} within 1 cm, p99 {tail['p99_error_cm']:.2f} cm, "
+                f"{tail['trials_above_5cm']} above 5 cm")
+
+    if "orientation_error_deg" not in frame:
+        return figures(frame["final_error_cm"].to_numpy())
+    position, angle = frame["position_error_cm"].to_numpy(), frame["orientation_error_deg"].to_numpy()
+    return (f"position {figures(position)}; orientation mean {angle.mean():.1f}°, median {np.median(angle):.1f}°; "
+            f"{np.mean((position < 100 * SUCCESS_RADIUS_M) & (angle < 5.0)):.1%} within 1 cm and 5°")
 
 
 # --- the paper's evaluation protocol (Table I) ---------------------------------------------------

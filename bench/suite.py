@@ -469,4 +469,4 @@ def check_position_suite(suite: Suite, source: str, what: str) -> None:
     a pose suite is a one-line :class:`SuiteError`."""
     if suite.pose is not None:
         raise SuiteError(f"{source}: {what} needs a position suite; the Table I protocol does not score orientations, "
-                         "so a pose suite's figures are its run's final evaluation (summary.json)")
+                         "so a pose suite's figures are its run's final evaluation (summary.json) or `bench sequential`'s")

@@ -331,3 +331,18 @@ def test_protocol_workers_leave_the_group_signals_to_the_run_and_still_end_with_
         seen = pool.map(_worker_view, range(8), chunksize=1)
     assert all(group == pid and group != os.getpgrp() for pid, group, _ in seen)
     assert all(default for _, _, default in seen)
+
+
+def test_sequential_command_on_a_position_suite_reports_the_tail(tmp_path, capsys):
+    """``bench sequential`` on a position suite: one row per goal and the line's tail figures."""
+    from bench.cli import main
+
+    policy = ROOT / "results" / "policies" / "jaco_reach" / "policy.pt"
+    assert main(["sequential", str(ROOT / "suites" / "jaco_reach.yaml"), "--policy", str(policy), "--robots", "3",
+                 "--goals", "2", "--seed", "9", "--out", str(tmp_path)]) == 0
+    frame = pd.read_csv(tmp_path / "jaco_reach-sequential-seed9.csv")
+    assert list(frame.columns) == ["goal", "final_error_cm"] and len(frame) == 6
+    errors = frame["final_error_cm"].to_numpy()
+    line = capsys.readouterr().out
+    assert f"p99 {np.percentile(errors, 99):.2f} cm, {int(np.sum(errors > 5))} above 5 cm" in line
+    assert f"{np.mean(errors < 1):.1%} within 1 cm" in line and "orientation" not in line

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 from conftest import ROOT
@@ -259,3 +260,40 @@ def test_the_pose_law_reaches_position_and_orientation(jaco):
         assert (orientation_error_deg(env.goal_orientation, env.state.end_effector_orientation)[turned] > 2).all()
     finally:
         env.close()
+
+
+def test_sequential_command_scores_a_pose_policy_with_its_own_seed(tmp_path, capsys):
+    """``bench sequential``: the robots table's protocol with the caller's seed writes one row per goal
+    whose figures are the protocol's; an obstacle suite and a policy of another width are refused
+    before anything is written."""
+    from bench.evaluate import sequential_evaluation
+    from bench.suite import load_suite
+
+    suite_file = ROOT / "suites" / "jaco_pose.yaml"
+    policy = ROOT / "results" / "policies" / "jaco_pose" / "policy.pt"
+    out = tmp_path / "eval"
+    argv = ["sequential", str(suite_file), "--policy", str(policy), "--robots", "2", "--goals", "2", "--out", str(out)]
+    assert main([*argv, "--seed", "5"]) == 0
+    line = capsys.readouterr().out
+    frame = pd.read_csv(out / "jaco_pose-sequential-seed5.csv")
+    assert list(frame.columns) == ["goal", "final_error_cm", "position_error_cm", "orientation_error_deg"]
+    assert len(frame) == 4
+    stats = sequential_evaluation(load_suite(suite_file)[0], policy, 2, 2, seed=5)
+    assert frame["position_error_cm"].median() == pytest.approx(stats["position_median_error_cm"])
+    assert frame["orientation_error_deg"].mean() == pytest.approx(stats["orientation_mean_error_deg"])
+    assert frame["final_error_cm"].mean() == pytest.approx(stats["mean_error_cm"])
+    assert f"median {frame['position_error_cm'].median():.2f} cm" in line and "within 1 cm and 5°" in line
+
+    assert main([*argv, "--seed", "6"]) == 0
+    other = pd.read_csv(out / "jaco_pose-sequential-seed6.csv")
+    assert not np.allclose(other["position_error_cm"], frame["position_error_cm"])   # the seed draws the goals
+    capsys.readouterr()
+
+    refused = tmp_path / "refused"
+    assert main(["sequential", str(ROOT / "suites" / "jaco_obstacles.yaml"), "--seed", "5", "--out", str(refused)]) == 2
+    assert "bench eval --obstacles" in capsys.readouterr().err
+    reach = ROOT / "results" / "policies" / "jaco_reach" / "policy.pt"
+    assert main(["sequential", str(suite_file), "--policy", str(reach), "--seed", "5", "--out", str(refused)]) == 2
+    err = capsys.readouterr().err
+    assert "--policy" in err and "with pose inputs" in err and "Traceback" not in err
+    assert not refused.exists()

@@ -634,6 +634,8 @@ ROBOT_ROWS = (
              "deployment mismatch"),
     RobotRow("Jaco pose, torus R4", "suites/jaco_pose.yaml", "results/policies/jaco_pose/policy.pt", "ideal",
              None, None, "none (the paper ran no orientation test)"),
+    RobotRow("Jaco pose, torus R4", "suites/jaco_pose_fine.yaml", "results/policies/jaco_pose_fine/policy.pt",
+             "ideal, second stage (points 30 cm out)", None, None, "none (the paper ran no orientation test)"),
     RobotRow("Baxter, 30x40x30 cm box", "suites/baxter_box.yaml", "results/policies/baxter_box/policy.pt", "ideal",
              0.9, 0.6, "real Baxter"),
     RobotRow("Baxter, 30x40x30 cm box", "suites/baxter_box_distill.yaml", "results/policies/baxter_box_distill/policy.pt",
@@ -669,7 +671,7 @@ def robot_rows(project: Project, goals_per_robot: int, echo=print, robots: int |
         suite, text = load_suite(project.path(row.suite_file))
         key = {"suite_hash": suite_hash(text), "policy_sha256": _file_hash(project.path(row.policy_file)),
                "robots": robots, "goals_per_robot": goals_per_robot, "seed": SEQUENTIAL_SEED}
-        if previous is not None and set(key) <= set(previous.columns):
+        if previous is not None and set(key) | set(ROBOT_TABLE_COLUMNS) <= set(previous.columns):
             same = previous[(previous["setting"] == row.setting) & (previous["policy_file"] == row.policy_file)]
             same = same[np.logical_and.reduce([same[k].astype(str) == str(v) for k, v in key.items()])]
             if len(same):
@@ -684,8 +686,11 @@ def robot_rows(project: Project, goals_per_robot: int, echo=print, robots: int |
                      "median_error_cm": stats["median_error_cm"], "success_at_1cm": stats["success_at_1cm"],
                      "position_avg_error_cm": stats.get("position_mean_error_cm", stats["mean_error_cm"]),
                      "position_std_error_cm": stats.get("position_std_error_cm", stats["std_error_cm"]),
+                     "position_median_error_cm": stats.get("position_median_error_cm", stats["median_error_cm"]),
+                     "position_success_at_1cm": stats.get("position_success_at_1cm", stats["success_at_1cm"]),
                      "orientation_avg_error_deg": stats.get("orientation_mean_error_deg", NAN),
                      "orientation_std_error_deg": stats.get("orientation_std_error_deg", NAN),
+                     "orientation_median_error_deg": stats.get("orientation_median_error_deg", NAN),
                      "paper_error_cm": NAN if row.paper_error_cm is None else row.paper_error_cm,
                      "paper_std_cm": NAN if row.paper_std_cm is None else row.paper_std_cm,
                      "paper_source": row.paper_source, "eval_wall_time_s": round(time.time() - started, 1)})
@@ -695,6 +700,9 @@ def robot_rows(project: Project, goals_per_robot: int, echo=print, robots: int |
              + f" over {r['goals']} sequential goals ({r['eval_wall_time_s']:.0f} s)")
     return rows
 
+
+ROBOT_TABLE_COLUMNS = ("position_median_error_cm", "position_success_at_1cm", "orientation_median_error_deg")
+"""Columns a reused row of an earlier ``table_robots.csv`` must have (older tables lack them)."""
 
 REGRESSION_ROBOTS = 8
 REGRESSION_ROBOTS_GOALS = 2
@@ -734,18 +742,21 @@ def write_robot_table(project: Project, rows: list[dict], out: Path) -> pd.DataF
          f"noise, latency). The paper's figures are from real robots (the Jaco's from simulation, Table I's "
          f"protocol): they are targets, not like-for-like. git commit {commit}."),
         "",
-        ("| arm and workspace | setting | position error (cm), mean ± std | median | success@1cm | orientation (°) "
-         "| paper (cm) | paper's source |"),
+        ("| arm and workspace | setting | position error (cm), mean ± std | median | success@1cm "
+         "| orientation (°), mean ± std (median) | paper (cm) | paper's source |"),
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         paper = _fmt(r["paper_error_cm"], ".1f") + ("" if math.isnan(r["paper_std_cm"]) else f" ± {r['paper_std_cm']:.1f}")
         orientation = ("–" if math.isnan(r["orientation_avg_error_deg"])
-                       else f"{r['orientation_avg_error_deg']:.1f} ± {r['orientation_std_error_deg']:.1f}")
+                       else f"{r['orientation_avg_error_deg']:.1f} ± {r['orientation_std_error_deg']:.1f} "
+                            f"({r['orientation_median_error_deg']:.1f})")
         lines.append(f"| {r['robot_row']} | {r['setting']} | {r['position_avg_error_cm']:.2f} ± "
-                     f"{r['position_std_error_cm']:.2f} | {r['median_error_cm']:.2f} | {r['success_at_1cm']:.1%} "
+                     f"{r['position_std_error_cm']:.2f} | {r['position_median_error_cm']:.2f} | {r['position_success_at_1cm']:.1%} "
                      f"| {orientation} | {paper} | {r['paper_source']} |")
-    lines += ["", "For the pose row, success@1cm and the median are of the mean three-point distance (jailer/pose.py).",
+    lines += ["", ("For the pose rows the median and success@1cm are of the hand's position, as the mean; the mean three-point "
+                  "distance of jailer/pose.py, which the regression checks, is in the CSV (avg_error_cm, median_error_cm, "
+                  "success_at_1cm) and depends on the suite's point offset."),
               "Suite hashes: " + ", ".join(f"{r['suite']} `{r['suite_hash']}`" for r in rows), ""]
     atomic_write_text(out / f"{ROBOTS_STEM}.md", "\n".join(lines))
     return frame

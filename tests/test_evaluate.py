@@ -263,6 +263,12 @@ def test_sequential_evaluation_scores_the_committed_policy_and_feels_the_mismatc
     lines = []
     again = tables.robot_rows(project, 1, echo=lines.append, previous=frame.assign(goals=frame["goals"] + 1))
     assert any("row reused" in line for line in lines) and again[0]["avg_error_cm"] == rows[0]["avg_error_cm"]
+    # A position row's median and success are its position's; a table written before those columns is not reused.
+    assert rows[0]["position_median_error_cm"] == rows[0]["median_error_cm"]
+    assert np.isnan(rows[0]["orientation_median_error_deg"])
+    lines = []
+    tables.robot_rows(project, 1, echo=lines.append, previous=frame.drop(columns=["position_median_error_cm"]))
+    assert not any("row reused" in line for line in lines)
 
 
 def test_azimuth_offset_shows_the_policy_the_trial_turned_into_its_region(jaco):

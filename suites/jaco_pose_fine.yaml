@@ -14,7 +14,8 @@
 #   on that region (success@1cm of the mean point distance at 30 cm, then the mean).
 # - the training starts and the joint-limit term of suites/jaco_reach.yaml (a tenth of the rollouts start at
 #   home, three tenths at rest at an IK solution of the region; 0.2 within 0.2 rad of a limit), the overlapped
-#   runner, and the whole budget.
+#   runner, and the whole budget: 24 M steps (a scratch copy with 12 M, the same run to its last iteration, as
+#   training is deterministic, was still improving at its end).
 # Validation (bench sequential suites/jaco_pose_fine.yaml --seed 4711: 32 arms x 8 chained goals from home; the
 # robots table reports seed 4242): see the README, Orientation.
 name: jaco_pose_fine
@@ -55,7 +56,7 @@ ppo:
   activations: [tanh, tanh, elu]
   overlap: true
 training:
-  max_env_steps: 12000000
+  max_env_steps: 24000000
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10

@@ -100,6 +100,7 @@ def _sequential(args: argparse.Namespace) -> int:
     """The robots table's protocol for one policy, with a seed of the caller's (validation trials)."""
     from bench.evaluate import check_policy_export, sequential_frame, sequential_line, sequential_outcomes
     from bench.io import write_csv
+    from bench.tables import SEQUENTIAL_ROBOTS
 
     suite, _ = load_suite(args.suite)
     if suite.obstacles is not None:
@@ -109,10 +110,10 @@ def _sequential(args: argparse.Namespace) -> int:
     check_policy_export(policy, suite, "--policy" if args.policy else "policy")
     out = Path(args.out) if args.out else Path("results") / "eval"
     check_writable(out, "--out")
-    ended = sequential_outcomes(suite, policy, args.robots, args.goals, args.seed)
-    frame = sequential_frame(ended)
+    robots = args.robots or SEQUENTIAL_ROBOTS
+    frame = sequential_frame(sequential_outcomes(suite, policy, robots, args.goals, args.seed))
     path = write_csv(frame, out / f"{suite.name}-sequential-seed{args.seed}.csv")
-    _echo(f"{policy}: {args.robots} arms x {args.goals} goals from home in R{len(suite.regions)}, seed {args.seed}: "
+    _echo(f"{policy}: {robots} arms x {args.goals} goals from home in R{len(suite.regions)}, seed {args.seed}: "
           f"{sequential_line(frame)} -> {path}")
     return 0
 
@@ -213,16 +214,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --obstacles: Table II's blocking trials (the first obstacle crosses the "
                         "straight start-goal segment)")
     p.set_defaults(func=_eval)
-    from bench.tables import SEQUENTIAL_ROBOTS, SEQUENTIAL_SEED
-
     p = sub.add_parser("sequential", help="the robots table's protocol for one policy: arms start at home and reach "
                                           "chained goals in the final region (position or pose suites)")
     p.add_argument("suite")
     p.add_argument("--seed", type=_count(0), required=True,
-                   help=f"goal seed; validate on a seed of your own (the robots table reports seed {SEQUENTIAL_SEED})")
+                   help="goal seed; validate on a seed of your own, not the robots table's (bench.tables.SEQUENTIAL_SEED)")
     p.add_argument("--policy", help="TorchScript policy export (default: <suite output>/policy.pt)")
-    p.add_argument("--robots", type=_count(1, 256), default=SEQUENTIAL_ROBOTS,
-                   help=f"arms (default: {SEQUENTIAL_ROBOTS}, as the robots table)")
+    p.add_argument("--robots", type=_count(1, 256), help="arms (default: as many as the robots table)")
     p.add_argument("--goals", type=_count(1, 1000), default=8, help="chained goals per arm (default: 8)")
     p.add_argument("--out", help="folder for the per-goal CSV (default: results/eval)")
     p.set_defaults(func=_sequential)

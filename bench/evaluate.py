@@ -172,9 +172,9 @@ def sequential_line(frame: pd.DataFrame) -> str:
     the same of the position error, and the orientation error's mean and median and the share of
     goals within both 1 cm and 5 degrees."""
     def figures(errors_cm: np.ndarray) -> str:
-        tail = error_tail(errors_cm)
-        return (f"mean {errors_cm.mean():.2f} cm, median {np.median(errors_cm):.2f} cm, "
-                f"{np.mean(errors_cm < 100 * SUCCESS_RADIUS_M):.1%} within 1 cm, p99 {tail['p99_error_cm']:.2f} cm, "
+        stats, tail = summarize(errors_cm / 100), error_tail(errors_cm)
+        return (f"mean {stats['mean_error_cm']:.2f} cm, median {stats['median_error_cm']:.2f} cm, "
+                f"{stats['success_at_1cm']:.1%} within 1 cm, p99 {tail['p99_error_cm']:.2f} cm, "
                 f"{tail['trials_above_5cm']} above 5 cm")
 
     if "orientation_error_deg" not in frame:

@@ -100,7 +100,7 @@ def _sequential(args: argparse.Namespace) -> int:
     """The robots table's protocol for one policy, with a seed of the caller's (validation trials)."""
     from bench.evaluate import check_policy_export, sequential_frame, sequential_line, sequential_outcomes
     from bench.io import write_csv
-    from bench.tables import SEQUENTIAL_ROBOTS
+    from bench.tables import SEQUENTIAL_GOALS, SEQUENTIAL_ROBOTS
 
     suite, _ = load_suite(args.suite)
     if suite.obstacles is not None:
@@ -110,10 +110,10 @@ def _sequential(args: argparse.Namespace) -> int:
     check_policy_export(policy, suite, "--policy" if args.policy else "policy")
     out = Path(args.out) if args.out else Path("results") / "eval"
     check_writable(out, "--out")
-    robots = args.robots or SEQUENTIAL_ROBOTS
-    frame = sequential_frame(sequential_outcomes(suite, policy, robots, args.goals, args.seed))
+    robots, goals = args.robots or SEQUENTIAL_ROBOTS, args.goals or SEQUENTIAL_GOALS
+    frame = sequential_frame(sequential_outcomes(suite, policy, robots, goals, args.seed))
     path = write_csv(frame, out / f"{suite.name}-sequential-seed{args.seed}.csv")
-    _echo(f"{policy}: {robots} arms x {args.goals} goals from home in R{len(suite.regions)}, seed {args.seed}: "
+    _echo(f"{policy}: {robots} arms x {goals} goals from home in R{len(suite.regions)}, seed {args.seed}: "
           f"{sequential_line(frame)} -> {path}")
     return 0
 
@@ -221,7 +221,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="goal seed; validate on a seed of your own, not the robots table's (bench.tables.SEQUENTIAL_SEED)")
     p.add_argument("--policy", help="TorchScript policy export (default: <suite output>/policy.pt)")
     p.add_argument("--robots", type=_count(1, 256), help="arms (default: as many as the robots table)")
-    p.add_argument("--goals", type=_count(1, 1000), default=8, help="chained goals per arm (default: 8)")
+    p.add_argument("--goals", type=_count(1, 1000), help="chained goals per arm (default: as many as the robots table)")
     p.add_argument("--out", help="folder for the per-goal CSV (default: results/eval)")
     p.set_defaults(func=_sequential)
     p = sub.add_parser("tables", help="regenerate Tables I and II next to the paper's numbers")

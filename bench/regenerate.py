@@ -83,7 +83,7 @@ def committed_tables(project: Project, request: TablesRequest, echo: Echo = prin
     table1 = [e for e in tables.TABLE1 if e.policy_file is None or project.path(e.policy_file).exists()]
     table2_suite = table2_trials = None
     table2 = [e for e in tables.TABLE2 if e.policy_file is None or project.path(e.policy_file).exists()]
-    goals = math.ceil((request.trials or 8 * tables.SEQUENTIAL_ROBOTS) / tables.SEQUENTIAL_ROBOTS)
+    goals = math.ceil((request.trials or tables.SEQUENTIAL_GOALS * tables.SEQUENTIAL_ROBOTS) / tables.SEQUENTIAL_ROBOTS)
     robot_rows = [r for r in tables.ROBOT_ROWS if project.path(r.policy_file).exists()]
     if "1" in which:
         names = [e.controller for e in tables.TABLE1]

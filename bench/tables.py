@@ -610,6 +610,8 @@ def regression2_figures(project: Project, trials: int = REGRESSION2_TRIALS) -> d
 
 ROBOTS_STEM = "table_robots"
 SEQUENTIAL_ROBOTS = 32
+SEQUENTIAL_GOALS = 8
+"""Goals per arm of the robots table (``bench sequential``'s default too)."""
 SEQUENTIAL_SEED = 4242
 
 

@@ -47,7 +47,9 @@ class DistillRound:
     """What one DAgger round did: its teacher share β, the pairs collected and held, the fit's
     mean squared error before and after (normalised actions), and, of the rollouts that ended
     in the round, the share the policy drove and the share of those a termination ended (a
-    penetration, or the reset to home: without obstacles only the latter)."""
+    penetration, or the reset to home: without obstacles only the latter); how many rollouts of
+    either ended more than ``env.replay_error`` from the goal and how many started as a replay of
+    such a failure (``env.start_replay_share``)."""
 
     round: int
     beta: float
@@ -59,6 +61,8 @@ class DistillRound:
     policy_penetrated: float
     teacher_rollouts: int
     teacher_penetrated: float
+    failed: int
+    replayed: int
     wall_time_s: float
 
 
@@ -181,6 +185,8 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
         beta = 1.0 if r == 0 else cfg.teacher_share_decay**r
         by_teacher = rng.random(n) < beta
         ended = {True: [0, 0], False: [0, 0]}
+        env.drain_ended()
+        replays_before = env.starts_replay
         for _ in range(steps_per_round):
             if stop():
                 break
@@ -212,14 +218,17 @@ def distill(actor: torch.nn.Module, env: ReachingEnv, cfg, teacher: AvoidanceGai
         if before is None:
             break
         after = _loss(actor, x, y)
+        failed = int((env.drain_ended().error > env.env_cfg.replay_error).sum())
         row = DistillRound(r, beta, len(x) - (rows[-1].dataset if rows else 0), len(x), before, after, ended[False][0],
                            ended[False][1] / max(ended[False][0], 1), ended[True][0],
-                           ended[True][1] / max(ended[True][0], 1), round(time.time() - started, 1))
+                           ended[True][1] / max(ended[True][0], 1), failed, env.starts_replay - replays_before,
+                           round(time.time() - started, 1))
         rows.append(row)
         echo(f"distill round {r + 1}/{cfg.rounds}: teacher share {beta:.2f}, {len(x) / 1e6:.2f} M pairs, "
              f"loss {before:.4f} -> {after:.4f}; rollouts terminated (penetration or reset): policy "
              f"{row.policy_penetrated:.1%} of {row.policy_rollouts}, teacher {row.teacher_penetrated:.1%} of "
-             f"{row.teacher_rollouts} ({row.wall_time_s:.0f} s)")
+             f"{row.teacher_rollouts}; {row.failed} ended over {env.env_cfg.replay_error * 100:g} cm off, "
+             f"{row.replayed} replays ({row.wall_time_s:.0f} s)")
     return rows
 
 

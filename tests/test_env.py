@@ -327,6 +327,46 @@ def test_branch_starts_are_ik_solutions_on_other_branches_than_the_home_seeded_o
         env.close()
 
 
+def test_replay_starts_restart_failed_rollouts_from_their_start_posture_and_goal(jaco):
+    """start_replay_share: an arm that holds still ends every rollout more than replay_error (1 mm)
+    from its goal, so every rollout is kept; a replayed rollout starts at rest at a
+    kept start posture with that rollout's goal, does not count in the curriculum's window and is
+    not kept again when it fails. With nothing failed (replay_error 10 m) the replay share chains."""
+    cfg = EnvConfig(num_robots=16, workers=0, rollout_s=0.05, start_random_share=0.5, start_replay_share=0.5,
+                    replay_error=0.001)
+    env = ReachingEnv(jaco, cfg, RewardConfig(), REGION, seed=3)
+    quiet = ReachingEnv(jaco, cfg.model_copy(update={"replay_error": 10.0}), RewardConfig(), REGION, seed=3)
+    try:
+        zero = torch.zeros(16, 6)
+        kept = env.failed_starts
+        replayed_before = np.zeros(16, dtype=bool)
+        starts_ik = set()
+        for rollout in range(4):
+            added = kept.added
+            for _ in range(5):
+                env.step(zero)
+            assert kept.added == added + 16 - replayed_before.sum()    # replays that failed are not kept
+            if rollout == 0:
+                np.testing.assert_allclose(kept.q[:16], np.tile(jaco.home, (16, 1)))   # the first starts
+            replayed = env.replayed.copy()
+            assert env.drain_ended().rare_start.sum() == replayed_before.sum()
+            for i in np.flatnonzero(replayed):
+                slots = np.flatnonzero(np.all(np.isclose(kept.q[:kept.size], env.state.q[i]), axis=1))
+                assert any(np.allclose(kept.goal[s], env.goal[i]) for s in slots)
+                if not np.allclose(env.state.q[i], jaco.home):
+                    starts_ik.add(tuple(np.round(env.state.q[i], 6)))
+            np.testing.assert_allclose(env.state.q_dot, 0.0)
+            np.testing.assert_allclose(env.start_q, env.state.q)
+            replayed_before = replayed
+        assert 0 < env.starts_replay < 64 and starts_ik                 # IK starts replayed too
+        for _ in range(20):
+            quiet.step(zero)
+        assert quiet.failed_starts.size == 0 and quiet.starts_replay == 0
+    finally:
+        env.close()
+        quiet.close()
+
+
 def test_branch_share_counts_towards_the_start_shares():
     with pytest.raises(ValueError, match="start_branch_share"):
         EnvConfig(start_random_share=0.6, start_branch_share=0.5)

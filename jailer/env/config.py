@@ -44,7 +44,8 @@ class RewardConfig(_Frozen):
         "policy that alternates the sign of q̇_d at the goal never settles (the protocol's ‖q̇‖ < 0.02 rad/s)")
 
 
-START_SHARE_FIELDS = ("start_home_share", "start_random_share", "start_joint_share", "start_branch_share")
+START_SHARE_FIELDS = ("start_home_share", "start_random_share", "start_joint_share", "start_branch_share",
+                      "start_replay_share")
 """The :class:`EnvConfig` fields of the training starts, in the order of :attr:`EnvConfig.start_shares`."""
 
 
@@ -81,15 +82,24 @@ class EnvConfig(_Frozen):
                                                                    "the inverse kinematics, where the protocol's "
                                                                    "failing starts lie")
 
+    start_replay_share: float = Field(
+        0.0, ge=0, le=1, description="share of rollouts that restart at rest from the start posture and with "
+        "the goal of an earlier rollout that ended more than replay_error from its goal (training where the "
+        "failures are); they chain while no rollout has failed")
+    replay_error: float = Field(0.05, gt=0, le=10, description="m (poses: mean point distance); a rollout "
+                                                               "ending farther from its goal is kept for replay")
+    replay_capacity: int = Field(256, ge=1, le=1_000_000, description="failed rollouts kept for replay, the "
+                                                                      "latest")
+
     @property
     def start_shares(self) -> tuple[float, ...]:
         """The shares of ended rollouts restarted at home, at an IK solution (home first), at uniform
-        joint angles and at an IK solution of any branch; the rest chain (the paper's rule)."""
+        joint angles, at an IK solution of any branch and from a failed rollout's start; the rest
+        chain (the paper's rule)."""
         return tuple(getattr(self, name) for name in START_SHARE_FIELDS)
 
     @model_validator(mode="after")
     def _shares(self) -> EnvConfig:
         if sum(self.start_shares) > 1:
-            raise ValueError("start_home_share + start_random_share + start_joint_share + start_branch_share "
-                             "must not exceed 1")
+            raise ValueError(" + ".join(START_SHARE_FIELDS) + " must not exceed 1")
         return self

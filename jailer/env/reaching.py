@@ -63,6 +63,27 @@ class ObstacleScene:
         return with_radii(self.centers, np.where(self.active, self.cfg.radius, 0.0))
 
 
+class FailedStarts:
+    """The latest ``capacity`` rollouts that ended more than ``EnvConfig.replay_error`` from their
+    goal: the start posture (rest there), the goal and its orientation (``start_replay_share``). A
+    ring of arrays; rollouts that were themselves replays are not added, so one persistent failure
+    does not fill it."""
+
+    def __init__(self, capacity: int, num_joints: int) -> None:
+        self.q = np.zeros((capacity, num_joints))
+        self.goal = np.zeros((capacity, 3))
+        self.goal_orientation = np.zeros((capacity, 4))
+        self.size = 0
+        self.added = 0
+
+    def add(self, q: np.ndarray, goal: np.ndarray, goal_orientation: np.ndarray) -> None:
+        capacity = len(self.q)
+        slots = (self.added + np.arange(len(q))) % capacity
+        self.q[slots], self.goal[slots], self.goal_orientation[slots] = q, goal, goal_orientation
+        self.added += len(q)
+        self.size = min(self.added, capacity)
+
+
 @dataclass(frozen=True)
 class StepArrays:
     """One control step of every robot: the observation after the step (a new rollout's first
@@ -85,10 +106,10 @@ class EndedRollouts:
     """The rollouts that ended since the last :meth:`ReachingEnv.drain_ended`, one entry per rollout
     in the order they ended (by step, then arm): the end-of-rollout error ‖δx‖ (m; poses: the mean
     point distance), whether a link sphere entered a (virtual) obstacle during it (all False
-    without obstacles), whether it had a rare start (uniform joint angles, ``start_joint_share``, or
-    an IK solution of any branch, ``start_branch_share``: postures the arm does not reach by itself,
-    from which the error measures a recovery, so the curriculum's 1 cm rule does not count it), for
-    poses the end-effector distance (m) and orientation error (degrees) at its end (else None);
+    without obstacles), whether it had a rare start (uniform joint angles, ``start_joint_share``, an
+    IK solution of any branch, ``start_branch_share``, or a replayed failure, ``start_replay_share``:
+    postures the arm does not reach by itself, from which the error measures a recovery, so the
+    curriculum's 1 cm rule does not count it), for poses the end-effector distance (m) and orientation error (degrees) at its end (else None);
     how many of them ended by a reset to home; and how many rollouts a penetration ended, which
     are counted only (``end_rollout_on_penetration``: their error is that of a reach cut short)."""
 
@@ -175,7 +196,7 @@ class ReachingEnv(VecEnv):
         self.lower, self.upper = np.asarray(robot.joint_lower), np.asarray(robot.joint_upper)
         self.bounded = ~np.asarray(robot.continuous)
         self._ik_world: BulletWorld | None = None
-        self.starts_home = self.starts_random = self.starts_joint = self.starts_branch = 0
+        self.starts_home = self.starts_random = self.starts_joint = self.starts_branch = self.starts_replay = 0
         self.rng = np.random.default_rng(seed)
         self.world = make_world(robot, cfg.num_robots, cfg.workers, dt=cfg.dt, substeps=cfg.substeps,
                                 link_spheres=obstacles is not None,
@@ -207,6 +228,10 @@ class ReachingEnv(VecEnv):
         """The commanded action of the step before, clipped to the velocity limits (zero at rest)."""
         self._ended: list[EndedRollouts] = []
         self.rare_start = np.zeros(self.num_envs, dtype=bool)
+        self.start_q = self.state.q.copy()
+        """Each robot's joint angles at the start of its current rollout."""
+        self.replayed = np.zeros(self.num_envs, dtype=bool)
+        self.failed_starts = FailedStarts(cfg.replay_capacity, self.num_actions)
         self.touched = np.zeros(self.num_envs, dtype=bool)
         self.inside = np.zeros(self.num_envs, dtype=bool)
         self.last_ended = np.zeros(self.num_envs, dtype=bool)
@@ -301,7 +326,11 @@ class ReachingEnv(VecEnv):
                 self.goal_orientation[ended], state.end_effector_orientation[ended]))
             self._ended.append(EndedRollouts(error[ended], self.touched[ended], self.rare_start[ended], pose_error,
                                              int(far.sum()), int(cut.sum())))
+            if self.env_cfg.start_replay_share > 0:
+                failed = ended & ~self.replayed & (error > self.env_cfg.replay_error)
+                self.failed_starts.add(self.start_q[failed], self.goal[failed], self.goal_orientation[failed])
             self.rare_start[done] = False
+            self.replayed[done] = False
             self.touched[done] = False
             self.inside[done] = False
             if far.any():
@@ -309,9 +338,15 @@ class ReachingEnv(VecEnv):
                 state = self.world.reset(ids, np.tile(self.home, (len(ids), 1)))
                 self.interface.reset(state, ids)
                 self.last_action[ids] = 0.0
+            replay = None
             if any(share > 0 for share in self.env_cfg.start_shares):
-                state = self._new_starts(np.flatnonzero(done & ~far), state)
+                state, replay = self._new_starts(np.flatnonzero(done & ~far), state)
             self.goal[done], self.goal_orientation[done] = self._draw_goals(int(done.sum()))
+            if replay is not None:
+                ids, slots = replay
+                self.goal[ids] = self.failed_starts.goal[slots]
+                self.goal_orientation[ids] = self.failed_starts.goal_orientation[slots]
+            self.start_q[done] = state.q[done]
             self.initial_error[done] = np.linalg.norm(self.goal[done] - state.end_effector[done], axis=-1)
             self.episode_length_buf[torch.as_tensor(done)] = 0
             self.state = state
@@ -349,6 +384,8 @@ class ReachingEnv(VecEnv):
         self.episode_length_buf.zero_()
         self._ended = []
         self.rare_start[:] = False
+        self.replayed[:] = False
+        self.start_q = self.state.q.copy()
         self.touched[:] = False
         self.inside[:] = False
 
@@ -362,7 +399,7 @@ class ReachingEnv(VecEnv):
         if self._ik_world is not None:
             self._ik_world.close()
 
-    def _new_starts(self, ids: np.ndarray, state: SimState) -> SimState:
+    def _new_starts(self, ids: np.ndarray, state: SimState) -> tuple[SimState, tuple[np.ndarray, np.ndarray] | None]:
         """Training starts beside the paper's chained rollouts: of the robots ``ids`` whose rollout
         just ended, a ``start_home_share`` goes back to home, a ``start_random_share`` to rest at an
         IK solution for a point uniform in the current region (the protocol's starts,
@@ -370,13 +407,18 @@ class ReachingEnv(VecEnv):
         angles uniform within the limits (home ± π for continuous joints), which include the folded,
         near-limit postures, and a ``start_branch_share`` to rest at an IK solution found from random
         angles (any branch: the protocol's starts where its first, home-seeded attempt failed, from
-        which the policy fails most); the others carry on from where they stand."""
+        which the policy fails most), and a ``start_replay_share`` to rest at the start posture of a
+        rollout that failed (:class:`FailedStarts`), whose goal it gets again: returned as (robots,
+        slots of :attr:`failed_starts`) for the caller to set after drawing the new goals (None if
+        there are none; while nothing has failed those robots chain). The others carry on from where
+        they stand."""
         u = self.rng.random(len(ids))
         edges = np.cumsum(self.env_cfg.start_shares)
         home = ids[u < edges[0]]
         random = ids[(u >= edges[0]) & (u < edges[1])]
         joint = ids[(u >= edges[1]) & (u < edges[2])]
         branch = ids[(u >= edges[2]) & (u < edges[3])]
+        replay = ids[(u >= edges[3]) & (u < edges[4])] if self.failed_starts.size else ids[:0]
         if len(home):
             state = self.world.reset(home, np.tile(self.home, (len(home), 1)))
             self.interface.reset(state, home)
@@ -391,12 +433,19 @@ class ReachingEnv(VecEnv):
         if len(branch):
             state = self._ik_start(branch, home_first=False)
             self.rare_start[branch] = True
-        self.last_action[np.concatenate([home, random, joint, branch])] = 0.0
+        slots = None
+        if len(replay):
+            slots = self.rng.integers(self.failed_starts.size, size=len(replay))
+            state = self.world.reset(replay, self.failed_starts.q[slots])
+            self.interface.reset(state, replay)
+            self.rare_start[replay] = self.replayed[replay] = True
+        self.last_action[np.concatenate([home, random, joint, branch, replay])] = 0.0
         self.starts_home += len(home)
         self.starts_random += len(random)
         self.starts_joint += len(joint)
         self.starts_branch += len(branch)
-        return state
+        self.starts_replay += len(replay)
+        return state, None if slots is None else (replay, slots)
 
     def _ik_start(self, ids: np.ndarray, home_first: bool) -> SimState:
         """Put the robots ``ids`` at rest at IK solutions for points uniform in the current region."""

@@ -43,6 +43,7 @@ from bench.io import write_csv, write_json
 from bench.suite import Suite, suite_hash
 from bench.trainer import DatasetLog, Trainer, TrainingState, fmt_time, read_rows
 from jailer.env import ReachingEnv
+from jailer.env.config import START_SHARE_FIELDS
 from jailer.robots import get_robot
 
 STOP_GRACE_S = float(os.environ.get("JAILER_BENCH_STOP_GRACE_S", "60"))
@@ -390,8 +391,7 @@ def finetune_settings(suite: Suite, checkpoint: Path, updates: int) -> Suite:
     steps = updates * suite.env.num_robots * suite.ppo.num_steps_per_env
     return suite.model_copy(update={
         # The real robot cannot be put back at a start: fine-tuning chains sequential goals only.
-        "env": suite.env.model_copy(update={"start_home_share": 0.0, "start_random_share": 0.0,
-                                            "start_joint_share": 0.0, "start_branch_share": 0.0}),
+        "env": suite.env.model_copy(update=dict.fromkeys(START_SHARE_FIELDS, 0.0)),
         "reward": suite.reward.model_copy(update={"lambda_eff": suite.reward.lambda_eff / 2}),
         "curriculum": suite.curriculum.model_copy(update={"regions": (suite.regions[-1],)}),
         "training": suite.training.model_copy(update={

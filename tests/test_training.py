@@ -524,3 +524,17 @@ def test_critic_warmup_trains_only_the_critic_then_ppo_goes_on(tmp_path):
         assert lr == (0.002 if it < 4 else suite.ppo.learning_rate)
     moved, _, _ = by_iteration[6]
     assert any((moved[k] - v).abs().max() > 0 for k, v in start_actor.items())
+
+
+def test_finetuning_chains_goals_only_whatever_the_suite_restarts():
+    """A real robot cannot be put back at a start: the fine-tuning suite zeroes every start share
+    (home, IK, joint, branch and replay starts), so its rollouts chain as on the robot."""
+    from bench.pipeline import finetune_settings
+    from jailer.env.config import START_SHARE_FIELDS
+
+    suite, _ = load_suite(ROOT / "suites" / "jaco_reach_distill.yaml")
+    suite = suite.model_copy(update={"env": suite.env.model_copy(update={"start_replay_share": 0.2})})
+    assert min(suite.env.start_shares[:2] + suite.env.start_shares[3:]) > 0.05
+    tuned = finetune_settings(suite, ROOT / "results" / "policies" / "jaco_reach" / "best.pt", updates=4)
+    assert all(getattr(tuned.env, name) == 0.0 for name in START_SHARE_FIELDS)
+    assert len(tuned.env.start_shares) == len(START_SHARE_FIELDS) == 5

@@ -37,8 +37,11 @@ def observation_layout(robot: Robot, suite: Suite) -> list[dict]:
     :func:`jailer.env.observation_terms` for the suite, with its unit and meaning."""
     bounded = [j for j, c in zip(robot.joints, robot.continuous) if not c]
     continuous = [j for j, c in zip(robot.joints, robot.continuous) if c]
-    links = list(robot.sphere_links)
     obstacles, pose = suite.obstacles, suite.pose
+    per_sphere = obstacles is not None and obstacles.observe_spheres
+    links = [s.link for s in robot.link_spheres] if per_sphere else list(robot.sphere_links)
+    each, nearest_sphere, to = (("per link sphere (of the link named)", "that sphere", "the nearest obstacle's")
+                                if per_sphere else ("per link", "its sphere nearest to an obstacle", "that obstacle's"))
     described = {
         "delta_x": lambda: {"unit": "m", "meaning": "goal minus end-effector position (x, y, z) in the robot's "
                                                     "base frame"},
@@ -51,15 +54,15 @@ def observation_layout(robot: Robot, suite: Suite) -> list[dict]:
                                                      f"p_3 ({pose.point_offset_m:g} m along the frame's x, y, z "
                                                      "axes), xyz each")},
         "proximity": lambda: {"unit": "1", "links": links, "meaning": (
-            f"per link (its sphere nearest to an obstacle), min(2, max(0, 1 - g / {obstacles.proximity_range:g} m)) "
+            f"{each} ({nearest_sphere}), min(2, max(0, 1 - g / {obstacles.proximity_range:g} m)) "
             "times the unit vector from the sphere's centre towards the nearest obstacle's centre (xyz), g the gap "
             f"between the two surfaces; zero without an obstacle within {obstacles.proximity_range:g} m")},
         "d": lambda: {"unit": "m", "links": links, "meaning": (
-            "per link, the vector from the surface of its sphere nearest to an obstacle to that obstacle's surface "
+            f"{each}, the vector from the surface of {nearest_sphere} to {to} surface "
             "(xyz), length clipped "
             f"to {obstacles.observe_clip:g} m; (0, 0, {obstacles.observe_clip:g}) without an obstacle")},
         "obstacle_centers": lambda: {"unit": "m", "links": links, "meaning": (
-            "per link, four values: the vector from the centre of the sphere its d is taken from to the centre of "
+            f"{each}, four values: the vector from the centre of the sphere its d is taken from to the centre of "
             "the obstacle its d is taken to (xyz), its length clipped to that sphere's radius + the obstacle's + "
             f"{obstacles.observe_clip:g} m, then that obstacle's radius; (0, 0, that length) and the obstacle "
             "radius without an obstacle")},

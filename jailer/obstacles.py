@@ -28,6 +28,10 @@ Options beyond the paper (issue 14; every default leaves the paper's setting as 
   sphere enters an obstacle (see :class:`jailer.env.ReachingEnv`).
 * ``observe_centers``: each link also sees its nearest obstacle's centre relative to the link
   sphere's centre and its radius (:func:`observed_centers`), as the RMP2 peer's policy does.
+* ``observe_spheres``: every link sphere, not only each link's nearest to an obstacle, sees its
+  nearest obstacle (d, and the centre and radius with ``observe_centers``): 15 instead of 6 for the
+  Jaco, the quantities from which the avoidance controller (the distillation's teacher) computes
+  its repulsion, so the student is not asked to fit labels that depend on what it cannot see.
 * ``observation: proximity``: instead of the clipped d_i each link sees the proximity vector
   (:func:`proximity_vectors`), ψ-shaped like the penalty and exactly zero when no obstacle is within
   ``proximity_range``: weights on it change nothing where no obstacle is near, so a transferred
@@ -83,6 +87,9 @@ class ObstacleConfig(BaseModel):
                                              "the training rollout (a termination)")
     observe_centers: bool = Field(False, description="the policy also sees, per link sphere, the nearest "
                                   "obstacle's centre relative to it and its radius")
+    observe_spheres: bool = Field(False, description="every link sphere, not only each link's nearest to an "
+                                  "obstacle, sees its nearest obstacle (d, and with observe_centers the centre "
+                                  "and radius): the inputs of the avoidance controller's repulsion")
     observation: Literal["vectors", "proximity"] = Field(
         "vectors", description="what each link sees of its nearest obstacle: the paper's clipped d_i "
         "('vectors'), or the proximity vector min(2, max(0, 1 - g / proximity_range)) u, zero when nothing "

@@ -561,6 +561,42 @@ def test_each_link_sees_its_sphere_nearest_to_an_obstacle(jaco):
         env.close()
 
 
+def test_with_observe_spheres_every_link_sphere_sees_its_nearest_obstacle(jaco):
+    """observe_spheres: d and the centre inputs of every one of the Jaco's 15 link spheres, in the
+    spheres' order, each that sphere's own nearest obstacle (what the avoidance controller's
+    repulsion acts on), not only each link's sphere nearest to an obstacle; the penalty stays the
+    paper's per link."""
+    from jailer.env import EnvConfig, ReachingEnv, RewardConfig, observation_size
+
+    spheres = len(jaco.link_spheres)
+    cfg = ObstacleConfig(count_min=1, count_max=3, observe_centers=True, observe_spheres=True)
+    per_link = ObstacleConfig(count_min=1, count_max=3, observe_centers=True)
+    assert observation_size(jaco, cfg) == 18 + 7 * spheres == 123 and observation_size(jaco, per_link) == 60
+    env = ReachingEnv(jaco, EnvConfig(num_robots=8, workers=0, rollout_s=1.0), RewardConfig(), R4, seed=2,
+                      obstacles=cfg, obstacle_region=R4)
+    try:
+        radii = np.array([s.radius for s in jaco.link_spheres])
+        for _ in range(5):
+            env.step(torch.zeros(8, 6))
+        state, scene = env.state, env.scene
+        d, gap = link_obstacle_vectors(state.link_spheres, radii, scene.centers, cfg.radius, scene.active)
+        obs = env.get_observations()["policy"].numpy()
+        assert obs.shape == (8, 123)
+        np.testing.assert_allclose(obs[:, 18:18 + 3 * spheres].reshape(8, spheres, 3),
+                                   observed_vectors(d, gap, cfg.observe_clip), atol=1e-6)
+        centers = obs[:, 18 + 3 * spheres:].reshape(8, spheres, 4)
+        for arm in range(8):
+            for sphere in range(spheres):
+                offset = scene.centers[arm] - state.link_spheres[arm, sphere]
+                nearest = offset[np.argmin(np.where(scene.active[arm], np.linalg.norm(offset, axis=-1), np.inf))]
+                reach = radii[sphere] + cfg.radius + cfg.observe_clip
+                np.testing.assert_allclose(centers[arm, sphere, :3], nearest * min(1.0, reach / np.linalg.norm(nearest)),
+                                           atol=1e-6)
+        assert (gap.min(axis=1)[:, None] < gap).any()          # spheres of one arm see different gaps
+    finally:
+        env.close()
+
+
 def test_link_spheres_cover_the_jacos_collision_meshes(jaco):
     """Where the link spheres say an 8 cm obstacle is 2 cm or more away, the arm's collision meshes
     do not touch it (random postures, obstacles around the arm; the fixed base, which no motion can
@@ -708,11 +744,14 @@ def test_default_obstacle_environment_is_unchanged():
         np.testing.assert_array_equal(np.stack(values), reference[name], err_msg=name)
 
 
-def test_widened_network_with_centre_inputs_starts_as_the_reaching_policy(tmp_path):
+@pytest.mark.parametrize(("options", "width"), [("observe_centers: true", 60),
+                                               ("observe_centers: true, observe_spheres: true", 18 + 7 * 15)])
+def test_widened_network_with_centre_inputs_starts_as_the_reaching_policy(tmp_path, options, width):
     """The transfer path of ``bench run`` (Trainer._transfer) for a suite with observe_centers: the
     reaching policy's actor and critic get 42 new input columns (d_i and the centres and radii of
-    six links), all zero, so the widened networks compute what the reaching ones do whatever the
-    obstacle inputs; the export takes the suite's 60 inputs and runs the obstacle protocol."""
+    six links; with observe_spheres of the Jaco's 15 link spheres, 105), all zero, so the widened
+    networks compute what the reaching ones do whatever the obstacle inputs; the export takes the
+    suite's inputs and runs the obstacle protocol."""
     from bench.evaluate import check_policy_export, controller_params, obstacle_trials, run_trials
     from bench.suite import parse_suite
     from bench.trainer import Trainer
@@ -720,7 +759,7 @@ def test_widened_network_with_centre_inputs_starts_as_the_reaching_policy(tmp_pa
 
     text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text().replace(
         "obstacles: {count_min: 1, count_max: 3, radius: 0.08, clearance: 0.05}",
-        "obstacles: {count_min: 1, count_max: 3, radius: 0.08, clearance: 0.05, observe_centers: true}")
+        f"obstacles: {{count_min: 1, count_max: 3, radius: 0.08, clearance: 0.05, {options}}}")
     suite = parse_suite(text)
     assert suite.obstacles.observe_centers
     run = Trainer(suite, text, tmp_path / "run", echo=lambda _: None)
@@ -728,11 +767,11 @@ def test_widened_network_with_centre_inputs_starts_as_the_reaching_policy(tmp_pa
         checkpoint = torch.load(ROOT / "results" / "policies" / "jaco_reach" / "best.pt", weights_only=False)
         alg = run.learner.alg
         alg.eval_mode()
-        obs = torch.randn(64, 60)
+        obs = torch.randn(64, width)
         obs[:, 18:] *= 0.3
         for key, widened in (("actor_state_dict", alg.actor), ("critic_state_dict", alg.critic)):
             weight = widened.state_dict()["mlp.0.weight"]
-            assert weight.shape == (128, 60) and not weight[:, 18:].any()
+            assert weight.shape == (128, width) and not weight[:, 18:].any()
             original = _actor(18) if key == "actor_state_dict" else _critic(18)
             original.load_state_dict(checkpoint[key])
             original.eval()

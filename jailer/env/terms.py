@@ -136,14 +136,19 @@ def _pose_delta_term(offset: float) -> Callable[[ObservationInputs], np.ndarray]
 
 
 def _obstacle_observation_terms(robot: Robot, cfg: ObstacleConfig) -> list[ObservationTerm]:
-    """The obstacle inputs (paper, Sec. II-A: d_i per link), see :mod:`jailer.obstacles`."""
+    """The obstacle inputs (paper, Sec. II-A: d_i per link; with ``observe_spheres`` per link sphere),
+    see :mod:`jailer.obstacles`."""
     links, link_index = len(robot.sphere_links), robot.sphere_link_index
     radii = np.array([s.radius for s in robot.link_spheres], dtype=float)
+    spheres = np.arange(len(radii))
+    count = len(radii) if cfg.observe_spheres else links
 
     def flat(values: np.ndarray) -> np.ndarray:
         return values.reshape(len(values), -1)
 
     def seen(i: ObservationInputs):
+        if cfg.observe_spheres:
+            return i.obstacles, np.broadcast_to(spheres, i.obstacles.gap.shape)
         return per_link(i.obstacles, link_index, links)
 
     def vectors(i: ObservationInputs) -> np.ndarray:
@@ -152,13 +157,13 @@ def _obstacle_observation_terms(robot: Robot, cfg: ObstacleConfig) -> list[Obser
             return flat(proximity_vectors(nearest.offset, nearest.gap, cfg.proximity_range))
         return flat(observed_vectors(nearest.d, nearest.gap, cfg.observe_clip))
 
-    terms = [ObservationTerm("proximity" if cfg.observation == "proximity" else "d", 3 * links, vectors)]
+    terms = [ObservationTerm("proximity" if cfg.observation == "proximity" else "d", 3 * count, vectors)]
     if cfg.observe_centers:
         def centers(i: ObservationInputs) -> np.ndarray:
             nearest, choice = seen(i)
             return flat(observed_centers(nearest.offset, nearest.gap, radii[choice], cfg.radius, cfg.observe_clip))
 
-        terms.append(ObservationTerm("obstacle_centers", 4 * links, centers))
+        terms.append(ObservationTerm("obstacle_centers", 4 * count, centers))
     return terms
 
 

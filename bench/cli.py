@@ -98,7 +98,13 @@ def _eval(args: argparse.Namespace) -> int:
 
 def _sequential(args: argparse.Namespace) -> int:
     """The robots table's protocol for one policy, with a seed of the caller's (validation trials)."""
-    from bench.evaluate import check_policy_export, sequential_frame, sequential_line, sequential_outcomes
+    from bench.evaluate import (
+        DEFAULT_EVAL_OUT,
+        resolve_policy,
+        sequential_frame,
+        sequential_line,
+        sequential_outcomes,
+    )
     from bench.io import write_csv
     from bench.tables import SEQUENTIAL_GOALS, SEQUENTIAL_ROBOTS
 
@@ -106,9 +112,8 @@ def _sequential(args: argparse.Namespace) -> int:
     if suite.obstacles is not None:
         raise SuiteError(f"{args.suite}: bench sequential scores goals without obstacles; for an obstacle suite use "
                          "bench eval --obstacles N")
-    policy = Path(args.policy) if args.policy else Path(suite.output) / "policy.pt"
-    check_policy_export(policy, suite, "--policy" if args.policy else "policy")
-    out = Path(args.out) if args.out else Path("results") / "eval"
+    policy = resolve_policy(suite, args.policy)
+    out = Path(args.out) if args.out else DEFAULT_EVAL_OUT
     check_writable(out, "--out")
     robots, goals = args.robots or SEQUENTIAL_ROBOTS, args.goals or SEQUENTIAL_GOALS
     frame = sequential_frame(sequential_outcomes(suite, policy, robots, goals, args.seed))

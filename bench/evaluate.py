@@ -810,6 +810,25 @@ def error_tail(errors_cm: np.ndarray) -> dict[str, float]:
 # --- ``bench eval``: the protocol for one controller ---------------------------------------------
 
 
+DEFAULT_EVAL_OUT = Path("results") / "eval"
+"""Where ``bench eval`` and ``bench sequential`` write their CSVs unless given ``--out``."""
+
+
+def resolve_policy(suite, policy_file: str | Path | None, check: bool = True) -> Path:
+    """The policy a command runs: ``policy_file`` (``--policy``) or the suite's output's
+    ``policy.pt``; with ``check``, a missing default gets a message naming --policy and the file is
+    checked against the suite's inputs (:func:`check_policy_export`) before anything runs."""
+    from bench.suite import SuiteError
+
+    policy = Path(policy_file) if policy_file else Path(suite.output) / "policy.pt"
+    if check:
+        if not policy_file and not policy.exists():
+            raise SuiteError(f"{policy}: no policy export; give --policy FILE (a run folder's policy.pt or an "
+                             "ONNX file)")
+        check_policy_export(policy, suite, "--policy" if policy_file else "policy")
+    return policy
+
+
 def evaluate_controller(
     suite_file: str,
     controller: str,
@@ -840,12 +859,7 @@ def evaluate_controller(
         raise SuiteError(f"{suite_file}: --obstacles needs a suite with an 'obstacles' section")
     if blocking and not obstacles:
         raise SuiteError("--blocking needs --obstacles N with N of at least 1")
-    policy = Path(policy_file) if policy_file else Path(suite.output) / "policy.pt"
-    if controller in ("policy", "policy_filtered"):
-        if not policy.exists():
-            raise SuiteError(f"{policy}: no policy export; give --policy FILE (a run folder's policy.pt or an "
-                             "ONNX file)")
-        check_policy_export(policy, suite, "--policy" if policy_file else "policy")
+    policy = resolve_policy(suite, policy_file, check=controller in ("policy", "policy_filtered"))
     if trials is not None:
         n = trials
     elif obstacles is None:
@@ -856,7 +870,7 @@ def evaluate_controller(
             n = suite.protocol.blocking_trials
         if n == 0:
             raise SuiteError(f"{suite_file}: field 'protocol.obstacle_trials' is 0; give --trials N")
-    out = out if out is not None else Path("results") / "eval"
+    out = out if out is not None else DEFAULT_EVAL_OUT
     check_writable(out, "--out")
     if log_dir is not None:
         check_writable(log_dir, "--log")

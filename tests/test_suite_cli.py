@@ -405,3 +405,17 @@ def test_check_replace_allows_more_trials_or_force(tmp_path):
     check_replace(tmp_path / "missing.csv", 1, 1)
     with pytest.raises(SuiteError, match="holds 2 rows, more than the 1"):
         check_replace(path, 1, 100)
+
+
+@pytest.mark.parametrize("command", [["eval", "--controller", "policy"], ["sequential", "--seed", "4711"]])
+def test_a_missing_default_policy_names_the_option_that_gives_one(command, tmp_path, capsys):
+    """``bench eval`` and ``bench sequential`` without --policy run the suite output's policy.pt;
+    where there is none, both say so and name --policy, and nothing is written."""
+    suite = tmp_path / "smoke.yaml"
+    suite.write_text((ROOT / "suites" / "smoke.yaml").read_text().replace("output: runs/smoke",
+                                                                          f"output: {tmp_path}/none"))
+    out = tmp_path / "out"
+    assert main([command[0], str(suite), *command[1:], "--out", str(out)]) == 2
+    err = _one_line_error(capsys.readouterr().err)
+    assert f"{tmp_path}/none/policy.pt: no policy export; give --policy FILE" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["smoke.yaml"]

@@ -243,6 +243,10 @@ ppo:
 #   by a penetration 44.8 -> 41.1 -> 29.3 % over rounds 2-4 (teacher 17-20 %); collision-free 97.0 / 90.8 / 89.2 %, over
 #   those 96.0 / 91.9 / 89.9 % success, 0.66 / 1.02 / 1.15 cm, median 0.22 / 0.25 / 0.30 cm, 12 / 18 / 19 above 5 cm:
 #   between the two, safer at 1 and 3 obstacles, less precise at 2 and 3. Not committed.
+# - the same with obstacles.observe_spheres (every one of the 15 link spheres sees its nearest obstacle, 123 inputs;
+#   32:01 alone, 2026-12-22): fit 0.0327, student rollouts ended by a penetration 51.3 -> 44.5 -> 32.8 % over rounds 2-4;
+#   collision-free 95.7 / 92.3 / 87.0 %, over those 97.2 / 94.2 / 90.4 % success, 0.47 / 1.03 / 1.05 cm, median 0.18 /
+#   0.26 / 0.30 cm, 6 / 16 / 13 above 5 cm: equal to this suite's policy within the intervals. Not committed.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0).
 training:
   max_env_steps: 0

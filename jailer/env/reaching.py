@@ -109,9 +109,10 @@ class EndedRollouts:
     without obstacles), whether it had a rare start (uniform joint angles, ``start_joint_share``, an
     IK solution of any branch, ``start_branch_share``, or a replayed failure, ``start_replay_share``:
     postures the arm does not reach by itself, from which the error measures a recovery, so the
-    curriculum's 1 cm rule does not count it), for poses the end-effector distance (m) and orientation error (degrees) at its end (else None);
-    how many of them ended by a reset to home; and how many rollouts a penetration ended, which
-    are counted only (``end_rollout_on_penetration``: their error is that of a reach cut short)."""
+    curriculum's 1 cm rule does not count it), for poses the end-effector distance (m) and
+    orientation error (degrees) at its end (else None); how many of them ended by a reset to home;
+    and how many rollouts a penetration ended, which are counted only
+    (``end_rollout_on_penetration``: their error is that of a reach cut short)."""
 
     error: np.ndarray
     touched: np.ndarray

@@ -3,6 +3,8 @@ widening, and contact measured in pybullet."""
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pytest
 import torch
@@ -521,24 +523,42 @@ def test_observation_with_centers_matches_a_sphere_placed_at_a_known_position():
         env.close()
 
 
+@contextlib.contextmanager
+def _resting_scene(robot, cfg: ObstacleConfig):
+    """Eight arms with ``cfg``'s obstacles in R4 (seed 2) after five steps at rest: yields the
+    environment, every link sphere's d and gap (:func:`link_obstacle_vectors`) and the observation."""
+    from jailer.env import EnvConfig, ReachingEnv, RewardConfig
+
+    env = ReachingEnv(robot, EnvConfig(num_robots=8, workers=0, rollout_s=1.0), RewardConfig(), R4, seed=2,
+                      obstacles=cfg, obstacle_region=R4)
+    try:
+        for _ in range(5):
+            env.step(torch.zeros(8, robot.num_joints))
+        scene = env.scene
+        d, gap = link_obstacle_vectors(env.state.link_spheres, env.sphere_radii, scene.centers, cfg.radius,
+                                       scene.active)
+        yield env, d, gap, env.get_observations()["policy"].numpy()
+    finally:
+        env.close()
+
+
+def _seen_center(env, arm: int, sphere: int, cfg: ObstacleConfig) -> np.ndarray:
+    """The centre input of link sphere ``sphere`` of arm ``arm``: the offset to its nearest
+    obstacle's centre, clamped to the sphere's radius + the obstacle's + observe_clip."""
+    offset = env.scene.centers[arm] - env.state.link_spheres[arm, sphere]
+    nearest = offset[np.argmin(np.where(env.scene.active[arm], np.linalg.norm(offset, axis=-1), np.inf))]
+    reach = env.sphere_radii[sphere] + cfg.radius + cfg.observe_clip
+    return nearest * min(1.0, reach / np.linalg.norm(nearest))
+
+
 def test_each_link_sees_its_sphere_nearest_to_an_obstacle(jaco):
     """With several spheres per link (the Jaco's cover its meshes), d_i, the centre inputs and the
     obstacle penalty are those of the link's sphere nearest to an obstacle: the paper's d_i from
     the link's point set L_i (Sec. II-A); the penetration rule watches every sphere."""
-    from jailer.env import EnvConfig, ReachingEnv, RewardConfig
-
     assert len(jaco.link_spheres) > len(jaco.sphere_links) == 6
     cfg = ObstacleConfig(count_min=1, count_max=3, observe_centers=True)
-    env = ReachingEnv(jaco, EnvConfig(num_robots=8, workers=0, rollout_s=1.0), RewardConfig(), R4, seed=2,
-                      obstacles=cfg, obstacle_region=R4)
-    try:
+    with _resting_scene(jaco, cfg) as (env, d, gap, obs):
         links, index = len(jaco.sphere_links), jaco.sphere_link_index
-        radii = np.array([s.radius for s in jaco.link_spheres])
-        for _ in range(5):
-            env.step(torch.zeros(8, 6))
-        state, scene = env.state, env.scene
-        d, gap = link_obstacle_vectors(state.link_spheres, radii, scene.centers, cfg.radius, scene.active)
-        obs = env.get_observations()["policy"].numpy()
         seen_d = obs[:, 18:18 + 3 * links].reshape(8, links, 3)
         seen_centers = obs[:, 18 + 3 * links:].reshape(8, links, 4)
         for arm in range(8):
@@ -547,54 +567,34 @@ def test_each_link_sees_its_sphere_nearest_to_an_obstacle(jaco):
                 best = spheres[np.argmin(gap[arm, spheres])]
                 np.testing.assert_allclose(seen_d[arm, link], observed_vectors(d, gap, cfg.observe_clip)[arm, best],
                                            atol=1e-6)
-                offset = scene.centers[arm] - state.link_spheres[arm, best]
-                nearest = offset[np.argmin(np.where(scene.active[arm], np.linalg.norm(offset, axis=-1), np.inf))]
-                reach = radii[best] + cfg.radius + cfg.observe_clip
-                expected = nearest * min(1.0, reach / np.linalg.norm(nearest))
-                np.testing.assert_allclose(seen_centers[arm, link, :3], expected, atol=1e-6)
+                np.testing.assert_allclose(seen_centers[arm, link, :3], _seen_center(env, arm, best, cfg), atol=1e-6)
         env.step(torch.zeros(8, 6))
-        d, gap = link_obstacle_vectors(env.state.link_spheres, radii, env.scene.centers, cfg.radius, env.scene.active)
+        d, gap = link_obstacle_vectors(env.state.link_spheres, env.sphere_radii, env.scene.centers, cfg.radius,
+                                       env.scene.active)
         link_gap = np.stack([gap[:, index == link].min(axis=1) for link in range(links)], axis=1)
         np.testing.assert_allclose(env.last_terms["obstacle"],
                                    -cfg.lambda_obs * obstacle_penalty(link_gap, cfg.d_max).sum(axis=-1))
-    finally:
-        env.close()
 
 
 def test_with_observe_spheres_every_link_sphere_sees_its_nearest_obstacle(jaco):
     """observe_spheres: d and the centre inputs of every one of the Jaco's 15 link spheres, in the
     spheres' order, each that sphere's own nearest obstacle (what the avoidance controller's
-    repulsion acts on), not only each link's sphere nearest to an obstacle; the penalty stays the
-    paper's per link."""
-    from jailer.env import EnvConfig, ReachingEnv, RewardConfig, observation_size
+    repulsion acts on), not only each link's sphere nearest to an obstacle."""
+    from jailer.env import observation_size
 
     spheres = len(jaco.link_spheres)
     cfg = ObstacleConfig(count_min=1, count_max=3, observe_centers=True, observe_spheres=True)
     per_link = ObstacleConfig(count_min=1, count_max=3, observe_centers=True)
     assert observation_size(jaco, cfg) == 18 + 7 * spheres == 123 and observation_size(jaco, per_link) == 60
-    env = ReachingEnv(jaco, EnvConfig(num_robots=8, workers=0, rollout_s=1.0), RewardConfig(), R4, seed=2,
-                      obstacles=cfg, obstacle_region=R4)
-    try:
-        radii = np.array([s.radius for s in jaco.link_spheres])
-        for _ in range(5):
-            env.step(torch.zeros(8, 6))
-        state, scene = env.state, env.scene
-        d, gap = link_obstacle_vectors(state.link_spheres, radii, scene.centers, cfg.radius, scene.active)
-        obs = env.get_observations()["policy"].numpy()
+    with _resting_scene(jaco, cfg) as (env, d, gap, obs):
         assert obs.shape == (8, 123)
         np.testing.assert_allclose(obs[:, 18:18 + 3 * spheres].reshape(8, spheres, 3),
                                    observed_vectors(d, gap, cfg.observe_clip), atol=1e-6)
         centers = obs[:, 18 + 3 * spheres:].reshape(8, spheres, 4)
         for arm in range(8):
             for sphere in range(spheres):
-                offset = scene.centers[arm] - state.link_spheres[arm, sphere]
-                nearest = offset[np.argmin(np.where(scene.active[arm], np.linalg.norm(offset, axis=-1), np.inf))]
-                reach = radii[sphere] + cfg.radius + cfg.observe_clip
-                np.testing.assert_allclose(centers[arm, sphere, :3], nearest * min(1.0, reach / np.linalg.norm(nearest)),
-                                           atol=1e-6)
+                np.testing.assert_allclose(centers[arm, sphere, :3], _seen_center(env, arm, sphere, cfg), atol=1e-6)
         assert (gap.min(axis=1)[:, None] < gap).any()          # spheres of one arm see different gaps
-    finally:
-        env.close()
 
 
 def test_link_spheres_cover_the_jacos_collision_meshes(jaco):

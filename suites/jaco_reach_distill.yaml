@@ -48,7 +48,7 @@
 #   rollout that ended over 5 cm off; 45:24, 2026-12-22): 8-20 % of the student's 8 s rollouts ended over 5 cm off in
 #   rounds 4-16 (mostly unfinished, not stalled), fit 0.023; first 500 trials of seed 4711 97.8 %, 0.29 cm, 3 above
 #   5 cm (this suite's 98.8 %, 0.20 cm, 1); seeds 4713 / 4715: 98.8 / 98.7 %, 0.23 / 0.27 cm, median 0.17 cm, p99
-#   1.09 / 1.08 cm, 2 / 5 above 5 cm (this suite 4 / at most 2). Not committed.
+#   1.09 / 1.08 cm, 2 / 5 above 5 cm (this suite 4 / 2, p99 1.36 / 1.77 cm, median 0.14 cm). Not committed.
 name: jaco_reach_distill
 robot: jaco
 seed: 0

@@ -247,6 +247,10 @@ ppo:
 #   32:01 alone, 2026-12-22): fit 0.0327, student rollouts ended by a penetration 51.3 -> 44.5 -> 32.8 % over rounds 2-4;
 #   collision-free 95.7 / 92.3 / 87.0 %, over those 97.2 / 94.2 / 90.4 % success, 0.47 / 1.03 / 1.05 cm, median 0.18 /
 #   0.26 / 0.30 cm, 6 / 16 / 13 above 5 cm: equal to this suite's policy within the intervals. Not committed.
+# - far labels from the reaching stage distilled in 12 s rollouts (not committed, suites/jaco_reach_distill.yaml; 31:07
+#   alone, 2026-12-22): fit 0.0351, student rollouts ended by a penetration 52.7 -> 43.9 -> 29.1 % over rounds 2-4;
+#   collision-free 95.0 / 91.8 / 88.0 %, over those 96.3 / 92.6 / 87.5 % success, 0.74 / 1.08 / 1.12 cm, median 0.21 /
+#   0.24 / 0.30 cm, 9 / 16 / 18 above 5 cm: no safer, less precise at 2 and 3 obstacles. Not committed.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0).
 training:
   max_env_steps: 0

@@ -49,6 +49,14 @@
 #   rounds 4-16 (mostly unfinished, not stalled), fit 0.023; first 500 trials of seed 4711 97.8 %, 0.29 cm, 3 above
 #   5 cm (this suite's 98.8 %, 0.20 cm, 1); seeds 4713 / 4715: 98.8 / 98.7 %, 0.23 / 0.27 cm, median 0.17 cm, p99
 #   1.09 / 1.08 cm, 2 / 5 above 5 cm (this suite 4 / 2, p99 1.36 / 1.77 cm, median 0.14 cm). Not committed.
+# - this suite with env.rollout_s 12 instead of 8 (50:36, the first two rounds beside another run, about 41 min alone,
+#   2026-12-22): the student's rollouts that ended over 5 cm off fell to 3-6 % in rounds 11-16 (the 8 s replay run's
+#   8-20 %), fit 0.0104 (this suite 0.0150). On all five validation sets (seeds 4711 / 4713 / 4715 / 4717 / 4719, 1000
+#   trials each): 98.5 / 99.1 / 98.9 / 98.8 / 99.0 %, mean 0.27 / 0.19 / 0.19 / 0.20 / 0.21 cm, above 5 cm 3 / 1 / 2 / 1 /
+#   3; over the 5000 98.9 %, 0.21 cm, median 0.12 cm, p99 1.10 cm, 10 above 5 cm (2.0 in 1000), six of them 30-55 cm
+#   off (this suite: 98.7 %, 0.20 cm, median 0.14 cm, p99 1.57 cm, 7 above 5 cm). More precise at the goal, a heavier
+#   gross tail, the aim still open: not committed. (Its far labels for the obstacle stage, 31:07: collision-free 95.0 /
+#   91.8 / 88.0 %, success over those 96.3 / 92.6 / 87.5 %, 0.74 / 1.08 / 1.12 cm: no better; suites/jaco_obstacles.yaml.)
 name: jaco_reach_distill
 robot: jaco
 seed: 0

@@ -251,6 +251,12 @@ ppo:
 #   alone, 2026-12-22): fit 0.0351, student rollouts ended by a penetration 52.7 -> 43.9 -> 29.1 % over rounds 2-4;
 #   collision-free 95.0 / 91.8 / 88.0 %, over those 96.3 / 92.6 / 87.5 % success, 0.74 / 1.08 / 1.12 cm, median 0.21 /
 #   0.24 / 0.30 cm, 9 / 16 / 18 above 5 cm: no safer, less precise at 2 and 3 obstacles. Not committed.
+# - training.distill.teacher_share_decay 0.25 (the student drives three quarters of the rollouts from round 2, the
+#   teacher's share 1 / 0.25 / 0.06 / 0.02; 29:53 alone, 2026-12-22): fit 0.0414, student rollouts ended by a penetration
+#   51.4 -> 40.5 -> 26.3 % over rounds 2-4; collision-free 97.0 / 93.0 / 89.3 %, over those 96.6 / 93.2 / 88.1 % success,
+#   0.43 / 0.97 / 1.04 cm, median 0.18 / 0.23 / 0.26 cm, 5 / 19 / 19 above 5 cm: safer by 1.2-1.6 points at every count
+#   (inside the intervals of 600 trials), success over the collision-free trials 1.2 and 4.3 points lower at 2 and 3
+#   obstacles (under 90 % at 3), the trade of every safer variant above. Not committed.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0).
 training:
   max_env_steps: 0

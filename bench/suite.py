@@ -158,6 +158,12 @@ class DistillConfig(_Frozen):
                                             "distance and the unit of teacher_blend (default: baselines.avoid."
                                             "influence, which Table II's avoid row keeps): a wider margin in the labels "
                                             "only, headroom for the student's imitation error near obstacles")
+    teacher_repulsion: Literal["push", "damper"] | None = Field(
+        None, description="the teacher's repulsion law in the labels (default: baselines.avoid.repulsion, which "
+        "Table II's avoid row keeps): with damper a link may rest anywhere beyond the safety gap, where the push "
+        "holds it about ρ − g off, and the blend with the start policy comes to rest 1-2 cm from the goal")
+    teacher_safety_gap: float | None = Field(None, gt=0, le=1.0, description="m: the damper's g_s in the labels "
+                                             "(default: baselines.avoid.safety_gap)")
     batch_size: int = Field(4096, ge=1)
     learning_rate: float = Field(5e-4, gt=0, le=1)
     fit_threads: int = Field(1, ge=1, le=256, description="torch threads of the fit, while the simulation "
@@ -183,11 +189,15 @@ class DistillConfig(_Frozen):
         return self
 
     def teacher_gains(self, avoid: AvoidanceGains) -> AvoidanceGains:
-        """The avoidance controller that labels the pairs: ``baselines.avoid`` with its ρ replaced by
-        ``teacher_influence`` where that is set."""
-        if self.teacher_influence is None:
+        """The avoidance controller that labels the pairs: ``baselines.avoid`` with its ρ, repulsion
+        law and safety gap replaced by ``teacher_influence``, ``teacher_repulsion`` and
+        ``teacher_safety_gap`` where those are set."""
+        update = {name: value for name, value in (("influence", self.teacher_influence),
+                                                  ("repulsion", self.teacher_repulsion),
+                                                  ("safety_gap", self.teacher_safety_gap)) if value is not None}
+        if not update:
             return avoid
-        return AvoidanceGains.model_validate({**avoid.model_dump(), "influence": self.teacher_influence})
+        return AvoidanceGains.model_validate({**avoid.model_dump(), **update})
 
 
 class CriticWarmup(_Frozen):
@@ -337,13 +347,18 @@ class Suite(_Frozen):
                 and self.training.init_from is None):
             raise FieldProblem("training.distill.teacher", "avoid_near_obstacles needs training.init_from: away "
                                                            "from obstacles the teacher is the policy the run starts from")
-        if distill is not None and distill.teacher_influence is not None:
+        if distill is not None:
             try:
-                distill.teacher_gains(self.baselines.avoid)
+                teacher = distill.teacher_gains(self.baselines.avoid)
             except ValidationError:
                 raise FieldProblem("training.distill.teacher_influence",
-                                   f"must exceed baselines.avoid.safety_gap ({self.baselines.avoid.safety_gap:g} m) "
-                                   f"with the damper repulsion (got {distill.teacher_influence:g})") from None
+                                   "the teacher's ρ (teacher_influence, or baselines.avoid.influence) must exceed its "
+                                   "safety gap (teacher_safety_gap, or baselines.avoid.safety_gap) with the damper "
+                                   f"repulsion (got {distill.teacher_influence or self.baselines.avoid.influence:g} and "
+                                   f"{distill.teacher_safety_gap or self.baselines.avoid.safety_gap:g} m)") from None
+            if distill.teacher_safety_gap is not None and teacher.repulsion != "damper":
+                raise FieldProblem("training.distill.teacher_safety_gap", "is the damper's g_s: it needs "
+                                   "teacher_repulsion: damper (or baselines.avoid.repulsion: damper)")
         if self.obstacles is not None:
             if self.pose is not None:
                 raise ValueError("pose and obstacles cannot be combined (pose suites are obstacle-free)")

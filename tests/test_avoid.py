@@ -406,6 +406,18 @@ def test_distillation_settings_are_checked(tmp_path):
     teacher = suite.training.distill.teacher_gains(suite.baselines.avoid)
     assert teacher.influence == 0.07 and suite.baselines.avoid.influence == 0.05
     assert teacher.model_dump(exclude={"influence"}) == suite.baselines.avoid.model_dump(exclude={"influence"})
+    path.write_text(text.replace("teacher_blend: [0.5, 1.0]", "teacher_blend: [0.5, 1.0], teacher_repulsion: damper, "
+                                                          "teacher_safety_gap: 0.025"))
+    suite, _ = load_suite(path)
+    teacher = suite.training.distill.teacher_gains(suite.baselines.avoid)
+    assert (teacher.repulsion, teacher.safety_gap, suite.baselines.avoid.repulsion) == ("damper", 0.025, "push")
+    path.write_text(text.replace("teacher_blend: [0.5, 1.0]", "teacher_blend: [0.5, 1.0], teacher_safety_gap: 0.025"))
+    with pytest.raises(SuiteError, match="teacher_safety_gap.*damper"):
+        load_suite(path)
+    path.write_text(text.replace("teacher_blend: [0.5, 1.0]", "teacher_blend: [0.5, 1.0], teacher_repulsion: damper, "
+                                                          "teacher_safety_gap: 0.05"))
+    with pytest.raises(SuiteError, match="must exceed its safety gap"):
+        load_suite(path)
     no_distill = "".join(line for line in text.splitlines(keepends=True) if not line.startswith("  distill: {"))
     path.write_text(no_distill)
     with pytest.raises(SuiteError, match="max_env_steps"):

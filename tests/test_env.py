@@ -367,6 +367,32 @@ def test_replay_starts_restart_failed_rollouts_from_their_start_posture_and_goal
         quiet.close()
 
 
+def test_far_goals_are_the_farthest_of_uniform_candidates(jaco):
+    """goal_far_share 1: every goal drawn after a rollout ends lies in the region and is the farthest
+    of four uniform ones from the hand, so the hand-to-goal distances of those rollouts stochastically
+    dominate the uniform ones' (the first goals, drawn before any rollout ended, stay uniform)."""
+    cfg = EnvConfig(num_robots=64, workers=0, rollout_s=0.05)
+    uniform = ReachingEnv(jaco, cfg, RewardConfig(), REGION, seed=5)
+    far = ReachingEnv(jaco, cfg.model_copy(update={"goal_far_share": 1.0}), RewardConfig(), REGION, seed=5)
+    try:
+        np.testing.assert_array_equal(far.goal, uniform.goal)
+        zero = torch.zeros(64, 6)
+        distances = {"uniform": [], "far": []}
+        for _ in range(4):
+            for _ in range(5):
+                uniform.step(zero)
+                far.step(zero)
+            assert REGION.contains(far.goal).all()
+            for name, env in (("uniform", uniform), ("far", far)):
+                distances[name].append(np.linalg.norm(env.goal - env.state.end_effector, axis=-1))
+        d_uniform, d_far = (np.concatenate(distances[name]) for name in ("uniform", "far"))
+        # the farthest of four uniform draws: its median is the uniform distances' 0.5 ** 0.25 = 84th percentile
+        assert np.median(d_far) > np.quantile(d_uniform, 0.7), (np.median(d_far), np.quantile(d_uniform, [0.5, 0.7]))
+    finally:
+        uniform.close()
+        far.close()
+
+
 def test_branch_share_counts_towards_the_start_shares():
     with pytest.raises(ValueError, match="start_branch_share"):
         EnvConfig(start_random_share=0.6, start_branch_share=0.5)

@@ -90,6 +90,11 @@ class EnvConfig(_Frozen):
                                                                "ending farther from its goal is kept for replay")
     replay_capacity: int = Field(256, ge=1, le=1_000_000, description="failed rollouts kept for replay, the "
                                                                       "latest")
+    goal_far_share: float = Field(
+        0.0, ge=0, le=1, description="share of new goals (after a rollout ends) drawn as the farthest from the "
+        "hand of goal_far_candidates goals uniform in the region: reaches across the workspace, where the "
+        "gross failures lie (the evaluation's goals stay uniform)")
+    goal_far_candidates: int = Field(4, ge=2, le=64, description="uniform goals a far goal is the farthest of")
 
     @property
     def start_shares(self) -> tuple[float, ...]:

@@ -343,6 +343,8 @@ class ReachingEnv(VecEnv):
             if any(share > 0 for share in self.env_cfg.start_shares):
                 state, replay = self._new_starts(np.flatnonzero(done & ~far), state)
             self.goal[done], self.goal_orientation[done] = self._draw_goals(int(done.sum()))
+            if self.env_cfg.goal_far_share > 0:
+                self._far_goals(np.flatnonzero(done), state)
             if replay is not None:
                 ids, slots = replay
                 self.goal[ids] = self.failed_starts.goal[slots]
@@ -458,6 +460,22 @@ class ReachingEnv(VecEnv):
         state = self.world.reset(ids, q)
         self.interface.reset(state, ids)
         return state
+
+    def _far_goals(self, ids: np.ndarray, state: SimState) -> None:
+        """Replace the new goals of a ``goal_far_share`` of the robots ``ids`` by the farthest from
+        their hand of ``goal_far_candidates`` goals uniform in the current region (for poses with
+        orientations drawn for them as in :meth:`_draw_goals`)."""
+        far = ids[self.rng.random(len(ids)) < self.env_cfg.goal_far_share]
+        if not len(far):
+            return
+        k = self.env_cfg.goal_far_candidates
+        candidates = self.region.sample(self.rng, len(far) * k).reshape(len(far), k, 3)
+        distance = np.linalg.norm(candidates - state.end_effector[far, None], axis=-1)
+        positions = candidates[np.arange(len(far)), np.argmax(distance, axis=1)]
+        self.goal[far] = positions
+        if self.pose is not None:
+            self.goal_orientation[far] = sample_goal_orientations(self.rng, positions, self.home_end_effector,
+                                                                  self.home_orientation, self.pose.max_angle_deg)
 
     def _draw_goals(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Goal positions uniform in the current region and, for poses, their orientations

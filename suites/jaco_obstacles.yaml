@@ -257,6 +257,13 @@ ppo:
 #   0.43 / 0.97 / 1.04 cm, median 0.18 / 0.23 / 0.26 cm, 5 / 19 / 19 above 5 cm: safer by 1.2-1.6 points at every count
 #   (inside the intervals of 600 trials), success over the collision-free trials 1.2 and 4.3 points lower at 2 and 3
 #   obstacles (under 90 % at 3), the trade of every safer variant above. Not committed.
+# - training.distill.teacher_repulsion: damper, teacher_safety_gap 0.025, with teacher_share_decay 0.25 (the labels'
+#   links approach at most at 0.2 m/s (g - g_s) / (rho - g_s) and may rest beyond g_s, where the push holds them about
+#   rho - g off: 15 of the 26 misses of 1-5 cm above rested with a link sphere 3.5-4.8 cm from an obstacle; 30:19
+#   alone, 2026-12-22): fit 0.0367, student rollouts ended by a penetration 58.2 -> 48.3 -> 39.1 % over rounds 2-4
+#   (the damper teacher's 31-38 %); collision-free 94.0 / 91.0 / 87.3 %, over those 98.6 / 96.9 / 92.2 % success,
+#   0.34 / 0.40 / 1.17 cm, median 0.22 / 0.23 / 0.28 cm, 2 / 5 / 19 above 5 cm: the most precise at 1 and 2 obstacles,
+#   less safe at every count. Not committed.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0).
 training:
   max_env_steps: 0

@@ -57,6 +57,18 @@
 #   off (this suite: 98.7 %, 0.20 cm, median 0.14 cm, p99 1.57 cm, 7 above 5 cm). More precise at the goal, a heavier
 #   gross tail, the aim still open: not committed. (Its far labels for the obstacle stage, 31:07: collision-free 95.0 /
 #   91.8 / 88.0 %, success over those 96.3 / 92.6 / 87.5 %, 0.74 / 1.08 / 1.12 cm: no better; suites/jaco_obstacles.yaml.)
+# Where the 12 s stage's gross misses are (each re-simulated with the student and the clamped teacher, 2026-12-22): 7
+#   of its 10 are reaches across the torus (start and goal azimuths 130-180 deg apart, about 8 % of uniform trials); six
+#   end 30-55 cm off with joints 2 and 3 both at their lower limits, joint 1 turned 0.1-0.9 rad where the teacher turns
+#   it 2.0-3.0 rad and reaches every one. From the trapped posture the teacher gets out (11-17 s), the student drives
+#   joints 2 and 3 further in: the data set holds no such states. Two tries at putting them in, each not committed:
+# - the 12 s stage with env.start_replay_share 0.1 and replay_error 0.10 m (only rollouts that ended 10 cm off are
+#   replayed; 33:45): seeds 4711 / 4713 / 4715 98.6 / 98.8 / 99.0 %, 0.32 / 0.26 / 0.23 cm, median 0.19 cm, 4 / 5 / 4
+#   above 5 cm (13 in 3000, 11 of them across the torus, now at goals near the base axis with joint 3 at its limit);
+# - the 12 s stage with env.goal_far_share 0.3 (three tenths of the goals the farthest of 4 uniform ones from the hand;
+#   38:17): over the five validation sets 98.7 %, 0.31 cm, median 0.16 cm, p99 1.33 cm, 19 above 5 cm (7 / 6 / 4 / 0 / 2),
+#   seven of them 44-72 cm off from starts at full reach with joint 2 at its lower limit and joint 5 at its upper one.
+#   Each change of the start or goal distribution moved the trap to other postures rather than removing it.
 name: jaco_reach_distill
 robot: jaco
 seed: 0

@@ -351,7 +351,8 @@ class Suite(_Frozen):
             try:
                 teacher = distill.teacher_gains(self.baselines.avoid)
             except ValidationError:
-                raise FieldProblem("training.distill.teacher_influence",
+                field = "teacher_safety_gap" if distill.teacher_safety_gap is not None else "teacher_influence"
+                raise FieldProblem(f"training.distill.{field}",
                                    "the teacher's ρ (teacher_influence, or baselines.avoid.influence) must exceed its "
                                    "safety gap (teacher_safety_gap, or baselines.avoid.safety_gap) with the damper "
                                    f"repulsion (got {distill.teacher_influence or self.baselines.avoid.influence:g} and "

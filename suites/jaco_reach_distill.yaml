@@ -60,7 +60,7 @@
 # Where the 12 s stage's gross misses are (each re-simulated with the student and the clamped teacher, 2026-12-22): 7
 #   of its 10 are reaches across the torus (start and goal azimuths 130-180 deg apart, about 8 % of uniform trials); six
 #   end 30-55 cm off with joints 2 and 3 both at their lower limits, joint 1 turned 0.1-0.9 rad where the teacher turns
-#   it 2.0-3.0 rad and reaches every one. From the trapped posture the teacher gets out (11-17 s), the student drives
+#   it 2.0-3.0 rad and reaches every one. From the trapped posture the teacher gets out (0.00 cm, five settled in 11-17 s), the student drives
 #   joints 2 and 3 further in: the data set holds no such states. Two tries at putting them in, each not committed:
 # - the 12 s stage with env.start_replay_share 0.1 and replay_error 0.10 m (only rollouts that ended 10 cm off are
 #   replayed; 33:45): seeds 4711 / 4713 / 4715 98.6 / 98.8 / 99.0 %, 0.32 / 0.26 / 0.23 cm, median 0.19 cm, 4 / 5 / 4

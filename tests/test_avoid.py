@@ -416,7 +416,7 @@ def test_distillation_settings_are_checked(tmp_path):
         load_suite(path)
     path.write_text(text.replace("teacher_blend: [0.5, 1.0]", "teacher_blend: [0.5, 1.0], teacher_repulsion: damper, "
                                                           "teacher_safety_gap: 0.05"))
-    with pytest.raises(SuiteError, match="must exceed its safety gap"):
+    with pytest.raises(SuiteError, match="teacher_safety_gap.*must exceed its safety gap"):
         load_suite(path)
     no_distill = "".join(line for line in text.splitlines(keepends=True) if not line.startswith("  distill: {"))
     path.write_text(no_distill)

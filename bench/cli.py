@@ -65,10 +65,12 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path(suite.output)
     what = "--out" if args.out else f"{args.suite}: field 'output'"
     with claim_run_folder(out, resume=args.resume, force=args.force, what=what, echo=_echo):
-        from bench.pipeline import run_suite
+        from bench.pipeline import run_ensemble, run_suite
 
-        run_suite(suite, text, out, resume=args.resume, echo=_echo, tables=not args.no_tables,
-                  held_signals=args.held_signals)
+        distill = suite.training.distill
+        run = run_ensemble if distill is not None and distill.members else run_suite
+        run(suite, text, out, resume=args.resume, echo=_echo, tables=not args.no_tables,
+            held_signals=args.held_signals)
     return 0
 
 

@@ -20,6 +20,7 @@ import torch
 from bench.io import atomic_path, write_json
 from bench.suite import Suite, parsed_suite_hash, suite_hash
 from jailer.env import observation_size, observation_terms
+from jailer.policy import PolicyEnsemble
 from jailer.robots import Robot, get_robot
 
 CONTRACT_KEY = "jailer_bench.contract"
@@ -106,15 +107,22 @@ def policy_contract(suite: Suite, suite_text: str) -> dict:
 def export_onnx(module: torch.nn.Module, input_size: int, path: str | Path, contract: dict) -> Path:
     """Export ``module`` (obs → actions) to the single ONNX file ``path`` with a dynamic batch axis
     and ``contract`` in its metadata, atomically; a previous export's external weights
-    (``<path>.data``) are removed. Returns ``path``."""
+    (``<path>.data``) are removed. A TorchScript module goes through torch's TorchScript-based
+    exporter (``torch.export`` does not take one). Returns ``path``."""
     import onnx
 
     path = Path(path)
     module = module.to("cpu").eval()
     with atomic_path(path) as tmp:
-        torch.onnx.export(module, (torch.zeros(2, input_size),), str(tmp), input_names=[INPUT_NAME],
-                          output_names=[OUTPUT_NAME], dynamic_shapes=({0: torch.export.Dim("batch")},),
-                          external_data=False, opset_version=18, verbose=False)
+        if isinstance(module, torch.jit.ScriptModule):
+            torch.onnx.export(module, (torch.zeros(2, input_size),), str(tmp), input_names=[INPUT_NAME],
+                              output_names=[OUTPUT_NAME], dynamic_axes={INPUT_NAME: {0: "batch"},
+                                                                        OUTPUT_NAME: {0: "batch"}},
+                              dynamo=False, opset_version=18, verbose=False)
+        else:
+            torch.onnx.export(module, (torch.zeros(2, input_size),), str(tmp), input_names=[INPUT_NAME],
+                              output_names=[OUTPUT_NAME], dynamic_shapes=({0: torch.export.Dim("batch")},),
+                              external_data=False, opset_version=18, verbose=False)
         model = onnx.load(str(tmp))
         del model.metadata_props[:]
         for key, value in {CONTRACT_KEY: contract, **contract}.items():
@@ -136,6 +144,33 @@ def export_policy(runner, suite: Suite, suite_text: str, out: str | Path, name: 
     path = export_onnx(module, contract["input"]["shape"][1], out / name, contract)
     write_json(out / "policy.json", contract)
     return path
+
+
+def export_ensemble(suite: Suite, suite_text: str, out: str | Path, member_policies: list[Path]) -> Path:
+    """The mean action of the students ``member_policies`` (their ``policy.pt``;
+    :class:`jailer.policy.PolicyEnsemble`) as ``out/policy.pt`` (TorchScript), ``out/policy.onnx``
+    and its contract ``out/policy.json``, which names the members; returns the ONNX path."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    members = [torch.jit.load(str(p), map_location="cpu") for p in member_policies]
+    ensemble = torch.jit.script(PolicyEnsemble(members))
+    with atomic_path(out / "policy.pt") as tmp:
+        ensemble.save(str(tmp))
+    contract = policy_contract(suite, suite_text)
+    contract["onnx_file"] = "policy.onnx"
+    contract["ensemble"] = {"members": [_relative(p, out) for p in member_policies],
+                            "action": "the mean of the members' actions (training.distill.members)"}
+    path = export_onnx(ensemble, contract["input"]["shape"][1], out / "policy.onnx", contract)
+    write_json(out / "policy.json", contract)
+    return path
+
+
+def _relative(path: Path, folder: Path) -> str:
+    """``path`` relative to ``folder`` where it lies inside it (a run folder moves as a whole)."""
+    try:
+        return str(Path(path).resolve().relative_to(Path(folder).resolve()))
+    except ValueError:
+        return str(path)
 
 
 def read_contract(path: str | Path) -> dict:

@@ -39,7 +39,7 @@ from bench.evaluate import (
     summarize,
     table_row,
 )
-from bench.io import write_csv, write_json
+from bench.io import atomic_write_text, write_csv, write_json
 from bench.suite import Suite, suite_hash
 from bench.trainer import DatasetLog, Trainer, TrainingState, fmt_time, read_rows
 from jailer.env import ReachingEnv
@@ -383,6 +383,54 @@ def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, ec
     finally:
         trainer.close()
         evaluation.close()
+
+
+def run_ensemble(suite: Suite, suite_text: str, out: Path, resume: bool = False, echo=print, tables: bool = True,
+                 held_signals: list[int] | None = None) -> dict:
+    """``training.distill.members``: each student distilled by :func:`run_suite` in a run folder of its
+    own, ``members/<i>`` (the first with the suite's own settings), then the mean of their actions
+    exported as the run's policy (:func:`bench.export.export_ensemble`) and, for an obstacle suite,
+    its Table II; returns the summary. With ``resume`` a member that finished is kept and one that
+    stopped continues; a stop ends the run after the member in training, without an ensemble."""
+    import json
+
+    from bench.export import export_ensemble
+
+    members = suite.member_suites()
+    summaries = []
+    for i, member in enumerate(members):
+        folder = out / "members" / str(i)
+        finished = folder / "summary.json"
+        if resume and finished.exists() and not json.loads(finished.read_text())["stopped_early"]:
+            echo(f"ensemble member {i + 1}/{len(members)}: finished in {folder}, kept")
+            summaries.append(json.loads(finished.read_text()))
+            continue
+        echo(f"ensemble member {i + 1}/{len(members)} into {folder}")
+        summary = run_suite(member, suite_text, folder, resume=resume and (folder / "checkpoints").exists(),
+                            echo=echo, tables=False, held_signals=held_signals if i == 0 else None)
+        summaries.append(summary)
+        if summary["stopped_early"]:
+            echo("stopped early: the ensemble is left to `python -m bench run --resume`")
+            return summary
+    policies = [out / "members" / str(i) / "policy.pt" for i in range(len(members))]
+    export_ensemble(suite, suite_text, out, policies)
+    atomic_write_text(out / "suite.yaml", suite_text)
+    summary = {
+        "suite": suite.name,
+        "suite_hash": suite_hash(suite_text),
+        "seed": suite.seed,
+        "ensemble": [{"folder": str(policy.parent.relative_to(out)), "distill": m.training.distill.model_dump(mode="json", exclude={
+            "members"}), "distillation": s.get("distillation"), "final_evaluation": s.get("final_evaluation")}
+                     for policy, m, s in zip(policies, members, summaries)],
+        "wall_time_s": round(sum(s["wall_time_s"] + s.get("distillation", {}).get("wall_time_s", 0.0)
+                                 for s in summaries), 1),
+        "stopped_early": False,
+    }
+    echo(f"ensemble of {len(members)} students: policy.pt, policy.onnx (the mean of their actions) in {out}")
+    if suite.obstacles is not None and suite.protocol.obstacle_trials > 0 and tables:
+        summary["table2"] = table2(suite, out, echo)
+    write_json(out / "summary.json", summary)
+    return summary
 
 
 def finetune_settings(suite: Suite, checkpoint: Path, updates: int) -> Suite:

@@ -31,7 +31,7 @@ RUN_OUTPUTS = (
     "suite.yaml", "checkpoints", "best.pt", "train_log.csv", "curriculum_eval.csv", "curriculum.png",
     "policy.pt", "policy.onnx", "policy.onnx.data", "policy.json", "policy_before.pt", "summary.json",
     "table2.csv", "table2.md", "eval", "logs", "finetune.json", "finetune_before.csv", "finetune_after.csv",
-    "distill.csv",
+    "distill.csv", "members",
 )
 """What ``bench run`` and ``bench finetune`` write into a run folder (and ``--force`` removes)."""
 
@@ -105,7 +105,8 @@ def claim_run_folder(folder: str | Path, *, resume: bool = False, force: bool = 
     folder = Path(folder)
     check_writable(folder, what)
     checkpoints = folder / "checkpoints"
-    if resume and not (checkpoints.is_dir() and any(checkpoints.glob("*.pt"))):
+    # An ensemble's students (training.distill.members) checkpoint in members/<i>/checkpoints.
+    if resume and not any(folder.glob("checkpoints/*.pt")) and not any(folder.glob("members/*/checkpoints/*.pt")):
         raise SuiteError(f"{folder}: --resume needs a checkpoint in {checkpoints} (last.pt or model_I.pt), "
                          "none found")
     with run_folder_lock(folder):

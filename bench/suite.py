@@ -117,6 +117,16 @@ class PPOConfig(_Frozen):
         return self
 
 
+class DistillMember(_Frozen):
+    """One more student of an ensemble (``training.distill.members``): the suite's distillation with
+    these of its label and DAgger settings replaced (unset: the suite's)."""
+
+    teacher_share_decay: float | None = Field(None, ge=0, le=1)
+    teacher_influence: float | None = Field(None, gt=0, le=1.0)
+    teacher_repulsion: Literal["push", "damper"] | None = None
+    teacher_safety_gap: float | None = Field(None, gt=0, le=1.0)
+
+
 class DistillConfig(_Frozen):
     """Behaviour cloning of the analytic avoidance controller (``baselines.avoid``) into the policy
     before PPO (:mod:`bench.distill`; obstacle suites, or any suite with ``limit_margin`` or ``goal_margin``).
@@ -164,6 +174,10 @@ class DistillConfig(_Frozen):
         "holds it about ρ − g off, and the blend with the start policy comes to rest 1-2 cm from the goal")
     teacher_safety_gap: float | None = Field(None, gt=0, le=1.0, description="m: the damper's g_s in the labels "
                                              "(default: baselines.avoid.safety_gap)")
+    members: tuple[DistillMember, ...] = Field(
+        (), description="more students, each distilled in a run of its own with these settings replaced; the "
+        "exported policy is the mean action of this distillation's student and theirs (an ensemble: the students' "
+        "imitation errors near obstacles differ, and their mean errs less, suites/jaco_obstacles.yaml)")
     batch_size: int = Field(4096, ge=1)
     learning_rate: float = Field(5e-4, gt=0, le=1)
     fit_threads: int = Field(1, ge=1, le=256, description="torch threads of the fit, while the simulation "
@@ -187,6 +201,12 @@ class DistillConfig(_Frozen):
                 raise FieldProblem(name, "needs teacher: avoid_near_obstacles (with teacher: avoid every label is "
                                          f"the controller's already) (got {getattr(self, name):g})")
         return self
+
+    def member_configs(self) -> tuple[DistillConfig, ...]:
+        """The distillations of the ensemble: this one (without members), then one per member."""
+        own = self.model_copy(update={"members": ()})
+        return (own, *(DistillConfig.model_validate({**own.model_dump(), **member.model_dump(exclude_none=True)})
+                       for member in self.members))
 
     def teacher_gains(self, avoid: AvoidanceGains) -> AvoidanceGains:
         """The avoidance controller that labels the pairs: ``baselines.avoid`` with its ρ, repulsion
@@ -348,23 +368,37 @@ class Suite(_Frozen):
             raise FieldProblem("training.distill.teacher", "avoid_near_obstacles needs training.init_from: away "
                                                            "from obstacles the teacher is the policy the run starts from")
         if distill is not None:
-            try:
-                teacher = distill.teacher_gains(self.baselines.avoid)
-            except ValidationError:
-                field = "teacher_safety_gap" if distill.teacher_safety_gap is not None else "teacher_influence"
-                raise FieldProblem(f"training.distill.{field}",
-                                   "the teacher's ρ (teacher_influence, or baselines.avoid.influence) must exceed its "
-                                   "safety gap (teacher_safety_gap, or baselines.avoid.safety_gap) with the damper "
-                                   f"repulsion (got {distill.teacher_influence or self.baselines.avoid.influence:g} and "
-                                   f"{distill.teacher_safety_gap or self.baselines.avoid.safety_gap:g} m)") from None
-            if distill.teacher_safety_gap is not None and teacher.repulsion != "damper":
-                raise FieldProblem("training.distill.teacher_safety_gap", "is the damper's g_s: it needs "
-                                   "teacher_repulsion: damper (or baselines.avoid.repulsion: damper)")
+            for i, member in enumerate(distill.member_configs()):
+                self._check_teacher(member, "training.distill." + (f"members[{i - 1}]." if i else ""))
+            if distill.members and self.training.max_env_steps > 0:
+                raise FieldProblem("training.distill.members", "needs training.max_env_steps: 0 (the ensemble is of "
+                                                               "the distilled students; no PPO stage after it)")
         if self.obstacles is not None:
             if self.pose is not None:
                 raise ValueError("pose and obstacles cannot be combined (pose suites are obstacle-free)")
             self._check_obstacle_placement()
         return self
+
+    def _check_teacher(self, distill: DistillConfig, prefix: str) -> None:
+        try:
+            teacher = distill.teacher_gains(self.baselines.avoid)
+        except ValidationError:
+            field = "teacher_safety_gap" if distill.teacher_safety_gap is not None else "teacher_influence"
+            raise FieldProblem(f"{prefix}{field}",
+                               "the teacher's ρ (teacher_influence, or baselines.avoid.influence) must exceed its "
+                               "safety gap (teacher_safety_gap, or baselines.avoid.safety_gap) with the damper "
+                               f"repulsion (got {distill.teacher_influence or self.baselines.avoid.influence:g} and "
+                               f"{distill.teacher_safety_gap or self.baselines.avoid.safety_gap:g} m)") from None
+        if distill.teacher_safety_gap is not None and teacher.repulsion != "damper":
+            raise FieldProblem(f"{prefix}teacher_safety_gap", "is the damper's g_s: it needs "
+                               "teacher_repulsion: damper (or baselines.avoid.repulsion: damper)")
+
+    def member_suites(self) -> tuple[Suite, ...]:
+        """One suite per student of ``training.distill.members`` (the first this suite's own
+        distillation), each without members: what the ensemble's runs train."""
+        training = self.training
+        return tuple(self.model_copy(update={"training": training.model_copy(update={"distill": member})})
+                     for member in training.distill.member_configs())
 
     def _check_timing(self) -> None:
         """Rollouts of at least :data:`MIN_ROLLOUT_STEPS` control periods, a protocol time cap of at

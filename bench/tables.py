@@ -313,14 +313,21 @@ def regression_figures(project: Project, trials: int = REGRESSION_TRIALS) -> dic
     return {"trials": trials, "seed": suite.protocol.seed, "tolerances": REGRESSION_TOLERANCES, "figures": figures}
 
 
+EVENT_MEANS = ("force_ratio_mean",)
+"""Regression figures that average over contact events (NaN without any)."""
+
+
 def regression_drift(committed: dict, measured: dict) -> list[str]:
     """Every figure that moved by more than its tolerance, as readable lines (empty: no drift)."""
     problems = []
     for controller, figures in committed["figures"].items():
         for key, value in figures.items():
             now = measured["figures"].get(controller, {}).get(key, NAN)
+            # A mean over contact events is NaN where a run has none: one trial's contact more or less
+            # then shows in collision_free, which stays compared.
+            no_events = key in EVENT_MEANS and (math.isnan(value) or math.isnan(now))
             both_nan = math.isnan(value) and math.isnan(now)
-            if not both_nan and not abs(now - value) <= committed["tolerances"][key]:
+            if not (both_nan or no_events) and not abs(now - value) <= committed["tolerances"][key]:
                 problems.append(f"{controller}.{key}: committed {value:.4f}, measured {now:.4f} "
                                 f"(tolerance ±{committed['tolerances'][key]})")
     return problems

@@ -135,3 +135,19 @@ def train_only_new_inputs(actor: torch.nn.Module, old_inputs: int) -> None:
     mask = torch.zeros_like(first)
     mask[:, old_inputs:] = 1.0
     first.register_hook(lambda grad: grad * mask)
+
+
+class PolicyEnsemble(torch.nn.Module):
+    """The mean action of several exported students (TorchScript policies, observation to q̇_d):
+    students of one teacher with other label settings err in different places near obstacles, and
+    their mean errs less than each (suites/jaco_obstacles.yaml, ``training.distill.members``)."""
+
+    def __init__(self, members: list[torch.nn.Module]) -> None:
+        super().__init__()
+        if not members:
+            raise ValueError("an ensemble needs at least one member")
+        self.members = torch.nn.ModuleList(members)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        actions = [member(x) for member in self.members]
+        return torch.stack(actions).mean(dim=0)

@@ -25,6 +25,8 @@
 # label away from obstacles is the distilled reaching stage's (training.distill.far_policy, far_margin 0.05;
 # results/policies/jaco_reach_distill/), which reaches from the folded starts where the PPO reaching policy is
 # trapped at a joint limit; within 5 cm it stays the PPO policy's, the more precise at the goal (measured below).
+# Four such students with other label settings (training.distill.members) make the policy: the mean of their
+# actions (results/policies/jaco_obstacles/members/<i>; the ensemble, measured at the end of the notes below).
 name: jaco_obstacles
 robot: jaco
 seed: 0
@@ -264,11 +266,27 @@ ppo:
 #   (the damper teacher's 31-38 %); collision-free 94.0 / 91.0 / 87.3 %, over those 98.6 / 96.9 / 92.2 % success,
 #   0.34 / 0.40 / 1.17 cm, median 0.22 / 0.23 / 0.28 cm, 2 / 5 / 19 above 5 cm: the most precise at 1 and 2 obstacles,
 #   less safe at every count. Not committed.
+# - training.distill.teacher_repulsion: damper, teacher_safety_gap 0.035, teacher_share_decay 0.25 (32:05 alone,
+#   2026-12-22): student rollouts ended by a penetration 53.9 -> 48.3 -> 34.0 % over rounds 2-4 (its teacher's 19-30 %);
+#   collision-free 95.8 / 92.5 / 88.0 %, over those 96.2 / 94.4 / 91.1 % success, 0.39 / 0.86 / 1.28 cm, median 0.19 /
+#   0.24 / 0.25 cm, 6 / 12 / 19 above 5 cm: between the push and the 2.5 cm damper, on the same line as every variant.
+# Every variant above traded safety for precision along one line. Their students err in different places, so the
+# policy is now the ensemble of four of them (training.distill.members: each distilled in a run of its own,
+# results/policies/jaco_obstacles/members/<i>; the export is the mean of their four actions, jailer.policy.
+# PolicyEnsemble): the committed student (members/0, push, share decay 0.5), push with decay 0.25 (members/1), the
+# damper with g_s 3.5 cm (members/2) and 2.5 cm (members/3), each with decay 0.25. On the same 600 validation trials
+# per count: collision-free 96.8 / 93.2 / 89.8 %, over those 96.9 / 95.3 / 93.1 % success, 0.35 / 0.40 / 0.88 cm,
+# median 0.14 / 0.16 / 0.18 cm, 6 / 6 / 12 above 5 cm: safer than any member at 2 and 3 obstacles, more precise than
+# any at 3 and below 1 cm at every count (the committed student alone: 95.8 / 91.7 / 87.7 %, 95.3 / 94.4 / 92.4 %,
+# 0.53 / 0.59 / 1.28 cm). Four distillations of about 32 min each: 2:06 of training.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0).
 training:
   max_env_steps: 0
   distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, teacher_blend: [0.5, 1.0],
-            far_margin: 0.05, far_policy: results/policies/jaco_reach_distill/best.pt}
+            far_margin: 0.05, far_policy: results/policies/jaco_reach_distill/best.pt,
+            members: [{teacher_share_decay: 0.25},
+                      {teacher_share_decay: 0.25, teacher_repulsion: damper, teacher_safety_gap: 0.035},
+                      {teacher_share_decay: 0.25, teacher_repulsion: damper, teacher_safety_gap: 0.025}]}
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10

@@ -3,6 +3,8 @@ its distillation into the policy (bench/distill.py)."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import torch
@@ -374,9 +376,10 @@ def test_distillation_settings_are_checked(tmp_path):
 
     text = (ROOT / "suites" / "jaco_obstacles.yaml").read_text()
     assert "  max_env_steps: 0\n" in text and "  distill: {" in text
-    committed_far = ",\n            far_margin: 0.05, far_policy: results/policies/jaco_reach_distill/best.pt}"
-    assert committed_far in text
-    text = text.replace(committed_far, "}")  # the distillation without far labels, each option added below
+    # The distillation without far labels and without the ensemble's members, each option added below.
+    text, found = re.subn(r",\n +far_margin: 0\.05, far_policy: results/policies/jaco_reach_distill/best\.pt,"
+                          r"\n +members: \[[^\]]*\]\}", "}", text)
+    assert found == 1
     path = tmp_path / "no_init.yaml"
     path.write_text(text.replace("  init_from: results/policies/jaco_reach/best.pt\n", ""))
     with pytest.raises(SuiteError, match="init_from"):
@@ -605,3 +608,68 @@ def test_a_reaching_suite_distils_from_the_controller_near_joint_limits(tmp_path
     reaching = torch.load(ROOT / "results" / "policies" / "jaco_reach" / "best.pt", weights_only=False)["actor_state_dict"]
     assert distilled["mlp.0.weight"].shape == reaching["mlp.0.weight"].shape
     assert not torch.equal(distilled["mlp.6.weight"], reaching["mlp.6.weight"])
+
+
+def test_ensemble_members_are_checked_and_each_is_the_suite_with_its_settings_replaced(tmp_path):
+    from bench.suite import SuiteError
+
+    text, found = re.subn(r",\n +members: \[[^\]]*\]", "", (ROOT / "suites" / "jaco_obstacles.yaml").read_text())
+    assert found == 1 and "teacher_blend: [0.5, 1.0]," in text
+    assert len(load_suite(ROOT / "suites" / "jaco_obstacles.yaml")[0].member_suites()) == 4
+    path = tmp_path / "members.yaml"
+    path.write_text(text.replace("teacher_blend: [0.5, 1.0],", "teacher_blend: [0.5, 1.0], members: [{teacher_share_decay: "
+                                                               "0.25}, {teacher_safety_gap: 0.025}],"))
+    with pytest.raises(SuiteError, match=r"members\[1\]\.teacher_safety_gap.*damper"):
+        load_suite(path)
+    path.write_text(text.replace("teacher_blend: [0.5, 1.0],", "teacher_blend: [0.5, 1.0], members: [{teacher_share_decay: "
+                                                               "0.25}, {teacher_repulsion: damper, teacher_safety_gap: "
+                                                               "0.025}],"))
+    suite, _ = load_suite(path)
+    own, decay, damper = suite.member_suites()
+    base = suite.training.distill.model_dump(exclude={"members"})
+    assert own.training.distill.model_dump(exclude={"members"}) == base and not own.training.distill.members
+    assert decay.training.distill.model_dump(exclude={"members"}) == {**base, "teacher_share_decay": 0.25}
+    assert damper.training.distill.teacher_gains(suite.baselines.avoid).repulsion == "damper"
+    assert own.model_dump(exclude={"training"}) == suite.model_dump(exclude={"training"})
+    path.write_text(path.read_text().replace("  max_env_steps: 0\n", "  max_env_steps: 1000\n"))
+    with pytest.raises(SuiteError, match="members.*max_env_steps: 0"):
+        load_suite(path)
+
+
+def test_an_ensemble_run_distils_each_member_and_exports_the_mean_of_their_actions(tmp_path, capsys):
+    """``training.distill.members`` on the smoke scale: each student is a run folder of its own,
+    the run's policy.pt and policy.onnx give the mean of the students' actions, Table II is
+    written, and ``--resume`` keeps the finished students."""
+    import json
+
+    import onnxruntime
+
+    from bench.cli import main
+
+    text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text()
+    text = text.replace("  max_env_steps: 640\n", "  max_env_steps: 0\n"
+                        "  distill: {env_steps: 320, rounds: 2, epochs: 1, batch_size: 64,\n"
+                        "            members: [{teacher_repulsion: damper, teacher_safety_gap: 0.03}]}\n")
+    text = text.replace("obstacle_counts: [1, 3]}", "obstacle_counts: [1]}")
+    suite_file = tmp_path / "ensemble.yaml"
+    suite_file.write_text(text)
+    out = tmp_path / "run"
+    assert main(["run", str(suite_file), "--out", str(out)]) == 0
+    members = [torch.jit.load(str(out / "members" / str(i) / "policy.pt")) for i in (0, 1)]
+    ensemble = torch.jit.load(str(out / "policy.pt"))
+    obs = torch.randn(16, members[0].obs_normalizer._mean.shape[1], generator=torch.Generator().manual_seed(5))
+    with torch.no_grad():
+        one, two = members[0](obs), members[1](obs)
+        assert not torch.allclose(one, two, atol=1e-3)
+        torch.testing.assert_close(ensemble(obs), (one + two) / 2)
+        session = onnxruntime.InferenceSession(str(out / "policy.onnx"), providers=["CPUExecutionProvider"])
+        np.testing.assert_allclose(session.run(None, {"obs": obs.numpy()})[0], ensemble(obs).numpy(), atol=1e-5)
+    summary = json.loads((out / "summary.json").read_text())
+    assert [m["distill"]["teacher_repulsion"] for m in summary["ensemble"]] == [None, "damper"]
+    assert json.loads((out / "policy.json").read_text())["ensemble"]["members"][1].endswith("members/1/policy.pt")
+    assert (out / "table2.csv").exists() and (out / "members" / "1" / "distill.csv").exists()
+    stamps = [(out / "members" / str(i) / "policy.pt").stat().st_mtime_ns for i in (0, 1)]
+    capsys.readouterr()
+    assert main(["run", str(suite_file), "--out", str(out), "--resume", "--no-tables"]) == 0
+    assert capsys.readouterr().out.count("kept") == 2
+    assert [(out / "members" / str(i) / "policy.pt").stat().st_mtime_ns for i in (0, 1)] == stamps

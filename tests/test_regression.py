@@ -74,3 +74,15 @@ def test_a_figure_changed_beyond_its_tolerance_is_caught(table):
         nudged = copy.deepcopy(committed)
         nudged["figures"][key0][key] = value + 0.5 * tolerance
         assert regression_drift(nudged, measured) == []
+
+
+def test_a_contact_mean_without_events_is_not_compared_but_the_collision_free_rate_is():
+    from bench.tables import regression_drift
+
+    committed = {"tolerances": {"collision_free": 0.06, "force_ratio_mean": 1.0},
+                 "figures": {"policy_obstacles/1": {"collision_free": 1.0, "force_ratio_mean": float("nan")}}}
+    one_contact = {"figures": {"policy_obstacles/1": {"collision_free": 0.98, "force_ratio_mean": 3.5}}}
+    assert regression_drift(committed, one_contact) == []
+    many = {"figures": {"policy_obstacles/1": {"collision_free": 0.9, "force_ratio_mean": 3.5}}}
+    assert [p.split(":")[0] for p in regression_drift(committed, many)] == ["policy_obstacles/1.collision_free"]
+    assert len(regression_drift(committed, {"figures": {}})) == 1

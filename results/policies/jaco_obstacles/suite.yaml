@@ -21,7 +21,12 @@
 # samples the 9-13 cm detour a blocking obstacle needs. So the policy is now distilled (training.distill, DAgger)
 # from the analytic avoidance controller (baselines.avoid, jailer/controllers/avoid.py: resolved-rate reaching with
 # link-sphere repulsion, the same spheres and obstacles that d_i describes), blended with the reaching policy away
-# from obstacles (teacher avoid_near_obstacles), and no PPO follows (max_env_steps 0).
+# from obstacles (teacher avoid_near_obstacles), and no PPO follows (max_env_steps 0). Beyond 10 cm of the goal the
+# label away from obstacles is the distilled reaching stage's (training.distill.far_policy, far_margin 0.05;
+# results/policies/jaco_reach_distill/), which reaches from the folded starts where the PPO reaching policy is
+# trapped at a joint limit; within 5 cm it stays the PPO policy's, the more precise at the goal (measured below).
+# Four such students with other label settings (training.distill.members) make the policy: the mean of their
+# actions (results/policies/jaco_obstacles/members/<i>; the ensemble, measured at the end of the notes below).
 name: jaco_obstacles
 robot: jaco
 seed: 0
@@ -217,11 +222,71 @@ ppo:
 # median 0.32 / 0.36 / 0.41 cm, 11 / 23 / 17 above 5 cm; with 1e-5 alone (18:43; 200 trials per count) 97.5 / 90.0 /
 # 83.5 %, 92.8 / 91.1 / 87.4 %, 0.98 cm at 3: the safety lost again. Neither committed (success over the
 # collision-free trials under 90 % at 2 and 3 obstacles, mean error above 1 cm).
+# The far labels of a policy that reaches from every start (training.distill.far_policy: results/policies/
+# jaco_reach_distill/best.pt, far_margin 0.05: beyond 10 cm of the goal the label away from obstacles is that
+# policy's, blended to the PPO reaching policy's at 5 cm; 32:20, 2026-12-21 night, committed). Why: the committed
+# student's gross misses on the 200 1-obstacle validation trials of seed 4711 (6 of its 7 trials above 5 cm, 25-99 cm
+# off) held joint 2 or 3 at a limit for a while, two of them from starts with the obstacle 30 cm away, the trap of
+# the PPO reaching policy it imitates there (README, Table I); 10 % of all its trials touched a limit. The fit of a network's labels
+# stays near the committed one (0.0345 against 0.030; the clamped controller's far labels left it at 0.054), its
+# rollouts ended by a penetration 49.1 -> 47.0 -> 30.1 % over rounds 2-4. On the same 600 validation trials per
+# count: collision-free 95.8 / 91.7 / 87.7 %, over those 95.3 / 94.4 / 92.4 % success, 0.53 / 0.59 / 1.28 cm, median
+# 0.21 / 0.24 / 0.27 cm, 9 / 11 / 17 above 5 cm (the policy it replaces: 96.5 / 91.0 / 85.8 %, 96.4 / 94.5 / 90.9 %,
+# 0.70 / 0.81 / 1.37 cm, 0.16 / 0.19 / 0.21 cm, 7 / 13 / 19): safer and more precise at 2 and 3 obstacles, the
+# mean error lower at every count, a little coarser at the goal; the differences are inside the intervals of
+# 600 trials. Two of the 1-obstacle misses are still folded starts (17 and 30 cm off, one resting with joint 2 at
+# its lower limit).
+# - the same with training.distill.teacher_influence 0.06 (40:11 beside other work, 2026-12-22): fit 0.038, student
+#   rollouts ended by a penetration 50.8 -> 42.6 -> 28.4 % over rounds 2-4 (teacher 13-16 %); collision-free 96.3 /
+#   93.0 / 89.0 %, over those 95.7 / 91.0 / 89.3 % success, 0.43 / 1.06 / 1.17 cm, median 0.19 / 0.23 / 0.27 cm, 9 / 17 /
+#   25 above 5 cm: safer by 0.5-1.3 points, success over the collision-free trials 3 points lower at 2 and 3
+#   obstacles (under 90 % at 3), as every wider margin before it. Not committed.
+# - the same with teacher_influence 0.055 (1:21:47 beside another run, 2026-12-22): fit 0.0367, student rollouts ended
+#   by a penetration 44.8 -> 41.1 -> 29.3 % over rounds 2-4 (teacher 17-20 %); collision-free 97.0 / 90.8 / 89.2 %, over
+#   those 96.0 / 91.9 / 89.9 % success, 0.66 / 1.02 / 1.15 cm, median 0.22 / 0.25 / 0.30 cm, 12 / 18 / 19 above 5 cm:
+#   between the two, safer at 1 and 3 obstacles, less precise at 2 and 3. Not committed.
+# - the same with obstacles.observe_spheres (every one of the 15 link spheres sees its nearest obstacle, 123 inputs;
+#   32:01 alone, 2026-12-22): fit 0.0327, student rollouts ended by a penetration 51.3 -> 44.5 -> 32.8 % over rounds 2-4;
+#   collision-free 95.7 / 92.3 / 87.0 %, over those 97.2 / 94.2 / 90.4 % success, 0.47 / 1.03 / 1.05 cm, median 0.18 /
+#   0.26 / 0.30 cm, 6 / 16 / 13 above 5 cm: equal to this suite's policy within the intervals. Not committed.
+# - far labels from the reaching stage distilled in 12 s rollouts (not committed, suites/jaco_reach_distill.yaml; 31:07
+#   alone, 2026-12-22): fit 0.0351, student rollouts ended by a penetration 52.7 -> 43.9 -> 29.1 % over rounds 2-4;
+#   collision-free 95.0 / 91.8 / 88.0 %, over those 96.3 / 92.6 / 87.5 % success, 0.74 / 1.08 / 1.12 cm, median 0.21 /
+#   0.24 / 0.30 cm, 9 / 16 / 18 above 5 cm: no safer, less precise at 2 and 3 obstacles. Not committed.
+# - training.distill.teacher_share_decay 0.25 (the student drives three quarters of the rollouts from round 2, the
+#   teacher's share 1 / 0.25 / 0.06 / 0.02; 29:53 alone, 2026-12-22): fit 0.0414, student rollouts ended by a penetration
+#   51.4 -> 40.5 -> 26.3 % over rounds 2-4; collision-free 97.0 / 93.0 / 89.3 %, over those 96.6 / 93.2 / 88.1 % success,
+#   0.43 / 0.97 / 1.04 cm, median 0.18 / 0.23 / 0.26 cm, 5 / 19 / 19 above 5 cm: safer by 1.2-1.6 points at every count
+#   (inside the intervals of 600 trials), success over the collision-free trials 1.2 and 4.3 points lower at 2 and 3
+#   obstacles (under 90 % at 3), the trade of every safer variant above. Not committed.
+# - training.distill.teacher_repulsion: damper, teacher_safety_gap 0.025, with teacher_share_decay 0.25 (the labels'
+#   links approach at most at 0.2 m/s (g - g_s) / (rho - g_s) and may rest beyond g_s, where the push holds them about
+#   rho - g off: 15 of the 26 misses of 1-5 cm above rested with a link sphere 3.5-4.8 cm from an obstacle; 30:19
+#   alone, 2026-12-22): fit 0.0367, student rollouts ended by a penetration 58.2 -> 48.3 -> 39.1 % over rounds 2-4
+#   (the damper teacher's 31-38 %); collision-free 94.0 / 91.0 / 87.3 %, over those 98.6 / 96.9 / 92.2 % success,
+#   0.34 / 0.40 / 1.17 cm, median 0.22 / 0.23 / 0.28 cm, 2 / 5 / 19 above 5 cm: the most precise at 1 and 2 obstacles,
+#   less safe at every count. Not committed.
+# - training.distill.teacher_repulsion: damper, teacher_safety_gap 0.035, teacher_share_decay 0.25 (32:05 alone,
+#   2026-12-22): student rollouts ended by a penetration 53.9 -> 48.3 -> 34.0 % over rounds 2-4 (its teacher's 19-30 %);
+#   collision-free 95.8 / 92.5 / 88.0 %, over those 96.2 / 94.4 / 91.1 % success, 0.39 / 0.86 / 1.28 cm, median 0.19 /
+#   0.24 / 0.25 cm, 6 / 12 / 19 above 5 cm: between the push and the 2.5 cm damper, on the same line as every variant.
+# Every variant above traded safety for precision along one line. Their students err in different places, so the
+# policy is now the ensemble of four of them (training.distill.members: each distilled in a run of its own,
+# results/policies/jaco_obstacles/members/<i>; the export is the mean of their four actions, jailer.policy.
+# PolicyEnsemble): the committed student (members/0, push, share decay 0.5), push with decay 0.25 (members/1), the
+# damper with g_s 3.5 cm (members/2) and 2.5 cm (members/3), each with decay 0.25. On the same 600 validation trials
+# per count: collision-free 96.8 / 93.2 / 89.8 %, over those 96.9 / 95.3 / 93.1 % success, 0.35 / 0.40 / 0.88 cm,
+# median 0.14 / 0.16 / 0.18 cm, 6 / 6 / 12 above 5 cm: safer than any member at 2 and 3 obstacles, more precise than
+# any at 3 and below 1 cm at every count (the committed student alone: 95.8 / 91.7 / 87.7 %, 95.3 / 94.4 / 92.4 %,
+# 0.53 / 0.59 / 1.28 cm). Four distillations of about 32 min each: 2:06 of training.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0).
 training:
   max_env_steps: 0
   distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, teacher_blend: [0.5, 1.0],
-            far_margin: 0.05, far_policy: results/policies/jaco_reach_distill/best.pt}
+            far_margin: 0.05, far_policy: results/policies/jaco_reach_distill/best.pt,
+            members: [{teacher_share_decay: 0.25},
+                      {teacher_share_decay: 0.25, teacher_repulsion: damper, teacher_safety_gap: 0.035},
+                      {teacher_share_decay: 0.25, teacher_repulsion: damper, teacher_safety_gap: 0.025}]}
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10

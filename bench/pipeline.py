@@ -40,7 +40,7 @@ from bench.evaluate import (
     table_row,
 )
 from bench.io import atomic_write_text, write_csv, write_json
-from bench.suite import Suite, suite_hash
+from bench.suite import Suite, SuiteError, load_suite, suite_hash
 from bench.trainer import DatasetLog, Trainer, TrainingState, fmt_time, read_rows
 from jailer.env import ReachingEnv
 from jailer.env.config import START_SHARE_FIELDS
@@ -402,6 +402,13 @@ def run_ensemble(suite: Suite, suite_text: str, out: Path, resume: bool = False,
         folder = out / "members" / str(i)
         finished = folder / "summary.json"
         if resume and finished.exists() and not json.loads(finished.read_text())["stopped_early"]:
+            kept, _ = load_suite(folder / "suite.yaml")   # the ensemble's suite, or one member's
+            if kept.training.distill is not None and kept.training.distill.members:
+                kept = kept.member_suites()[i] if i < len(kept.member_suites()) else kept
+            if kept.model_dump(mode="json", exclude={"output"}) != member.model_dump(mode="json", exclude={"output"}):
+                raise SuiteError(f"{folder}: this member was trained with other settings than "
+                                 f"{'the suite' if i == 0 else f'training.distill.members[{i - 1}]'} now gives; "
+                                 "--force trains the ensemble afresh")
             echo(f"ensemble member {i + 1}/{len(members)}: finished in {folder}, kept")
             summaries.append(json.loads(finished.read_text()))
             continue
@@ -419,8 +426,9 @@ def run_ensemble(suite: Suite, suite_text: str, out: Path, resume: bool = False,
         "suite": suite.name,
         "suite_hash": suite_hash(suite_text),
         "seed": suite.seed,
-        "ensemble": [{"folder": str(policy.parent.relative_to(out)), "distill": m.training.distill.model_dump(mode="json", exclude={
-            "members"}), "distillation": s.get("distillation"), "final_evaluation": s.get("final_evaluation")}
+        "ensemble": [{"folder": str(policy.parent.relative_to(out)),
+                      "distill": m.training.distill.model_dump(mode="json", exclude={"members"}),
+                      "distillation": s.get("distillation"), "final_evaluation": s.get("final_evaluation")}
                      for policy, m, s in zip(policies, members, summaries)],
         "wall_time_s": round(sum(s["wall_time_s"] + s.get("distillation", {}).get("wall_time_s", 0.0)
                                  for s in summaries), 1),

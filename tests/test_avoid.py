@@ -673,3 +673,7 @@ def test_an_ensemble_run_distils_each_member_and_exports_the_mean_of_their_actio
     assert main(["run", str(suite_file), "--out", str(out), "--resume", "--no-tables"]) == 0
     assert capsys.readouterr().out.count("kept") == 2
     assert [(out / "members" / str(i) / "policy.pt").stat().st_mtime_ns for i in (0, 1)] == stamps
+    suite_file.write_text(text.replace("teacher_safety_gap: 0.03}", "teacher_safety_gap: 0.02}"))
+    assert main(["run", str(suite_file), "--out", str(out), "--resume", "--no-tables"]) == 2
+    assert "members/1: this member was trained with other settings than training.distill.members[0]" in \
+        capsys.readouterr().err

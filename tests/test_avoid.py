@@ -517,6 +517,15 @@ def test_a_stop_during_distillation_keeps_the_rounds_already_fitted(jaco, stop_a
 
 
 @pytest.mark.slow
+def _smoke_distill_suite(path, distill: str):
+    """``suites/smoke_obstacles.yaml`` as a distill-only suite with ``distill`` (a flow mapping) and
+    one obstacle count, written to ``path``."""
+    text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text()
+    text = text.replace("  max_env_steps: 640\n", f"  max_env_steps: 0\n  distill: {distill}\n")
+    path.write_text(text.replace("obstacle_counts: [1, 3]}", "obstacle_counts: [1]}"))
+    return path
+
+
 def test_a_distill_only_run_exports_and_evaluates_the_distilled_policy(tmp_path, monkeypatch):
     """``training.distill`` with ``max_env_steps: 0`` on the smoke scale: the run distils, writes
     distill.csv and checkpoints/distilled.pt, keeps the distilled policy as best.pt (iteration 0) and
@@ -540,13 +549,9 @@ def test_a_distill_only_run_exports_and_evaluates_the_distilled_policy(tmp_path,
         return real_distill(actor, env, cfg, teacher, *args, **kwargs)
 
     monkeypatch.setattr(bench.trainer, "distill", recording_distill)
-    text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text()
-    text = text.replace("  max_env_steps: 640\n", "  max_env_steps: 0\n"
-                        "  distill: {env_steps: 640, rounds: 2, epochs: 2, batch_size: 64, teacher_influence: 0.083,\n"
-                        "            far_margin: 0.05, far_policy: results/policies/jaco_reach_distill/best.pt}\n")
-    text = text.replace("obstacle_counts: [1, 3]}", "obstacle_counts: [1]}")
-    suite_file = tmp_path / "distill.yaml"
-    suite_file.write_text(text)
+    suite_file = _smoke_distill_suite(tmp_path / "distill.yaml",
+                                      "{env_steps: 640, rounds: 2, epochs: 2, batch_size: 64, teacher_influence: 0.083,\n"
+                                      "            far_margin: 0.05, far_policy: results/policies/jaco_reach_distill/best.pt}")
     out = tmp_path / "run"
     assert main(["run", str(suite_file), "--out", str(out)]) == 0
     rounds = pd.read_csv(out / "distill.csv")
@@ -646,13 +651,10 @@ def test_an_ensemble_run_distils_each_member_and_exports_the_mean_of_their_actio
 
     from bench.cli import main
 
-    text = (ROOT / "suites" / "smoke_obstacles.yaml").read_text()
-    text = text.replace("  max_env_steps: 640\n", "  max_env_steps: 0\n"
-                        "  distill: {env_steps: 320, rounds: 2, epochs: 1, batch_size: 64,\n"
-                        "            members: [{teacher_repulsion: damper, teacher_safety_gap: 0.03}]}\n")
-    text = text.replace("obstacle_counts: [1, 3]}", "obstacle_counts: [1]}")
-    suite_file = tmp_path / "ensemble.yaml"
-    suite_file.write_text(text)
+    suite_file = _smoke_distill_suite(tmp_path / "ensemble.yaml",
+                                      "{env_steps: 320, rounds: 2, epochs: 1, batch_size: 64,\n"
+                                      "            members: [{teacher_repulsion: damper, teacher_safety_gap: 0.03}]}")
+    text = suite_file.read_text()
     out = tmp_path / "run"
     assert main(["run", str(suite_file), "--out", str(out)]) == 0
     members = [torch.jit.load(str(out / "members" / str(i) / "policy.pt")) for i in (0, 1)]

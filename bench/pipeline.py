@@ -401,16 +401,18 @@ def run_ensemble(suite: Suite, suite_text: str, out: Path, resume: bool = False,
     for i, member in enumerate(members):
         folder = out / "members" / str(i)
         finished = folder / "summary.json"
-        if resume and finished.exists() and not json.loads(finished.read_text())["stopped_early"]:
+        previous = json.loads(finished.read_text()) if resume and finished.exists() else None
+        if previous is not None and not previous["stopped_early"]:
             kept, _ = load_suite(folder / "suite.yaml")   # the ensemble's suite, or one member's
-            if kept.training.distill is not None and kept.training.distill.members:
-                kept = kept.member_suites()[i] if i < len(kept.member_suites()) else kept
+            kept_members = kept.member_suites() if kept.training.distill and kept.training.distill.members else ()
+            if i < len(kept_members):
+                kept = kept_members[i]
             if kept.model_dump(mode="json", exclude={"output"}) != member.model_dump(mode="json", exclude={"output"}):
                 raise SuiteError(f"{folder}: this member was trained with other settings than "
                                  f"{'the suite' if i == 0 else f'training.distill.members[{i - 1}]'} now gives; "
                                  "--force trains the ensemble afresh")
             echo(f"ensemble member {i + 1}/{len(members)}: finished in {folder}, kept")
-            summaries.append(json.loads(finished.read_text()))
+            summaries.append(previous)
             continue
         echo(f"ensemble member {i + 1}/{len(members)} into {folder}")
         summary = run_suite(member, suite_text, folder, resume=resume and (folder / "checkpoints").exists(),

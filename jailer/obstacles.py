@@ -241,6 +241,10 @@ class NearestObstacles(NamedTuple):
     gap: np.ndarray
     offset: np.ndarray
 
+    def rows(self, index: np.ndarray) -> NearestObstacles:
+        """What the link spheres of robots ``index`` only see."""
+        return NearestObstacles(self.d[index], self.gap[index], self.offset[index])
+
 
 def nearest_obstacles(
     sphere_centers: np.ndarray,

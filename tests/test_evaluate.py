@@ -82,11 +82,12 @@ class _NeverRetires:
         pass
 
 
-@pytest.mark.parametrize("kind", ["policy", "osc_a"])
+@pytest.mark.parametrize("kind", ["policy", "osc_a", "avoid"])
 def test_retiring_settled_arms_leaves_every_trial_as_it_was(jaco, kind):
     """Arms whose trial settled leave the simulation; the others' trials, contacts included, come
     out the same to the bit as with every arm simulated to the end (the reaching policy in a
-    position-controlled world, OSC-A in a torque-controlled one; both run into obstacles)."""
+    position-controlled world, OSC-A in a torque-controlled one, both running into obstacles; and the
+    avoidance controller: it and the policy compute their commands for the live arms only)."""
     from bench.suite import load_suite
     from jailer.sim import ObstacleBodies
 
@@ -94,7 +95,8 @@ def test_retiring_settled_arms_leaves_every_trial_as_it_was(jaco, kind):
     trials = make_trials(jaco, R4, 6, 12, cfg, 3, R4)
     protocol = ProtocolConfig(trials=6, max_time_s=6.0, batch=6, workers=0)
     base = TorqueWorld if kind == "osc_a" else BulletWorld
-    params = {"gains": Baselines().osc_a} if kind == "osc_a" else {"policy_file": str(ROOT_POLICY)}
+    params = {"policy": {"policy_file": str(ROOT_POLICY)}, "osc_a": {"gains": Baselines().osc_a},
+              "avoid": {"gains": Baselines().avoid}}[kind]
     outcomes = []
     for world_class in (base, type("Kept", (_NeverRetires, base), {})):
         world = world_class(jaco, 6, spacing=3.0, geometry="collision", link_spheres=True,
@@ -108,7 +110,8 @@ def test_retiring_settled_arms_leaves_every_trial_as_it_was(jaco, kind):
     (retired, retired_events), (kept, kept_events) = outcomes
     settle = retired["settle_time_s"]
     assert retired["settled"].any() and settle.min() < settle.max(), settle
-    assert retired["collided"].any(), "no contact: the trials do not test the contact record"
+    if kind != "avoid":                                 # the avoidance controller keeps clear of them
+        assert retired["collided"].any(), "no contact: the trials do not test the contact record"
     for name, column in kept.items():
         np.testing.assert_array_equal(retired[name], column, err_msg=name)
     np.testing.assert_array_equal(retired_events, kept_events)
@@ -286,7 +289,7 @@ def test_azimuth_offset_shows_the_policy_the_trial_turned_into_its_region(jaco):
         goal = np.array([[-0.40, 0.20, 0.30], [-0.35, -0.30, 0.25]])
         controller = PolicyController(jaco, policy, azimuth_offset=True)
         controller.reset(state, goal)
-        seen_state, seen_goal = controller._turned(state, goal)
+        seen_state, seen_goal = controller._turned(state, goal, controller.offset)
         turned = q.copy()
         turned[:, 0] -= jaco.base_yaw[1] * controller.offset
         real = world.reset(np.arange(2), turned)

@@ -223,9 +223,17 @@ class RepulsiveRateControl:
         pass
 
     def command(self, state: SimState, goal: np.ndarray, world: BulletWorld) -> np.ndarray:
+        """q̇_d (N, n) of the arms still in the simulation; zero for the retired ones (settled trials,
+        :meth:`jailer.sim.BulletWorld.retire`), whose law is not solved."""
+        q_dot = np.zeros_like(state.q)
+        live = np.flatnonzero(~world.retired)
+        if len(live) == 0:
+            return q_dot
         nearest = _world_nearest(state, world)
-        return avoidance_q_dot(self.gains, self.robot, state, goal, law_jacobians(world, state.q, self.gains, nearest),
-                               nearest)
+        jacobians = law_jacobians(world, state.q, self.gains, nearest)[live]
+        nearest = None if nearest is None else nearest.rows(live)
+        q_dot[live] = avoidance_q_dot(self.gains, self.robot, state.rows(live), goal[live], jacobians, nearest)
+        return q_dot
 
 
 class FilteredPolicy(PolicyController):

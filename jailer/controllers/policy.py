@@ -43,6 +43,13 @@ def load_policy(policy_file: str | Path) -> Callable[[np.ndarray], np.ndarray]:
     return run_torchscript
 
 
+MIN_NETWORK_ROWS = 4
+"""The network runs on at least this many rows (copies of the first pad the live ones): torch's CPU
+matrix product takes another kernel for 1-3 rows, whose sums differ from those of a larger batch in
+the last bit (measured for this project's networks), while with 4-50 rows a row's action does not
+depend on the batch. So an arm's trial comes out the same to the bit whichever arms have retired."""
+
+
 class PolicyController:
     """Runs an export of the policy: TorchScript (``policy.pt`` of a run folder) or ONNX
     (``policy.onnx``, or any learner's network exported with one (batch, n_obs) input; see
@@ -84,23 +91,34 @@ class PolicyController:
             turn = np.angle(np.exp(1j * (np.arctan2(goal[:, 1], goal[:, 0]) - start)))   # shorter way, (−π, π]
             self.offset = start + turn / 2
 
-    def _turned(self, state: SimState, goal: np.ndarray) -> tuple[SimState, np.ndarray]:
-        """The state and goal as the policy sees them: turned about z by −φ."""
-        c, s = np.cos(-self.offset), np.sin(-self.offset)
+    def _turned(self, state: SimState, goal: np.ndarray, offset: np.ndarray) -> tuple[SimState, np.ndarray]:
+        """The state and goal as the policy sees them: turned about z by −φ (``offset``, one per arm)."""
+        c, s = np.cos(-offset), np.sin(-offset)
 
         def turn(p: np.ndarray) -> np.ndarray:
             return np.stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1], p[:, 2]], axis=-1)
 
         joint, sign = self.robot.base_yaw
         q = state.q.copy()
-        q[:, joint] -= sign * self.offset
+        q[:, joint] -= sign * offset
         return replace(state, q=q, end_effector=turn(state.end_effector)), turn(goal)
 
     def command(self, state: SimState, goal: np.ndarray, world: BulletWorld) -> np.ndarray:
+        """q̇_d (N, n) of the arms still in the simulation; zero for the retired ones (settled trials,
+        :meth:`jailer.sim.BulletWorld.retire`), which are no longer commanded: near the end of a batch
+        a few arms run on alone, and a network over all N rows cost most of a step there."""
+        action = np.zeros((len(goal), len(self.velocity_limits)))
+        live = np.flatnonzero(~world.retired)
+        if len(live) == 0:
+            return action
+        state, goal = state.rows(live), goal[live]
         cfg = self.obstacles
         nearest = None if cfg is None else nearest_obstacles(state.link_spheres, world.sphere_radii,
-                                                             world.obstacle_centers, cfg.radius, world.obstacle_active)
+                                                             world.obstacle_centers[live], cfg.radius,
+                                                             world.obstacle_active[live])
         if self.azimuth_offset:
-            state, goal = self._turned(state, goal)
-        action = self.policy(observe(self.observation_terms, ObservationInputs(state, goal, obstacles=nearest)))
+            state, goal = self._turned(state, goal, self.offset[live])
+        observation = observe(self.observation_terms, ObservationInputs(state, goal, obstacles=nearest))
+        padding = max(0, MIN_NETWORK_ROWS - len(live))
+        action[live] = self.policy(np.concatenate([observation, observation[:1].repeat(padding, axis=0)]))[:len(live)]
         return action * self.velocity_limits

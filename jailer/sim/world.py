@@ -31,6 +31,10 @@ class SimState:
     end_effector_orientation: np.ndarray
     link_spheres: np.ndarray | None = None
 
+    def rows(self, index: np.ndarray) -> SimState:
+        """The state of robots ``index`` only."""
+        return SimState(**{name: None if value is None else value[index] for name, value in vars(self).items()})
+
 
 @dataclass
 class ContactSample:

@@ -240,7 +240,8 @@ def _loss(actor: torch.nn.Module, x: torch.Tensor, y: torch.Tensor, chunk: int =
 
 def _fit(actor, optimizer, x: torch.Tensor, y: torch.Tensor, w: torch.Tensor, cfg,
          generator: torch.Generator, stop: Callable[[], bool] = lambda: False) -> float | None:
-    """``cfg.epochs`` passes of minibatch Adam over (x, y) on ``cfg.fit_threads`` torch threads, each
+    """``cfg.epochs`` passes of minibatch Adam over (x, y) (or ``cfg.fit_pairs`` pairs drawn in such
+    passes, the last cut short) on ``cfg.fit_threads`` torch threads, each
     pair's squared error weighted by w (``cfg.near_weight`` where the label is the controller's, 1
     where it is the start policy's; normalised by the batch's weight sum); returns the unweighted
     loss before them. ``stop`` is polled before every minibatch (a late round's fit takes minutes): a
@@ -252,10 +253,12 @@ def _fit(actor, optimizer, x: torch.Tensor, y: torch.Tensor, w: torch.Tensor, cf
     unfitted = copy.deepcopy(actor.state_dict())
     threads = torch.get_num_threads()
     torch.set_num_threads(cfg.fit_threads)
+    pairs = cfg.epochs * len(x) if cfg.fit_pairs is None else cfg.fit_pairs
     try:
-        for _ in range(cfg.epochs):
-            order = torch.randperm(len(x), generator=generator)
-            for i in range(0, len(x), cfg.batch_size):
+        while pairs > 0:
+            order = torch.randperm(len(x), generator=generator)[:pairs]
+            pairs -= len(order)
+            for i in range(0, len(order), cfg.batch_size):
                 if stop():
                     actor.load_state_dict(unfitted)
                     return None

@@ -143,6 +143,10 @@ class DistillConfig(_Frozen):
     teacher_share_decay: float = Field(0.5, ge=0, le=1, description="share of rollouts the teacher drives in "
                                                                     "round r: this to the power r")
     epochs: int = Field(5, ge=1, le=1000, description="passes over the data set after each round")
+    fit_pairs: int | None = Field(None, ge=1, le=10**10, description="pairs each round's fit draws, in "
+                                  "minibatches of passes over the whole data set (each pass a new order), the "
+                                  "last pass cut short; unset: epochs passes, so later rounds fit longer as the "
+                                  "data set grows (rounds 1-4 of 4: 1, 2, 3, 4 times the first round's fit)")
     near_weight: float = Field(1.0, ge=1.0, le=1000.0, description="weight in the fit of a pair whose label is "
                                "the avoidance controller's, relative to one whose label is the start policy's "
                                "(linear in the blend); 4 was measured no better than 1 (suites/jaco_obstacles.yaml)")

@@ -371,6 +371,42 @@ def test_the_fit_weights_each_pair_by_its_near_weight():
         np.testing.assert_allclose(actor.bias.detach().numpy(), expected, atol=0.02)
 
 
+def test_fit_pairs_draws_that_many_pairs_and_unset_gives_the_epochs_passes():
+    """fit_pairs 2.5 times the data set: two whole passes and half of a third, in minibatches (13 of
+    them for 40 pairs in batches of 8); fit_pairs equal to epochs passes fits exactly as epochs does."""
+    from bench.distill import _fit
+
+    class Linear(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.layer = torch.nn.Linear(3, 2)
+
+        def forward(self, td):
+            return self.layer(td["policy"])
+
+    class CountingSGD(torch.optim.SGD):
+        steps = 0
+
+        def step(self, closure=None):
+            self.steps += 1
+            return super().step(closure)
+
+    x, y, w = torch.randn(40, 3, generator=torch.Generator().manual_seed(1)), torch.zeros(40, 2), torch.ones(40)
+
+    def fitted(cfg) -> tuple[torch.nn.Module, int]:
+        torch.manual_seed(0)
+        actor = Linear()
+        optimizer = CountingSGD(actor.parameters(), lr=0.01)
+        _fit(actor, optimizer, x, y, w, cfg, torch.Generator().manual_seed(0))
+        return actor, optimizer.steps
+
+    assert fitted(DistillConfig(env_steps=1, epochs=1, fit_pairs=100, batch_size=8))[1] == 5 + 5 + 3
+    by_epochs, _ = fitted(DistillConfig(env_steps=1, epochs=3, batch_size=8))
+    by_pairs, _ = fitted(DistillConfig(env_steps=1, epochs=1, fit_pairs=120, batch_size=8))
+    for a, b in zip(by_epochs.parameters(), by_pairs.parameters()):
+        assert torch.equal(a, b)
+
+
 def test_distillation_settings_are_checked(tmp_path):
     from bench.suite import SuiteError
 

@@ -226,7 +226,7 @@ class RepulsiveRateControl:
         """q̇_d (N, n) of the arms still in the simulation; zero for the retired ones (settled trials,
         :meth:`jailer.sim.BulletWorld.retire`), whose law is not solved."""
         q_dot = np.zeros_like(state.q)
-        live = np.flatnonzero(~world.retired)
+        live = world.live()
         if len(live) == 0:
             return q_dot
         nearest = _world_nearest(state, world)

@@ -108,7 +108,7 @@ class PolicyController:
         :meth:`jailer.sim.BulletWorld.retire`), which are no longer commanded: near the end of a batch
         a few arms run on alone, and a network over all N rows cost most of a step there."""
         action = np.zeros((len(goal), len(self.velocity_limits)))
-        live = np.flatnonzero(~world.retired)
+        live = world.live()
         if len(live) == 0:
             return action
         state, goal = state.rows(live), goal[live]

@@ -368,7 +368,7 @@ class BulletWorld:
         if not self.retired.any():
             self._last = self._read(self.bodies, self.base_positions)
             return self._last
-        live = np.flatnonzero(~self.retired)
+        live = self.live()
         fresh = self._read([self.bodies[i] for i in live], self.base_positions[live])
         merged = {}
         for name, old in vars(self._last).items():
@@ -378,6 +378,10 @@ class BulletWorld:
             merged[name] = old
         self._last = SimState(**merged)
         return self._last
+
+    def live(self) -> np.ndarray:
+        """The indices of the robots still in the simulation (not retired)."""
+        return np.flatnonzero(~self.retired)
 
     def retire(self, ids: np.ndarray) -> None:
         """Take robots ``ids`` out of the simulation until their next :meth:`reset` (a trial that has
@@ -475,7 +479,7 @@ class BulletWorld:
         jacobian, cid = pybullet.calculateJacobian, self._cid
         out = np.full((self.num_robots, len(points), 3, len(self._movable)), np.nan)
         out[self.retired] = 0.0
-        for i in np.flatnonzero(~self.retired):
+        for i in self.live():
             body = self.bodies[i]
             q_all = self._all_joint_values(i, q[i])
             for k in np.flatnonzero(wanted[i]):
@@ -514,7 +518,7 @@ class TorqueWorld(BulletWorld):
     def step(self, torques: np.ndarray) -> SimState:  # type: ignore[override]
         """Apply joint torques τ (N, n), clipped to the efforts, for one control period."""
         torques = np.clip(torques, -self.efforts, self.efforts)
-        for i in np.flatnonzero(~self.retired):
+        for i in self.live():
             self.client.setJointMotorControlArray(self.bodies[i], self.joint_indices, pybullet.TORQUE_CONTROL,
                                                   forces=torques[i].tolist())
         self._simulate_period()
@@ -524,7 +528,7 @@ class TorqueWorld(BulletWorld):
         """τ = M(q) q̈ + C(q, q̇) q̇ + g(q), (N, n); with q̈ = 0 this is C q̇ + g. Held joints enter
         at their current angles and at rest. Zero for retired robots (:meth:`retire`)."""
         tau = np.zeros((self.num_robots, len(self.joint_indices)))
-        for i in np.flatnonzero(~self.retired):
+        for i in self.live():
             tau[i] = np.asarray(self.client.calculateInverseDynamics(
                 self.bodies[i], self._all_joint_values(i, q[i]), self._all_joint_values(i, q_dot[i], "zero"),
                 self._all_joint_values(i, q_ddot[i], "zero"),
@@ -536,7 +540,7 @@ class TorqueWorld(BulletWorld):
         (:meth:`retire`)."""
         jac = np.zeros((self.num_robots, 3, len(self.joint_indices)))
         ahead = np.zeros_like(jac)
-        for i in np.flatnonzero(~self.retired):
+        for i in self.live():
             jac[i] = self.end_effector_jacobian(i, state.q[i])
             ahead[i] = self.end_effector_jacobian(i, state.q[i] + self.JDOT_EPS * state.q_dot[i])
         return jac, np.einsum("nij,nj->ni", ahead - jac, state.q_dot) / self.JDOT_EPS

@@ -388,16 +388,22 @@ def run_suite(suite: Suite, suite_text: str, out: Path, resume: bool = False, ec
 def run_ensemble(suite: Suite, suite_text: str, out: Path, resume: bool = False, echo=print, tables: bool = True,
                  held_signals: list[int] | None = None) -> dict:
     """``training.distill.members``: each student distilled by :func:`run_suite` in a run folder of its
-    own, ``members/<i>`` (the first with the suite's own settings), then the mean of their actions
-    exported as the run's policy (:func:`bench.export.export_ensemble`) and, for an obstacle suite,
-    its Table II; returns the summary. With ``resume`` a member that finished is kept and one that
-    stopped continues; a stop ends the run after the member in training, without an ensemble."""
+    own, ``members/<i>`` (the first with the suite's own settings), one after another in this process
+    or, with ``training.distill.concurrent_members`` > 1, that many at a time in processes of their own
+    (:mod:`bench.members`; the same students to the bit); then the mean of their actions exported as
+    the run's policy (:func:`bench.export.export_ensemble`) and, for an obstacle suite, its Table II;
+    returns the summary. With ``resume`` a member that finished is kept and one that stopped
+    continues; a stop ends the run after the members in training, without an ensemble."""
     import json
+    import time
 
     from bench.export import export_ensemble
+    from bench.members import MemberJob, train_members
 
+    started = time.time()
     members = suite.member_suites()
-    summaries = []
+    summaries: dict[int, dict] = {}
+    jobs = []
     for i, member in enumerate(members):
         folder = out / "members" / str(i)
         finished = folder / "summary.json"
@@ -412,18 +418,27 @@ def run_ensemble(suite: Suite, suite_text: str, out: Path, resume: bool = False,
                                  f"{'the suite' if i == 0 else f'training.distill.members[{i - 1}]'} now gives; "
                                  "--force trains the ensemble afresh")
             echo(f"ensemble member {i + 1}/{len(members)}: finished in {folder}, kept")
-            summaries.append(previous)
+            summaries[i] = previous
             continue
-        echo(f"ensemble member {i + 1}/{len(members)} into {folder}")
-        summary = run_suite(member, suite_text, folder, resume=resume and (folder / "checkpoints").exists(),
-                            echo=echo, tables=False, held_signals=held_signals if i == 0 else None)
-        summaries.append(summary)
-        if summary["stopped_early"]:
-            echo("stopped early: the ensemble is left to `python -m bench run --resume`")
-            return summary
+        jobs.append(MemberJob(i, member, folder, resume and (folder / "checkpoints").exists()))
+    at_once = min(suite.training.distill.concurrent_members, len(jobs))
+    if at_once > 1:
+        summaries.update(train_members(jobs, suite_text, at_once, len(members), echo, held_signals))
+    else:
+        for job in jobs:
+            echo(f"ensemble member {job.index + 1}/{len(members)} into {job.folder}")
+            summaries[job.index] = run_suite(job.suite, suite_text, job.folder, resume=job.resume, echo=echo,
+                                             tables=False, held_signals=held_signals if job is jobs[0] else None)
+            if summaries[job.index]["stopped_early"]:
+                break
+    stopped = [summaries[i] for i in sorted(summaries) if summaries[i]["stopped_early"]]
+    if stopped or len(summaries) < len(members):
+        echo("stopped early: the ensemble is left to `python -m bench run --resume`")
+        return stopped[0] if stopped else {"suite": suite.name, "stopped_early": True}
     policies = [out / "members" / str(i) / "policy.pt" for i in range(len(members))]
     export_ensemble(suite, suite_text, out, policies)
     atomic_write_text(out / "suite.yaml", suite_text)
+    ordered = [summaries[i] for i in range(len(members))]
     summary = {
         "suite": suite.name,
         "suite_hash": suite_hash(suite_text),
@@ -431,9 +446,11 @@ def run_ensemble(suite: Suite, suite_text: str, out: Path, resume: bool = False,
         "ensemble": [{"folder": str(policy.parent.relative_to(out)),
                       "distill": m.training.distill.model_dump(mode="json", exclude={"members"}),
                       "distillation": s.get("distillation"), "final_evaluation": s.get("final_evaluation")}
-                     for policy, m, s in zip(policies, members, summaries)],
+                     for policy, m, s in zip(policies, members, ordered)],
         "wall_time_s": round(sum(s["wall_time_s"] + s.get("distillation", {}).get("wall_time_s", 0.0)
-                                 for s in summaries), 1),
+                                 for s in ordered), 1),
+        "concurrent_members": at_once if jobs else None,
+        "elapsed_s": round(time.time() - started, 1),
         "stopped_early": False,
     }
     echo(f"ensemble of {len(members)} students: policy.pt, policy.onnx (the mean of their actions) in {out}")

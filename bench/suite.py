@@ -186,6 +186,10 @@ class DistillConfig(_Frozen):
     learning_rate: float = Field(5e-4, gt=0, le=1)
     fit_threads: int = Field(1, ge=1, le=256, description="torch threads of the fit, while the simulation "
                                                           "workers wait")
+    concurrent_members: int = Field(1, ge=1, le=64, description="with members: students distilled at once, each "
+                                    "in a process of its own with the simulation workers and fit threads above "
+                                    "(the same students to the bit as one at a time; a student's process is busy "
+                                    "on one core for most of its steps, so two fill two cores)")
 
     @model_validator(mode="after")
     def _blend(self) -> DistillConfig:
@@ -208,7 +212,7 @@ class DistillConfig(_Frozen):
 
     def member_configs(self) -> tuple[DistillConfig, ...]:
         """The distillations of the ensemble: this one (without members), then one per member."""
-        own = self.model_copy(update={"members": ()})
+        own = self.model_copy(update={"members": (), "concurrent_members": 1})   # each member a run of one
         return (own, *(DistillConfig.model_validate({**own.model_dump(), **member.model_dump(exclude_none=True)})
                        for member in self.members))
 

@@ -3,6 +3,7 @@ its distillation into the policy (bench/distill.py)."""
 
 from __future__ import annotations
 
+import json
 import re
 
 import numpy as np
@@ -715,3 +716,80 @@ def test_an_ensemble_run_distils_each_member_and_exports_the_mean_of_their_actio
     assert main(["run", str(suite_file), "--out", str(out), "--resume", "--no-tables"]) == 2
     assert "members/1: this member was trained with other settings than training.distill.members[0]" in \
         capsys.readouterr().err
+
+
+def test_members_distilled_two_at_a_time_are_the_same_to_the_bit(tmp_path, capsys):
+    """``training.distill.concurrent_members: 2`` trains each student in a process of its own, both
+    at once: every member's checkpoint and DAgger rounds are those of the one-at-a-time run to the
+    bit, and so is the ensemble's export."""
+    import pandas as pd
+
+    from bench.cli import main
+
+    distill = ("{env_steps: 320, rounds: 2, epochs: 1, batch_size: 64,\n"
+               "            members: [{teacher_repulsion: damper, teacher_safety_gap: 0.03}]CONCURRENT}")
+    runs = {}
+    for at_once in (1, 2):
+        suite_file = _smoke_distill_suite(tmp_path / f"ensemble{at_once}.yaml", distill.replace(
+            "CONCURRENT", f", concurrent_members: {at_once}"))
+        runs[at_once] = tmp_path / f"run{at_once}"
+        assert main(["run", str(suite_file), "--out", str(runs[at_once]), "--no-tables"]) == 0
+        printed = capsys.readouterr().out
+        assert ("a group of its own, 2 at a time" in printed) == (at_once == 2)
+    for i in (0, 1):
+        one, two = (torch.load(runs[k] / "members" / str(i) / "best.pt", weights_only=False)["actor_state_dict"]
+                    for k in (1, 2))
+        assert one.keys() == two.keys() and all(torch.equal(one[name], two[name]) for name in one)
+        rounds = [pd.read_csv(runs[k] / "members" / str(i) / "distill.csv") for k in (1, 2)]
+        pd.testing.assert_frame_equal(rounds[0].drop(columns="wall_time_s"), rounds[1].drop(columns="wall_time_s"))
+    members = [torch.load(runs[1] / "members" / str(i) / "best.pt", weights_only=False)["actor_state_dict"]
+               for i in (0, 1)]
+    assert not torch.equal(members[0]["mlp.6.weight"], members[1]["mlp.6.weight"])
+    obs = torch.randn(8, members[0]["mlp.0.weight"].shape[1], generator=torch.Generator().manual_seed(2))
+    with torch.no_grad():
+        assert torch.equal(torch.jit.load(str(runs[1] / "policy.pt"))(obs), torch.jit.load(str(runs[2] / "policy.pt"))(obs))
+    assert json.loads((runs[2] / "summary.json").read_text())["concurrent_members"] == 2
+
+
+@pytest.mark.parametrize("signum", ["SIGINT"])
+def test_a_stop_to_the_group_ends_every_member_in_training_and_no_process_is_left(tmp_path, signum):
+    """SIGINT (SIGTERM takes the same handler) to the process group of an ensemble run with two members distilling at once:
+    the ensemble process passes the stop on to both member processes (each in a process group of its
+    own), each stops, checkpoints and exports, no further member starts, the run ends without a
+    traceback and no process of it is left."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    suite_file = _smoke_distill_suite(tmp_path / "long.yaml",
+                                      "{env_steps: 100000000, rounds: 2, epochs: 1, batch_size: 64, concurrent_members: 2,\n"
+                                      "            members: [{teacher_share_decay: 0.25}, {teacher_share_decay: 0.1}]}")
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "bench", "run", str(suite_file), "--out", str(out)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    seen, groups, deadline = set(), [proc.pid], time.time() + 240
+    for line in proc.stdout:
+        groups += [int(pid) for pid in re.findall(r"\(process (\d+), a group of its own", line)]
+        if line.startswith("[member ") and "distilling" in line:
+            seen.add(line.split("]")[0])
+        if len(seen) == 2 or time.time() > deadline:
+            break
+    assert seen == {"[member 1", "[member 2"} and len(groups) == 3
+    os.killpg(proc.pid, getattr(signal, signum))
+    rest = proc.communicate(timeout=240)[0]
+    assert proc.returncode == 0, rest
+    assert "Traceback" not in rest and "stopped early: the ensemble is left to" in rest, rest
+    for i in (0, 1):
+        summary = json.loads((out / "members" / str(i) / "summary.json").read_text())
+        assert summary["stopped_early"] is True and (out / "members" / str(i) / "policy.pt").exists()
+    assert not (out / "members" / "2").exists() and not (out / "policy.pt").exists()
+    deadline = time.time() + 60
+    while groups and time.time() < deadline:     # the run's group and each member's
+        try:
+            os.killpg(groups[0], 0)
+            time.sleep(0.2)
+        except ProcessLookupError:
+            groups.pop(0)
+    assert not groups, f"processes of the stopped run are still alive in groups {groups}"

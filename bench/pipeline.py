@@ -422,6 +422,11 @@ def run_ensemble(suite: Suite, suite_text: str, out: Path, resume: bool = False,
             continue
         jobs.append(MemberJob(i, member, folder, resume and (folder / "checkpoints").exists()))
     at_once = min(suite.training.distill.concurrent_members, len(jobs))
+    if at_once > 1 and (suite.env.workers > 1 or suite.training.distill.fit_threads > 1 or at_once > os.cpu_count()):
+        echo(f"note: {at_once} members at a time, each with {max(1, suite.env.workers)} simulation process(es) and "
+             f"{suite.training.distill.fit_threads} fit thread(s), on {os.cpu_count()} cores: members that want more "
+             "than a core each wait on each other (two with 2 of each ran 1.3 times slower than one after the other on "
+             "2 cores); env.workers 1 and fit_threads 1 give each member one core")
     if at_once > 1:
         summaries.update(train_members(jobs, suite_text, at_once, len(members), echo, held_signals))
     else:

@@ -381,6 +381,22 @@ class Trainer:
         self.echo(f"resumed from {last} at iteration {self.state.iteration + 1} "
                   f"(region R{self.state.curriculum.region + 1})")
 
+    def _distillation_cut_short(self) -> bool:
+        """Whether the run to resume was stopped during ``training.distill`` (``distill.csv`` has fewer
+        rounds than the suite asks for): a distillation is not continued mid-way (its data set is not
+        checkpointed), it starts afresh from ``training.init_from``, which gives the student of a run
+        that was never stopped; says so."""
+        cfg = self.suite.training.distill
+        if cfg is None:
+            return False
+        path = self.out / "distill.csv"
+        done = len(pd.read_csv(path)) if path.exists() and path.stat().st_size > 1 else 0
+        if done >= cfg.rounds:
+            return False
+        self.echo(f"--resume: the distillation was stopped after {done} of its {cfg.rounds} rounds; it starts afresh "
+                  "(a distillation is not continued mid-way), as a run that was never stopped")
+        return True
+
     def _newest_readable_checkpoint(self) -> Path:
         """last.pt, or if it cannot be read (a kill while it was copied by an older version, a
         full disk) the newest model_I.pt that can; says which."""
@@ -402,6 +418,8 @@ class Trainer:
         """Train to the budget (or until the final region passes, or a stop), running ``hooks``
         as they are due, and checkpoint; returns the final state."""
         self.hooks = tuple(hooks)
+        if resume and self._distillation_cut_short():
+            resume = False
         if resume:
             self._resume()
         self.checkpoint_dir.mkdir(parents=True, exist_ok=True)

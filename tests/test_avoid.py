@@ -793,3 +793,43 @@ def test_a_stop_to_the_group_ends_every_member_in_training_and_no_process_is_lef
         except ProcessLookupError:
             groups.pop(0)
     assert not groups, f"processes of the stopped run are still alive in groups {groups}"
+
+
+def test_a_resumed_run_whose_distillation_was_stopped_distils_afresh(tmp_path, monkeypatch, capsys):
+    """A stop during ``training.distill`` leaves the student as the rounds fitted so far left it;
+    ``--resume`` neither keeps that student nor continues from a data set it no longer has: it
+    distils afresh and gives the student of a run that was never stopped, to the bit."""
+    import os
+    import signal
+
+    import pandas as pd
+
+    import bench.trainer
+    from bench.cli import main
+
+    suite_file = _smoke_distill_suite(tmp_path / "distill.yaml", "{env_steps: 320, rounds: 2, epochs: 1, batch_size: 64}")
+    straight, stopped = tmp_path / "straight", tmp_path / "stopped"
+    assert main(["run", str(suite_file), "--out", str(straight), "--no-tables"]) == 0
+    real_distill = bench.trainer.distill
+
+    def stopped_after_the_first_round(actor, env, cfg, teacher, seed, stop, echo, **kwargs):
+        def echo_then_stop(line: str) -> None:
+            echo(line)
+            if line.startswith("distill round 1/"):
+                os.kill(os.getpid(), signal.SIGINT)     # a Ctrl-C: run_suite's handler sets the stop flag
+
+        return real_distill(actor, env, cfg, teacher, seed, stop=stop, echo=echo_then_stop, **kwargs)
+
+    monkeypatch.setattr(bench.trainer, "distill", stopped_after_the_first_round)
+    assert main(["run", str(suite_file), "--out", str(stopped), "--no-tables"]) == 0
+    assert len(pd.read_csv(stopped / "distill.csv")) == 1
+    assert json.loads((stopped / "summary.json").read_text())["stopped_early"] is True
+    monkeypatch.setattr(bench.trainer, "distill", real_distill)
+    capsys.readouterr()
+    assert main(["run", str(suite_file), "--out", str(stopped), "--resume", "--no-tables"]) == 0
+    assert "the distillation was stopped after 1 of its 2 rounds; it starts afresh" in capsys.readouterr().out
+    one, two = (torch.load(run / "best.pt", weights_only=False)["actor_state_dict"] for run in (straight, stopped))
+    assert all(torch.equal(one[name], two[name]) for name in one)
+    rounds = [pd.read_csv(run / "distill.csv").drop(columns="wall_time_s") for run in (straight, stopped)]
+    pd.testing.assert_frame_equal(*rounds)
+    assert json.loads((stopped / "summary.json").read_text())["stopped_early"] is False

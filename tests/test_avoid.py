@@ -833,3 +833,32 @@ def test_a_resumed_run_whose_distillation_was_stopped_distils_afresh(tmp_path, m
     rounds = [pd.read_csv(run / "distill.csv").drop(columns="wall_time_s") for run in (straight, stopped)]
     pd.testing.assert_frame_equal(*rounds)
     assert json.loads((stopped / "summary.json").read_text())["stopped_early"] is False
+
+
+def test_a_stop_while_an_ensemble_starts_ends_it_cleanly(tmp_path):
+    """SIGINT to the process group while ``python -m bench run`` of an ensemble with two members at
+    once is still starting (held by ``python -m bench`` until the ensemble's handlers take over, or
+    passed on to the member processes if they have started): the first member stops before it
+    trains and exports, no traceback, exit 0, no ensemble."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    suite_file = _smoke_distill_suite(tmp_path / "long.yaml",
+                                      "{env_steps: 100000000, rounds: 2, epochs: 1, batch_size: 64, concurrent_members: 2,\n"
+                                      "            members: [{teacher_share_decay: 0.25}]}")
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "bench", "run", str(suite_file), "--out", str(out)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    for line in proc.stdout:            # the packages are loaded, the members not yet started
+        if line.startswith("pybullet build time"):
+            break
+    os.killpg(proc.pid, signal.SIGINT)
+    rest = proc.communicate(timeout=240)[0]
+    assert proc.returncode == 0, rest
+    assert "Traceback" not in rest and "KeyboardInterrupt" not in rest, rest
+    assert "stopped early: the ensemble is left to" in rest, rest
+    summary = json.loads((out / "members" / "0" / "summary.json").read_text())
+    assert summary["stopped_early"] is True and (out / "members" / "0" / "policy.pt").exists()
+    assert not (out / "policy.pt").exists()

@@ -3,10 +3,13 @@ in a process of its own (:func:`train_members`).
 
 A student's distillation is mostly serial: its process labels, infers and keeps the books for every
 step while its simulation worker waits (about 72 % of a step; the worker is busy a fifth of the
-time), and only the fit between rounds uses both cores. Two students at once fill the second core.
-Each member process runs exactly what the one-at-a-time path runs (:func:`bench.pipeline.run_suite`
-with the member's suite: the same simulation workers, the same fit threads), so the members, and
-the ensemble, are the same to the bit whichever way they were trained; only the wall time differs.
+time), so one student at a time leaves the second core mostly idle. Each member process runs exactly
+what the one-at-a-time path runs (:func:`bench.pipeline.run_suite` with the member's suite: its
+simulation workers, its fit threads), so the members, and the ensemble, are the same to the bit
+whichever way they were trained; only the wall time differs. Members of one core each
+(``env.workers`` 1, ``fit_threads`` 1) run side by side; members with a simulation worker or fit threads
+of their own wait on each other (the worker polls its pipe for milliseconds after every reply, the
+OpenMP threads spin), measured slower than one at a time on two cores (README).
 
 Stops: a member process moves to a process group of its own, so a Ctrl-C or a SIGTERM to the run's
 group reaches the ensemble process only, whose handler sets a flag; its loop then passes one SIGINT

@@ -188,8 +188,8 @@ class DistillConfig(_Frozen):
                                                           "workers wait")
     concurrent_members: int = Field(1, ge=1, le=64, description="with members: students distilled at once, each "
                                     "in a process of its own with the simulation workers and fit threads above "
-                                    "(the same students to the bit as one at a time; a student's process is busy "
-                                    "on one core for most of its steps, so two fill two cores)")
+                                    "(the same students to the bit as one at a time); with env.workers 1 and "
+                                    "fit_threads 1 each member takes one core, and two run side by side on two")
 
     @model_validator(mode="after")
     def _blend(self) -> DistillConfig:

@@ -383,15 +383,19 @@ class Trainer:
 
     def _distillation_cut_short(self) -> bool:
         """Whether the run to resume was stopped during ``training.distill`` (``distill.csv`` has fewer
-        rounds than the suite asks for): a distillation is not continued mid-way (its data set is not
-        checkpointed), it starts afresh from ``training.init_from``, which gives the student of a run
-        that was never stopped; says so."""
+        rounds than the suite asks for, and no PPO iteration followed): a distillation is not continued
+        mid-way (its data set is not checkpointed), it starts afresh from ``training.init_from``, which
+        gives the student of a run that was never stopped; says so."""
         cfg = self.suite.training.distill
         if cfg is None:
             return False
-        path = self.out / "distill.csv"
-        done = len(pd.read_csv(path)) if path.exists() and path.stat().st_size > 1 else 0
-        if done >= cfg.rounds:
+
+        def rows(name: str) -> int:
+            path = self.out / name
+            return len(pd.read_csv(path)) if path.exists() and path.stat().st_size > 1 else 0
+
+        done = rows("distill.csv")
+        if done >= cfg.rounds or rows("train_log.csv") > 0:
             return False
         self.echo(f"--resume: the distillation was stopped after {done} of its {cfg.rounds} rounds; it starts afresh "
                   "(a distillation is not continued mid-way), as a run that was never stopped")

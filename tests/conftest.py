@@ -10,6 +10,28 @@ os.environ.setdefault("GIT_PYTHON_REFRESH", "quiet")
 pytest_plugins = ["pytester"]  # tests/test_bench_summary.py runs a small benchmark session
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def start_bench_run(suite: Path, out: Path):
+    """``python -m bench run suite --out out`` in a session (process group) of its own, its stdout and
+    stderr one text stream: for the tests that signal a run's group as Ctrl-C or SIGTERM would."""
+    import subprocess
+    import sys
+
+    return subprocess.Popen([sys.executable, "-m", "bench", "run", str(suite), "--out", str(out)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+
+
+def signal_at_startup(proc, signum) -> str:
+    """Send ``signum`` to the group of ``proc`` (:func:`start_bench_run`) once its packages are loaded
+    (pybullet has printed its build line), then wait for it; returns the rest of its output."""
+    import os
+
+    for line in proc.stdout:
+        if line.startswith("pybullet build time"):
+            break
+    os.killpg(proc.pid, signum)
+    return proc.communicate(timeout=240)[0]
 SUITES = sorted((ROOT / "suites").glob("*.yaml"))
 
 

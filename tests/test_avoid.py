@@ -9,7 +9,7 @@ import re
 import numpy as np
 import pytest
 import torch
-from conftest import ROOT
+from conftest import ROOT, signal_at_startup, start_bench_run
 from tensordict import TensorDict
 
 from bench.distill import distill, teacher_actions
@@ -759,16 +759,13 @@ def test_a_stop_to_the_group_ends_every_member_in_training_and_no_process_is_lef
     traceback and no process of it is left."""
     import os
     import signal
-    import subprocess
-    import sys
     import time
 
     suite_file = _smoke_distill_suite(tmp_path / "long.yaml",
                                       "{env_steps: 100000000, rounds: 2, epochs: 1, batch_size: 64, concurrent_members: 2,\n"
                                       "            members: [{teacher_share_decay: 0.25}, {teacher_share_decay: 0.1}]}")
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "bench", "run", str(suite_file), "--out", str(out)], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    proc = start_bench_run(suite_file, out)
     seen, groups, deadline = set(), [proc.pid], time.time() + 240
     for line in proc.stdout:
         groups += [int(pid) for pid in re.findall(r"\(process (\d+), a group of its own", line)]
@@ -840,22 +837,14 @@ def test_a_stop_while_an_ensemble_starts_ends_it_cleanly(tmp_path):
     once is still starting (held by ``python -m bench`` until the ensemble's handlers take over, or
     passed on to the member processes if they have started): the first member stops before it
     trains and exports, no traceback, exit 0, no ensemble."""
-    import os
     import signal
-    import subprocess
-    import sys
 
     suite_file = _smoke_distill_suite(tmp_path / "long.yaml",
                                       "{env_steps: 100000000, rounds: 2, epochs: 1, batch_size: 64, concurrent_members: 2,\n"
                                       "            members: [{teacher_share_decay: 0.25}]}")
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "bench", "run", str(suite_file), "--out", str(out)], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    for line in proc.stdout:            # the packages are loaded, the members not yet started
-        if line.startswith("pybullet build time"):
-            break
-    os.killpg(proc.pid, signal.SIGINT)
-    rest = proc.communicate(timeout=240)[0]
+    proc = start_bench_run(suite_file, out)
+    rest = signal_at_startup(proc, signal.SIGINT)   # the members not yet started
     assert proc.returncode == 0, rest
     assert "Traceback" not in rest and "KeyboardInterrupt" not in rest, rest
     assert "stopped early: the ensemble is left to" in rest, rest

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from conftest import ROOT
+from conftest import ROOT, signal_at_startup, start_bench_run
 from tensordict import TensorDict
 
 from bench.cli import main
@@ -454,23 +454,15 @@ def test_a_stop_while_the_run_starts_is_held_and_still_exports(tmp_path):
     """SIGINT to the process group while ``python -m bench run`` is still importing its packages and
     starting its simulation workers (the signal is sent at once): no traceback; the run stops before
     its first iteration, exports and writes its summary, exit 0."""
-    import os
     import signal
-    import subprocess
-    import sys
 
     text = SMOKE.read_text().replace("max_env_steps: 1280", "max_env_steps: 100000000").replace(
         "workers: 0", "workers: 2")
     suite = tmp_path / "long.yaml"
     suite.write_text(text)
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "bench", "run", str(suite), "--out", str(out)], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    for line in proc.stdout:            # the packages are loaded, the workers not yet started
-        if line.startswith("pybullet build time"):
-            break
-    os.killpg(proc.pid, signal.SIGINT)
-    rest = proc.communicate(timeout=240)[0]
+    proc = start_bench_run(suite, out)
+    rest = signal_at_startup(proc, signal.SIGINT)   # the workers not yet started
     assert proc.returncode == 0, rest
     assert "Traceback" not in rest and "KeyboardInterrupt" not in rest, rest
     summary = json.loads((out / "summary.json").read_text())

@@ -100,13 +100,11 @@ def train_members(jobs: list[MemberJob], suite_text: str, at_once: int, total: i
     previous = {s: signal.signal(s, request_stop) for s in STOP_SIGNALS}
     stops[:0] = held_signals or []      # after the handlers: python -m bench's list fills until then
     try:
-        first = True
-        while running or (pending and (first or not stops) and not failed):
-            while pending and len(running) < at_once and (first or not stops) and not failed:
+        while running or (pending and (not started or not stops) and not failed):
+            while pending and len(running) < at_once and (not started or not stops) and not failed:
+                held = [] if started else list(stops)       # the first member takes the held signals
                 job = pending.pop(0)
                 started.append(job)
-                held = list(stops) if first else []
-                first = False
                 with stop_signals_blocked():
                     process = context.Process(target=_member_main, name=f"member-{job.index}",
                                               args=(job, suite_text, f"[member {job.index + 1}] ", held))

@@ -22,6 +22,22 @@ def start_bench_run(suite: Path, out: Path):
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
 
 
+def wait_until_groups_end(groups: list[int], timeout_s: float = 60.0) -> list[int]:
+    """Poll the process groups ``groups`` until none has a process left or ``timeout_s`` passes; returns
+    those still alive (empty: every process of a stopped run has ended, the resource tracker last)."""
+    import os
+    import time
+
+    alive, deadline = list(groups), time.time() + timeout_s
+    while alive and time.time() < deadline:
+        try:
+            os.killpg(alive[0], 0)
+            time.sleep(0.2)
+        except ProcessLookupError:
+            alive.pop(0)
+    return alive
+
+
 def signal_at_startup(proc, signum) -> str:
     """Send ``signum`` to the group of ``proc`` (:func:`start_bench_run`) once its packages are loaded
     (pybullet has printed its build line), then wait for it; returns the rest of its output."""

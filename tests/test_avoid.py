@@ -9,7 +9,7 @@ import re
 import numpy as np
 import pytest
 import torch
-from conftest import ROOT, signal_at_startup, start_bench_run
+from conftest import ROOT, signal_at_startup, start_bench_run, wait_until_groups_end
 from tensordict import TensorDict
 
 from bench.distill import distill, teacher_actions
@@ -751,8 +751,7 @@ def test_members_distilled_two_at_a_time_are_the_same_to_the_bit(tmp_path, capsy
     assert json.loads((runs[2] / "summary.json").read_text())["concurrent_members"] == 2
 
 
-@pytest.mark.parametrize("signum", ["SIGINT"])
-def test_a_stop_to_the_group_ends_every_member_in_training_and_no_process_is_left(tmp_path, signum):
+def test_a_stop_to_the_group_ends_every_member_in_training_and_no_process_is_left(tmp_path):
     """SIGINT (SIGTERM takes the same handler) to the process group of an ensemble run with two members distilling at once:
     the ensemble process passes the stop on to both member processes (each in a process group of its
     own), each stops, checkpoints and exports, no further member starts, the run ends without a
@@ -774,7 +773,7 @@ def test_a_stop_to_the_group_ends_every_member_in_training_and_no_process_is_lef
         if len(seen) == 2 or time.time() > deadline:
             break
     assert seen == {"[member 1", "[member 2"} and len(groups) == 3
-    os.killpg(proc.pid, getattr(signal, signum))
+    os.killpg(proc.pid, signal.SIGINT)
     rest = proc.communicate(timeout=240)[0]
     assert proc.returncode == 0, rest
     assert "Traceback" not in rest and "stopped early: the ensemble is left to" in rest, rest
@@ -782,14 +781,8 @@ def test_a_stop_to_the_group_ends_every_member_in_training_and_no_process_is_lef
         summary = json.loads((out / "members" / str(i) / "summary.json").read_text())
         assert summary["stopped_early"] is True and (out / "members" / str(i) / "policy.pt").exists()
     assert not (out / "members" / "2").exists() and not (out / "policy.pt").exists()
-    deadline = time.time() + 60
-    while groups and time.time() < deadline:     # the run's group and each member's
-        try:
-            os.killpg(groups[0], 0)
-            time.sleep(0.2)
-        except ProcessLookupError:
-            groups.pop(0)
-    assert not groups, f"processes of the stopped run are still alive in groups {groups}"
+    alive = wait_until_groups_end(groups)     # the run's group and each member's
+    assert not alive, f"processes of the stopped run are still alive in groups {alive}"
 
 
 def test_a_resumed_run_whose_distillation_was_stopped_distils_afresh(tmp_path, monkeypatch, capsys):

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from conftest import ROOT, signal_at_startup, start_bench_run
+from conftest import ROOT, signal_at_startup, start_bench_run, wait_until_groups_end
 from tensordict import TensorDict
 
 from bench.cli import main
@@ -312,15 +312,7 @@ def test_a_stop_signal_to_the_process_group_ends_after_the_iteration_and_still_e
     assert (out / "policy.pt").exists() and (out / "checkpoints" / "last.pt").exists()
     assert summary["final_evaluation"]["rollouts"] > 0
     assert all(inspect(path)["status"] == "complete" for path in (out / "logs").glob("*.mcap"))
-    deadline = time.time() + 60
-    while time.time() < deadline:       # nothing of the run is left (the resource tracker ends last)
-        try:
-            os.killpg(proc.pid, 0)
-        except ProcessLookupError:
-            break
-        time.sleep(0.2)
-    else:
-        pytest.fail("processes of the stopped run are still alive")
+    assert not wait_until_groups_end([proc.pid]), "processes of the stopped run are still alive"
 
 
 @pytest.mark.slow

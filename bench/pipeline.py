@@ -291,10 +291,9 @@ def tabulate(trainer: Trainer, evaluation: RegionEvaluation, validation: Validat
         "best_validation": next((r for r in validation.rows if r["iteration"] == st.best_iteration), None),
         "final_evaluation": final,
     }
-    if trainer.distill_rows:
-        last = trainer.distill_rows[-1]
-        summary["distillation"] = {"rounds": len(trainer.distill_rows), "env_steps": last.dataset,
-                                   "wall_time_s": last.wall_time_s}
+    distillation = trainer.distillation_summary()
+    if distillation is not None:
+        summary["distillation"] = distillation
     if suite.obstacles is not None and suite.protocol.obstacle_trials > 0 and tables:
         if trainer.stop_requested:
             echo("stopped early: Table II is left to `python -m bench tables --table 2`")

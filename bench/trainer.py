@@ -536,6 +536,20 @@ class Trainer:
         self.distilled = True
         self.distill_rows = rows
 
+    def distillation_summary(self) -> dict | None:
+        """The summary's ``distillation`` entry (rounds, data set size, wall time) of this run's
+        ``training.distill``: from the rounds fitted in this process or, in a resumed run whose
+        distillation had finished, from its ``distill.csv``; None without a distillation."""
+        if self.distill_rows:
+            last = self.distill_rows[-1]
+            return {"rounds": len(self.distill_rows), "env_steps": last.dataset, "wall_time_s": last.wall_time_s}
+        path = self.out / "distill.csv"
+        if self.suite.training.distill is None or not path.exists() or path.stat().st_size <= 1:
+            return None
+        rounds = pd.read_csv(path)
+        return {"rounds": len(rounds), "env_steps": int(rounds["dataset"].iloc[-1]),
+                "wall_time_s": float(rounds["wall_time_s"].iloc[-1])}
+
     def _run_hooks(self, when: Callable[[Hook], bool]) -> None:
         for hook in self.hooks:
             if when(hook):

@@ -825,6 +825,21 @@ def test_a_resumed_run_whose_distillation_was_stopped_distils_afresh(tmp_path, m
     assert json.loads((stopped / "summary.json").read_text())["stopped_early"] is False
 
 
+def test_a_resumed_run_whose_distillation_had_finished_keeps_its_distillation_summary(tmp_path):
+    """``--resume`` on a run whose distillation had finished (stopped in its final evaluation, say)
+    keeps the distilled student and evaluates it again; its summary still reports the distillation
+    (rounds, data set, wall time: an ensemble's wall time sums them), read back from ``distill.csv``."""
+    from bench.cli import main
+
+    suite_file = _smoke_distill_suite(tmp_path / "distill.yaml", "{env_steps: 320, rounds: 2, epochs: 1, batch_size: 64}")
+    out = tmp_path / "run"
+    assert main(["run", str(suite_file), "--out", str(out), "--no-tables"]) == 0
+    first = json.loads((out / "summary.json").read_text())
+    assert first["distillation"]["rounds"] == 2
+    assert main(["run", str(suite_file), "--out", str(out), "--resume", "--no-tables"]) == 0
+    assert json.loads((out / "summary.json").read_text())["distillation"] == first["distillation"]
+
+
 def test_a_stop_while_an_ensemble_starts_ends_it_cleanly(tmp_path):
     """SIGINT to the process group while ``python -m bench run`` of an ensemble with two members at
     once is still starting (held by ``python -m bench`` until the ensemble's handlers take over, or

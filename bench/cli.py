@@ -12,6 +12,7 @@ import signal
 import sys
 from pathlib import Path
 
+from bench.members import MemberFailed
 from bench.project import Project
 from bench.runfolder import check_writable, claim_run_folder
 from bench.suite import MAX_TRIALS, SuiteError, check_position_suite, load_suite
@@ -310,6 +311,9 @@ def main(argv: list[str] | None = None, held_signals: list[int] | None = None, p
     except SuiteError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except MemberFailed as exc:     # the member's own traceback is on stderr above
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -41,7 +41,7 @@ from jailer.obstacles import (
     place_obstacles,
     with_radii,
 )
-from jailer.processes import leave_stop_signals_to_parent, stop_signals_blocked
+from jailer.processes import stop_signal_pool
 from jailer.robots import Robot, get_robot
 from jailer.sim import (
     BulletWorld,
@@ -661,8 +661,17 @@ def run_trials(
     return run_jobs([job], protocol.workers)[0]
 
 
-def run_jobs(jobs: list[TrialJob], workers: int, progress: Callable[[int, int], None] | None = None
-             ) -> list[TrialResults]:
+STOP_POLL_S = 0.2
+"""How often :func:`run_jobs` looks at its ``stop`` while it waits for a batch."""
+
+
+class EvaluationStopped(Exception):
+    """:func:`run_jobs` was asked to stop (``stop()`` came true) before its last batch: the batches
+    running were dropped and the workers ended."""
+
+
+def run_jobs(jobs: list[TrialJob], workers: int, progress: Callable[[int, int], None] | None = None,
+             stop: Callable[[], bool] | None = None) -> list[TrialResults]:
     """The results of :func:`run_trials` for several jobs (the rows of a table), their batches run
     by one pool of ``workers`` processes (0 or 1: in this process). Starting the processes (each
     imports torch, pybullet and the controllers: seconds, more on a busy machine) happens once for
@@ -671,24 +680,35 @@ def run_jobs(jobs: list[TrialJob], workers: int, progress: Callable[[int, int], 
     (every batch builds a world of its own: a world restored to a snapshot and reused did not give
     a new world's numbers once its arms had touched obstacles), so each
     result is the one :func:`run_trials` gives for its job alone. ``progress(done, total)`` is
-    called as the batches finish (in task order)."""
+    called as the batches finish (in task order). ``stop`` (a flag a signal handler sets) is looked at
+    between batches and every :data:`STOP_POLL_S` while the pool works: once true, the pool's workers
+    are ended and :class:`EvaluationStopped` raised."""
     tasks, owner = [], []
     for j, job in enumerate(jobs):
         for task in _batch_tasks(job):
             tasks.append(task)
             owner.append(j)
     parts = []
+
+    def check_stop() -> None:
+        if stop is not None and stop():
+            raise EvaluationStopped(f"stopped after {len(parts)} of {len(tasks)} batches")
+
     if workers <= 1 or len(tasks) <= 1:
         for task in tasks:
+            check_stop()
             parts.append(_run_batch(task))
             if progress is not None:
                 progress(len(parts), len(tasks))
     else:
-        with stop_signals_blocked():
-            pool = mp.get_context("spawn").Pool(min(workers, len(tasks)), initializer=leave_stop_signals_to_parent)
-        with pool:
-            for part in pool.imap(_run_batch, tasks, chunksize=1):
-                parts.append(part)
+        with stop_signal_pool(min(workers, len(tasks))) as pool:    # leaving it, also by a stop, ends the workers
+            results = pool.imap(_run_batch, tasks, chunksize=1)
+            while len(parts) < len(tasks):
+                check_stop()
+                try:
+                    parts.append(results.next(timeout=STOP_POLL_S))
+                except mp.TimeoutError:
+                    continue
                 if progress is not None:
                     progress(len(parts), len(tasks))
     return [_trial_results([p for p, o in zip(parts, owner) if o == j], job) for j, job in enumerate(jobs)]

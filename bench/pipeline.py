@@ -24,12 +24,14 @@ import contextlib
 import os
 import signal
 import threading
+from collections.abc import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
 
 import pandas as pd
 
 from bench.evaluate import (
+    EvaluationStopped,
     chained_env_config,
     controller_params,
     make_trials,
@@ -223,11 +225,15 @@ def evaluate(trainer: Trainer, evaluation: RegionEvaluation) -> dict:
 # --- tables -----------------------------------------------------------------------------------
 
 
-def table2(suite: Suite, out: Path, echo=print) -> list[dict]:
+TABLE2_LEFT = "stopped early: Table II is left to `python -m bench tables --table 2`"
+
+
+def table2(suite: Suite, out: Path, echo=print, stop: Callable[[], bool] | None = None) -> list[dict] | None:
     """Table II for the run's policy beside the committed rows' controllers (a committed
     obstacle-aware policy as ``<row>_committed``), on the suite's obstacle trials and its
     blocking trials (``protocol.blocking_trials``): ``table2.csv``/``.md`` and per-trial CSVs
-    under ``eval/``."""
+    under ``eval/``. Once ``stop()`` is true (a stop signal) the table's workers are ended and
+    nothing is written; returns None then."""
     from bench.project import Project
     from bench.tables import TABLE2, Entry, table2_rows, write_table2
 
@@ -245,8 +251,12 @@ def table2(suite: Suite, out: Path, echo=print) -> list[dict]:
     blocking = f" and {protocol.blocking_trials} blocking trials" if protocol.blocking_trials else ""
     echo(f"Table II: {', '.join(e.controller for e in entries)} on {protocol.obstacle_trials} trials"
          f"{blocking} for each of {list(protocol.obstacle_counts)} obstacles…")
-    rows = table2_rows(project, suite, entries, protocol.obstacle_trials, protocol.obstacle_counts,
-                       out / "eval", echo=echo, blocking_n=protocol.blocking_trials)
+    try:
+        rows = table2_rows(project, suite, entries, protocol.obstacle_trials, protocol.obstacle_counts,
+                           out / "eval", echo=echo, blocking_n=protocol.blocking_trials, stop=stop)
+    except EvaluationStopped as exc:
+        echo(f"Table II {exc}")
+        return None
     write_table2(project, rows, out)
     return rows
 
@@ -295,10 +305,12 @@ def tabulate(trainer: Trainer, evaluation: RegionEvaluation, validation: Validat
     if distillation is not None:
         summary["distillation"] = distillation
     if suite.obstacles is not None and suite.protocol.obstacle_trials > 0 and tables:
-        if trainer.stop_requested:
-            echo("stopped early: Table II is left to `python -m bench tables --table 2`")
+        rows = None if trainer.stop_requested else table2(suite, out, echo, stop=lambda: trainer.stop_requested)
+        if rows is None:
+            echo(TABLE2_LEFT)
         else:
-            summary["table2"] = table2(suite, out, echo)
+            summary["table2"] = rows
+        summary["stopped_early"] = trainer.stop_requested
     write_json(out / "summary.json", summary)
     distilled = summary.get("distillation")
     echo(
@@ -362,6 +374,23 @@ def stop_on_signals(trainer: Trainer, echo=print, held_signals: list[int] | None
         raise
     finally:
         finished.set()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+@contextlib.contextmanager
+def stop_requests() -> Iterator[list[int]]:
+    """SIGINT and SIGTERM only recorded while the block runs (the list of their numbers that it
+    gets) for work that looks at the list and stops itself, such as an ensemble's Table II."""
+    stops: list[int] = []
+
+    def record(signum, frame) -> None:
+        stops.append(signum)
+
+    previous = {s: signal.signal(s, record) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stops
+    finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
 
@@ -459,7 +488,13 @@ def run_ensemble(suite: Suite, suite_text: str, out: Path, resume: bool = False,
     }
     echo(f"ensemble of {len(members)} students: policy.pt, policy.onnx (the mean of their actions) in {out}")
     if suite.obstacles is not None and suite.protocol.obstacle_trials > 0 and tables:
-        summary["table2"] = table2(suite, out, echo)
+        with stop_requests() as stops:
+            rows = table2(suite, out, echo, stop=lambda: bool(stops))
+        if rows is None:
+            echo(TABLE2_LEFT)
+            summary["stopped_early"] = True
+        else:
+            summary["table2"] = rows
     write_json(out / "summary.json", summary)
     return summary
 

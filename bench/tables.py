@@ -16,6 +16,7 @@ import json
 import math
 import re
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
@@ -471,6 +472,7 @@ def table2_rows(
     eval_dir: Path | None = None,
     echo=print,
     blocking_n: int = 0,
+    stop: Callable[[], bool] | None = None,
 ) -> list[dict]:
     """Evaluate every entry on the Table II trials of ``suite`` for each obstacle count (and, with
     ``blocking_n``, on that many blocking trials per count); one row per (controller, count,
@@ -479,7 +481,8 @@ def table2_rows(
     Every row's batches run in one pool of ``protocol.workers`` processes
     (:func:`bench.evaluate.run_jobs`): the numbers are those of one :func:`run_trials` per row.
     ``eval_wall_time_s`` is the wall time of the whole table, ``eval_worker_s`` the seconds the
-    row's batches took in the workers."""
+    row's batches took in the workers. ``stop``: see :func:`bench.evaluate.run_jobs` (it raises
+    :class:`bench.evaluate.EvaluationStopped`; nothing is written)."""
     sets = table2_sets(counts, n, blocking_n)
     trial_sets = [obstacle_trials(suite, count, size, blocking=placement == "blocking")
                   for placement, count, size in sets]
@@ -507,7 +510,7 @@ def table2_rows(
             echo(f"Table II: {done}/{total} batches, {elapsed / 60:.1f} min elapsed, "
                  f"about {elapsed / done * (total - done) / 60:.1f} min left")
 
-    results = run_jobs(jobs, suite.protocol.workers, progress)
+    results = run_jobs(jobs, suite.protocol.workers, progress, stop)
     wall = round(time.time() - start, 1)
     rows = []
     for (placement, count, entry, text), result in zip(labels, results):

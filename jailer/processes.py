@@ -8,10 +8,13 @@ inherits the blocked mask across fork and exec and unblocks them only once it ha
 from __future__ import annotations
 
 import contextlib
+import multiprocessing
 import os
 import signal
 from collections.abc import Iterator
 from multiprocessing import resource_tracker
+from multiprocessing.pool import Pool
+from multiprocessing.synchronize import Event as EventType
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -39,11 +42,33 @@ def ignore_stop_signals() -> None:
     signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
 
 
-def leave_stop_signals_to_parent() -> None:
+def leave_stop_signals_to_parent(pool_ended: EventType | None = None) -> None:
     """In a pool worker: move to a process group of its own (a signal to the run's group no longer
     reaches it), drop a signal held while it started, and restore the default actions, so that the
-    pool can still end it with a SIGTERM of its own (ignoring that would hang the pool's exit)."""
+    pool can still end it with a SIGTERM of its own (ignoring that would hang the pool's exit).
+    ``pool_ended`` is set by the parent before it ends the pool (:func:`stop_signal_pool`): the
+    pool's SIGTERM to a worker still starting is dropped with the held ones, so a worker that finds
+    it set ends itself."""
     os.setpgrp()
     ignore_stop_signals()
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if pool_ended is not None and pool_ended.is_set():
+        signal.raise_signal(signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def stop_signal_pool(processes: int) -> Iterator[Pool]:
+    """A ``spawn`` pool of ``processes`` workers that leave SIGINT and SIGTERM to this process
+    (:func:`leave_stop_signals_to_parent`), ended when the block exits, normally or by an exception
+    (a stop): its workers are terminated and joined, those still starting too."""
+    context = multiprocessing.get_context("spawn")
+    ended = context.Event()
+    with stop_signals_blocked():
+        pool = context.Pool(processes, initializer=leave_stop_signals_to_parent, initargs=(ended,))
+    try:
+        yield pool
+    finally:
+        ended.set()         # before the SIGTERMs: a worker that drops its SIGTERM still sees the event
+        pool.terminate()
+        pool.join()

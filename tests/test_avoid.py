@@ -840,6 +840,69 @@ def test_a_resumed_run_whose_distillation_had_finished_keeps_its_distillation_su
     assert json.loads((out / "summary.json").read_text())["distillation"] == first["distillation"]
 
 
+@pytest.mark.parametrize("members,signame", [(True, "SIGINT"), (False, "SIGTERM")])
+def test_a_stop_during_the_runs_table_ii_ends_it_and_leaves_the_table(tmp_path, members, signame):
+    """A stop to the process group while ``python -m bench run`` fills Table II (an ensemble's, in a
+    pool of two workers, or a lone run's, in its own process) ends the table at once: its workers
+    end, nothing of the table is written, the policy stays exported, the summary says
+    ``stopped_early`` and where the table went; exit 0, no traceback, no process left. (The
+    ensemble's table used to run with the stop only held, a lone run's to ignore a SIGTERM.)"""
+    import os
+    import signal
+
+    ensemble = ",\n            members: [{teacher_repulsion: damper}]" if members else ""
+    suite_file = _smoke_distill_suite(tmp_path / "stop.yaml",
+                                      "{env_steps: 320, rounds: 2, epochs: 1, batch_size: 64" + ensemble + "}")
+    text = suite_file.read_text().replace("obstacle_trials: 4,", "obstacle_trials: 40,")
+    suite_file.write_text(text.replace("workers: 0,", "workers: 2," if members else "workers: 0,"))
+    out = tmp_path / "run"
+    proc = start_bench_run(suite_file, out)
+    seen = []
+    for line in proc.stdout:
+        seen.append(line)
+        if line.startswith("Table II: ") and "rows" in line:
+            break
+    os.killpg(proc.pid, getattr(signal, signame))
+    rest = "".join(seen) + proc.communicate(timeout=120)[0]
+    assert proc.returncode == 0, rest
+    assert "Traceback" not in rest and "KeyboardInterrupt" not in rest, rest
+    assert "Table II stopped after" in rest and "stopped early: Table II is left to" in rest, rest
+    assert wait_until_groups_end([proc.pid]) == []
+    assert (out / "policy.pt").exists() and not (out / "table2.csv").exists()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stopped_early"] is True and "table2" not in summary
+
+
+def test_a_member_killed_stops_the_ensemble_with_one_line(tmp_path):
+    """A member process that dies (here SIGKILL, as an out-of-memory kill would) while two train at
+    once: the ensemble stops the other member, which keeps its checkpoints, and ends with exit 1 and
+    one error line naming the member, without a traceback of its own."""
+    import os
+    import re
+    import signal
+
+    suite_file = _smoke_distill_suite(tmp_path / "long.yaml",
+                                      "{env_steps: 100000000, rounds: 2, epochs: 1, batch_size: 64, concurrent_members: 2,\n"
+                                      "            members: [{teacher_share_decay: 0.25}]}")
+    out = tmp_path / "run"
+    proc = start_bench_run(suite_file, out)
+    seen, pids = [], {}
+    for line in proc.stdout:
+        seen.append(line)
+        started = re.match(r"ensemble member (\d)/2 into .* \(process (\d+),", line)
+        if started:
+            pids[started.group(1)] = int(started.group(2))
+        if "2" in pids and line.startswith("[member 2] distilling"):
+            break
+    os.kill(pids["2"], signal.SIGKILL)
+    rest = "".join(seen) + proc.communicate(timeout=180)[0]
+    assert proc.returncode == 1, rest
+    assert "error: ensemble member 2/2 failed (exit code -9); the others were stopped" in rest, rest
+    assert "Traceback" not in rest, rest
+    assert wait_until_groups_end([proc.pid, pids["1"]]) == []
+    assert json.loads((out / "members" / "0" / "summary.json").read_text())["stopped_early"] is True
+
+
 def test_a_stop_while_an_ensemble_starts_ends_it_cleanly(tmp_path):
     """SIGINT to the process group while ``python -m bench run`` of an ensemble with two members at
     once is still starting (held by ``python -m bench`` until the ensemble's handlers take over, or

@@ -342,6 +342,26 @@ def test_protocol_workers_leave_the_group_signals_to_the_run_and_still_end_with_
     assert all(default for _, _, default in seen)
 
 
+def test_a_pool_ended_while_its_workers_start_ends_them():
+    """A stop right after a protocol pool was made (a Ctrl-C in the first second of ``bench tables``, a
+    stop during a run's Table II) ends it while its workers still start with the stop signals blocked:
+    the pool's SIGTERM to them was dropped with the held ones, and its exit waited for them forever."""
+    import threading
+
+    from jailer.processes import stop_signal_pool
+
+    for _ in range(3):
+        ended = threading.Event()
+
+        def end_at_once(ended=ended) -> None:
+            with stop_signal_pool(2):
+                pass
+            ended.set()
+
+        threading.Thread(target=end_at_once, daemon=True).start()
+        assert ended.wait(60)
+
+
 def test_sequential_command_on_a_position_suite_reports_the_tail(tmp_path, capsys):
     """``bench sequential`` on a position suite: one row per goal and the line's tail figures."""
     from bench.cli import main

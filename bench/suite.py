@@ -117,14 +117,20 @@ class PPOConfig(_Frozen):
         return self
 
 
+ShareDecay = Annotated[float, Field(ge=0, le=1)]
+TeacherDistance = Annotated[float, Field(gt=0, le=1.0)]
+Repulsion = Literal["push", "damper"]
+"""Bounds shared by a distillation's label settings and the members that replace them."""
+
+
 class DistillMember(_Frozen):
     """One more student of an ensemble (``training.distill.members``): the suite's distillation with
     these of its label and DAgger settings replaced (unset: the suite's)."""
 
-    teacher_share_decay: float | None = Field(None, ge=0, le=1)
-    teacher_influence: float | None = Field(None, gt=0, le=1.0)
-    teacher_repulsion: Literal["push", "damper"] | None = None
-    teacher_safety_gap: float | None = Field(None, gt=0, le=1.0)
+    teacher_share_decay: ShareDecay | None = None
+    teacher_influence: TeacherDistance | None = None
+    teacher_repulsion: Repulsion | None = None
+    teacher_safety_gap: TeacherDistance | None = None
 
 
 class DistillConfig(_Frozen):
@@ -140,7 +146,7 @@ class DistillConfig(_Frozen):
         "the label is the controller's alone and above which it is the start policy's alone")
     env_steps: int = Field(ge=1, le=10**9, description="robot-steps collected over all rounds")
     rounds: int = Field(4, ge=1, le=100, description="DAgger rounds; the first is driven by the teacher alone")
-    teacher_share_decay: float = Field(0.5, ge=0, le=1, description="share of rollouts the teacher drives in "
+    teacher_share_decay: ShareDecay = Field(0.5, description="share of rollouts the teacher drives in "
                                                                     "round r: this to the power r")
     epochs: int = Field(5, ge=1, le=1000, description="passes over the data set after each round")
     fit_pairs: int | None = Field(None, ge=1, le=10**10, description="pairs each round's fit draws, in "
@@ -168,15 +174,15 @@ class DistillConfig(_Frozen):
                                    "is the label beyond the margin instead of the avoidance controller's: a policy "
                                    "that reaches from every start, where the start policy is trapped at a joint "
                                    "limit, and the start policy's precision near the goal")
-    teacher_influence: float | None = Field(None, gt=0, le=1.0, description="m: the teacher's ρ, its influence "
+    teacher_influence: TeacherDistance | None = Field(None, description="m: the teacher's ρ, its influence "
                                             "distance and the unit of teacher_blend (default: baselines.avoid."
                                             "influence, which Table II's avoid row keeps): a wider margin in the labels "
                                             "only, headroom for the student's imitation error near obstacles")
-    teacher_repulsion: Literal["push", "damper"] | None = Field(
+    teacher_repulsion: Repulsion | None = Field(
         None, description="the teacher's repulsion law in the labels (default: baselines.avoid.repulsion, which "
         "Table II's avoid row keeps): with damper a link may rest anywhere beyond the safety gap, where the push "
         "holds it about ρ − g off, and the blend with the start policy comes to rest 1-2 cm from the goal")
-    teacher_safety_gap: float | None = Field(None, gt=0, le=1.0, description="m: the damper's g_s in the labels "
+    teacher_safety_gap: TeacherDistance | None = Field(None, description="m: the damper's g_s in the labels "
                                              "(default: baselines.avoid.safety_gap)")
     members: tuple[DistillMember, ...] = Field(
         (), description="more students, each distilled in a run of its own with these settings replaced; the "

@@ -304,7 +304,7 @@ def tabulate(trainer: Trainer, evaluation: RegionEvaluation, validation: Validat
     distillation = trainer.distillation_summary()
     if distillation is not None:
         summary["distillation"] = distillation
-    if suite.obstacles is not None and suite.protocol.obstacle_trials > 0 and tables:
+    if suite.has_table2 and tables:
         rows = None if trainer.stop_requested else table2(suite, out, echo, stop=lambda: trainer.stop_requested)
         if rows is None:
             echo(TABLE2_LEFT)
@@ -487,7 +487,7 @@ def run_ensemble(suite: Suite, suite_text: str, out: Path, resume: bool = False,
         "stopped_early": False,
     }
     echo(f"ensemble of {len(members)} students: policy.pt, policy.onnx (the mean of their actions) in {out}")
-    if suite.obstacles is not None and suite.protocol.obstacle_trials > 0 and tables:
+    if suite.has_table2 and tables:
         with stop_requests() as stops:
             rows = table2(suite, out, echo, stop=lambda: bool(stops))
         if rows is None:

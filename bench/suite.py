@@ -407,6 +407,12 @@ class Suite(_Frozen):
             raise FieldProblem(f"{prefix}teacher_safety_gap", "is the damper's g_s: it needs "
                                "teacher_repulsion: damper (or baselines.avoid.repulsion: damper)")
 
+    @property
+    def has_table2(self) -> bool:
+        """Whether a run of this suite fills Table II for its policy (an obstacle suite whose protocol
+        has obstacle trials)."""
+        return self.obstacles is not None and self.protocol.obstacle_trials > 0
+
     def member_suites(self) -> tuple[Suite, ...]:
         """One suite per student of ``training.distill.members`` (the first this suite's own
         distillation), each without members: what the ensemble's runs train."""

@@ -123,7 +123,7 @@ def eval_task(suite_file: str, run_dir: str, eval_csv: str, trials: int | None) 
     frame = run_protocol(suite, policy, table1_trials(suite, trials))
     write_csv(frame, eval_csv)
     result = {"table1": {"suite": suite.name, "seed": suite.seed, "suite_hash": suite_hash(text), **table_row(frame)}}
-    if suite.obstacles is not None and suite.protocol.obstacle_trials > 0:
+    if suite.has_table2:
         entry = Entry("policy_obstacles", str(Path(suite_file).resolve()), "policy", str(policy.resolve()))
         rows = table2_rows(Project.here(), suite, [entry], trials or suite.protocol.obstacle_trials, suite.protocol.obstacle_counts,
                            echo=lambda line: None)

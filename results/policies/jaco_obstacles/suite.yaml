@@ -42,8 +42,9 @@ curriculum:
     - {shape: partial_torus, major_radius: 0.45, minor_radius: 0.30, angle_deg: 180, center: [0, 0, 0.2755]}
 # Starts and reward as in suites/jaco_reach.yaml, whose committed policy this run starts from: a tenth of
 # the rollouts start at home and three tenths at rest at an IK solution in the region (the others chain),
-# and the joint-limit term is kept (the transferred policy was trained with it).
-env: {num_robots: 128, workers: 2, dt: 0.01, substeps: 1, rollout_s: 8.0, reset_distance: 0.8,
+# and the joint-limit term is kept (the transferred policy was trained with it). One simulation process
+# (workers 1): two ensemble members distil at once, one core each (training.distill below).
+env: {num_robots: 128, workers: 1, dt: 0.01, substeps: 1, rollout_s: 8.0, reset_distance: 0.8,
       start_home_share: 0.1, start_random_share: 0.3}
 # The paper's eq. 2 (lambda_err = 20) plus named extras: exp(-20 |dx|^2) is nearly flat inside 5 cm,
 # so a sharp precision kernel exp(-1000 |dx|^2) is added; lambda_eff is lowered from 0.005 to 0.0005
@@ -279,10 +280,23 @@ ppo:
 # median 0.14 / 0.16 / 0.18 cm, 6 / 6 / 12 above 5 cm: safer than any member at 2 and 3 obstacles, more precise than
 # any at 3 and below 1 cm at every count (the committed student alone: 95.8 / 91.7 / 87.7 %, 95.3 / 94.4 / 92.4 %,
 # 0.53 / 0.59 / 1.28 cm). Four distillations of about 32 min each: 2:06 of training.
+# Since 2026-12-23 the four students are distilled two at a time (training.distill.concurrent_members 2, each member in
+# a process of its own with one simulation process and one fit thread: one core each, bench/members.py) and for half
+# the steps each (2 M instead of 4 M; a single 2 M-step student of the first setting had been 0.5-1.2 points less safe
+# than its 4 M-step self: 95.3 / 91.2 / 86.5 % collision-free). The pairs took 46:46 + 46:02 and 47:26 + 47:07 side by
+# side, 49:50 of wall time per pair with the final evaluations: about 1:40 for the ensemble on this machine, which
+# ran the 4 M-step students' rounds 2.3 times slower than the machine that trained them (there about 45 min). On the
+# same 600 validation trials per count: collision-free 96.3 / 93.7 / 88.8 %, over those 98.3 / 96.1 / 94.4 % success,
+# 0.25 / 0.51 / 0.57 cm, median 0.16 / 0.18 / 0.21 cm, 1 / 7 / 6 above 5 cm (the 4 x 4 M ensemble it replaces:
+# 96.8 / 93.2 / 89.8 %, 96.9 / 95.3 / 93.1 %, 0.35 / 0.40 / 0.88 cm, 0.14 / 0.16 / 0.18 cm, 6 / 6 / 12): as safe
+# within the intervals of 600 trials, more precise at 1 and 3 obstacles. One simulation process and one fit thread
+# change a student's numbers (one world instead of two, another summation order in the fit), so the settings and
+# the students changed together.
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0).
 training:
   max_env_steps: 0
-  distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, teacher_blend: [0.5, 1.0],
+  distill: {env_steps: 2000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 1, concurrent_members: 2,
+            teacher_blend: [0.5, 1.0],
             far_margin: 0.05, far_policy: results/policies/jaco_reach_distill/best.pt,
             members: [{teacher_share_decay: 0.25},
                       {teacher_share_decay: 0.25, teacher_repulsion: damper, teacher_safety_gap: 0.035},

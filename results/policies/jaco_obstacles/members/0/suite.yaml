@@ -1,49 +1,61 @@
-# Obstacle-aware Jaco reaching, our setting (Table II; the paper's own, Sec. III-C, is
-# suites/jaco_obstacles_paper.yaml). As there, the reaching policy of suites/jaco_reach.yaml (committed under
-# results/policies/jaco_reach/) is widened for the obstacle inputs (new first-layer weights zero, so it
-# starts as the reaching policy) and trained on the same curriculum with 1-3 virtual spheres of 8 cm per
-# robot, redrawn at every rollout at least 5 cm from the start point, the goal and the arm's link spheres,
-# with the paper's obstacle term -lambda_obs * sum_i max(0, 1 - g_i / 5 cm), lambda_obs = 0.1.
-# What the paper's setting did not teach (shared/notes/obstacle-facts.md, issue 14): its policy entered
-# obstacles as often after 8 M steps as at the start, and Table II put it no safer than the plain reaching
-# policy. Three changes, each a named option of obstacles: below:
-# - blocking_share 0.5: half the obstacles are placed across the straight start-goal segment (uniform
-#   obstacles rarely block the way), half stay uniform as in the paper's placement (Table II's main rows);
-#   with 1-3 obstacles a rollout has a blocking one with probability 1/2, 3/4, 7/8 (a short segment falls
-#   back to uniform placement).
-# - end_rollout_on_penetration with penetration_penalty 5: a link sphere entering an obstacle ends the
-#   rollout as a termination, as in the RMP2 peer. The per-step reward is positive (about 0.5-2), so the
-#   lost continuation, of order 1 / (1 - gamma) steps, is the main price; the one-off 5 makes the step of
-#   entry negative whatever the reaching terms. lambda_obs stays 0.1: 1.0 cost precision (see the paper suite).
-# - observe_centers: each link also sees its nearest obstacle's centre (relative to the link sphere) and
-#   radius, as the peer's policy does: 60 inputs instead of 36.
-# None of the three, nor thirteen PPO variants (below), made the obstacle inputs matter: PPO's exploration never
-# samples the 9-13 cm detour a blocking obstacle needs. So the policy is now distilled (training.distill, DAgger)
-# from the analytic avoidance controller (baselines.avoid, jailer/controllers/avoid.py: resolved-rate reaching with
-# link-sphere repulsion, the same spheres and obstacles that d_i describes), blended with the reaching policy away
-# from obstacles (teacher avoid_near_obstacles), and no PPO follows (max_env_steps 0).
 name: jaco_obstacles
 robot: jaco
 seed: 0
-output: runs/jaco_obstacles
-workspace: {shape: partial_torus, major_radius: 0.45, minor_radius: 0.30, angle_deg: 180, center: [0, 0, 0.2755]}
+output: runs/ens2mc
+workspace:
+  shape: partial_torus
+  major_radius: 0.45
+  minor_radius: 0.3
+  angle_deg: 180
+  center:
+  - 0
+  - 0
+  - 0.2755
 curriculum:
   threshold_cm: 1.0
   window_rollouts: 128
   regions:
-    - {shape: partial_torus, major_radius: 0.45, minor_radius: 0.15, angle_deg: 90, center: [0, 0, 0.2755]}
-    - {shape: partial_torus, major_radius: 0.45, minor_radius: 0.20, angle_deg: 120, center: [0, 0, 0.2755]}
-    - {shape: partial_torus, major_radius: 0.45, minor_radius: 0.30, angle_deg: 120, center: [0, 0, 0.2755]}
-    - {shape: partial_torus, major_radius: 0.45, minor_radius: 0.30, angle_deg: 180, center: [0, 0, 0.2755]}
-# Starts and reward as in suites/jaco_reach.yaml, whose committed policy this run starts from: a tenth of
-# the rollouts start at home and three tenths at rest at an IK solution in the region (the others chain),
-# and the joint-limit term is kept (the transferred policy was trained with it).
-env: {num_robots: 128, workers: 2, dt: 0.01, substeps: 1, rollout_s: 8.0, reset_distance: 0.8,
-      start_home_share: 0.1, start_random_share: 0.3}
-# The paper's eq. 2 (lambda_err = 20) plus named extras: exp(-20 |dx|^2) is nearly flat inside 5 cm,
-# so a sharp precision kernel exp(-1000 |dx|^2) is added; lambda_eff is lowered from 0.005 to 0.0005
-# (at 0.005 runs collapsed to joints parked at their limits); a small L2 distance term gives a gradient
-# far from the goal, and a small joint-speed penalty asks the arm to come to rest at the goal.
+  - shape: partial_torus
+    major_radius: 0.45
+    minor_radius: 0.15
+    angle_deg: 90
+    center:
+    - 0
+    - 0
+    - 0.2755
+  - shape: partial_torus
+    major_radius: 0.45
+    minor_radius: 0.2
+    angle_deg: 120
+    center:
+    - 0
+    - 0
+    - 0.2755
+  - shape: partial_torus
+    major_radius: 0.45
+    minor_radius: 0.3
+    angle_deg: 120
+    center:
+    - 0
+    - 0
+    - 0.2755
+  - shape: partial_torus
+    major_radius: 0.45
+    minor_radius: 0.3
+    angle_deg: 180
+    center:
+    - 0
+    - 0
+    - 0.2755
+env:
+  num_robots: 128
+  workers: 1
+  dt: 0.01
+  substeps: 1
+  rollout_s: 8.0
+  reset_distance: 0.8
+  start_home_share: 0.1
+  start_random_share: 0.3
 reward:
   lambda_err: 20.0
   lambda_eff: 0.0005
@@ -65,188 +77,70 @@ ppo:
   num_learning_epochs: 5
   num_mini_batches: 4
   init_std: 0.5
-  hidden_dims: [256, 256, 256]
-  activations: [tanh, tanh, elu]
+  hidden_dims:
+  - 256
+  - 256
+  - 256
+  activations:
+  - tanh
+  - tanh
+  - elu
   overlap: true
-# Unlike the reaching suite the run does not stop when R4 passes (the transferred policy passes the
-# regions quickly); it trains for the whole budget and keeps the checkpoint whose R4 evaluation has the
-# highest success@1cm minus the fraction of rollouts in which a link sphere entered an obstacle.
-# The exploration noise is raised back to 0.25 (the reaching policy ended near 0.14).
-# The PPO run committed before the distillation (results/policies/jaco_obstacles/ up to commit 0d68abf) was stopped
-# at 5.5 M steps: its link spheres still
-# entered obstacles in 41-45 % of the R4 evaluation rollouts, as at the start, and in 42-47 % of the
-# training rollouts; best.pt is iteration 800. Three variants, each stopped when its entry rate had not
-# moved (README, Table II): no entropy bonus with desired_kl 0.02 (std 0.21 -> 0.09, 44 % at 2.5 M steps);
-# then entropy 0.001 with a 15 cm obstacle zone (d_max) and lambda_obs 0.2 (44 % at 2.9 M); then
-# desired_kl 0.08 (learning rate up to 2e-3, R4 success@1cm 100 % -> 47 %, entries 39-43 % at 2.5 M).
-# In each the actor's first-layer weights on the obstacle inputs stayed near 4 % of those on the
-# reaching inputs.
-# What the entries are (tools: 3 rollouts of 128 arms of this training environment with best.pt): 82 % are into a
-# blocking obstacle, 69 % are the hand's sphere into one, at a median 0.42 s after the rollout's start; going
-# around needs the hand 9-13 cm off its straight path; in 0.42 s the exploration noise (std 0.25) moves it a median
-# 0.38 cm (90th percentile 0.72 cm) off the deterministic policy's path.
-# Six more variants, each stopped after 0.8-4.5 M steps with its entries unchanged (README, Table II):
-# - obstacles.observation: proximity with training.transfer_trainable: new_inputs (only the weights on inputs that
-#   are zero when nothing is within 15 cm train): R4 error 0.13 -> 4.1 cm in 400 iterations, entries 41 -> 38 %;
-# - blocking obstacles beside the path instead of across it (centres 6-15 cm from the segment, needing 0-7 cm of
-#   deviation): entries 34-42 % of the training rollouts over 500 iterations;
-# - ppo.noise_correlation: 0.95 (AR(1) exploration noise: the hand's wander in 0.42 s grows to a median 1.0 cm, p90 2.2 cm):
-#   R4 error 0.13 -> 6.7 cm and entries 41 -> 50 % in 400 iterations;
-# - this suite with the synchronous trainer (overlap: false): entries 33-47 %, learning rate at its 1e-5 floor
-#   after 150 iterations as in the overlapped runs, so the overlap is not what stops the learning;
-# - no transfer (trained from scratch with obstacles, std 0.5): R1-R3 passed in 1.46 M steps, then on R4 44 % of
-#   the training rollouts and 36-42 % of the evaluation rollouts entered an obstacle up to 4.5 M steps (16 min);
-# - ppo.clipped_value_loss: false (the critic's values, about 160, may move more than 0.2 per update): entries
-#   44-48 % of the training rollouts over 300 iterations.
-# Two more, each stopped with its entries unchanged: no termination (end_rollout_on_penetration: false, the penalty
-# of 5 kept): R4 entries 41 -> 39 % over 4.1 M steps; training.transfer_optimizer: true (Adam carried over from the
-# reaching run, whose first step then moved the policy by a median KL of 0.008 instead of 3.9): R4 success 100 % and
-# error 0.13 -> 0.35 cm at iteration 400, training entries 38 / 42 / 45 % in iterations 0-99 / 100-199 / 200-299.
-# And a fixed learning rate of 1e-4, ten times the adaptive floor (ppo.schedule: fixed): 4.9 M steps, R4 success 100 %
-# and error 0.13 -> 0.46 cm, training entries 37 % in iterations 0-99 and 43-48 % in every later block of 100.
-# Distillation (bench/distill.py): 4 M robot-steps in 4 DAgger rounds on R4 (the teacher drives every rollout in
-# round 1, then half, a quarter, an eighth), 8 passes of Adam (batch 2048, on 2 threads while the simulation waits)
-# over the growing data set after each round; 15 min here. Measured on 200 validation trials per count (seed
-# 4711 + count, never Table II's), collision-free / success@1cm, 1 and 3 obstacles, in the order tried:
-# - 128 units, one sphere per link, rho 10 cm: 95.5 / 92.5 % and 79.0 / 74.0 % (reaching policy 89.5 / 97.5 and
-#   68.5 / 82.0, the controller 98.0 / 93.5 and 94.5 / 87.5). A switch from the reaching policy to the controller
-#   at rho instead of the blend: 95.5 / 85.0 % and 76.5 / 65.0 %. The controller's labels everywhere (teacher:
-#   avoid, 2 M steps, 5 passes): 16 % of the R4 evaluation rollouts into obstacles but 4.95 cm mean error.
-# - a learning rate annealed along a half cosine in each round: 3 obstacles 76.5 / 73.5 % (fit 0.053, was 0.056);
-# - 256 units (ppo.hidden_dims, the reaching policy's layers widened without changing what it computes): the
-#   fit's loss halved (0.029), the policy no safer: 93.5 / 93.0 % and 77.0 / 74.5 %. What limited it was not
-#   the fit: its meshes touched obstacles while every link sphere was still 2-9 cm away (the spheres did not
-#   cover the arm; see jailer/robots/jaco.py);
-# - spheres covering the arm, 256 units, rho 10 cm: 97.0 / 86.5 % and 87.5 / 66.0 % (too wide a margin: the
-#   controller itself 100 / 91.5 % and 99.0 / 79.0 %);
-# - the same with rho 5 cm (committed): 97.5 / 95.0 % and 82.5 / 80.5 %; over the collision-free trials 96.4 %
-#   and 90.9 % success, 0.75 and 1.20 cm average error. In training its rollouts ended by a penetration
-#   51.7 -> 30.8 -> 29.9 % over rounds 2-4, the teacher's 15-18 %: the student imitates the controller less
-#   well near obstacles than the blend away from them.
-# - The blended teacher itself, run as a controller on the same trials (3 obstacles), hovers or chatters 3-4 cm from
-#   obstacles, where the reaching policy's pull and the repulsion cancel: collision-free 97.5 %, success over those
-#   84.6 %, their mean error 2.21 cm; with the blend outside rho (teacher_blend [1, 2] 97.5 / 95.4 % / 1.12 cm,
-#   [1.5, 3] 98.5 / 95.9 % / 0.91 cm) it does not. Students of those teachers were no better: teacher_blend
-#   [1.5, 3] 86.5 / 67.0 % at 3 obstacles (over the collision-free trials 75.1 %, 1.04 cm) and 97.0 / 89.5 % at 1;
-#   [1.0, 1.5] 84.5 / 71.5 % (79.9 %, 1.96 cm) and 96.0 / 92.0 %; [1.0, 2.0] with 16 passes (epochs: 16, 25 min)
-#   86.0 / 69.5 % (76.2 %, 1.64 cm) and 98.0 / 90.0 %. Their fits end at 0.059, 0.056 and 0.043 instead of
-#   0.030: more states carry the controller's labels, which the network fits less well, and precision goes.
-# Two more, 2026-12-20, on another machine (AMD EPYC; the committed policy re-measured there on the same validation
-# trials: collision-free 97.0 / 89.5 / 82.5 % for 1 / 2 / 3 obstacles, over those success@1cm 95.9 / 96.1 / 90.9 %
-# and mean error 1.26 / 0.86 / 1.21 cm):
-# - obstacles.observation: proximity, proximity_range 0.10 (inputs exactly zero unless an obstacle is within 10 cm,
-#   1 at contact, where the teacher's label departs from the reaching policy's): the student's rollouts ended by a
-#   penetration in 45.5 -> 26.0 -> 19.8 % over rounds 2-4 (committed 51.7 -> 30.8 -> 29.9 %); collision-free
-#   96.5 / 96.0 / 87.5 %, but over those 94.8 / 90.6 / 85.1 % success and 0.87 / 1.61 / 1.49 cm: safer, less
-#   precise (15 of its 175 collision-free 3-obstacle trials end 1-3 cm from the goal, the committed 9 of 165).
-# - training.distill.near_weight 4 (pairs labelled by the controller weigh four times those labelled by the
-#   reaching policy in the fit): collision-free 95.0 / 88.0 / 82.5 %, over those 93.7 / 91.5 / 83.0 % success and
-#   1.11 / 1.02 / 1.37 cm, no better anywhere; its rollouts ended by a penetration in 52.6 -> 33.3 -> 28.1 % over
-#   rounds 2-4 (fit 0.036, committed 0.030).
-# - training.distill.limit_margin 0.3 (near a joint limit the label is the controller's too; 2 M steps in 4 rounds,
-#   half the committed budget, 37:57 on this slower machine): collision-free 95.5 / 88.0 / 80.5 %, over those
-#   96.9 / 94.3 / 87.0 % success and 0.37 / 0.44 / 0.84 cm, the first variant under 1 cm at every count (1, 2 and
-#   3 of its collision-free trials above 5 cm); its rollouts ended by a penetration in 54.1 -> 41.5 -> 36.7 % over
-#   rounds 2-4. Not committed: 87 % success at 3 obstacles and no safer. With the full 4 M steps (58:23):
-#   collision-free 96.5 / 91.0 / 86.5 %, over those 94.8 / 92.9 / 87.3 % success and 1.48 / 0.60 / 1.33 cm
-#   (3 / 2 / 10 of its collision-free trials above 5 cm); rollouts ended by a penetration 54.7 -> 35.5 -> 24.2 %
-#   over rounds 2-4. Safer at 3 obstacles (+4 points, inside the intervals of 200 trials), less precise: not
-#   committed either.
-# - the same 4 M steps with training.distill.goal_margin 0.05 as well (within 5 cm of the goal the label is the
-#   controller's alone, as for the Gen3; 2:06:52 beside other runs): collision-free 95.5 / 92.0 / 84.5 %, but over
-#   those 78.5 / 77.2 / 65.1 % success@1cm and 1.26 / 1.02 / 1.48 cm: near the goal the fitted controller is less
-#   precise than the reaching policy's labels it replaced (R4 evaluation median 0.99 cm, committed 0.28 cm); its
-#   rollouts ended by a penetration 54.9 -> 41.0 -> 28.5 % over rounds 2-4. Not committed.
-# - limit_margin 0.3 and far_margin 0.05 (beyond 10 cm of the goal the label is the controller's alone, blended out
-#   to 5 cm) with the clamped teacher (baselines.avoid.limit_clamp 0.02), 2 M steps (22:24, 2026-12-21): collision-free
-#   96.0 / 93.5 / 85.5 %, over those 94.8 / 92.5 / 84.8 % success and 0.76 / 0.63 / 2.11 cm; fit 0.054 (committed 0.030),
-#   rollouts ended by a penetration 47.6 -> 44.7 -> 40.7 % over rounds 2-4. Not committed.
-# - limit_margin 0.3 with the proximity inputs (observation: proximity, proximity_range 0.10; the unclamped teacher),
-#   2 M steps (1:12:38 beside other runs, 2026-12-21): collision-free 98.0 / 91.0 / 87.0 %, over those 93.9 / 90.1 /
-#   83.9 % success and 2.03 / 1.47 / 2.09 cm (6 / 9 / 12 of them above 5 cm); rollouts ended by a penetration
-#   49.5 -> 32.0 -> 22.6 % over rounds 2-4, fit 0.036. Safer at every count, less precise: not committed.
-# - training.init_from: results/policies/jaco_reach_distill/best.pt (the distilled reaching stage of 2 M steps in 4 rounds, committed
-#   until 2026-12-21 afternoon, so the labels away
-#   from obstacles are the cloned resolved-rate controller's, which gets there from any start), 4 M steps (38:40,
-#   2026-12-21): collision-free 97.0 / 91.5 / 91.0 %, but over those 90.2 / 87.4 / 73.1 % success and 1.02 / 1.07 /
-#   1.72 cm (median 0.69 cm at 3 obstacles against the committed 0.21): 28 of its 49 collision-free 3-obstacle misses
-#   rest 1-2 cm off, 23 of them settled at goals over 15 cm from any obstacle. A clone of a clone is coarse at the goal
-#   (that start policy's own Table I median was 0.24 cm, the PPO policy's 0.13). Fit 0.023, rollouts ended by a
-#   penetration 49.0 -> 35.4 -> 27.9 % over rounds 2-4. Safest at 3 obstacles, least precise: not committed.
-#   The committed policy's gross misses on the same trials (4 of its 165 collision-free 3-obstacle trials, 9-67 cm
-#   off, goals 9-31 cm from any obstacle) end with a link sphere 1.4-4 cm from an obstacle, inside the blend, where
-#   the start policy's pull and the repulsion cancel; the controller alone reaches three of them (0.05-0.16 cm).
-# - training.distill.rounds 8 (the same 4 M steps in 8 DAgger rounds, what halved the reaching stage's median and mean in
-#   suites/jaco_reach_distill.yaml; 55:14, 2026-12-21): collision-free 96.5 / 90.0 / 86.0 %, over those 96.4 / 94.4 / 86.0 %
-#   success and 0.70 / 1.36 / 1.21 cm (median 0.35 cm at 3 obstacles against 0.21; 20 of its 172 collision-free 3-obstacle
-#   trials 1-5 cm off against 11 of 165, 4 above 5 cm at every count as the committed policy); fit 0.0305 (committed
-#   0.030), rollouts ended by a penetration 47.7 -> 40.2 -> 25.0 -> 28.3 -> 24.3 -> 25.3 -> 28.3 % over rounds 2-8: the
-#   later rounds did not lower it. Safer at 3 obstacles (+3.5 points, inside the intervals), less precise: not committed.
-# A PPO stage after the distillation (2026-12-21 night; a scratch suite: this one with no distill, max_env_steps 4 M,
-# training.init_from: results/policies/jaco_obstacles/best.pt, transfer_std 0.15; about 18 min each). Validation on
-# 600 trials per count (seed 4711 + count, 200, and seed 4811 + count, 400), collision-free / success@1cm over those /
-# their mean error / their median / above 5 cm, 1 / 2 / 3 obstacles; the committed policy on the same trials:
-# 96.5 / 91.0 / 85.8 %, 96.4 / 94.5 / 90.9 %, 0.70 / 0.81 / 1.37 cm, median 0.16 / 0.19 / 0.21 cm, 7 / 13 / 19.
-# - ppo.learning_rate 1e-3 (this suite's): the first updates wrecked the clone (R4 evaluation success 69 -> 20 %,
-#   entries 25 -> 38 % in 200 iterations); stopped. The critic is the reaching run's (the distillation fits only
-#   the actor), a fresh Adam moves every weight by the rate.
-# - learning_rate 1e-5 (the adaptive floor; it stayed there, the KL above 0.02): best.pt at iteration 800;
-#   94.5 / 88.5 / 84.7 %, 95.8 / 94.2 / 90.0 %, 0.53 / 0.96 / 0.88 cm, median 0.49 / 0.46 / 0.49 cm, 0 / 5 / 10:
-#   fewer gross misses, coarser at the goal, less safe; its training rollouts ended by a penetration 36 -> 19-29 %.
-# - the same with desired_kl 0.02: entries in training 27 -> 63 % within 300 iterations; stopped.
-# - learning_rate 1e-5 after training.critic_warmup {iterations: 100, learning_rate: 1e-3} (the critic alone first):
-#   best.pt at iteration 200; 97.0 / 90.3 / 86.7 %, 96.2 / 94.5 / 90.8 %, 0.77 / 0.72 / 1.04 cm, median 0.22 / 0.24 /
-#   0.27 cm, 7 / 8 / 12; its training rollouts ended by a penetration 20-34 % in every block of 50 iterations, no
-#   trend. Equal to the committed policy within the intervals; its later checkpoints (iterations 400 / 600 / 977,
-#   200 trials with 3 obstacles) 81.5 / 83.5 / 80.5 % collision-free against best.pt's 85.5 %: PPO degrades the clone
-#   as it goes on. No PPO stage is committed: PPO lowers neither the
-#   entries nor, without coarsening the goal, the misses.
-# And a teacher that can not cancel was measured as a controller first (the reaching policy's q_dot_d through
-# jailer.controllers.avoid.avoidance_filter, the smallest change that meets the repulsion rows, rho 5 cm; 200
-# validation trials): collision-free 99.5 / 96.5 % at 1 / 3 obstacles, success over those 91.5 / 79.8 %, mean
-# error over those 1.06 / 5.24 cm, below the blended teacher (97.5 / 84.6 % / 2.21 cm at 3); it only changes the
-# policy's command along the links' away directions, so it does not steer the hand around (not traced per trial);
-# not distilled.
-# A wider margin in the labels only (training.distill.teacher_influence 0.07: the teacher's rho and the unit of its
-# blend, Table II's avoid row keeping 5 cm; 46 min, 2026-12-21 evening), on the same 600 validation trials per count:
-# rollouts ended by a penetration 54.2 -> 26.5 -> 24.0 % over rounds 2-4 (the teacher's 12-13 %); collision-free
-# 97.5 / 93.7 / 89.7 %, over those 94.0 / 89.7 / 86.1 % success, 0.82 / 1.57 / 1.99 cm, median 0.25 / 0.29 / 0.31 cm,
-# 13 / 25 / 28 above 5 cm: safer by 1-4 points, less precise. Not committed.
-# Then PPO from it (the scratch suite of the PPO stages above, init_from its best.pt): with critic_warmup {100, 1e-3}
-# then 1e-5 (22:59; best.pt at iteration 200): 98.5 / 93.7 / 88.5 %, 94.4 / 91.1 / 86.6 %, 0.85 / 1.16 / 1.17 cm,
-# median 0.32 / 0.36 / 0.41 cm, 11 / 23 / 17 above 5 cm; with 1e-5 alone (18:43; 200 trials per count) 97.5 / 90.0 /
-# 83.5 %, 92.8 / 91.1 / 87.4 %, 0.98 cm at 3: the safety lost again. Neither committed (success over the
-# collision-free trials under 90 % at 2 and 3 obstacles, mean error above 1 cm).
-# The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0).
 training:
   max_env_steps: 0
-  distill: {env_steps: 4000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, teacher_blend: [0.5, 1.0],
-            far_margin: 0.05, far_policy: results/policies/jaco_reach_distill/best.pt}
+  distill:
+    env_steps: 2000000
+    rounds: 4
+    batch_size: 2048
+    epochs: 8
+    fit_threads: 1
+    teacher_blend:
+    - 0.5
+    - 1.0
+    far_margin: 0.05
+    far_policy: results/policies/jaco_reach_distill/best.pt
+    members:
+    - teacher_share_decay: 0.25
+    - teacher_share_decay: 0.25
+      teacher_repulsion: damper
+      teacher_safety_gap: 0.035
+    - teacher_share_decay: 0.25
+      teacher_repulsion: damper
+      teacher_safety_gap: 0.025
+    concurrent_members: 2
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10
   stop_when_final_region_passes: false
   init_from: results/policies/jaco_reach/best.pt
   transfer_std: 0.25
-evaluation: {num_robots: 32, rollouts_per_robot: 2, rollout_s: 10.0, seed: 12345, final_rollouts_per_robot: 4}
-# The paper's evaluation protocol (Table I): trials uniform in R4, start by IK, run until the arm
-# settles (|q_dot| < 0.02 rad/s held 0.5 s) or 30 s pass. Table II's main rows are the paper's uniform
-# obstacles (the same trials as suites/jaco_obstacles_paper.yaml); blocking_trials adds 200 trials per
-# obstacle count whose first obstacle crosses the straight start-goal segment (uniform obstacles do in
-# under 5 % of the trials), enough to tell a large difference between the controllers (95 % intervals
-# of about +-6 points).
-protocol: {trials: 1000, seed: 2024, max_time_s: 30.0, settle_speed: 0.02, settle_hold_s: 0.5, batch: 50, workers: 2,
-           blocking_trials: 200}
-# OSC gains of the Appendix's controllers, tuned once on 50 trials of another seed (see the README).
-# The avoidance controller (jailer/controllers/avoid.py, the distillation's teacher and Table II's avoid row) with
-# its influence distance rho lowered from 10 to 5 cm, chosen on 200 validation trials with 3 obstacles (seed 4711 + 3,
-# never Table II's), now that the link spheres cover the arm's meshes: collision-free / success@1cm 99.0 / 79.0 % at
-# rho 10 cm, 99.0 / 91.5 % at 7 cm, 100 / 94.0 % at 5 cm (5 cm with repulsion_speed 0.3: 98.0 / 94.5 %); at 5 cm
-# 100 / 95.0 % with 1 obstacle, 98.0 / 96.5 % with 2. The wider margin kept the hand off goals near obstacles.
+evaluation:
+  num_robots: 32
+  rollouts_per_robot: 2
+  rollout_s: 10.0
+  seed: 12345
+  final_rollouts_per_robot: 4
+protocol:
+  trials: 1000
+  seed: 2024
+  max_time_s: 30.0
+  settle_speed: 0.02
+  settle_hold_s: 0.5
+  batch: 50
+  workers: 2
+  blocking_trials: 200
 baselines:
-  osc_v: {kappa_p: 2.0, k_d: 20.0, alpha: 0.5}
-  osc_a: {kappa_p: 16.0, kappa_d: 8.0, k_d: 4.0, alpha: 1.0}
-  avoid: {influence: 0.05}
+  osc_v:
+    kappa_p: 2.0
+    k_d: 20.0
+    alpha: 0.5
+  osc_a:
+    kappa_p: 16.0
+    kappa_d: 8.0
+    k_d: 4.0
+    alpha: 1.0
+  avoid:
+    influence: 0.05
 obstacles:
   count_min: 1
   count_max: 3

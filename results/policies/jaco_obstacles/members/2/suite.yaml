@@ -1,7 +1,7 @@
 name: jaco_obstacles
 robot: jaco
 seed: 0
-output: runs/dg35
+output: runs/ens2mc
 workspace:
   shape: partial_torus
   major_radius: 0.45
@@ -49,7 +49,7 @@ curriculum:
     - 0.2755
 env:
   num_robots: 128
-  workers: 2
+  workers: 1
   dt: 0.01
   substeps: 1
   rollout_s: 8.0
@@ -89,19 +89,25 @@ ppo:
 training:
   max_env_steps: 0
   distill:
-    env_steps: 4000000
+    env_steps: 2000000
     rounds: 4
     batch_size: 2048
     epochs: 8
-    fit_threads: 2
+    fit_threads: 1
     teacher_blend:
     - 0.5
     - 1.0
     far_margin: 0.05
     far_policy: results/policies/jaco_reach_distill/best.pt
-    teacher_repulsion: damper
-    teacher_safety_gap: 0.035
-    teacher_share_decay: 0.25
+    members:
+    - teacher_share_decay: 0.25
+    - teacher_share_decay: 0.25
+      teacher_repulsion: damper
+      teacher_safety_gap: 0.035
+    - teacher_share_decay: 0.25
+      teacher_repulsion: damper
+      teacher_safety_gap: 0.025
+    concurrent_members: 2
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10

@@ -295,8 +295,7 @@ ppo:
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0).
 training:
   max_env_steps: 0
-  distill: {env_steps: 2000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 1, concurrent_members: 2,
-            teacher_blend: [0.5, 1.0],
+  distill: {env_steps: 2000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 1, concurrent_members: 2, teacher_blend: [0.5, 1.0],
             far_margin: 0.05, far_policy: results/policies/jaco_reach_distill/best.pt,
             members: [{teacher_share_decay: 0.25},
                       {teacher_share_decay: 0.25, teacher_repulsion: damper, teacher_safety_gap: 0.035},

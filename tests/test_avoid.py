@@ -668,7 +668,7 @@ def test_ensemble_members_are_checked_and_each_is_the_suite_with_its_settings_re
                                                                "0.025}],"))
     suite, _ = load_suite(path)
     own, decay, damper = suite.member_suites()
-    base = suite.training.distill.model_dump(exclude={"members"})
+    base = {**suite.training.distill.model_dump(exclude={"members"}), "concurrent_members": 1}   # each a run of one
     assert own.training.distill.model_dump(exclude={"members"}) == base and not own.training.distill.members
     assert decay.training.distill.model_dump(exclude={"members"}) == {**base, "teacher_share_decay": 0.25}
     assert damper.training.distill.teacher_gains(suite.baselines.avoid).repulsion == "damper"

@@ -38,16 +38,19 @@ def wait_until_groups_end(groups: list[int], timeout_s: float = 60.0) -> list[in
     return alive
 
 
-def signal_at_startup(proc, signum) -> str:
-    """Send ``signum`` to the group of ``proc`` (:func:`start_bench_run`) once its packages are loaded
-    (pybullet has printed its build line), then wait for it; returns the rest of its output."""
+def signal_at_startup(proc, signum, line_start: str = "pybullet build time") -> str:
+    """Send ``signum`` to the group of ``proc`` (:func:`start_bench_run`) once it prints a line that
+    starts with ``line_start`` (by default once its packages are loaded: pybullet's build line), then
+    wait for it; returns its whole output."""
     import os
 
+    seen = []
     for line in proc.stdout:
-        if line.startswith("pybullet build time"):
+        seen.append(line)
+        if line.startswith(line_start):
             break
     os.killpg(proc.pid, signum)
-    return proc.communicate(timeout=240)[0]
+    return "".join(seen) + proc.communicate(timeout=240)[0]
 SUITES = sorted((ROOT / "suites").glob("*.yaml"))
 
 

@@ -847,7 +847,6 @@ def test_a_stop_during_the_runs_table_ii_ends_it_and_leaves_the_table(tmp_path, 
     end, nothing of the table is written, the policy stays exported, the summary says
     ``stopped_early`` and where the table went; exit 0, no traceback, no process left. (The
     ensemble's table used to run with the stop only held, a lone run's to ignore a SIGTERM.)"""
-    import os
     import signal
 
     ensemble = ",\n            members: [{teacher_repulsion: damper}]" if members else ""
@@ -857,13 +856,7 @@ def test_a_stop_during_the_runs_table_ii_ends_it_and_leaves_the_table(tmp_path, 
     suite_file.write_text(text.replace("workers: 0,", "workers: 2," if members else "workers: 0,"))
     out = tmp_path / "run"
     proc = start_bench_run(suite_file, out)
-    seen = []
-    for line in proc.stdout:
-        seen.append(line)
-        if line.startswith("Table II: ") and "rows" in line:
-            break
-    os.killpg(proc.pid, getattr(signal, signame))
-    rest = "".join(seen) + proc.communicate(timeout=120)[0]
+    rest = signal_at_startup(proc, getattr(signal, signame), line_start="Table II: ")
     assert proc.returncode == 0, rest
     assert "Traceback" not in rest and "KeyboardInterrupt" not in rest, rest
     assert "Table II stopped after" in rest and "stopped early: Table II is left to" in rest, rest

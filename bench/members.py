@@ -28,7 +28,7 @@ from multiprocessing.connection import wait
 from pathlib import Path
 
 from bench.suite import Suite
-from jailer.processes import STOP_SIGNALS, stop_signals_blocked
+from jailer.processes import STOP_SIGNALS, stop_signals_blocked, stop_signals_recorded
 
 POLL_S = 0.5
 """Seconds between the ensemble process's looks at its stop flag while members run."""
@@ -87,47 +87,39 @@ def train_members(jobs: list[MemberJob], suite_text: str, at_once: int, total: i
     while the run started) go to the first member, which then stops before training, as on the
     one-at-a-time path. Raises :class:`MemberFailed` after stopping the others if a member fails."""
     context = multiprocessing.get_context("spawn")
-    stops: list[int] = []
     pending = list(jobs)
     running: dict[int, _Running] = {}
     started: list[MemberJob] = []
     failed: list[tuple[int, int]] = []
 
-    def request_stop(signum, frame) -> None:
-        """Only counts the stop; the loop passes it on."""
-        stops.append(signum)
-
-    previous = {s: signal.signal(s, request_stop) for s in STOP_SIGNALS}
-    stops[:0] = held_signals or []      # after the handlers: python -m bench's list fills until then
-    try:
-        while running or (pending and (not started or not stops) and not failed):
-            while pending and len(running) < at_once and (not started or not stops) and not failed:
-                held = [] if started else list(stops)       # the first member takes the held signals
-                job = pending.pop(0)
-                started.append(job)
-                with stop_signals_blocked():
-                    process = context.Process(target=_member_main, name=f"member-{job.index}",
-                                              args=(job, suite_text, f"[member {job.index + 1}] ", held))
-                    process.start()
-                echo(f"ensemble member {job.index + 1}/{total} into {job.folder} (process {process.pid}, a group "
-                     f"of its own, {at_once} at a time)")
-                running[process.sentinel] = _Running(job, process, stops_passed=len(held))
-            for sentinel in wait(list(running), timeout=POLL_S):
-                ended = running.pop(sentinel)
-                ended.process.join()
-                if ended.process.exitcode != 0:
-                    failed.append((ended.job.index, ended.process.exitcode))
-            wanted = min(len(stops) + (1 if failed else 0), 2)     # a second stop aborts
-            for member in running.values():
-                while member.stops_passed < wanted:
-                    os.kill(member.process.pid, signal.SIGINT)
-                    member.stops_passed += 1
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-        for member in running.values():     # only on an error of this loop itself
-            member.process.terminate()
-            member.process.join()
+    with stop_signals_recorded(held_signals) as stops:
+        try:
+            while running or (pending and (not started or not stops) and not failed):
+                while pending and len(running) < at_once and (not started or not stops) and not failed:
+                    held = [] if started else list(stops)       # the first member takes the held signals
+                    job = pending.pop(0)
+                    started.append(job)
+                    with stop_signals_blocked():
+                        process = context.Process(target=_member_main, name=f"member-{job.index}",
+                                                  args=(job, suite_text, f"[member {job.index + 1}] ", held))
+                        process.start()
+                    echo(f"ensemble member {job.index + 1}/{total} into {job.folder} (process {process.pid}, a group "
+                         f"of its own, {at_once} at a time)")
+                    running[process.sentinel] = _Running(job, process, stops_passed=len(held))
+                for sentinel in wait(list(running), timeout=POLL_S):
+                    ended = running.pop(sentinel)
+                    ended.process.join()
+                    if ended.process.exitcode != 0:
+                        failed.append((ended.job.index, ended.process.exitcode))
+                wanted = min(len(stops) + (1 if failed else 0), 2)     # a second stop aborts
+                for member in running.values():
+                    while member.stops_passed < wanted:
+                        os.kill(member.process.pid, signal.SIGINT)
+                        member.stops_passed += 1
+        finally:
+            for member in running.values():     # only on an error of this loop itself
+                member.process.terminate()
+                member.process.join()
     if failed and len(stops) >= 2:
         raise KeyboardInterrupt     # aborted by a second Ctrl-C, as a lone run
     if failed:

@@ -24,7 +24,7 @@ import contextlib
 import os
 import signal
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -46,6 +46,7 @@ from bench.suite import Suite, SuiteError, load_suite, suite_hash
 from bench.trainer import DatasetLog, Trainer, TrainingState, fmt_time, read_rows
 from jailer.env import ReachingEnv
 from jailer.env.config import START_SHARE_FIELDS
+from jailer.processes import STOP_SIGNALS, stop_signals_recorded
 from jailer.robots import get_robot
 
 STOP_GRACE_S = float(os.environ.get("JAILER_BENCH_STOP_GRACE_S", "60"))
@@ -361,7 +362,7 @@ def stop_on_signals(trainer: Trainer, echo=print, held_signals: list[int] | None
             timed_out.set()
             signal.pthread_kill(main_thread.ident, signal.SIGINT)
 
-    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)} if in_main_thread else {}
+    previous = {s: signal.signal(s, request_stop) for s in STOP_SIGNALS} if in_main_thread else {}
     if held_signals and not trainer.stop_requested:     # came while the run started: stop at once
         begin_stop(held_signals[0])
         echo(f"{trainer.stop_signal} while the run started: stopping before training; checkpointing, exporting and "
@@ -374,23 +375,6 @@ def stop_on_signals(trainer: Trainer, echo=print, held_signals: list[int] | None
         raise
     finally:
         finished.set()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-
-
-@contextlib.contextmanager
-def stop_requests() -> Iterator[list[int]]:
-    """SIGINT and SIGTERM only recorded while the block runs (the list of their numbers that it
-    gets) for work that looks at the list and stops itself, such as an ensemble's Table II."""
-    stops: list[int] = []
-
-    def record(signum, frame) -> None:
-        stops.append(signum)
-
-    previous = {s: signal.signal(s, record) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield stops
-    finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
 
@@ -488,7 +472,7 @@ def run_ensemble(suite: Suite, suite_text: str, out: Path, resume: bool = False,
     }
     echo(f"ensemble of {len(members)} students: policy.pt, policy.onnx (the mean of their actions) in {out}")
     if suite.has_table2 and tables:
-        with stop_requests() as stops:
+        with stop_signals_recorded() as stops:
             rows = table2(suite, out, echo, stop=lambda: bool(stops))
         if rows is None:
             echo(TABLE2_LEFT)

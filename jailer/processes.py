@@ -20,6 +20,25 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 @contextlib.contextmanager
+def stop_signals_recorded(already: list[int] | None = None) -> Iterator[list[int]]:
+    """SIGINT and SIGTERM only recorded while the block runs, in the list it gets (which starts with
+    ``already``, signals held before the block), for a loop that looks at the list and stops its own
+    work: an ensemble's members, its Table II. The previous handlers come back at the end."""
+    stops: list[int] = []
+
+    def record(signum, frame) -> None:
+        stops.append(signum)
+
+    previous = {s: signal.signal(s, record) for s in STOP_SIGNALS}
+    stops[:0] = already or []       # after the handlers: a caller's holding list fills until then
+    try:
+        yield stops
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+@contextlib.contextmanager
 def stop_signals_blocked() -> Iterator[None]:
     """Block SIGINT and SIGTERM in this thread while child processes start; a signal that arrives
     meanwhile is delivered to this process when the block ends, not lost. multiprocessing's

@@ -362,6 +362,24 @@ def test_a_pool_ended_while_its_workers_start_ends_them():
         assert ended.wait(60)
 
 
+def test_stop_signals_are_only_recorded_in_the_block_and_the_handlers_come_back():
+    """An ensemble's members and its Table II look at the recorded list; a signal held before the
+    block comes first, and the caller's handlers are back after it."""
+    import signal
+
+    from jailer.processes import stop_signals_recorded
+
+    seen: list[int] = []
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: seen.append(signum))
+    try:
+        with stop_signals_recorded([signal.SIGINT]) as stops:
+            signal.raise_signal(signal.SIGTERM)
+            assert stops == [signal.SIGINT, signal.SIGTERM] and not seen
+        signal.raise_signal(signal.SIGTERM)
+        assert seen == [signal.SIGTERM] and stops == [signal.SIGINT, signal.SIGTERM]
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
 def test_sequential_command_on_a_position_suite_reports_the_tail(tmp_path, capsys):
     """``bench sequential`` on a position suite: one row per goal and the line's tail figures."""
     from bench.cli import main

@@ -242,8 +242,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controllers", type=lambda text: [c for c in text.split(",") if c],
                    help="Table I: evaluate only these rows (comma-separated, e.g. policy,policy_360) and keep the "
                         "others from results/table1.csv")
-    p.add_argument("--fresh", action="store_true", help="robots table: evaluate every row again, even those whose "
-                                                        "suite and policy are unchanged")
+    p.add_argument("--fresh", action="store_true", help="Table II and the robots table: evaluate every row again, even "
+                                                        "those whose controller, suite, policy and trials are unchanged "
+                                                        "(after a change to the simulation or a controller's code)")
     p.add_argument("--seed-runs", nargs="+", metavar="RUN",
                    help="run folders of one suite trained with different seeds: Table I of each policy.pt, "
                         "with mean, std and 95 %% CI across seeds (results/table1_seeds.*)")

@@ -233,10 +233,12 @@ def table2(suite: Suite, out: Path, echo=print, stop: Callable[[], bool] | None 
     """Table II for the run's policy beside the committed rows' controllers (a committed
     obstacle-aware policy as ``<row>_committed``), on the suite's obstacle trials and its
     blocking trials (``protocol.blocking_trials``): ``table2.csv``/``.md`` and per-trial CSVs
-    under ``eval/``. Once ``stop()`` is true (a stop signal) the table's workers are ended and
-    nothing is written; returns None then."""
+    under ``eval/``. A committed row of ``results/table2.csv`` whose controller, suite, policy and
+    trials are unchanged is kept, with its per-trial CSVs (:func:`bench.tables.table2_rows`), so the
+    run evaluates its own policy's rows. Once ``stop()`` is true (a stop signal) the table's workers
+    are ended and nothing is written; returns None then."""
     from bench.project import Project
-    from bench.tables import TABLE2, Entry, table2_rows, write_table2
+    from bench.tables import TABLE2, Entry, read_table2, table2_rows, write_table2
 
     project = Project.here()
     protocol = suite.protocol
@@ -254,7 +256,8 @@ def table2(suite: Suite, out: Path, echo=print, stop: Callable[[], bool] | None 
          f"{blocking} for each of {list(protocol.obstacle_counts)} obstacles…")
     try:
         rows = table2_rows(project, suite, entries, protocol.obstacle_trials, protocol.obstacle_counts,
-                           out / "eval", echo=echo, blocking_n=protocol.blocking_trials, stop=stop)
+                           out / "eval", echo=echo, blocking_n=protocol.blocking_trials, stop=stop,
+                           previous=read_table2(project.results / "table2.csv"), previous_eval_dir=project.eval_dir)
     except EvaluationStopped as exc:
         echo(f"Table II {exc}")
         return None

@@ -115,8 +115,10 @@ def committed_tables(project: Project, request: TablesRequest, echo: Echo = prin
         for entry in tables.TABLE2:
             if entry not in table2:
                 echo(f"skipped: {entry.controller}: no committed policy at {entry.policy_file}")
+        previous = None if request.fresh else tables.read_table2(project.results / "table2.csv")
         rows = tables.table2_rows(project, table2_suite, table2, table2_trials, table2_suite.protocol.obstacle_counts,
-                                  eval_dir, echo=echo, blocking_n=blocking_trials)
+                                  eval_dir, echo=echo, blocking_n=blocking_trials, previous=previous,
+                                  previous_eval_dir=eval_dir)
         tables.write_table2(project, rows, project.results)
         echo((project.results / "table2.md").read_text())
     if "robots" in which:

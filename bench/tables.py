@@ -39,7 +39,7 @@ from bench.evaluate import (
 from bench.io import atomic_write_text, write_csv
 from bench.project import Project
 from bench.provenance import git_commit
-from bench.suite import Suite, SuiteError, load_suite, suite_hash
+from bench.suite import ProtocolConfig, Suite, SuiteError, canonical_suite_json, load_suite, suite_hash
 from jailer.robots import get_robot
 
 REGRESSION_TRIALS = 100
@@ -473,10 +473,17 @@ def table2_rows(
     echo=print,
     blocking_n: int = 0,
     stop: Callable[[], bool] | None = None,
+    previous: pd.DataFrame | None = None,
+    previous_eval_dir: Path | None = None,
 ) -> list[dict]:
     """Evaluate every entry on the Table II trials of ``suite`` for each obstacle count (and, with
     ``blocking_n``, on that many blocking trials per count); one row per (controller, count,
     placement). Per-trial and per-contact-event CSVs go to ``eval_dir``.
+
+    A row of ``previous`` (an earlier ``table2.csv``, its per-trial CSVs in ``previous_eval_dir``)
+    whose :func:`table2_row_key` is the entry's is kept instead of evaluated again: the same kind of
+    controller, suite, policy file, protocol and trials give the same numbers. The key does not cover
+    the code: after a change to the simulation or a controller, pass no ``previous``.
 
     Every row's batches run in one pool of ``protocol.workers`` processes
     (:func:`bench.evaluate.run_jobs`): the numbers are those of one :func:`run_trials` per row.
@@ -492,17 +499,27 @@ def table2_rows(
         policy = project.path(entry.policy_file) if entry.policy_file else None
         if policy is not None and not policy.exists():
             raise FileNotFoundError(f"{entry.controller}: no policy at {policy}")
-        prepared.append((entry, entry_suite, text, controller_params(entry_suite, entry.kind, policy)))
-    jobs, labels = [], []
+        prepared.append((entry, entry_suite, text, controller_params(entry_suite, entry.kind, policy),
+                         _file_hash(policy) if policy is not None else ""))
+    jobs, labels, kept = [], [], {}
     for (placement, count, _), trials in zip(sets, trial_sets):
-        for entry, entry_suite, text, params in prepared:
+        trials_hash = table2_trials_hash(suite.protocol, trials)
+        for entry, entry_suite, text, params, policy_hash in prepared:
+            key = table2_row_key(entry.kind, count, placement, len(trials), entry_suite, policy_hash, trials_hash)
+            row = _kept_table2_row(previous, previous_eval_dir, key, entry.controller, eval_dir)
+            if row is not None:
+                kept[(placement, count, entry.controller)] = {**row, "suite": entry.suite_file}
+                where = "" if placement == "random" else f" ({placement})"
+                echo(f"{entry.controller}, {count} obstacle(s){where}: unchanged controller, suite, policy and "
+                     "trials, row kept")
+                continue
             jobs.append(TrialJob(get_robot(entry_suite.robot), entry.kind, params, trials, suite.protocol,
                                  entry_suite.env.dt))
-            labels.append((placement, count, entry, text))
+            labels.append((placement, count, entry, {"suite_hash": suite_hash(text), **key}))
     start = time.time()
-    total_trials = sum(len(t) for t in trial_sets) * len(prepared)
-    echo(f"Table II: {len(jobs)} rows, {total_trials} trials in batches of {suite.protocol.batch} "
-         f"on {max(1, suite.protocol.workers)} worker(s)…")
+    total_trials = sum(job.trials.goals.shape[0] for job in jobs)
+    echo(f"Table II: {len(jobs)} rows to evaluate ({len(kept)} kept), {total_trials} trials in batches of "
+         f"{suite.protocol.batch} on {max(1, suite.protocol.workers)} worker(s)…")
 
     def progress(done: int, total: int) -> None:
         if done == total or done % max(1, total // 20) == 0:
@@ -510,14 +527,14 @@ def table2_rows(
             echo(f"Table II: {done}/{total} batches, {elapsed / 60:.1f} min elapsed, "
                  f"about {elapsed / done * (total - done) / 60:.1f} min left")
 
-    results = run_jobs(jobs, suite.protocol.workers, progress, stop)
+    results = run_jobs(jobs, suite.protocol.workers, progress, stop) if jobs else []
     wall = round(time.time() - start, 1)
-    rows = []
-    for (placement, count, entry, text), result in zip(labels, results):
+    fresh = {}
+    for (placement, count, entry, key), result in zip(labels, results):
         row = {"controller": entry.controller, "obstacles": count, "placement": placement, **table2_row(result),
                "eval_wall_time_s": wall, "eval_worker_s": round(result.worker_s, 1),
-               "suite": entry.suite_file, "suite_hash": suite_hash(text)}
-        rows.append(row)
+               "suite": entry.suite_file, **key}
+        fresh[(placement, count, entry.controller)] = row
         if eval_dir is not None:
             eval_dir.mkdir(parents=True, exist_ok=True)
             stem = table2_csv_stem(entry.controller, count, placement)
@@ -529,20 +546,85 @@ def table2_rows(
              f"{row['collision_free']:.1%}, force ratio {ratio}, average error "
              f"{row['avg_error_cm']:.2f} cm, success@1cm {row['success_at_1cm']:.1%} "
              f"({row['eval_worker_s']:.0f} worker-s for {row['trials']} trials)")
-    echo(f"Table II: {sum(len(t) for t in trial_sets) * len(prepared)} trials in {wall:.0f} s")
-    return rows
+    echo(f"Table II: {total_trials} trials in {wall:.0f} s")
+    rows = {**kept, **fresh}
+    return [rows[(placement, count, entry.controller)]
+            for placement, count, _ in sets for entry, *_ in prepared]
+
+
+TABLE2_KEY_COLUMNS = ("kind", "obstacles", "placement", "trials", "suite_config_hash", "policy_hash", "trials_hash")
+"""What decides a Table II row's numbers besides the code (:func:`table2_row_key`); the suite by its
+parsed settings (:func:`bench.suite.canonical_suite_json`), so a comment does not count."""
+
+
+def read_table2(path: Path) -> pd.DataFrame | None:
+    """An earlier ``table2.csv`` to keep rows from (:func:`table2_rows`), its hashes read as text;
+    None if there is none."""
+    if not path.exists():
+        return None
+    text_columns = ("suite_hash", "suite_config_hash", "policy_hash", "trials_hash", "git_commit")
+    frame = pd.read_csv(path, dtype=dict.fromkeys(text_columns, str))
+    for column in set(text_columns) & set(frame.columns):
+        frame[column] = frame[column].fillna("")     # an analytic controller has no policy hash
+    return frame
+
+
+def table2_trials_hash(protocol: ProtocolConfig, trials: Trials) -> str:
+    """A digest of a Table II trial set and the protocol it runs under (its worker count aside,
+    which does not change a number): starts, goals, obstacles and their settings."""
+    digest = hashlib.sha256(json.dumps(protocol.model_dump(mode="json", exclude={"workers"}), sort_keys=True).encode())
+    for array in (trials.start_q, trials.goals, trials.obstacles, trials.obstacle_active):
+        digest.update(np.ascontiguousarray(array).tobytes())
+    if trials.obstacle_cfg is not None:
+        digest.update(json.dumps(trials.obstacle_cfg.model_dump(mode="json"), sort_keys=True).encode())
+    return digest.hexdigest()[:12]
+
+
+def table2_row_key(kind: str, obstacles: int, placement: str, trials: int, suite: Suite, policy_hash: str,
+                   trials_hash: str) -> dict:
+    """The columns of :data:`TABLE2_KEY_COLUMNS` of one Table II row."""
+    config = hashlib.sha256(canonical_suite_json(suite).encode()).hexdigest()[:12]
+    return dict(zip(TABLE2_KEY_COLUMNS, (kind, obstacles, placement, trials, config, policy_hash, trials_hash)))
+
+
+def _kept_table2_row(previous: pd.DataFrame | None, previous_eval_dir: Path | None, key: dict, controller: str,
+                     eval_dir: Path | None) -> dict | None:
+    """The row of ``previous`` with ``key``, renamed ``controller``, its per-trial CSVs copied into
+    ``eval_dir``; None if there is none or its CSVs are missing."""
+    if previous is None or previous_eval_dir is None or not set(TABLE2_KEY_COLUMNS) <= set(previous.columns):
+        return None
+    same = previous[np.logical_and.reduce([previous[k].astype(str) == str(v) for k, v in key.items()])]
+    if not len(same):
+        return None
+    row = {k: v for k, v in same.iloc[0].to_dict().items() if not k.startswith("paper_")}
+    sources = [previous_eval_dir / f"{table2_csv_stem(row['controller'], key['obstacles'], key['placement'])}{end}"
+               for end in (".csv", "-contacts.csv")]
+    if not all(path.exists() for path in sources):
+        return None
+    if eval_dir is not None:
+        eval_dir.mkdir(parents=True, exist_ok=True)
+        for source, end in zip(sources, (".csv", "-contacts.csv")):
+            target = eval_dir / f"{table2_csv_stem(controller, key['obstacles'], key['placement'])}{end}"
+            if source.resolve() != target.resolve():
+                atomic_write_text(target, source.read_text())
+    return {**row, "controller": controller}
 
 
 def write_table2(project: Project, rows: list[dict], out: Path) -> pd.DataFrame:
     """table2.csv (one row per controller, obstacle count and placement) and table2.md: the
     paper's random placement as the main table with the paper's figures beside ours, then the
-    blocking trials (no paper figures: the paper has none)."""
+    blocking trials (no paper figures: the paper has none). A row kept from an earlier table keeps
+    the commit it was evaluated at."""
     commit = git_commit(project.root)[:12]
     records = []
     for row in rows:
         row = {"placement": "random", **row}
+        row_commit = row.pop("git_commit", commit)
         paper = PAPER_TABLE2.get(row["obstacles"], {}) if row["placement"] == "random" else {}
-        records.append({**row, **{f"paper_{k}": v for k, v in paper.items()}, "git_commit": commit})
+        records.append({**row, **{f"paper_{k}": v for k, v in paper.items()}, "git_commit": row_commit})
+    evaluated_at = sorted({str(r["git_commit"]) for r in records})
+    commits = (f"git commit {evaluated_at[0]}" if len(evaluated_at) == 1 else
+               f"rows evaluated at git commits {', '.join(evaluated_at)} (each row's in table2.csv)")
     frame = pd.DataFrame(records)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(frame, out / "table2.csv")
@@ -553,7 +635,7 @@ def write_table2(project: Project, rows: list[dict], out: Path) -> pd.DataFrame:
         "# Table II: Jaco obstacle avoidance in simulation, region R4 (ours beside the paper's)",
         "",
         (f"Trials: {first['trials']} per obstacle count, shared by the controllers (seed of `{TABLE2_SUITE}` "
-         f"protocol + count); obstacles are static spheres of 8 cm; git commit {commit}. Force ratio: F_n / F_t "
+         f"protocol + count); obstacles are static spheres of 8 cm; {commits}. Force ratio: F_n / F_t "
          "per contact event (see the README); with friction μ = 1 a sliding contact gives exactly 1. "
          "Error columns over the collision-free trials are marked 'free'."),
         "",

@@ -851,3 +851,44 @@ def test_table2_has_blocking_rows_beside_the_main_rows(tmp_path):
     assert (tmp_path / "eval" / "table2-osc_a-3.csv").exists()
     text = (tmp_path / "table2.md").read_text()
     assert text.index("| osc_a | 3 |") < text.index("## Blocking trials") < text.rindex("| osc_a | 3 |")
+
+
+def test_table2_keeps_a_row_whose_controller_suite_policy_and_trials_are_unchanged(tmp_path, monkeypatch):
+    """A row of an earlier table2.csv with the same key is kept under the entry's name with its per-trial
+    CSVs, and only the other rows are evaluated; another protocol gives other trials' key, so the row is
+    evaluated again."""
+    from bench import tables
+    from bench.project import Project
+    from bench.suite import load_suite
+    from bench.tables import Entry, read_table2, table2_rows, write_table2
+
+    project = Project.at(ROOT)
+    suite, _ = load_suite(ROOT / "suites" / "smoke_obstacles.yaml")
+    suite = suite.model_copy(update={"protocol": suite.protocol.model_copy(update={"max_time_s": 0.5})})
+    osc_a = Entry("osc_a", "suites/jaco_reach.yaml", "osc_a")
+    first = table2_rows(project, suite, [osc_a], 2, (1,), tmp_path / "eval1", echo=lambda _: None)
+    write_table2(project, first, tmp_path / "t1")
+    evaluated: list[str] = []
+    real_run_jobs = tables.run_jobs
+
+    def recording_run_jobs(jobs, *args, **kwargs):
+        evaluated.extend(job.kind for job in jobs)
+        return real_run_jobs(jobs, *args, **kwargs)
+
+    monkeypatch.setattr(tables, "run_jobs", recording_run_jobs)
+    previous = read_table2(tmp_path / "t1" / "table2.csv")
+    entries = [Entry("osc_a_again", "suites/jaco_reach.yaml", "osc_a"), Entry("osc_v", "suites/jaco_reach.yaml", "osc_v")]
+    second = table2_rows(project, suite, entries, 2, (1,), tmp_path / "eval2", echo=lambda _: None,
+                         previous=previous, previous_eval_dir=tmp_path / "eval1")
+    assert evaluated == ["osc_v"]
+    assert [r["controller"] for r in second] == ["osc_a_again", "osc_v"]
+    assert second[0]["collision_free"] == first[0]["collision_free"]
+    assert second[0]["avg_error_cm"] == pytest.approx(first[0]["avg_error_cm"])
+    for end in (".csv", "-contacts.csv"):
+        assert ((tmp_path / "eval2" / f"table2-osc_a_again-1{end}").read_text()
+                == (tmp_path / "eval1" / f"table2-osc_a-1{end}").read_text())
+    other = suite.model_copy(update={"protocol": suite.protocol.model_copy(update={"settle_speed": 0.05})})
+    evaluated.clear()
+    table2_rows(project, other, [osc_a], 2, (1,), tmp_path / "eval3", echo=lambda _: None, previous=previous,
+                previous_eval_dir=tmp_path / "eval1")
+    assert evaluated == ["osc_a"]

@@ -43,13 +43,6 @@ def load_policy(policy_file: str | Path) -> Callable[[np.ndarray], np.ndarray]:
     return run_torchscript
 
 
-MIN_NETWORK_ROWS = 4
-"""The network runs on at least this many rows (copies of the first pad the live ones): torch's CPU
-matrix product takes another kernel for 1-3 rows, whose sums differ from those of a larger batch in
-the last bit (measured for this project's networks), while with 4-50 rows a row's action does not
-depend on the batch. So an arm's trial comes out the same to the bit whichever arms have retired."""
-
-
 class PolicyController:
     """Runs an export of the policy: TorchScript (``policy.pt`` of a run folder) or ONNX
     (``policy.onnx``, or any learner's network exported with one (batch, n_obs) input; see
@@ -105,8 +98,12 @@ class PolicyController:
 
     def command(self, state: SimState, goal: np.ndarray, world: BulletWorld) -> np.ndarray:
         """q̇_d (N, n) of the arms still in the simulation; zero for the retired ones (settled trials,
-        :meth:`jailer.sim.BulletWorld.retire`), which are no longer commanded: near the end of a batch
-        a few arms run on alone, and a network over all N rows cost most of a step there."""
+        :meth:`jailer.sim.BulletWorld.retire`), which are no longer commanded. Their observations are
+        not computed, but the network runs on all N rows (theirs zero), each arm in its own row:
+        torch's CPU matrix product takes other kernels for other numbers of rows, whose sums differ in
+        the last bit for some row counts and positions, and which depends on the CPU (1-3 rows on one
+        AMD EPYC; on another up to 11 rows, and a row's position within them). So an arm's trial
+        comes out the same to the bit whichever arms have retired."""
         action = np.zeros((len(goal), len(self.velocity_limits)))
         live = world.live()
         if len(live) == 0:
@@ -119,6 +116,7 @@ class PolicyController:
         if self.azimuth_offset:
             state, goal = self._turned(state, goal, self.offset[live])
         observation = observe(self.observation_terms, ObservationInputs(state, goal, obstacles=nearest))
-        padding = max(0, MIN_NETWORK_ROWS - len(live))
-        action[live] = self.policy(np.concatenate([observation, observation[:1].repeat(padding, axis=0)]))[:len(live)]
+        rows = np.zeros((len(action), observation.shape[1]))
+        rows[live] = observation
+        action[live] = self.policy(rows)[live]
         return action * self.velocity_limits

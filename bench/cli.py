@@ -16,6 +16,7 @@ from bench.members import MemberFailed
 from bench.project import Project
 from bench.runfolder import check_writable, claim_run_folder
 from bench.suite import MAX_TRIALS, SuiteError, check_position_suite, load_suite
+from jailer.processes import STOP_SIGNALS
 
 EXIT_BAD_INPUT = 2
 
@@ -292,8 +293,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None, held_signals: list[int] | None = None, project: Project | None = None) -> int:
     """``held_signals``: SIGINT/SIGTERM numbers that ``python -m bench`` held while it started (the
-    list goes on filling until ``bench run`` installs its own handlers; other commands get the
-    default handlers back and exit 130 if a signal came). ``project``: the project the tables are
+    list goes on filling until ``bench run`` installs its own handlers; in the other commands both
+    raise KeyboardInterrupt, as Ctrl-C does, and they exit 130, also if a signal came while they started). ``project``: the project the tables are
     of (default: the folder the command runs in)."""
     try:
         args = build_parser().parse_args(argv)
@@ -302,8 +303,10 @@ def main(argv: list[str] | None = None, held_signals: list[int] | None = None, p
     args.held_signals = held_signals if held_signals is not None else []
     args.project = project if project is not None else Project.here()
     if held_signals is not None and args.func is not _run:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        # SIGTERM (a timeout, Slurm, Docker) stops these commands as Ctrl-C does: KeyboardInterrupt
+        # unwinds them, so a protocol pool ends its workers and nothing half-done is written.
+        for signum in STOP_SIGNALS:
+            signal.signal(signum, signal.default_int_handler)
         if held_signals:
             print("interrupted", file=sys.stderr)
             return 130

@@ -80,7 +80,9 @@ def leave_stop_signals_to_parent(pool_ended: EventType | None = None) -> None:
 def stop_signal_pool(processes: int) -> Iterator[Pool]:
     """A ``spawn`` pool of ``processes`` workers that leave SIGINT and SIGTERM to this process
     (:func:`leave_stop_signals_to_parent`), ended when the block exits, normally or by an exception
-    (a stop): its workers are terminated and joined, those still starting too."""
+    (a stop): its workers are terminated and joined, those still starting too, with the stop signals
+    held meanwhile: a second stop, which would cut the ending short and leave the workers running on
+    as orphans, comes after it."""
     context = multiprocessing.get_context("spawn")
     ended = context.Event()
     with stop_signals_blocked():
@@ -88,6 +90,7 @@ def stop_signal_pool(processes: int) -> Iterator[Pool]:
     try:
         yield pool
     finally:
-        ended.set()         # before the SIGTERMs: a worker that drops its SIGTERM still sees the event
-        pool.terminate()
-        pool.join()
+        with stop_signals_blocked():    # a second stop (timeout signals the command, then its group) waits
+            ended.set()     # before the SIGTERMs: a worker that drops its SIGTERM still sees the event
+            pool.terminate()
+            pool.join()

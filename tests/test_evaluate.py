@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -379,6 +381,39 @@ def test_stop_signals_are_only_recorded_in_the_block_and_the_handlers_come_back(
         assert seen == [signal.SIGTERM] and stops == [signal.SIGINT, signal.SIGTERM]
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
+def test_bench_eval_stopped_through_its_group_ends_its_workers_and_writes_nothing(tmp_path, signame):
+    """Ctrl-C or SIGTERM to the group of ``bench eval`` while its protocol pool works, twice (as
+    ``timeout`` signals the command, then its group): it exits 130 with one line, its workers end
+    with it and no CSV is written. A SIGTERM used to kill the command at once, its workers running
+    on as orphans; a second stop while the pool ended left them so too."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from conftest import wait_until_groups_end
+
+    proc = subprocess.Popen([sys.executable, "-m", "bench", "eval", "suites/jaco_reach.yaml", "--controller", "osc_a",
+                             "--trials", "100", "--out", str(tmp_path)], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    seen, loaded = [], 0
+    for line in proc.stdout:          # the command's own pybullet line, then each worker's
+        seen.append(line)
+        loaded += line.startswith("pybullet build time")
+        if loaded == 3:
+            break
+    workers = [int(pid) for task in Path(f"/proc/{proc.pid}/task").iterdir()
+               for pid in (task / "children").read_text().split()]
+    for _ in range(2):
+        os.killpg(proc.pid, getattr(signal, signame))
+    out = "".join(seen) + proc.communicate(timeout=120)[0]
+    assert proc.returncode == 130, out
+    assert "interrupted" in out and "Traceback" not in out, out
+    assert wait_until_groups_end([proc.pid, *workers]) == []
+    assert not list(tmp_path.iterdir())
+
 
 def test_sequential_command_on_a_position_suite_reports_the_tail(tmp_path, capsys):
     """``bench sequential`` on a position suite: one row per goal and the line's tail figures."""

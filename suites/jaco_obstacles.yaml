@@ -25,7 +25,7 @@
 # label away from obstacles is the distilled reaching stage's (training.distill.far_policy, far_margin 0.05;
 # results/policies/jaco_reach_distill/), which reaches from the folded starts where the PPO reaching policy is
 # trapped at a joint limit; within 5 cm it stays the PPO policy's, the more precise at the goal (measured below).
-# Four such students with other label settings (training.distill.members) make the policy: the mean of their
+# Two such students with other label settings (training.distill.members) make the policy: the mean of their
 # actions (results/policies/jaco_obstacles/members/<i>; the ensemble, measured at the end of the notes below).
 name: jaco_obstacles
 robot: jaco
@@ -292,14 +292,30 @@ ppo:
 # within the intervals of 600 trials, more precise at 1 and 3 obstacles. One simulation process and one fit thread
 # change a student's numbers (one world instead of two, another summation order in the fit), so the settings and
 # the students changed together.
+# Since 2026-12-23 night the policy is the mean of two of those four students, so that the run trains in one pair
+# (about 50 min here, the issue's 60 min aim; the four took about 1:40): push with share decay 0.25 (members/0, the
+# four's members/1) and the damper with g_s 3.5 cm (members/1, the four's members/2). Chosen on the same 600
+# validation trials per count among all six pairs, by a rule fixed before looking: collision-free at least the
+# paper's at every count and mean error over those under 1 cm at every count, then the highest mean collision-free
+# rate. Collision-free / success@1cm over those / their mean error / median / above 5 cm, 1 / 2 / 3 obstacles:
+# - push 0.5 + push 0.25: 96.5 / 93.3 / 88.0 %, 96.9 / 93.4 / 91.1 %, 0.38 / 1.00 / 1.09 cm, 0.21 / 0.25 / 0.27, 4 / 15 / 15
+# - push 0.5 + damper 3.5: 96.5 / 93.3 / 87.7 %, 97.1 / 95.2 / 92.0 %, 0.51 / 0.71 / 1.05 cm, 0.19 / 0.23 / 0.26, 7 / 11 / 13
+# - push 0.5 + damper 2.5: 95.0 / 91.3 / 88.0 %, 98.2 / 97.3 / 94.7 %, 0.41 / 0.58 / 0.59 cm, 0.18 / 0.21 / 0.22, 5 / 8 / 9
+# - push 0.25 + damper 3.5 (committed): 96.3 / 92.5 / 89.5 %, 97.6 / 95.9 / 91.2 %, 0.32 / 0.58 / 0.84 cm, 0.21 / 0.24 /
+#   0.28, 3 / 7 / 12
+# - push 0.25 + damper 2.5: 96.0 / 92.2 / 86.2 %, 98.3 / 96.2 / 94.6 %, 0.31 / 0.79 / 0.67 cm, 0.18 / 0.22 / 0.25, 2 / 9 / 6
+# - damper 3.5 + damper 2.5: 96.3 / 91.7 / 86.5 %, 99.0 / 96.7 / 94.8 %, 0.33 / 0.58 / 0.66 cm, 0.19 / 0.23 / 0.25, 2 / 8 / 8
+# - all four (committed before): 96.3 / 93.7 / 88.8 %, 98.3 / 96.1 / 94.4 %, 0.25 / 0.51 / 0.57 cm, 0.16 / 0.18 / 0.21, 1 / 7 / 6
+# The pair is as safe as the four within the intervals of 600 trials and less precise at 3 obstacles (91.2 against
+# 94.4 % success over the collision-free trials). The four again: teacher_share_decay 0.5 here and members
+# [{teacher_share_decay: 0.25}, {teacher_share_decay: 0.25, teacher_repulsion: damper, teacher_safety_gap: 0.035},
+# {teacher_share_decay: 0.25, teacher_repulsion: damper, teacher_safety_gap: 0.025}].
 # The PPO settings above stay the suite's for a PPO stage after the distillation (max_env_steps > 0).
 training:
   max_env_steps: 0
   distill: {env_steps: 2000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 1, concurrent_members: 2, teacher_blend: [0.5, 1.0],
-            far_margin: 0.05, far_policy: results/policies/jaco_reach_distill/best.pt,
-            members: [{teacher_share_decay: 0.25},
-                      {teacher_share_decay: 0.25, teacher_repulsion: damper, teacher_safety_gap: 0.035},
-                      {teacher_share_decay: 0.25, teacher_repulsion: damper, teacher_safety_gap: 0.025}]}
+            teacher_share_decay: 0.25, far_margin: 0.05, far_policy: results/policies/jaco_reach_distill/best.pt,
+            members: [{teacher_share_decay: 0.25, teacher_repulsion: damper, teacher_safety_gap: 0.035}]}
   checkpoint_interval: 100
   eval_interval: 200
   progress_interval: 10

@@ -100,10 +100,10 @@ class PolicyController:
         """q̇_d (N, n) of the arms still in the simulation; zero for the retired ones (settled trials,
         :meth:`jailer.sim.BulletWorld.retire`), which are no longer commanded. Their observations are
         not computed, but the network runs on all N rows (theirs zero), each arm in its own row:
-        torch's CPU matrix product takes other kernels for other numbers of rows, whose sums differ in
-        the last bit for some row counts and positions, and which depends on the CPU (1-3 rows on one
-        AMD EPYC; on another up to 11 rows, and a row's position within them). So an arm's trial
-        comes out the same to the bit whichever arms have retired."""
+        torch's CPU matrix product takes other kernels and thread splits for other numbers of rows,
+        whose sums differ in the last bit (measured for this project's networks, torch 2.13: for 1-3
+        rows with one thread, for 1-3, 5-7 and 9-11 rows and with a row's position among them with two).
+        So an arm's trial comes out the same to the bit whichever arms have retired."""
         action = np.zeros((len(goal), len(self.velocity_limits)))
         live = world.live()
         if len(live) == 0:

@@ -414,7 +414,8 @@ def test_distillation_settings_are_checked(tmp_path):
     text = (ROOT / "suites" / "jaco_obstacles.yaml").read_text()
     assert "  max_env_steps: 0\n" in text and "  distill: {" in text
     # The distillation without far labels and without the ensemble's members, each option added below.
-    text, found = re.subn(r",\n +far_margin: 0\.05, far_policy: results/policies/jaco_reach_distill/best\.pt,"
+    text, found = re.subn(r",\n +teacher_share_decay: 0\.25, far_margin: 0\.05, far_policy: "
+                          r"results/policies/jaco_reach_distill/best\.pt,"
                           r"\n +members: \[[^\]]*\]\}", "}", text)
     assert found == 1
     path = tmp_path / "no_init.yaml"
@@ -657,20 +658,20 @@ def test_ensemble_members_are_checked_and_each_is_the_suite_with_its_settings_re
 
     text, found = re.subn(r",\n +members: \[[^\]]*\]", "", (ROOT / "suites" / "jaco_obstacles.yaml").read_text())
     assert found == 1 and "teacher_blend: [0.5, 1.0]," in text
-    assert len(load_suite(ROOT / "suites" / "jaco_obstacles.yaml")[0].member_suites()) == 4
+    assert len(load_suite(ROOT / "suites" / "jaco_obstacles.yaml")[0].member_suites()) == 2
     path = tmp_path / "members.yaml"
     path.write_text(text.replace("teacher_blend: [0.5, 1.0],", "teacher_blend: [0.5, 1.0], members: [{teacher_share_decay: "
                                                                "0.25}, {teacher_safety_gap: 0.025}],"))
     with pytest.raises(SuiteError, match=r"members\[1\]\.teacher_safety_gap.*damper"):
         load_suite(path)
     path.write_text(text.replace("teacher_blend: [0.5, 1.0],", "teacher_blend: [0.5, 1.0], members: [{teacher_share_decay: "
-                                                               "0.25}, {teacher_repulsion: damper, teacher_safety_gap: "
+                                                               "0.125}, {teacher_repulsion: damper, teacher_safety_gap: "
                                                                "0.025}],"))
     suite, _ = load_suite(path)
     own, decay, damper = suite.member_suites()
     base = {**suite.training.distill.model_dump(exclude={"members"}), "concurrent_members": 1}   # each a run of one
     assert own.training.distill.model_dump(exclude={"members"}) == base and not own.training.distill.members
-    assert decay.training.distill.model_dump(exclude={"members"}) == {**base, "teacher_share_decay": 0.25}
+    assert decay.training.distill.model_dump(exclude={"members"}) == {**base, "teacher_share_decay": 0.125}
     assert damper.training.distill.teacher_gains(suite.baselines.avoid).repulsion == "damper"
     assert own.model_dump(exclude={"training"}) == suite.model_dump(exclude={"training"})
     path.write_text(path.read_text().replace("  max_env_steps: 0\n", "  max_env_steps: 1000\n"))

@@ -294,8 +294,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None, held_signals: list[int] | None = None, project: Project | None = None) -> int:
     """``held_signals``: SIGINT/SIGTERM numbers that ``python -m bench`` held while it started (the
     list goes on filling until ``bench run`` installs its own handlers; in the other commands both
-    raise KeyboardInterrupt, as Ctrl-C does, and they exit 130, also if a signal came while they started). ``project``: the project the tables are
-    of (default: the folder the command runs in)."""
+    raise KeyboardInterrupt, as Ctrl-C does, and they exit 130, also if a signal came while they
+    started). ``project``: the project the tables are of (default: the folder the command runs in)."""
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # --help (0) or a usage error (2, already reported in one line)

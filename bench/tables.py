@@ -499,13 +499,15 @@ def table2_rows(
         policy = project.path(entry.policy_file) if entry.policy_file else None
         if policy is not None and not policy.exists():
             raise FileNotFoundError(f"{entry.controller}: no policy at {policy}")
-        prepared.append((entry, entry_suite, text, controller_params(entry_suite, entry.kind, policy),
-                         _file_hash(policy) if policy is not None else ""))
+        hashes = {"suite_hash": suite_hash(text), "config": suite_config_hash(entry_suite),
+                  "policy": _file_hash(policy) if policy is not None else ""}
+        prepared.append((entry, entry_suite, controller_params(entry_suite, entry.kind, policy), hashes))
     jobs, labels, kept = [], [], {}
     for (placement, count, _), trials in zip(sets, trial_sets):
         trials_hash = table2_trials_hash(suite.protocol, trials)
-        for entry, entry_suite, text, params, policy_hash in prepared:
-            key = table2_row_key(entry.kind, count, placement, len(trials), entry_suite, policy_hash, trials_hash)
+        for entry, entry_suite, params, hashes in prepared:
+            key = table2_row_key(entry.kind, count, placement, len(trials), hashes["config"], hashes["policy"],
+                                 trials_hash)
             row = _kept_table2_row(previous, previous_eval_dir, key, entry.controller, eval_dir)
             if row is not None:
                 kept[(placement, count, entry.controller)] = {**row, "suite": entry.suite_file}
@@ -515,7 +517,7 @@ def table2_rows(
                 continue
             jobs.append(TrialJob(get_robot(entry_suite.robot), entry.kind, params, trials, suite.protocol,
                                  entry_suite.env.dt))
-            labels.append((placement, count, entry, {"suite_hash": suite_hash(text), **key}))
+            labels.append((placement, count, entry, {"suite_hash": hashes["suite_hash"], **key}))
     start = time.time()
     total_trials = sum(job.trials.goals.shape[0] for job in jobs)
     echo(f"Table II: {len(jobs)} rows to evaluate ({len(kept)} kept), {total_trials} trials in batches of "
@@ -580,11 +582,17 @@ def table2_trials_hash(protocol: ProtocolConfig, trials: Trials) -> str:
     return digest.hexdigest()[:12]
 
 
-def table2_row_key(kind: str, obstacles: int, placement: str, trials: int, suite: Suite, policy_hash: str,
+def suite_config_hash(suite: Suite) -> str:
+    """A digest of a suite's parsed settings (:func:`bench.suite.canonical_suite_json`): a comment or
+    the layout of its file does not change it."""
+    return hashlib.sha256(canonical_suite_json(suite).encode()).hexdigest()[:12]
+
+
+def table2_row_key(kind: str, obstacles: int, placement: str, trials: int, config_hash: str, policy_hash: str,
                    trials_hash: str) -> dict:
-    """The columns of :data:`TABLE2_KEY_COLUMNS` of one Table II row."""
-    config = hashlib.sha256(canonical_suite_json(suite).encode()).hexdigest()[:12]
-    return dict(zip(TABLE2_KEY_COLUMNS, (kind, obstacles, placement, trials, config, policy_hash, trials_hash)))
+    """The columns of :data:`TABLE2_KEY_COLUMNS` of one Table II row (``config_hash``:
+    :func:`suite_config_hash` of the entry's suite)."""
+    return dict(zip(TABLE2_KEY_COLUMNS, (kind, obstacles, placement, trials, config_hash, policy_hash, trials_hash)))
 
 
 def _kept_table2_row(previous: pd.DataFrame | None, previous_eval_dir: Path | None, key: dict, controller: str,

@@ -118,6 +118,7 @@ class PPOConfig(_Frozen):
 
 
 ShareDecay = Annotated[float, Field(ge=0, le=1)]
+DaggerRounds = Annotated[int, Field(ge=1, le=100)]
 TeacherDistance = Annotated[float, Field(gt=0, le=1.0)]
 Repulsion = Literal["push", "damper"]
 """Bounds shared by a distillation's label settings and the members that replace them."""
@@ -127,6 +128,7 @@ class DistillMember(_Frozen):
     """One more student of an ensemble (``training.distill.members``): the suite's distillation with
     these of its label and DAgger settings replaced (unset: the suite's)."""
 
+    rounds: DaggerRounds | None = None
     teacher_share_decay: ShareDecay | None = None
     teacher_influence: TeacherDistance | None = None
     teacher_repulsion: Repulsion | None = None
@@ -145,7 +147,7 @@ class DistillConfig(_Frozen):
         (0.5, 1.0), description="gaps, in units of the avoidance controller's influence distance ρ, below which "
         "the label is the controller's alone and above which it is the start policy's alone")
     env_steps: int = Field(ge=1, le=10**9, description="robot-steps collected over all rounds")
-    rounds: int = Field(4, ge=1, le=100, description="DAgger rounds; the first is driven by the teacher alone")
+    rounds: DaggerRounds = Field(4, description="DAgger rounds; the first is driven by the teacher alone")
     teacher_share_decay: ShareDecay = Field(0.5, description="share of rollouts the teacher drives in "
                                                                     "round r: this to the power r")
     epochs: int = Field(5, ge=1, le=1000, description="passes over the data set after each round")

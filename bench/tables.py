@@ -43,7 +43,7 @@ from bench.suite import ProtocolConfig, Suite, SuiteError, canonical_suite_json,
 from jailer.robots import get_robot
 
 REGRESSION_TRIALS = 100
-REGRESSION_CONTROLLERS = ("policy", "policy_distilled", "osc_v", "osc_a")
+REGRESSION_CONTROLLERS = ("policy", "policy_distilled", "policy_ensemble", "osc_v", "osc_a")
 # Allowed drift of a committed regression figure: 3 trials in 100, 0.15 cm, 0.5 s.
 REGRESSION_TOLERANCES = {"success_at_1cm": 0.03, "avg_error_cm": 0.15, "completion_time_mean_s": 0.5}
 
@@ -57,12 +57,14 @@ PAPER_TABLE1 = {
     "osc_v": {"success_at_1cm": 0.531, "avg_error_cm": 0.8, "completion_time_mean_s": 20.8, "completion_time_std_s": 3.6},
     "osc_a": {"success_at_1cm": 0.979, "avg_error_cm": 0.4, "completion_time_mean_s": 13.8, "completion_time_std_s": 2.3},
     # Our second stages of the policy (suites/jaco_reach_tail.yaml; suites/jaco_reach_distill.yaml, distilled from
-    # the clamped resolved-rate controller) and the 360° rows: the paper claims the 360° reach by the azimuth
-    # offset (Sec. III-A) but reports no figure for it.
+    # the clamped resolved-rate controller; suites/jaco_reach_ensemble.yaml, the mean of two such students) and the
+    # 360° rows: the paper claims the 360° reach by the azimuth offset (Sec. III-A) but reports no figure for it.
     "policy_branch_starts": NO_PAPER_FIGURE,
     "policy_distilled": NO_PAPER_FIGURE,
+    "policy_ensemble": NO_PAPER_FIGURE,
     "policy_360": NO_PAPER_FIGURE,
     "policy_distilled_360": NO_PAPER_FIGURE,
+    "policy_ensemble_360": NO_PAPER_FIGURE,
 }
 
 
@@ -86,11 +88,15 @@ TABLE1 = (
           "results/policies/jaco_reach_tail/policy.pt"),
     Entry("policy_distilled", "suites/jaco_reach_distill.yaml", "policy",
           "results/policies/jaco_reach_distill/policy.pt"),
+    Entry("policy_ensemble", "suites/jaco_reach_ensemble.yaml", "policy",
+          "results/policies/jaco_reach_ensemble/policy.pt"),
     Entry("osc_v", "suites/jaco_reach.yaml", "osc_v"),
     Entry("osc_a", "suites/jaco_reach.yaml", "osc_a"),
     Entry("policy_360", "suites/jaco_reach.yaml", "policy", "results/policies/jaco_reach/policy.pt", azimuth_offset=True),
     Entry("policy_distilled_360", "suites/jaco_reach_distill.yaml", "policy",
           "results/policies/jaco_reach_distill/policy.pt", azimuth_offset=True),
+    Entry("policy_ensemble_360", "suites/jaco_reach_ensemble.yaml", "policy",
+          "results/policies/jaco_reach_ensemble/policy.pt", azimuth_offset=True),
 )
 TRIAL_SUITE = "suites/jaco_reach.yaml"
 
@@ -170,9 +176,9 @@ def write_table1(project: Project, rows: list[dict], out: Path) -> pd.DataFrame:
     lines += [_table1_line(r) for r in records]
     lines += [
         "",
-        ("policy_360, policy_distilled_360: the policy and its distilled second stage over the full torus (every "
-         "azimuth, R4's radii; starts solved turned), run with the paper's azimuth offset; their trials are drawn "
-         "from the same seed over 360°."),
+        ("policy_360, policy_distilled_360, policy_ensemble_360: the policy, its distilled second stage and the "
+         "ensemble of two such students over the full torus (every azimuth, R4's radii; starts solved turned), run "
+         "with the paper's azimuth offset; their trials are drawn from the same seed over 360°."),
         "",
         "Suite hashes: " + ", ".join(f"{r['controller']} `{r['suite_hash']}`" for r in records), "",
     ]

@@ -679,6 +679,24 @@ def test_ensemble_members_are_checked_and_each_is_the_suite_with_its_settings_re
         load_suite(path)
 
 
+def test_the_reaching_ensemble_is_the_distillation_suite_in_16_and_in_8_rounds():
+    """suites/jaco_reach_ensemble.yaml: its students are suites/jaco_reach_distill.yaml's distillation
+    as it is (16 rounds) and in 8 rounds, every other setting the same, and its committed first
+    student is the ``policy_distilled`` row's."""
+    ensemble, _ = load_suite(ROOT / "suites" / "jaco_reach_ensemble.yaml")
+    distill, _ = load_suite(ROOT / "suites" / "jaco_reach_distill.yaml")
+    sixteen, eight = ensemble.member_suites()
+    assert [m.training.distill.rounds for m in (sixteen, eight)] == [16, 8]
+    expected = distill.model_dump(mode="json", exclude={"name", "output"})
+    assert sixteen.model_dump(mode="json", exclude={"name", "output"}) == expected
+    expected["training"]["distill"]["rounds"] = 8
+    assert eight.model_dump(mode="json", exclude={"name", "output"}) == expected
+    committed = ROOT / "results" / "policies"
+    first = torch.load(committed / "jaco_reach_ensemble" / "members" / "0" / "best.pt", weights_only=False)
+    row = torch.load(committed / "jaco_reach_distill" / "best.pt", weights_only=False)
+    assert all(torch.equal(first["actor_state_dict"][k], v) for k, v in row["actor_state_dict"].items())
+
+
 def test_an_ensemble_run_distils_each_member_and_exports_the_mean_of_their_actions(tmp_path, capsys):
     """``training.distill.members`` on the smoke scale: each student is a run folder of its own,
     the run's policy.pt and policy.onnx give the mean of the students' actions, Table II is
@@ -686,12 +704,13 @@ def test_an_ensemble_run_distils_each_member_and_exports_the_mean_of_their_actio
     import json
 
     import onnxruntime
+    import pandas as pd
 
     from bench.cli import main
 
     suite_file = _smoke_distill_suite(tmp_path / "ensemble.yaml",
                                       "{env_steps: 320, rounds: 2, epochs: 1, batch_size: 64,\n"
-                                      "            members: [{teacher_repulsion: damper, teacher_safety_gap: 0.03}]}")
+                                      "            members: [{teacher_repulsion: damper, teacher_safety_gap: 0.03, rounds: 1}]}")
     text = suite_file.read_text()
     out = tmp_path / "run"
     assert main(["run", str(suite_file), "--out", str(out)]) == 0
@@ -707,13 +726,14 @@ def test_an_ensemble_run_distils_each_member_and_exports_the_mean_of_their_actio
     summary = json.loads((out / "summary.json").read_text())
     assert [m["distill"]["teacher_repulsion"] for m in summary["ensemble"]] == [None, "damper"]
     assert json.loads((out / "policy.json").read_text())["ensemble"]["members"][1].endswith("members/1/policy.pt")
-    assert (out / "table2.csv").exists() and (out / "members" / "1" / "distill.csv").exists()
+    assert (out / "table2.csv").exists()
+    assert [len(pd.read_csv(out / "members" / str(i) / "distill.csv")) for i in (0, 1)] == [2, 1]   # its own rounds
     stamps = [(out / "members" / str(i) / "policy.pt").stat().st_mtime_ns for i in (0, 1)]
     capsys.readouterr()
     assert main(["run", str(suite_file), "--out", str(out), "--resume", "--no-tables"]) == 0
     assert capsys.readouterr().out.count("kept") == 2
     assert [(out / "members" / str(i) / "policy.pt").stat().st_mtime_ns for i in (0, 1)] == stamps
-    suite_file.write_text(text.replace("teacher_safety_gap: 0.03}", "teacher_safety_gap: 0.02}"))
+    suite_file.write_text(text.replace("teacher_safety_gap: 0.03,", "teacher_safety_gap: 0.02,"))
     assert main(["run", str(suite_file), "--out", str(out), "--resume", "--no-tables"]) == 2
     assert "members/1: this member was trained with other settings than training.distill.members[0]" in \
         capsys.readouterr().err

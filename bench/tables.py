@@ -156,12 +156,18 @@ def _fmt(value: float, spec: str) -> str:
 
 
 def write_table1(project: Project, rows: list[dict], out: Path) -> pd.DataFrame:
-    """table1.csv (one row per controller) and table1.md, with the paper's figures beside ours."""
+    """table1.csv (one row per controller) and table1.md, with the paper's figures beside ours. A row
+    kept from an earlier table (``--controllers``) keeps the commit it was evaluated at."""
     commit = git_commit(project.root)[:12]
     records = []
     for row in rows:
+        row = dict(row)
+        row_commit = row.pop("git_commit", commit)
         paper = PAPER_TABLE1[row["controller"]]
-        records.append({**row, **{f"paper_{k}": v for k, v in paper.items()}, "git_commit": commit})
+        records.append({**row, **{f"paper_{k}": v for k, v in paper.items()}, "git_commit": row_commit})
+    evaluated_at = sorted({str(r["git_commit"]) for r in records})
+    commits = (f"git commit {evaluated_at[0]}" if len(evaluated_at) == 1 else
+               f"rows evaluated at git commits {', '.join(evaluated_at)} (each row's in table1.csv)")
     frame = pd.DataFrame(records)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(frame, out / "table1.csv")
@@ -169,7 +175,7 @@ def write_table1(project: Project, rows: list[dict], out: Path) -> pd.DataFrame:
         "# Table I: Jaco reaching in simulation, region R4 (ours beside the paper's)",
         "",
         (f"Trials: {rows[0]['trials']} shared start/goal pairs per controller (seed of `{TRIAL_SUITE}` protocol); "
-         f"git commit {commit}."),
+         f"{commits}."),
         "",
         *TABLE1_HEADER,
     ]

@@ -77,6 +77,23 @@ def test_a_table_whose_write_fails_keeps_the_committed_one(tmp_path, monkeypatch
     assert {p.name: p.read_text() for p in tmp_path.iterdir()} == before
 
 
+def test_a_table1_row_kept_from_an_earlier_table_keeps_the_commit_it_was_evaluated_at(tmp_path):
+    from conftest import ROOT
+
+    from bench import tables
+    from bench.project import Project
+
+    project = Project.at(ROOT)
+    row = {"controller": "osc_a", "trials": 1000, "success_at_1cm": 1.0, "success_ci95_low": 0.5,
+           "success_ci95_high": 1.0, "avg_error_cm": 0.1, "completion_time_mean_s": 1.0,
+           "completion_time_std_s": 0.1, "settled_fraction": 1.0, "suite_hash": "x"}
+    kept = {**row, "controller": "osc_v", "git_commit": "0123456789ab"}
+    frame = tables.write_table1(project, [row, kept], tmp_path)
+    commits = dict(zip(frame["controller"], frame["git_commit"]))
+    assert commits["osc_v"] == "0123456789ab" and commits["osc_a"] != "0123456789ab"
+    assert "rows evaluated at git commits" in (tmp_path / "table1.md").read_text()
+
+
 def test_strict_json_turns_nan_and_inf_into_null(tmp_path):
     data = {"mean": float("nan"), "std": np.float64("inf"), "list": [1.0, -math.inf, np.float32(2.5)],
             "nested": {"count": np.int64(3), "flag": np.bool_(True), "array": np.array([np.nan, 1.0])}}

@@ -10,7 +10,11 @@
 # - the ensemble: 98.98 % / 0.13 cm / 0.10 cm / 1.02 cm / 3 (5.3, 5.6, 6.6 cm; per seed 98.5 / 99.1 / 99.0 / 99.3 /
 #   99.0 %, 0 / 1 / 0 / 1 / 1 above 5 cm);
 # - members/0 alone (the policy_distilled row): 98.7 % / 0.20 / 0.14 / 1.57 / 7 (seed 4711 rerun here to the digit);
-# - members/1 alone: 98.52 % / 0.21 / 0.12 / 1.55 / 15 (up to 24 cm).
+# - members/1 alone: 98.52 % / 0.21 / 0.12 / 1.55 / 15 (up to 24 cm);
+# - the 8-round student with the 2 M-step, 4-round one (the row's student until 2026-12-21 afternoon; 11:31, so the
+#   pair would train in 41 min): 99.00 % / 0.19 / 0.15 / 0.96 / 7 (one 59.6 cm). Its rounds are the 8-round run's
+#   first four to the last digit, so the two students err alike. Rule fixed before it was run: prefer it for its
+#   training time with at most 3 above 5 cm and a mean within 0.02 cm of this pair's; it has neither.
 # Committed as better than members/0 on every one of these figures over the 5000 (decided on validation alone, before
 # Table I was run). Training: the members one after the other, each with two simulation workers and two fit
 # threads as it was trained (46:33 and 29:34 on the machine that trained them; two at a time with those settings ran

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -225,7 +226,7 @@ def seed_table(project: Project, request: TablesRequest, echo: Echo = print) -> 
 
     runs = list(request.seed_runs)
     trials = request.trials or 1000
-    seeds = []
+    seeds = []   # (suite name, seed) of each run
     for run in runs:
         if not run.is_dir():
             raise SuiteError(f"--seed-runs {run}: no such run folder")
@@ -235,14 +236,15 @@ def seed_table(project: Project, request: TablesRequest, echo: Echo = print) -> 
             raise SuiteError(f"--seed-runs {run}: no policy.pt in this run folder "
                              "(a finished `bench run` exports it)")
         check_policy_export(policy, run_suite, "--seed-runs")
-        seeds.append(run_suite.seed)
+        seeds.append((run_suite.name, run_suite.seed))
     if len(set(seeds)) < len(seeds):
-        raise SuiteError(f"--seed-runs: two run folders have the same seed ({sorted(seeds)}); "
-                         "give one run per seed")
+        raise SuiteError(f"--seed-runs: two run folders are the same suite with the same seed "
+                         f"({', '.join(f'{n} seed {s}' for n, s in sorted(seeds))}); give one run per suite and seed")
     stem = project.results / "table1_seeds"
-    tables.check_replace(stem.with_suffix(".csv"), trials=len(runs), column="seeds", force=request.force)
-    for seed in seeds:
-        tables.check_replace(project.eval_dir / f"table1-seed-{seed}.csv", trials, force=request.force)
+    seeds_per_suite = max(Counter(name for name, _ in seeds).values())
+    tables.check_replace(stem.with_suffix(".csv"), trials=seeds_per_suite, column="seeds", force=request.force)
+    for name, seed in seeds:
+        tables.check_replace(project.eval_dir / tables.seed_eval_file(name, seed), trials, force=request.force)
     stats = tables.table1_seed_rows(project, runs, trials, project.eval_dir, echo=echo)
     out = tables.write_seed_table(stats, stem, tables.SEED_FIGURES,
                                   f"Table I across training seeds ({len(runs)} runs, shared trials)")

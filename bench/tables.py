@@ -380,10 +380,25 @@ def seed_statistics(per_seed: pd.DataFrame, figures: tuple[str, ...], by: list[s
     return pd.DataFrame(rows)
 
 
+def seed_eval_file(suite_name: str, seed: int) -> str:
+    """The per-trial CSV of one training seed's policy on the Table I trials (``--seed-runs``)."""
+    return f"table1-{suite_name}-seed-{seed}.csv"
+
+
+def paper_row_of_suite(suite_name: str) -> str:
+    """The paper's Table I row a suite's learned policy stands for: that of the :data:`TABLE1` entry
+    trained by the suite (``jaco_no_curriculum`` is the paper's "without curriculum"), else "policy"."""
+    rows = [e.controller for e in TABLE1 if e.kind == "policy" and not e.azimuth_offset
+            and Path(e.suite_file).stem == suite_name and e.controller in PAPER_TABLE1
+            and PAPER_TABLE1[e.controller] is not NO_PAPER_FIGURE]
+    return rows[0] if rows else "policy"
+
+
 def table1_seed_rows(project: Project, run_dirs: list[Path], trials: int, eval_dir: Path | None = None,
                      echo=print) -> pd.DataFrame:
     """Table I figures of each run folder's ``policy.pt`` (one training seed each) on the shared
-    Table I trials, then their mean, std and 95 % t interval across seeds beside the paper's."""
+    Table I trials, then, for each suite, their mean, std and 95 % t interval across its seeds beside
+    the paper's figures of the row the suite stands for (:func:`paper_row_of_suite`)."""
     suite, _, shared = shared_trials(project, trials)
     rows = []
     for run in run_dirs:
@@ -396,14 +411,14 @@ def table1_seed_rows(project: Project, run_dirs: list[Path], trials: int, eval_d
                            shared, suite.protocol, run_suite.env.dt).frame
         if eval_dir is not None:
             eval_dir.mkdir(parents=True, exist_ok=True)
-            write_csv(frame, eval_dir / f"table1-seed-{run_suite.seed}.csv")
+            write_csv(frame, eval_dir / seed_eval_file(run_suite.name, run_suite.seed))
         row = {"suite": run_suite.name, "seed": run_suite.seed, "run": str(run), **table_row(frame)}
-        echo(f"seed {run_suite.seed} ({run}): success@1cm {row['success_at_1cm']:.1%}, average error "
+        echo(f"{run_suite.name} seed {run_suite.seed} ({run}): success@1cm {row['success_at_1cm']:.1%}, average error "
              f"{row['avg_error_cm']:.2f} cm")
         rows.append(row)
     stats = seed_statistics(pd.DataFrame(rows), SEED_FIGURES, ["suite"])
     for key in ("success_at_1cm", "avg_error_cm", "completion_time_mean_s"):
-        stats[f"paper_{key}"] = PAPER_TABLE1["policy"][key]
+        stats[f"paper_{key}"] = [PAPER_TABLE1[paper_row_of_suite(name)][key] for name in stats["suite"]]
     return stats
 
 

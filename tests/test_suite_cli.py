@@ -8,6 +8,7 @@ import shutil
 import subprocess
 import sys
 
+import pandas as pd
 import pydantic
 import pytest
 import yaml
@@ -267,6 +268,24 @@ def test_seed_runs_need_a_policy_in_every_folder(tmp_path, capsys):
     assert not (tmp_path / "results").exists()
 
 
+def test_seed_runs_of_two_suites_get_a_group_each_beside_their_own_paper_row(tmp_path):
+    """The curriculum policy and its no-curriculum ablation, both seed 0, in one seed table: one
+    group of rows per suite, each with the paper's figures of the row it stands for, and a per-trial
+    CSV per suite and seed (the same seed of two suites must not overwrite one another)."""
+    project = Project.at(ROOT, tmp_path / "results")
+    assert main(["tables", "--seed-runs", str(POLICIES / "jaco_reach"), str(POLICIES / "jaco_no_curriculum"),
+                 "--trials", "2"], project=project) == 0
+    table = pd.read_csv(tmp_path / "results" / "table1_seeds.csv")
+    assert list(table["suite"].unique()) == ["jaco_no_curriculum", "jaco_reach"]
+    paper = table.groupby("suite")["paper_success_at_1cm"].unique()
+    assert list(paper["jaco_reach"]) == [0.965] and list(paper["jaco_no_curriculum"]) == [0.066]
+    assert table.query("row == 'mean'").set_index("suite")["seeds"].to_dict() == {"jaco_no_curriculum": 1,
+                                                                                   "jaco_reach": 1}
+    written = sorted(p.name for p in (tmp_path / "results" / "eval").iterdir())
+    assert written == ["table1-jaco_no_curriculum-seed-0.csv", "table1-jaco_reach-seed-0.csv"]
+    assert all(len(pd.read_csv(tmp_path / "results" / "eval" / name)) == 2 for name in written)
+
+
 def test_parsed_suite_hash_ignores_comments_layout_and_spelled_out_defaults():
     from bench.suite import parsed_suite_hash, suite_hash
 
@@ -369,7 +388,7 @@ def committed_results(tmp_path):
      "table1_seeds.csv: holds 3 seeds per row, more than the 2 this would write"),
     (["--seed-runs", str(POLICIES / "jaco_reach"), str(POLICIES / "jaco_reach_seed1"),
       str(POLICIES / "jaco_reach_seed2"), "--trials", "2"],
-     "table1-seed-0.csv: holds 1000 rows, more than the 2"),
+     "table1-jaco_reach-seed-0.csv: holds 1000 rows, more than the 2"),
 ], ids=["table1", "table2", "robots", "fewer-seeds", "seed-trials"])
 def test_tables_refuse_to_replace_a_larger_table(argv, expected, committed_results, capsys):
     before = {p: p.read_bytes() for p in committed_results.rglob("*") if p.is_file()}

@@ -15,6 +15,10 @@
 #   pair would train in 41 min): 99.00 % / 0.19 / 0.15 / 0.96 / 7 (one 59.6 cm). Its rounds are the 8-round run's
 #   first four to the last digit, so the two students err alike. Rule fixed before it was run: prefer it for its
 #   training time with at most 3 above 5 cm and a mean within 0.02 cm of this pair's; it has neither.
+# Rerun check (2026-12-24, after Table I): the 8-round student trained again on an AVX2 machine (25:59; another
+# student of the recipe: round 2's loss before the fit 0.2182 against 0.2129) scores 98.66 % / 0.22 / 0.15 / 1.35 / 6
+# alone (up to 59 cm) and 98.98 % / 0.14 / 0.11 / 1.00 / 2 (5.7, 8.1 cm) with members/0: the gain is not one lucky
+# pair.
 # Committed as better than members/0 on every one of these figures over the 5000 (decided on validation alone, before
 # Table I was run). Training: the members one after the other, each with two simulation workers and two fit
 # threads as it was trained (46:33 and 29:34 on the machine that trained them; two at a time with those settings ran

@@ -435,10 +435,13 @@ def write_seed_table(stats: pd.DataFrame, stem: Path, figures: tuple[str, ...], 
     for _, r in stats.iterrows():
         cells = [str(r[k]) for k in keys] + [r["row"]] + ["–" if pd.isna(r[f]) else f"{r[f]:.4g}" for f in figures]
         lines.append("| " + " | ".join(cells) + " |")
-    paper = {c.removeprefix("paper_"): stats[c].iloc[0] for c in stats.columns if c.startswith("paper_")}
-    if paper:
-        lines += ["", "Paper (one training run): " + ", ".join(f"{k} {v:.4g}" for k, v in paper.items()
-                                                              if not pd.isna(v))]
+    paper_columns = [c for c in stats.columns if c.startswith("paper_")]
+    groups = list(stats.groupby(keys, sort=False)) if keys and paper_columns else []
+    for names, group in groups:   # the paper's figures of each suite (and obstacle count)
+        figures_of_paper = ", ".join(f"{c.removeprefix('paper_')} {group[c].iloc[0]:.4g}" for c in paper_columns
+                                     if not pd.isna(group[c].iloc[0]))
+        where = " for " + ", ".join(f"{k} {v}" for k, v in zip(keys, names)) if len(groups) > 1 else ""
+        lines += ["", f"Paper (one training run){where}: {figures_of_paper}"]
     atomic_write_text(stem.with_suffix(".md"), "\n".join(lines) + "\n")
     return stem.with_suffix(".csv")
 

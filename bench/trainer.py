@@ -436,9 +436,10 @@ class Trainer:
         recent = time.time()
         recent_steps = 0
         mode = "overlapped with the update" if suite.ppo.overlap else "then the update"
+        regions = f"{len(suite.regions)} curriculum region" + ("s" if len(suite.regions) > 1 else "")
         self.echo(
             f"{suite.name}: {suite.env.num_robots} {self.robot.name} arms in {max(1, suite.env.workers)} simulation "
-            f"process(es), collection {mode}, {len(suite.regions)} curriculum regions, budget {budget / 1e6:g} M "
+            f"process(es), collection {mode}, {regions}, budget {budget / 1e6:g} M "
             f"steps -> {self.out}"
         )
         if st.iteration == 0 and not resume:

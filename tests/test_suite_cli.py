@@ -279,6 +279,9 @@ def test_seed_runs_of_two_suites_get_a_group_each_beside_their_own_paper_row(tmp
     assert list(table["suite"].unique()) == ["jaco_no_curriculum", "jaco_reach"]
     paper = table.groupby("suite")["paper_success_at_1cm"].unique()
     assert list(paper["jaco_reach"]) == [0.965] and list(paper["jaco_no_curriculum"]) == [0.066]
+    markdown = (tmp_path / "results" / "table1_seeds.md").read_text()
+    assert "for suite jaco_no_curriculum: success_at_1cm 0.066, avg_error_cm 2.9\n" in markdown
+    assert "for suite jaco_reach: success_at_1cm 0.965, avg_error_cm 0.4," in markdown
     assert table.query("row == 'mean'").set_index("suite")["seeds"].to_dict() == {"jaco_no_curriculum": 1,
                                                                                    "jaco_reach": 1}
     written = sorted(p.name for p in (tmp_path / "results" / "eval").iterdir())

@@ -39,7 +39,14 @@ from bench.evaluate import (
 from bench.io import atomic_write_text, write_csv
 from bench.project import Project
 from bench.provenance import git_commit
-from bench.suite import ProtocolConfig, Suite, SuiteError, canonical_suite_json, load_suite, suite_hash
+from bench.suite import (
+    ProtocolConfig,
+    Suite,
+    SuiteError,
+    load_suite,
+    parsed_suite_hash,
+    suite_hash,
+)
 from jailer.robots import get_robot
 
 REGRESSION_TRIALS = 100
@@ -529,7 +536,7 @@ def table2_rows(
         policy = project.path(entry.policy_file) if entry.policy_file else None
         if policy is not None and not policy.exists():
             raise FileNotFoundError(f"{entry.controller}: no policy at {policy}")
-        hashes = {"suite_hash": suite_hash(text), "config": suite_config_hash(entry_suite),
+        hashes = {"suite_hash": suite_hash(text), "config": parsed_suite_hash(entry_suite),
                   "policy": _file_hash(policy) if policy is not None else ""}
         prepared.append((entry, entry_suite, controller_params(entry_suite, entry.kind, policy), hashes))
     jobs, labels, kept = [], [], {}
@@ -612,16 +619,10 @@ def table2_trials_hash(protocol: ProtocolConfig, trials: Trials) -> str:
     return digest.hexdigest()[:12]
 
 
-def suite_config_hash(suite: Suite) -> str:
-    """A digest of a suite's parsed settings (:func:`bench.suite.canonical_suite_json`): a comment or
-    the layout of its file does not change it."""
-    return hashlib.sha256(canonical_suite_json(suite).encode()).hexdigest()[:12]
-
-
 def table2_row_key(kind: str, obstacles: int, placement: str, trials: int, config_hash: str, policy_hash: str,
                    trials_hash: str) -> dict:
     """The columns of :data:`TABLE2_KEY_COLUMNS` of one Table II row (``config_hash``:
-    :func:`suite_config_hash` of the entry's suite)."""
+    :func:`bench.suite.parsed_suite_hash` of the entry's suite)."""
     return dict(zip(TABLE2_KEY_COLUMNS, (kind, obstacles, placement, trials, config_hash, policy_hash, trials_hash)))
 
 

@@ -19,7 +19,7 @@ from typing import Annotated, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_serializer, model_validator
 
 from jailer.controllers import AvoidanceGains, OSCGains
 from jailer.env import EnvConfig, RewardConfig
@@ -133,6 +133,16 @@ class DistillMember(_Frozen):
     teacher_influence: TeacherDistance | None = None
     teacher_repulsion: Repulsion | None = None
     teacher_safety_gap: TeacherDistance | None = None
+
+    @model_serializer(mode="wrap")
+    def _without_unset_rounds(self, handler):
+        """``rounds`` came after the other fields: left unset it is not dumped, so the parsed hash of a
+        suite written before it (:func:`parsed_suite_hash`, the key of its kept Table II rows and of
+        ``--resume``) stays what it was."""
+        dumped = handler(self)
+        if self.rounds is None:
+            dumped.pop("rounds", None)
+        return dumped
 
 
 class DistillConfig(_Frozen):

@@ -307,6 +307,20 @@ def test_parsed_suite_hash_ignores_comments_layout_and_spelled_out_defaults():
     assert parsed_suite_hash(parse_suite(finer)) != parsed_suite_hash(base)
 
 
+def test_a_new_member_setting_left_unset_keeps_the_committed_table2_keys():
+    """``training.distill.members[i].rounds`` came after Table II was evaluated: left unset it must
+    not change the parsed hash of suites/jaco_obstacles.yaml, or every kept Table II row of its
+    policy would be evaluated again; set, it does change it."""
+    from bench.suite import parsed_suite_hash
+
+    table2 = pd.read_csv(ROOT / "results" / "table2.csv")
+    committed = set(table2.loc[table2["suite"] == "suites/jaco_obstacles.yaml", "suite_config_hash"])
+    suite, text = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
+    assert committed == {parsed_suite_hash(suite)}
+    with_rounds = text.replace("members: [{", "members: [{rounds: 4, ", 1)
+    assert with_rounds != text and parsed_suite_hash(parse_suite(with_rounds)) != parsed_suite_hash(suite)
+
+
 def _planted_run(folder):
     """A run folder as a finished (or interrupted) run leaves it."""
     (folder / "checkpoints").mkdir(parents=True)

@@ -100,6 +100,19 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export(args: argparse.Namespace) -> int:
+    """An rsl-rl checkpoint as the policy exports ``bench run`` writes (for ``bench eval --policy``)."""
+    from bench.export import export_checkpoint
+
+    suite, text = load_suite(args.suite)
+    check_writable(args.out, "--out")
+    if (Path(args.out) / "policy.pt").exists() and not args.force:
+        raise SuiteError(f"--out {args.out}: already holds a policy.pt; give --force to replace it")
+    policy = export_checkpoint(suite, text, args.checkpoint, args.out)
+    _echo(f"{args.checkpoint} -> {policy}, {policy.with_suffix('.onnx')}, {policy.with_name('policy.json')}")
+    return 0
+
+
 def _sequential(args: argparse.Namespace) -> int:
     """The robots table's protocol for one policy, with a seed of the caller's (validation trials)."""
     from bench.evaluate import (
@@ -223,6 +236,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --obstacles: Table II's blocking trials (the first obstacle crosses the "
                         "straight start-goal segment)")
     p.set_defaults(func=_eval)
+    p = sub.add_parser("export", help="export an rsl-rl checkpoint (best.pt, checkpoints/model_N.pt) of a suite "
+                                      "as policy.pt, policy.onnx and policy.json, for bench eval --policy")
+    p.add_argument("suite")
+    p.add_argument("--checkpoint", required=True, help="rsl-rl checkpoint (.pt) trained on the suite")
+    p.add_argument("--out", required=True, help="folder for policy.pt, policy.onnx and policy.json")
+    p.add_argument("--force", action="store_true", help="replace the exports already in --out")
+    p.set_defaults(func=_export)
     p = sub.add_parser("sequential", help="the robots table's protocol for one policy: arms start at home and reach "
                                           "chained goals in the final region (position or pose suites)")
     p.add_argument("suite")

@@ -12,7 +12,10 @@ beside it as ``policy.json``, so a deployment can check what it feeds the networ
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
+import warnings
 from pathlib import Path
 
 import torch
@@ -181,3 +184,47 @@ def read_contract(path: str | Path) -> dict:
     if CONTRACT_KEY not in props:
         raise ValueError(f"{path}: no {CONTRACT_KEY} in the ONNX metadata (exported before contracts?)")
     return json.loads(props[CONTRACT_KEY])
+
+
+def export_checkpoint(suite: Suite, suite_text: str, checkpoint: str | Path, out: str | Path) -> Path:
+    """The deterministic actor of an rsl-rl checkpoint of ``suite`` (a run's ``best.pt`` or
+    ``checkpoints/model_N.pt``) as ``out/policy.pt`` (TorchScript), ``out/policy.onnx`` and
+    ``out/policy.json``, exactly as ``bench run`` exports ``best.pt`` at its end: so that ``bench
+    eval --policy`` can score an intermediate checkpoint. Raises a one-line
+    :class:`bench.suite.SuiteError`, before anything is written, for a file that is not such a
+    checkpoint; returns the TorchScript path."""
+    from tensordict import TensorDict
+
+    from bench.suite import SuiteError
+    from bench.trainer import ppo_train_cfg
+    from bench.training import EnvShape, Learner
+
+    path, out = Path(checkpoint), Path(out)
+    what = f"--checkpoint {path}"
+    if not path.is_file():
+        raise SuiteError(f"{what}: no such checkpoint file")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")     # torch.load warns before it hands a TorchScript file to torch.jit.load
+        try:
+            saved = torch.load(path, weights_only=False, map_location="cpu")
+        except Exception as exc:  # noqa: BLE001 - pickle and zip errors of a foreign file come in many types
+            raise SuiteError(f"{what}: not a torch checkpoint ({type(exc).__name__})") from None
+    if not isinstance(saved, dict) or "actor_state_dict" not in saved:
+        raise SuiteError(f"{what}: not an rsl-rl checkpoint (a run's best.pt or checkpoints/model_N.pt); "
+                         "a policy.pt export is evaluated as it is, with bench eval --policy")
+    robot = get_robot(suite.robot)
+    width = observation_size(robot, suite.obstacles, suite.pose is not None)
+    with contextlib.redirect_stdout(io.StringIO()):     # rsl-rl prints the models it builds
+        learner = Learner(TensorDict({"policy": torch.zeros(1, width)}, batch_size=[1]),
+                          EnvShape(1, robot.num_joints), ppo_train_cfg(suite))
+    try:
+        learner.load(path)
+    except (RuntimeError, KeyError, ValueError) as exc:    # load_state_dict's mismatches, a missing entry
+        lines = str(exc).strip().splitlines()
+        reason = next((ln.strip() for ln in lines if "size mismatch" in ln or "Missing key" in ln), lines[0] if lines else "")
+        raise SuiteError(f"{what}: not a checkpoint of suite '{suite.name}' ({suite.robot}, {width} inputs, "
+                         f"hidden {list(suite.ppo.hidden_dims)}): {reason[:200]}") from None
+    policy = out / "policy.pt"
+    learner.export_jit(policy)
+    export_policy(learner, suite, suite_text, out)
+    return policy

@@ -9,6 +9,7 @@ import pytest
 import torch
 from conftest import ROOT
 
+from bench.cli import main
 from bench.export import CONTRACT_KEY, export_policy, read_contract
 from bench.suite import load_suite, parsed_suite_hash, suite_hash
 from bench.trainer import Trainer
@@ -109,3 +110,57 @@ def test_contract_of_a_suite_with_centre_inputs_places_them_after_d():
         env.close()
     centers = obs[:, 36:].reshape(2, 6, 4)
     np.testing.assert_allclose(centers[..., 3], 0.08, rtol=1e-6)
+
+
+def test_a_checkpoint_exports_as_the_run_exports_its_policy(tmp_path, capsys):
+    """``bench export`` of an rsl-rl checkpoint gives the TorchScript policy and contract that the
+    run's own learner exports from the same weights and normaliser (not the initial ones)."""
+    suite_file = ROOT / "suites" / "smoke.yaml"
+    suite, text = load_suite(suite_file)
+    run = Trainer(suite, text, tmp_path / "run", echo=lambda _: None)
+    try:
+        torch.manual_seed(1)
+        actor = run.learner.alg.get_policy()
+        with torch.no_grad():
+            for tensor in [*actor.parameters(), actor.obs_normalizer._mean]:
+                tensor.add_(0.3 * torch.randn_like(tensor))
+        run.learner.save(tmp_path / "model_7.pt", 7, {})
+        run.learner.export_jit(tmp_path / "direct.pt")
+        obs = run.iterations.env.get_observations()["policy"]
+    finally:
+        run.close()
+    out = tmp_path / "exported"
+    assert main(["export", str(suite_file), "--checkpoint", str(tmp_path / "model_7.pt"), "--out", str(out)]) == 0
+    x = obs + 0.3 * torch.randn_like(obs)
+    with torch.inference_mode():
+        expected = torch.jit.load(str(tmp_path / "direct.pt"))(x)
+        exported = torch.jit.load(str(out / "policy.pt"))(x)
+    assert torch.equal(exported, expected) and not torch.equal(exported, torch.zeros_like(exported))
+    assert json.loads((out / "policy.json").read_text())["suite_hash"] == suite_hash(text)
+    assert read_contract(out / "policy.onnx")["parsed_suite_hash"] == parsed_suite_hash(suite)
+    assert main(["export", str(suite_file), "--checkpoint", str(tmp_path / "model_7.pt"), "--out", str(out)]) == 2
+    assert "already holds a policy.pt" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("suite_name, checkpoint, expected", [
+    ("baxter_box", "model_7.pt", "not a checkpoint of suite 'baxter_box'"),
+    ("smoke", "direct.pt", "not an rsl-rl checkpoint"),
+    ("smoke", "suite.yaml", "not a torch checkpoint"),
+    ("smoke", "missing.pt", "no such checkpoint file"),
+])
+def test_export_of_a_foreign_file_is_one_line_and_writes_nothing(suite_name, checkpoint, expected, tmp_path, capsys):
+    smoke, text = load_suite(ROOT / "suites" / "smoke.yaml")
+    run = Trainer(smoke, text, tmp_path / "run", echo=lambda _: None)
+    try:
+        run.learner.save(tmp_path / "model_7.pt", 7, {})
+        run.learner.export_jit(tmp_path / "direct.pt")
+    finally:
+        run.close()
+    (tmp_path / "suite.yaml").write_text(text)
+    capsys.readouterr()
+    out = tmp_path / "exported"
+    code = main(["export", str(ROOT / "suites" / f"{suite_name}.yaml"), "--checkpoint", str(tmp_path / checkpoint),
+                 "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and expected in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()

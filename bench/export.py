@@ -218,7 +218,7 @@ def export_checkpoint(suite: Suite, suite_text: str, checkpoint: str | Path, out
         learner = Learner(TensorDict({"policy": torch.zeros(1, width)}, batch_size=[1]),
                           EnvShape(1, robot.num_joints), ppo_train_cfg(suite))
     try:
-        learner.load(path)
+        learner.load_saved(saved)
     except (RuntimeError, KeyError, ValueError) as exc:    # load_state_dict's mismatches, a missing entry
         lines = str(exc).strip().splitlines()
         reason = next((ln.strip() for ln in lines if "size mismatch" in ln or "Missing key" in ln), lines[0] if lines else "")

@@ -93,10 +93,13 @@ class Learner:
         os.replace(tmp, path)
 
     def load(self, path: Path, load_cfg: dict | None = None) -> dict:
-        loaded = torch.load(path, weights_only=False, map_location="cpu")
-        self.alg.load(loaded, load_cfg, strict=True)
+        return self.load_saved(torch.load(path, weights_only=False, map_location="cpu"), load_cfg)
+
+    def load_saved(self, saved: dict, load_cfg: dict | None = None) -> dict:
+        """:meth:`load` of a checkpoint already read (``torch.load``); returns its ``infos``."""
+        self.alg.load(saved, load_cfg, strict=True)
         self._multi_tensor_adam()
-        return loaded["infos"]
+        return saved["infos"]
 
     def inference_policy(self):
         self.alg.eval_mode()

@@ -101,6 +101,10 @@ class PPOConfig(_Frozen):
                                                               "committed policies; 1 passed R3 within 1.3 × "
                                                               "the synchronous steps on 3 seeds, but gave no "
                                                               "better policy on validation: README)")
+    overlap_ratio: Literal["current", "behaviour"] = Field(
+        "current", description="what the clipped ratio of an overlapped update is taken against: 'current', "
+        "the policy θ_k the update starts from, with the advantages weighted by π_θk / π_θk−1 (decoupled "
+        "PPO); 'behaviour', the policy θ_k−1 that collected the samples, unweighted (APPO)")
     noise_correlation: float = Field(0.0, ge=0, lt=1, description="ρ per control step of the AR(1) process "
                                      "that drives the exploration noise (overlap only; 0: independent noise)")
 

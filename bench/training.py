@@ -25,7 +25,10 @@ sees the lag, and how each is made right (all of it in :meth:`OverlapTrainer.upd
   stored log-probabilities and distribution parameters are θ_k's. The samples come from θ_{k−1},
   so each advantage is weighted by π_θk(a|s) / π_θk−1(a|s), truncated at
   ``ppo.overlap_weight_clip`` (decoupled PPO, Hilton et al. 2022, "Batch size-invariance for
-  policy optimization"; the weight scales both branches of the clipped objective alike);
+  policy optimization"; the weight scales both branches of the clipped objective alike).
+  ``ppo.overlap_ratio: behaviour`` takes the ratio against θ_{k−1} instead, from the log-probabilities
+  stored at collection, unweighted (APPO, as in Sample Factory); the adaptive-KL rate still measures
+  the KL from θ_k;
 * the observation normaliser moves at the end of each update, as in rsl-rl; rollout k+1 is
   collected with θ_k's normaliser, which is what its behaviour log-probabilities used;
 * the entropy bonus is the current policy's, as in the synchronous path.
@@ -42,6 +45,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from multiprocessing.connection import Connection
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import torch
@@ -394,7 +398,8 @@ class OverlapTrainer:
     """Rollout k+1 collected by θ_k in ``workers`` processes while the learner updates on rollout k."""
 
     def __init__(self, learner: Learner, spec: EnvSpec, num_steps: int, workers: int, seed: int,
-                 weight_clip: float = 2.0, noise_correlation: float = 0.0) -> None:
+                 weight_clip: float = 2.0, noise_correlation: float = 0.0,
+                 ratio_against: Literal["current", "behaviour"] = "current") -> None:
         num_robots = spec.env.num_robots
         workers = max(1, min(workers, num_robots))
         bounds = np.linspace(0, num_robots, workers + 1).round().astype(int)
@@ -404,6 +409,7 @@ class OverlapTrainer:
         self.num_steps = num_steps
         self.seed = seed
         self.weight_clip = weight_clip
+        self.ratio_against = ratio_against
         self.region = spec.region
         self.num_envs = num_robots
         self._listeners: list[Callable[[Transition], None]] = []
@@ -509,12 +515,16 @@ class OverlapTrainer:
             st.rewards.copy_((rollout.rewards + alg.gamma * values.squeeze(-1) * rollout.time_outs).unsqueeze(-1))
             st.dones.copy_(rollout.dones.unsqueeze(-1))
             st.values.copy_(values)
-            st.actions_log_prob.copy_(log_prob.unsqueeze(-1))
             st.distribution_params = tuple(p.clone() for p in params)
             st.step = steps
             alg.compute_returns(TensorDict({"policy": rollout.observations[steps]}, batch_size=[n]))
-            self.last_weights = torch.exp(log_prob - rollout.behaviour_log_prob).clamp(max=self.weight_clip)
-            st.advantages = st.advantages * self.last_weights.unsqueeze(-1)
+            if self.ratio_against == "behaviour":
+                st.actions_log_prob.copy_(rollout.behaviour_log_prob.unsqueeze(-1))
+                self.last_weights = torch.ones_like(log_prob)
+            else:
+                st.actions_log_prob.copy_(log_prob.unsqueeze(-1))
+                self.last_weights = torch.exp(log_prob - rollout.behaviour_log_prob).clamp(max=self.weight_clip)
+                st.advantages = st.advantages * self.last_weights.unsqueeze(-1)
         return alg.update()
 
     # --- what the run controls ------------------------------------------------------------

@@ -93,6 +93,48 @@ def test_update_k_learns_from_a_batch_collected_by_the_policy_before(tmp_path):
         run.close()
 
 
+def test_behaviour_ratio_learns_from_the_collected_log_probabilities(tmp_path):
+    """``ppo.overlap_ratio: behaviour``: the update's ratio is taken against the log-probabilities
+    θ_{k−1} stored at collection, with unit weights, while the KL of the adaptive rate and the values
+    stay θ_k's."""
+    text = OVERLAP_TEXT.replace("overlap: true}", "overlap: true, overlap_ratio: behaviour}")
+    suite = parse_suite(text)
+    assert suite.ppo.overlap_ratio == "behaviour"
+    run = Trainer(suite, text, tmp_path / "run", echo=lambda _: None)
+    try:
+        trainer = run.iterations
+        for k in range(3):
+            current = {key: v.clone() for key, v in run.learner.alg.get_policy().state_dict().items()}
+            trainer.collect()
+            blocks = [block for _, block in trainer._ready]
+            obs = torch.from_numpy(np.concatenate([b.observations[:-1] for b in blocks], axis=1))
+            actions = torch.from_numpy(np.concatenate([b.actions for b in blocks], axis=1))
+            stored = torch.from_numpy(np.concatenate([b.log_prob for b in blocks], axis=1))
+            trainer.update()
+            storage = run.learner.alg.storage
+            assert torch.equal(storage.actions_log_prob.squeeze(-1), stored)
+            assert torch.equal(trainer.last_weights, torch.ones_like(stored))
+            if k >= 1:
+                assert (stored - _log_prob(current, run, obs, actions)).abs().max() > 1e-3
+                mean = _mean(current, run, obs)
+                torch.testing.assert_close(storage.distribution_params[0], mean)
+    finally:
+        run.close()
+
+
+def _mean(actor_state: dict, run: Trainer, observations: torch.Tensor) -> torch.Tensor:
+    """The action mean of an actor state on a rollout's observations (T, B, A)."""
+    actor = run.learner.alg.get_policy()
+    saved = {k: v.clone() for k, v in actor.state_dict().items()}
+    actor.load_state_dict(actor_state)
+    with torch.inference_mode():
+        flat = TensorDict({"policy": observations.reshape(-1, observations.shape[-1])},
+                          batch_size=[observations.shape[0] * observations.shape[1]])
+        mean = actor.mlp(actor.get_latent(flat)).reshape(*observations.shape[:2], -1)
+    actor.load_state_dict(saved)
+    return mean
+
+
 def test_overlapped_runs_are_deterministic(overlap_suite, overlap_run, tmp_path):
     assert main(["run", str(overlap_suite), "--out", str(tmp_path / "again")]) == 0
     a = pd.read_csv(overlap_run / "train_log.csv").drop(columns=["wall_time_s"])

@@ -10,6 +10,12 @@ machine are noisy, so the figures that matter are ratios measured in the same ru
   env-step (the learner's ``process_time``), both measured here;
 * the CPU share stolen from this machine during the run (``/proc/stat``'s steal column) beside
   the absolute env-steps/s;
+* what the overlapped loop leaves idle (``/proc/stat``'s idle and iowait columns) and the limit
+  recomputed from the CPU per env-step that collection and learner spend during the overlapped
+  loop itself: the two parts slow each other when every core is busy, so the limit from their
+  single-part rates is not reachable even with no core idle;
+* the update alone with two torch threads over one: what a learner with a second core of its own
+  would gain (the projection to more cores in the README);
 * rsl-rl's update over a bare torch loop doing the same arithmetic (the same two MLPs, Gaussian
   log-probabilities and entropy, clipped surrogate and value losses, the KL of the adaptive rate,
   gradient-norm clipping and Adam, over the same 5 epochs × 4 mini-batches): the overhead of the
@@ -45,6 +51,11 @@ def _cpu_times() -> list[int]:
 def _steal_share(before: list[int], after: list[int]) -> float:
     delta = [b - a for a, b in zip(before, after)]
     return delta[7] / max(1, sum(delta))
+
+
+def _idle_share(before: list[int], after: list[int]) -> float:
+    delta = [b - a for a, b in zip(before, after)]
+    return (delta[3] + delta[4]) / max(1, sum(delta))
 
 
 def _bare_update_cpu_s(learner: Learner, samples: int, iterations: int) -> float:
@@ -134,20 +145,32 @@ def _rates(iterations: int) -> dict[str, float]:
             overlap.update()
             wall += time.perf_counter() - start
             cpu += time.process_time() - start_cpu
-        overlap._launch = launch
         update = iterations * per_iteration / wall
         update_cpu = cpu / (iterations * per_iteration)
+        # the same with two torch threads: what a learner with a second core of its own would gain
+        torch.set_num_threads(2)
+        start = time.perf_counter()
+        for _ in range(iterations):
+            overlap._ready = ready
+            overlap.update()
+        update_two_threads = iterations * per_iteration / (time.perf_counter() - start)
+        torch.set_num_threads(1)
+        overlap._launch = launch
         bare_update_cpu = _bare_update_cpu_s(learner, per_iteration, iterations)
         # overlapped: collect k+1 while updating on k
         overlap._ready = ready
         overlap.update()
         before = _cpu_times()
-        start = time.perf_counter()
+        start, start_cpu, collection_cpu_overlapped = time.perf_counter(), time.process_time(), 0.0
         for _ in range(iterations):
             overlap.collect()
+            collection_cpu_overlapped += sum(overlap.last_cpu_s)
             overlap.update()
         overlapped = iterations * per_iteration / (time.perf_counter() - start)
-        steal = _steal_share(before, _cpu_times())
+        learner_cpu_overlapped = (time.process_time() - start_cpu) / (iterations * per_iteration)
+        collection_cpu_overlapped /= iterations * per_iteration
+        after = _cpu_times()
+        steal, idle = _steal_share(before, after), _idle_share(before, after)
     finally:
         overlap.close()
     env = ReachingEnv(robot, suite.env, suite.reward, suite.regions[0], seed=suite.seed)
@@ -164,6 +187,7 @@ def _rates(iterations: int) -> dict[str, float]:
         env.close()
     cores = min(os.cpu_count() or 1, suite.env.workers + 1)
     limit = cores / (collection_cpu + update_cpu)
+    limit_in_overlap = cores / (collection_cpu_overlapped + learner_cpu_overlapped)
     return {
         "collection_alone_steps_per_s": collection,
         "update_alone_steps_per_s": update,
@@ -177,6 +201,12 @@ def _rates(iterations: int) -> dict[str, float]:
         "overlapped_over_synchronous": overlapped / synchronous,
         "overlapped_over_limit": overlapped / limit,
         "stolen_cpu_share": steal,
+        "idle_cpu_share_overlapped": idle,
+        "collection_cpu_us_per_step_overlapped": 1e6 * collection_cpu_overlapped,
+        "learner_cpu_us_per_step_overlapped": 1e6 * learner_cpu_overlapped,
+        "overlapped_over_limit_in_overlap": overlapped / limit_in_overlap,
+        "update_alone_two_threads_steps_per_s": update_two_threads,
+        "update_two_threads_over_one": update_two_threads / update,
     }
 
 

@@ -105,6 +105,9 @@ class PPOConfig(_Frozen):
         "current", description="what the clipped ratio of an overlapped update is taken against: 'current', "
         "the policy θ_k the update starts from, with the advantages weighted by π_θk / π_θk−1 (decoupled "
         "PPO); 'behaviour', the policy θ_k−1 that collected the samples, unweighted (APPO)")
+    overlap_renormalize: bool = Field(
+        False, description="with overlap_ratio 'current': normalise the weighted advantages again to mean 0 and "
+        "std 1, the scale rsl-rl gives the synchronous update's advantages (the weights widen it)")
     noise_correlation: float = Field(0.0, ge=0, lt=1, description="ρ per control step of the AR(1) process "
                                      "that drives the exploration noise (overlap only; 0: independent noise)")
 

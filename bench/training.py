@@ -28,7 +28,8 @@ sees the lag, and how each is made right (all of it in :meth:`OverlapTrainer.upd
   policy optimization"; the weight scales both branches of the clipped objective alike).
   ``ppo.overlap_ratio: behaviour`` takes the ratio against θ_{k−1} instead, from the log-probabilities
   stored at collection, unweighted (APPO, as in Sample Factory); the adaptive-KL rate still measures
-  the KL from θ_k;
+  the KL from θ_k. ``ppo.overlap_renormalize`` normalises the weighted advantages again to mean 0
+  and std 1, the scale of the synchronous update's;
 * the observation normaliser moves at the end of each update, as in rsl-rl; rollout k+1 is
   collected with θ_k's normaliser, which is what its behaviour log-probabilities used;
 * the entropy bonus is the current policy's, as in the synchronous path.
@@ -399,7 +400,7 @@ class OverlapTrainer:
 
     def __init__(self, learner: Learner, spec: EnvSpec, num_steps: int, workers: int, seed: int,
                  weight_clip: float = 2.0, noise_correlation: float = 0.0,
-                 ratio_against: Literal["current", "behaviour"] = "current") -> None:
+                 ratio_against: Literal["current", "behaviour"] = "current", renormalize: bool = False) -> None:
         num_robots = spec.env.num_robots
         workers = max(1, min(workers, num_robots))
         bounds = np.linspace(0, num_robots, workers + 1).round().astype(int)
@@ -410,6 +411,7 @@ class OverlapTrainer:
         self.seed = seed
         self.weight_clip = weight_clip
         self.ratio_against = ratio_against
+        self.renormalize = renormalize
         self.region = spec.region
         self.num_envs = num_robots
         self._listeners: list[Callable[[Transition], None]] = []
@@ -525,6 +527,8 @@ class OverlapTrainer:
                 st.actions_log_prob.copy_(log_prob.unsqueeze(-1))
                 self.last_weights = torch.exp(log_prob - rollout.behaviour_log_prob).clamp(max=self.weight_clip)
                 st.advantages = st.advantages * self.last_weights.unsqueeze(-1)
+                if self.renormalize:
+                    st.advantages = (st.advantages - st.advantages.mean()) / (st.advantages.std() + 1e-8)
         return alg.update()
 
     # --- what the run controls ------------------------------------------------------------

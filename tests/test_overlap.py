@@ -122,6 +122,27 @@ def test_behaviour_ratio_learns_from_the_collected_log_probabilities(tmp_path):
         run.close()
 
 
+def test_renormalized_weighted_advantages_have_the_synchronous_scale(tmp_path):
+    """``ppo.overlap_renormalize``: the weighted advantages the update sees have mean 0 and std 1
+    again (without it the weights change their spread)."""
+    spreads = {}
+    for renormalize in (False, True):
+        text = OVERLAP_TEXT.replace("overlap: true}", f"overlap: true, overlap_renormalize: {str(renormalize).lower()}}}")
+        run = Trainer(parse_suite(text), text, tmp_path / str(renormalize), echo=lambda _: None)
+        try:
+            trainer = run.iterations
+            for _ in range(3):
+                trainer.collect()
+                trainer.update()
+            advantages = run.learner.alg.storage.advantages.squeeze(-1)
+            spreads[renormalize] = float(advantages.std())
+            if renormalize:
+                assert abs(float(advantages.mean())) < 1e-5 and abs(spreads[True] - 1.0) < 1e-5
+        finally:
+            run.close()
+    assert abs(spreads[False] - 1.0) > 1e-3
+
+
 def _mean(actor_state: dict, run: Trainer, observations: torch.Tensor) -> torch.Tensor:
     """The action mean of an actor state on a rollout's observations (T, B, A)."""
     actor = run.learner.alg.get_policy()

@@ -104,12 +104,26 @@ class PPOConfig(_Frozen):
     overlap_ratio: Literal["current", "behaviour"] = Field(
         "current", description="what the clipped ratio of an overlapped update is taken against: 'current', "
         "the policy θ_k the update starts from, with the advantages weighted by π_θk / π_θk−1 (decoupled "
-        "PPO); 'behaviour', the policy θ_k−1 that collected the samples, unweighted (APPO)")
+        "PPO); 'behaviour', the policy θ_k−1 that collected the samples, unweighted (APPO; it drove the adaptive "
+        "rate to its 1e-5 floor and passed R1 about twice as late on 3 seeds: README)")
     overlap_renormalize: bool = Field(
         False, description="with overlap_ratio 'current': normalise the weighted advantages again to mean 0 and "
-        "std 1, the scale rsl-rl gives the synchronous update's advantages (the weights widen it)")
+        "std 1, the scale rsl-rl gives the synchronous update's advantages (R3 at 0.72–1.71 × the synchronous "
+        "steps on 3 seeds, but no better policy at equal steps than without: README)")
     noise_correlation: float = Field(0.0, ge=0, lt=1, description="ρ per control step of the AR(1) process "
                                      "that drives the exploration noise (overlap only; 0: independent noise)")
+
+    @model_serializer(mode="wrap")
+    def _without_later_defaults(self, handler):
+        """``overlap_ratio`` and ``overlap_renormalize`` came after the committed runs: at their
+        defaults they are not dumped, so the parsed hash of every earlier suite (the key of its kept
+        table rows and of ``--resume``) stays what it was."""
+        dumped = handler(self)
+        if self.overlap_ratio == "current":
+            dumped.pop("overlap_ratio", None)
+        if not self.overlap_renormalize:
+            dumped.pop("overlap_renormalize", None)
+        return dumped
 
     @model_validator(mode="after")
     def _layers(self) -> PPOConfig:

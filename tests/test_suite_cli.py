@@ -321,6 +321,21 @@ def test_a_new_member_setting_left_unset_keeps_the_committed_table2_keys():
     assert with_rounds != text and parsed_suite_hash(parse_suite(with_rounds)) != parsed_suite_hash(suite)
 
 
+def test_the_later_overlap_settings_change_the_parsed_hash_only_when_set():
+    """``ppo.overlap_ratio`` and ``ppo.overlap_renormalize`` at their defaults leave the parsed hash
+    of suites/jaco_obstacles.yaml as its committed Table II rows have it; set, they change it."""
+    from bench.suite import parsed_suite_hash
+
+    table2 = pd.read_csv(ROOT / "results" / "table2.csv")
+    suite, text = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
+    assert parsed_suite_hash(suite) in set(table2["suite_config_hash"])
+    spelled = text.replace("  overlap: true\n", "  overlap: true\n  overlap_ratio: current\n  overlap_renormalize: false\n")
+    assert spelled != text and parsed_suite_hash(parse_suite(spelled)) == parsed_suite_hash(suite)
+    for setting in ("overlap_ratio: behaviour", "overlap_renormalize: true"):
+        changed = text.replace("  overlap: true\n", f"  overlap: true\n  {setting}\n")
+        assert parsed_suite_hash(parse_suite(changed)) != parsed_suite_hash(suite)
+
+
 def _planted_run(folder):
     """A run folder as a finished (or interrupted) run leaves it."""
     (folder / "checkpoints").mkdir(parents=True)

@@ -42,18 +42,25 @@ def overlap_run(overlap_suite, tmp_path_factory):
     return out
 
 
-def _log_prob(actor_state: dict, run: Trainer, observations: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-    """log π(a|s) of a rollout's actions under an actor state (the learner's actor, restored after)."""
+def _under(actor_state: dict, run: Trainer, observations: torch.Tensor, actions: torch.Tensor
+           ) -> tuple[torch.Tensor, torch.Tensor]:
+    """log π(a|s) of a rollout's actions (T, B) and the action means (T, B, A) under an actor state
+    (the learner's actor, restored after)."""
     actor = run.learner.alg.get_policy()
     saved = {k: v.clone() for k, v in actor.state_dict().items()}
     actor.load_state_dict(actor_state)
     with torch.inference_mode():
         flat = TensorDict({"policy": observations.reshape(-1, observations.shape[-1])},
                           batch_size=[observations.shape[0] * observations.shape[1]])
-        actor.distribution.update(actor.mlp(actor.get_latent(flat)))
-        result = actor.get_output_log_prob(actions.reshape(-1, actions.shape[-1])).reshape(actions.shape[:2])
+        mean = actor.mlp(actor.get_latent(flat))
+        actor.distribution.update(mean)
+        log_prob = actor.get_output_log_prob(actions.reshape(-1, actions.shape[-1])).reshape(actions.shape[:2])
     actor.load_state_dict(saved)
-    return result
+    return log_prob, mean.reshape(*actions.shape[:2], -1)
+
+
+def _log_prob(actor_state: dict, run: Trainer, observations: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    return _under(actor_state, run, observations, actions)[0]
 
 
 def test_update_k_learns_from_a_batch_collected_by_the_policy_before(tmp_path):
@@ -115,8 +122,8 @@ def test_behaviour_ratio_learns_from_the_collected_log_probabilities(tmp_path):
             assert torch.equal(storage.actions_log_prob.squeeze(-1), stored)
             assert torch.equal(trainer.last_weights, torch.ones_like(stored))
             if k >= 1:
-                assert (stored - _log_prob(current, run, obs, actions)).abs().max() > 1e-3
-                mean = _mean(current, run, obs)
+                log_prob, mean = _under(current, run, obs, actions)
+                assert (stored - log_prob).abs().max() > 1e-3
                 torch.testing.assert_close(storage.distribution_params[0], mean)
     finally:
         run.close()
@@ -141,19 +148,6 @@ def test_renormalized_weighted_advantages_have_the_synchronous_scale(tmp_path):
         finally:
             run.close()
     assert abs(spreads[False] - 1.0) > 1e-3
-
-
-def _mean(actor_state: dict, run: Trainer, observations: torch.Tensor) -> torch.Tensor:
-    """The action mean of an actor state on a rollout's observations (T, B, A)."""
-    actor = run.learner.alg.get_policy()
-    saved = {k: v.clone() for k, v in actor.state_dict().items()}
-    actor.load_state_dict(actor_state)
-    with torch.inference_mode():
-        flat = TensorDict({"policy": observations.reshape(-1, observations.shape[-1])},
-                          batch_size=[observations.shape[0] * observations.shape[1]])
-        mean = actor.mlp(actor.get_latent(flat)).reshape(*observations.shape[:2], -1)
-    actor.load_state_dict(saved)
-    return mean
 
 
 def test_overlapped_runs_are_deterministic(overlap_suite, overlap_run, tmp_path):

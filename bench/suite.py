@@ -132,6 +132,11 @@ class PPOConfig(_Frozen):
         if self.noise_correlation > 0 and not self.overlap:
             raise FieldProblem("noise_correlation", "needs overlap: true (the collection workers draw the "
                                                     f"correlated noise) (got {self.noise_correlation:g})")
+        if self.overlap_ratio != "current" and not self.overlap:
+            raise FieldProblem("overlap_ratio", f"needs overlap: true (got {self.overlap_ratio!r})")
+        if self.overlap_renormalize and (not self.overlap or self.overlap_ratio != "current"):
+            raise FieldProblem("overlap_renormalize", "needs overlap: true and overlap_ratio 'current' (it "
+                                                      "renormalises the importance-weighted advantages)")
         if self.min_std > self.init_std:
             raise FieldProblem("min_std",
                                f"must not exceed init_std ({self.init_std:g}) (got {self.min_std:g})")

@@ -102,8 +102,8 @@ def test_update_k_learns_from_a_batch_collected_by_the_policy_before(tmp_path):
 
 def test_behaviour_ratio_learns_from_the_collected_log_probabilities(tmp_path):
     """``ppo.overlap_ratio: behaviour``: the update's ratio is taken against the log-probabilities
-    θ_{k−1} stored at collection, with unit weights, while the KL of the adaptive rate and the values
-    stay θ_k's."""
+    θ_{k−1} stored at collection, with unit weights, while the KL of the adaptive rate is still taken
+    from θ_k's action distribution."""
     text = OVERLAP_TEXT.replace("overlap: true}", "overlap: true, overlap_ratio: behaviour}")
     suite = parse_suite(text)
     assert suite.ppo.overlap_ratio == "behaviour"

@@ -92,6 +92,11 @@ BROKEN = {
                                         "iteration, env.num_robots × ppo.num_steps_per_env = 128 (got 129)")),
     "min-std-above-init-std": (_broken(lambda d: d["ppo"].update(min_std=0.9, init_std=0.5)),
                                "field 'ppo.min_std': must not exceed init_std (0.5) (got 0.9)"),
+    "behaviour-ratio-without-overlap": (_broken(lambda d: d["ppo"].update(overlap_ratio="behaviour")),
+                                        "field 'ppo.overlap_ratio': needs overlap: true (got 'behaviour')"),
+    "renormalize-with-behaviour-ratio": (
+        _broken(lambda d: d["ppo"].update(overlap=True, overlap_ratio="behaviour", overlap_renormalize=True)),
+        "field 'ppo.overlap_renormalize': needs overlap: true and overlap_ratio 'current'"),
     "negative-seed": (_broken(lambda d: d.update(seed=-1)),
                       "field 'seed': Input should be greater than or equal to 0"),
     "negative-eval-seed": (_broken(lambda d: d["evaluation"].update(seed=-3)),

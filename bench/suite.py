@@ -15,7 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 import yaml
@@ -54,6 +54,18 @@ class FieldProblem(ValueError):
 
 class _Frozen(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+    later_defaults: ClassVar[dict[str, object]] = {}
+    """Fields that came after committed runs, with their defaults: at those values they are not
+    dumped, so the parsed hash of a suite written before them (:func:`parsed_suite_hash`, the key
+    of its kept table rows and of ``--resume``) stays what it was."""
+
+    @model_serializer(mode="wrap")
+    def _without_later_defaults(self, handler):
+        dumped = handler(self)
+        for name, default in self.later_defaults.items():
+            if getattr(self, name) == default:
+                dumped.pop(name, None)
+        return dumped
 
 
 class Curriculum(_Frozen):
@@ -113,17 +125,7 @@ class PPOConfig(_Frozen):
     noise_correlation: float = Field(0.0, ge=0, lt=1, description="ρ per control step of the AR(1) process "
                                      "that drives the exploration noise (overlap only; 0: independent noise)")
 
-    @model_serializer(mode="wrap")
-    def _without_later_defaults(self, handler):
-        """``overlap_ratio`` and ``overlap_renormalize`` came after the committed runs: at their
-        defaults they are not dumped, so the parsed hash of every earlier suite (the key of its kept
-        table rows and of ``--resume``) stays what it was."""
-        dumped = handler(self)
-        if self.overlap_ratio == "current":
-            dumped.pop("overlap_ratio", None)
-        if not self.overlap_renormalize:
-            dumped.pop("overlap_renormalize", None)
-        return dumped
+    later_defaults: ClassVar[dict[str, object]] = {"overlap_ratio": "current", "overlap_renormalize": False}
 
     @model_validator(mode="after")
     def _layers(self) -> PPOConfig:
@@ -160,15 +162,7 @@ class DistillMember(_Frozen):
     teacher_repulsion: Repulsion | None = None
     teacher_safety_gap: TeacherDistance | None = None
 
-    @model_serializer(mode="wrap")
-    def _without_unset_rounds(self, handler):
-        """``rounds`` came after the other fields: left unset it is not dumped, so the parsed hash of a
-        suite written before it (:func:`parsed_suite_hash`, the key of its kept Table II rows and of
-        ``--resume``) stays what it was."""
-        dumped = handler(self)
-        if self.rounds is None:
-            dumped.pop("rounds", None)
-        return dumped
+    later_defaults: ClassVar[dict[str, object]] = {"rounds": None}
 
 
 class DistillConfig(_Frozen):

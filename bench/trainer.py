@@ -190,9 +190,7 @@ class Trainer:
             obs = TensorDict({"policy": torch.zeros(n, size)}, batch_size=[n])
             self.learner = Learner(obs, EnvShape(n, self.robot.num_joints), ppo_train_cfg(suite))
             self.iterations: SyncTrainer | OverlapTrainer = OverlapTrainer(
-                self.learner, spec, suite.ppo.num_steps_per_env, suite.env.workers, suite.seed,
-                suite.ppo.overlap_weight_clip, suite.ppo.noise_correlation, suite.ppo.overlap_ratio,
-                suite.ppo.overlap_renormalize)
+                self.learner, spec, suite.ppo, suite.env.workers, suite.seed)
         else:
             env = ReachingEnv(self.robot, suite.env, suite.reward, suite.regions[0], seed=suite.seed,
                               obstacles=suite.obstacles, obstacle_region=suite.obstacle_region, pose=suite.pose)

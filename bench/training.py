@@ -46,7 +46,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -61,6 +61,9 @@ from jailer.pose import PoseConfig
 from jailer.processes import ignore_stop_signals, stop_signals_blocked
 from jailer.robots import Robot
 from jailer.workspaces import Region
+
+if TYPE_CHECKING:
+    from bench.suite import PPOConfig
 
 
 @dataclass(frozen=True)
@@ -398,20 +401,19 @@ class _Rollout:
 class OverlapTrainer:
     """Rollout k+1 collected by θ_k in ``workers`` processes while the learner updates on rollout k."""
 
-    def __init__(self, learner: Learner, spec: EnvSpec, num_steps: int, workers: int, seed: int,
-                 weight_clip: float = 2.0, noise_correlation: float = 0.0,
-                 ratio_against: Literal["current", "behaviour"] = "current", renormalize: bool = False) -> None:
+    def __init__(self, learner: Learner, spec: EnvSpec, ppo: PPOConfig, workers: int, seed: int) -> None:
+        """``ppo`` gives the rollout length and how the lag is taken (``overlap_weight_clip``,
+        ``overlap_ratio``, ``overlap_renormalize``, ``noise_correlation``); ``learner`` was built from
+        the same settings."""
         num_robots = spec.env.num_robots
         workers = max(1, min(workers, num_robots))
         bounds = np.linspace(0, num_robots, workers + 1).round().astype(int)
         self.blocks = [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
         self.learner = learner
         self.spec = spec
-        self.num_steps = num_steps
+        self.num_steps = ppo.num_steps_per_env
         self.seed = seed
-        self.weight_clip = weight_clip
-        self.ratio_against = ratio_against
-        self.renormalize = renormalize
+        self.ppo = ppo
         self.region = spec.region
         self.num_envs = num_robots
         self._listeners: list[Callable[[Transition], None]] = []
@@ -430,7 +432,8 @@ class OverlapTrainer:
                                  spec.reward, spec.region, spec.obstacles, spec.obstacle_region, spec.pose)
             parent, child = ctx.Pipe()
             proc = ctx.Process(target=_collect_worker,
-                               args=(child, block_spec, actor, env_seed, torch_seed, noise_correlation), daemon=True)
+                               args=(child, block_spec, actor, env_seed, torch_seed, ppo.noise_correlation),
+                               daemon=True)
             with stop_signals_blocked():
                 proc.start()
             child.close()
@@ -520,14 +523,15 @@ class OverlapTrainer:
             st.distribution_params = tuple(p.clone() for p in params)
             st.step = steps
             alg.compute_returns(TensorDict({"policy": rollout.observations[steps]}, batch_size=[n]))
-            if self.ratio_against == "behaviour":
+            if self.ppo.overlap_ratio == "behaviour":
                 st.actions_log_prob.copy_(rollout.behaviour_log_prob.unsqueeze(-1))
                 self.last_weights = torch.ones_like(log_prob)
             else:
                 st.actions_log_prob.copy_(log_prob.unsqueeze(-1))
-                self.last_weights = torch.exp(log_prob - rollout.behaviour_log_prob).clamp(max=self.weight_clip)
+                weights = torch.exp(log_prob - rollout.behaviour_log_prob)
+                self.last_weights = weights.clamp(max=self.ppo.overlap_weight_clip)
                 st.advantages = st.advantages * self.last_weights.unsqueeze(-1)
-                if self.renormalize:
+                if self.ppo.overlap_renormalize:
                     st.advantages = (st.advantages - st.advantages.mean()) / (st.advantages.std() + 1e-8)
         return alg.update()
 

@@ -118,7 +118,7 @@ def _rates(iterations: int) -> dict[str, float]:
     obs = TensorDict({"policy": torch.zeros(n, observation_size(robot))}, batch_size=[n])
     torch.manual_seed(0)
     learner = Learner(obs, EnvShape(n, robot.num_joints), ppo_train_cfg(suite))
-    overlap = OverlapTrainer(learner, EnvSpec(robot, suite.env, suite.reward, suite.regions[0]), steps,
+    overlap = OverlapTrainer(learner, EnvSpec(robot, suite.env, suite.reward, suite.regions[0]), suite.ppo,
                              suite.env.workers, suite.seed)
     try:
         for _ in range(2):

@@ -110,9 +110,9 @@ class PPOConfig(_Frozen):
                                              "updates θ_k → θ_{k+1} (bench.training.OverlapTrainer)")
     overlap_weight_clip: float = Field(2.0, gt=0, description="truncation of the importance weight "
                                                               "π_θk / π_θk−1 of overlapped updates (2: the "
-                                                              "committed policies; 1 passed R3 within 1.3 × "
-                                                              "the synchronous steps on 3 seeds, but gave no "
-                                                              "better policy on validation: README)")
+                                                              "committed policies, R3 within 1.3 × the "
+                                                              "synchronous steps on 1 of 6 seeds; 1: on 4 of 6, "
+                                                              "and no better policy on validation: README)")
     overlap_ratio: Literal["current", "behaviour"] = Field(
         "current", description="what the clipped ratio of an overlapped update is taken against: 'current', "
         "the policy θ_k the update starts from, with the advantages weighted by π_θk / π_θk−1 (decoupled "
@@ -120,8 +120,8 @@ class PPOConfig(_Frozen):
         "rate to its 1e-5 floor and passed R1 about twice as late on 3 seeds: README)")
     overlap_renormalize: bool = Field(
         False, description="with overlap_ratio 'current': normalise the weighted advantages again to mean 0 and "
-        "std 1, the scale rsl-rl gives the synchronous update's advantages (R3 at 0.72–1.71 × the synchronous "
-        "steps on 3 seeds, but no better policy at equal steps than without: README)")
+        "std 1, the scale rsl-rl gives the synchronous update's advantages (R3 within 1.3 × the synchronous "
+        "steps on 4 of 6 seeds, but no better policy at equal steps than without: README)")
     noise_correlation: float = Field(0.0, ge=0, lt=1, description="ρ per control step of the AR(1) process "
                                      "that drives the exploration noise (overlap only; 0: independent noise)")
 

@@ -411,7 +411,6 @@ class OverlapTrainer:
         self.blocks = [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
         self.learner = learner
         self.spec = spec
-        self.num_steps = ppo.num_steps_per_env
         self.seed = seed
         self.ppo = ppo
         self.region = spec.region
@@ -459,7 +458,7 @@ class OverlapTrainer:
         state = {k: v.detach().clone() for k, v in self.learner.alg.get_policy().state_dict().items()}
         record = bool(self._listeners)
         for conn in self._conns:
-            conn.send(("collect", state, self.region, self.num_steps, record))
+            conn.send(("collect", state, self.region, self.ppo.num_steps_per_env, record))
         self._in_flight = state
 
     def collect(self) -> RolloutOutcome:

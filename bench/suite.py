@@ -122,10 +122,15 @@ class PPOConfig(_Frozen):
         False, description="with overlap_ratio 'current': normalise the weighted advantages again to mean 0 and "
         "std 1, the scale rsl-rl gives the synchronous update's advantages (R3 within 1.3 × the synchronous "
         "steps on 4 of 6 seeds, but no better policy at equal steps than without: README)")
+    overlap_trace: bool = Field(
+        False, description="with overlap_ratio 'current': cut GAE's trace at each later action by "
+        "min(1, π_θk / π_θk−1) and take the value targets V + min(1, π_θk / π_θk−1)·A (V-trace's "
+        "truncated traces, Espeholt et al. 2018), so that the advantages are θ_k's and not θ_k−1's")
     noise_correlation: float = Field(0.0, ge=0, lt=1, description="ρ per control step of the AR(1) process "
                                      "that drives the exploration noise (overlap only; 0: independent noise)")
 
-    later_defaults: ClassVar[dict[str, object]] = {"overlap_ratio": "current", "overlap_renormalize": False}
+    later_defaults: ClassVar[dict[str, object]] = {"overlap_ratio": "current", "overlap_renormalize": False,
+                                                   "overlap_trace": False}
 
     @model_validator(mode="after")
     def _layers(self) -> PPOConfig:
@@ -139,6 +144,9 @@ class PPOConfig(_Frozen):
         if self.overlap_renormalize and (not self.overlap or self.overlap_ratio != "current"):
             raise FieldProblem("overlap_renormalize", "needs overlap: true and overlap_ratio 'current' (it "
                                                       "renormalises the importance-weighted advantages)")
+        if self.overlap_trace and (not self.overlap or self.overlap_ratio != "current"):
+            raise FieldProblem("overlap_trace", "needs overlap: true and overlap_ratio 'current' (it cuts "
+                                                "the traces by the importance weights π_θk / π_θk−1)")
         if self.min_std > self.init_std:
             raise FieldProblem("min_std",
                                f"must not exceed init_std ({self.init_std:g}) (got {self.min_std:g})")

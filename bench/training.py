@@ -29,7 +29,9 @@ sees the lag, and how each is made right (all of it in :meth:`OverlapTrainer.upd
   ``ppo.overlap_ratio: behaviour`` takes the ratio against θ_{k−1} instead, from the log-probabilities
   stored at collection, unweighted (APPO, as in Sample Factory); the adaptive-KL rate still measures
   the KL from θ_k. ``ppo.overlap_renormalize`` normalises the weighted advantages again to mean 0
-  and std 1, the scale of the synchronous update's;
+  and std 1, the scale of the synchronous update's. GAE's later steps still follow θ_{k−1};
+  ``ppo.overlap_trace`` cuts each trace by the weight of the later action (V-trace), see
+  :func:`truncated_trace_advantages`;
 * the observation normaliser moves at the end of each update, as in rsl-rl; rollout k+1 is
   collected with θ_k's normaliser, which is what its behaviour log-probabilities used;
 * the entropy bonus is the current policy's, as in the synchronous path.
@@ -373,6 +375,29 @@ def _collect(env: ReachingEnv, actor: torch.nn.Module, steps: int, noise: Correl
                           penetrations=rollouts.penetrations, ended=ended)
 
 
+def truncated_trace_advantages(rewards: torch.Tensor, values: torch.Tensor, last_values: torch.Tensor,
+                               dones: torch.Tensor, weights: torch.Tensor, gamma: float, lam: float
+                               ) -> torch.Tensor:
+    """Advantages A_t of the actions of a rollout collected by θ_k−1, as estimates for θ_k: GAE
+    whose trace is cut at each later action by c_t = min(1, w_t), w_t = π_θk(a_t|s_t) / π_θk−1(a_t|s_t),
+
+        A_t = δ_t + γλ (1 − d_t) c_{t+1} A_{t+1},   δ_t = r_t + γ (1 − d_t) V(s_{t+1}) − V(s_t),
+
+    V-trace's truncated traces (Espeholt et al. 2018, eq. 1) in GAE form; V(s_t) + c_t A_t is then
+    V-trace's value target v_t with ρ̄ = c̄ = 1. Weights of at least 1 give rsl-rl's GAE. Shapes as in
+    rsl-rl's storage: (T, N, 1), ``last_values`` (N, 1), ``weights`` (T, N)."""
+    traces = weights.clamp(max=1.0).unsqueeze(-1)
+    advantages = torch.zeros_like(values)
+    following, next_values, next_trace = torch.zeros_like(last_values), last_values, traces[-1]
+    for step in reversed(range(values.shape[0])):
+        not_terminal = 1.0 - dones[step].float()
+        delta = rewards[step] + not_terminal * gamma * next_values - values[step]
+        following = delta + not_terminal * gamma * lam * next_trace * following
+        advantages[step] = following
+        next_values, next_trace = values[step], traces[step]
+    return advantages
+
+
 def _in_step_order(blocks: list[tuple[int, CollectedBlock]], values: list[np.ndarray]) -> np.ndarray:
     """Per-rollout values of several blocks (each in its environment's order: by step, then arm)
     in the order one environment of all the arms would give: by step, then arm. Only rollouts
@@ -521,13 +546,20 @@ class OverlapTrainer:
             st.values.copy_(values)
             st.distribution_params = tuple(p.clone() for p in params)
             st.step = steps
-            alg.compute_returns(TensorDict({"policy": rollout.observations[steps]}, batch_size=[n]))
+            last_obs = TensorDict({"policy": rollout.observations[steps]}, batch_size=[n])
+            alg.compute_returns(last_obs)
+            weights = torch.exp(log_prob - rollout.behaviour_log_prob)
+            if self.ppo.overlap_trace:
+                traced = truncated_trace_advantages(st.rewards, st.values, alg.critic(last_obs), st.dones,
+                                                    weights, alg.gamma, alg.lam)
+                st.returns = st.values + weights.clamp(max=1.0).unsqueeze(-1) * traced
+                st.advantages = traced if alg.normalize_advantage_per_mini_batch else \
+                    (traced - traced.mean()) / (traced.std() + 1e-8)
             if self.ppo.overlap_ratio == "behaviour":
                 st.actions_log_prob.copy_(rollout.behaviour_log_prob.unsqueeze(-1))
                 self.last_weights = torch.ones_like(log_prob)
             else:
                 st.actions_log_prob.copy_(log_prob.unsqueeze(-1))
-                weights = torch.exp(log_prob - rollout.behaviour_log_prob)
                 self.last_weights = weights.clamp(max=self.ppo.overlap_weight_clip)
                 st.advantages = st.advantages * self.last_weights.unsqueeze(-1)
                 if self.ppo.overlap_renormalize:

@@ -15,7 +15,7 @@ from tensordict import TensorDict
 from bench.cli import main
 from bench.suite import load_suite, parse_suite
 from bench.trainer import Trainer
-from bench.training import CorrelatedNoise, OverlapTrainer, _in_step_order
+from bench.training import CorrelatedNoise, OverlapTrainer, _in_step_order, truncated_trace_advantages
 from jailer.curriculum import CurriculumRule, CurriculumState, counted_errors
 
 SMOKE = ROOT / "suites" / "smoke.yaml"
@@ -148,6 +148,90 @@ def test_renormalized_weighted_advantages_have_the_synchronous_scale(tmp_path):
         finally:
             run.close()
     assert abs(spreads[False] - 1.0) > 1e-3
+
+
+def _random_rollout(steps: int = 12, arms: int = 5, seed: int = 0):
+    g = torch.Generator().manual_seed(seed)
+    rewards = torch.randn(steps, arms, 1, generator=g)
+    values = torch.randn(steps, arms, 1, generator=g)
+    last_values = torch.randn(arms, 1, generator=g)
+    dones = torch.rand(steps, arms, 1, generator=g) < 0.15
+    return rewards, values, last_values, dones
+
+
+def test_traces_with_weights_of_at_least_one_are_rsl_rls_gae():
+    """Where θ_k is at least as likely as θ_k−1 to take each action, nothing is cut: rsl-rl's own
+    ``PPO.compute_returns`` gives the same returns."""
+    from types import SimpleNamespace
+
+    from rsl_rl.algorithms import PPO
+
+    rewards, values, last_values, dones = _random_rollout()
+    storage = SimpleNamespace(num_transitions_per_env=rewards.shape[0], rewards=rewards, values=values, dones=dones,
+                              returns=torch.zeros_like(values))
+    ppo = SimpleNamespace(storage=storage, critic=_Critic(last_values), gamma=0.99, lam=0.95,
+                          normalize_advantage_per_mini_batch=True)
+    PPO.compute_returns(ppo, None)
+    weights = 1.0 + torch.rand(rewards.shape[:2], generator=torch.Generator().manual_seed(1))
+    traced = truncated_trace_advantages(rewards, values, last_values, dones, weights, 0.99, 0.95)
+    torch.testing.assert_close(values + traced, storage.returns)
+
+
+class _Critic:
+    """What ``PPO.compute_returns`` asks of a critic: the last values and its hidden state."""
+
+    def __init__(self, last_values: torch.Tensor) -> None:
+        self.last_values = last_values
+
+    def __call__(self, obs) -> torch.Tensor:
+        return self.last_values
+
+    def get_hidden_state(self):
+        return None
+
+    def reset(self, hidden_state=None) -> None:
+        pass
+
+
+def test_a_weight_below_one_cuts_the_trace_in_proportion():
+    """A_t = δ_t + γλ min(1, w_{t+1}) A_{t+1}: a later action θ_k would never take (w = 0) leaves
+    A_t its one-step TD error, whatever the rewards after it; w = 0.5 halves what follows."""
+    rewards, values, last_values, dones = _random_rollout()
+    dones[:] = False
+    gamma, lam, t = 0.99, 0.95, 5
+    weights = torch.ones(rewards.shape[:2])
+    weights[t + 1] = 0.0
+    traced = truncated_trace_advantages(rewards, values, last_values, dones, weights, gamma, lam)
+    delta = rewards[t] + gamma * values[t + 1] - values[t]
+    torch.testing.assert_close(traced[t], delta)
+    later = rewards.clone()
+    later[t + 1:] += 10.0
+    again = truncated_trace_advantages(later, values, last_values, dones, weights, gamma, lam)
+    torch.testing.assert_close(again[: t + 1], traced[: t + 1])
+    assert (again[t + 1:] - traced[t + 1:]).abs().min() > 1.0
+    weights[t + 1] = 0.5
+    half = truncated_trace_advantages(rewards, values, last_values, dones, weights, gamma, lam)
+    torch.testing.assert_close(half[t], delta + gamma * lam * 0.5 * half[t + 1])
+
+
+def test_overlap_trace_changes_the_returns_only_once_the_policies_differ(tmp_path):
+    """``ppo.overlap_trace``: the first update, whose samples θ_0 collected for θ_0, has GAE's returns;
+    the later ones, whose samples θ_k−1 collected for θ_k, have the cut traces' returns."""
+    returns = {}
+    for trace in (False, True):
+        text = OVERLAP_TEXT.replace("overlap: true}", f"overlap: true, overlap_trace: {str(trace).lower()}}}")
+        run = Trainer(parse_suite(text), text, tmp_path / str(trace), echo=lambda _: None)
+        try:
+            trainer = run.iterations
+            returns[trace] = []
+            for _ in range(3):
+                trainer.collect()
+                trainer.update()
+                returns[trace].append(run.learner.alg.storage.returns.clone())
+        finally:
+            run.close()
+    assert torch.equal(returns[False][0], returns[True][0])
+    assert (returns[False][2] - returns[True][2]).abs().max() > 1e-4
 
 
 def test_overlapped_runs_are_deterministic(overlap_suite, overlap_run, tmp_path):

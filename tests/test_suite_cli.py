@@ -97,6 +97,8 @@ BROKEN = {
     "renormalize-with-behaviour-ratio": (
         _broken(lambda d: d["ppo"].update(overlap=True, overlap_ratio="behaviour", overlap_renormalize=True)),
         "field 'ppo.overlap_renormalize': needs overlap: true and overlap_ratio 'current'"),
+    "trace-without-overlap": (_broken(lambda d: d["ppo"].update(overlap_trace=True)),
+                              "field 'ppo.overlap_trace': needs overlap: true and overlap_ratio 'current'"),
     "negative-seed": (_broken(lambda d: d.update(seed=-1)),
                       "field 'seed': Input should be greater than or equal to 0"),
     "negative-eval-seed": (_broken(lambda d: d["evaluation"].update(seed=-3)),
@@ -327,16 +329,17 @@ def test_a_new_member_setting_left_unset_keeps_the_committed_table2_keys():
 
 
 def test_the_later_overlap_settings_change_the_parsed_hash_only_when_set():
-    """``ppo.overlap_ratio`` and ``ppo.overlap_renormalize`` at their defaults leave the parsed hash
+    """``ppo.overlap_ratio``, ``ppo.overlap_renormalize`` and ``ppo.overlap_trace`` at their defaults leave the parsed hash
     of suites/jaco_obstacles.yaml as its committed Table II rows have it; set, they change it."""
     from bench.suite import parsed_suite_hash
 
     table2 = pd.read_csv(ROOT / "results" / "table2.csv")
     suite, text = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
     assert parsed_suite_hash(suite) in set(table2["suite_config_hash"])
-    spelled = text.replace("  overlap: true\n", "  overlap: true\n  overlap_ratio: current\n  overlap_renormalize: false\n")
+    spelled = text.replace("  overlap: true\n", "  overlap: true\n  overlap_ratio: current\n  overlap_renormalize: false\n"
+                                                  "  overlap_trace: false\n")
     assert spelled != text and parsed_suite_hash(parse_suite(spelled)) == parsed_suite_hash(suite)
-    for setting in ("overlap_ratio: behaviour", "overlap_renormalize: true"):
+    for setting in ("overlap_ratio: behaviour", "overlap_renormalize: true", "overlap_trace: true"):
         changed = text.replace("  overlap: true\n", f"  overlap: true\n  {setting}\n")
         assert parsed_suite_hash(parse_suite(changed)) != parsed_suite_hash(suite)
 

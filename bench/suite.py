@@ -126,11 +126,16 @@ class PPOConfig(_Frozen):
         False, description="with overlap_ratio 'current': cut GAE's trace at each later action by "
         "min(1, π_θk / π_θk−1) and take the value targets V + min(1, π_θk / π_θk−1)·A (V-trace's "
         "truncated traces, Espeholt et al. 2018), so that the advantages are θ_k's and not θ_k−1's")
+    policy_lag: Literal[0, 1] = Field(
+        1, description="with overlap: updates between the policy that collects a rollout and the policy "
+        "updated on it; 1 overlaps collection with the update; 0 runs the same worker pipeline without "
+        "overlap (rollout k+1 launched after the update), the control that tells the lag's cost from the "
+        "pipeline's")
     noise_correlation: float = Field(0.0, ge=0, lt=1, description="ρ per control step of the AR(1) process "
                                      "that drives the exploration noise (overlap only; 0: independent noise)")
 
     later_defaults: ClassVar[dict[str, object]] = {"overlap_ratio": "current", "overlap_renormalize": False,
-                                                   "overlap_trace": False}
+                                                   "overlap_trace": False, "policy_lag": 1}
 
     @model_validator(mode="after")
     def _layers(self) -> PPOConfig:
@@ -147,6 +152,8 @@ class PPOConfig(_Frozen):
         if self.overlap_trace and (not self.overlap or self.overlap_ratio != "current"):
             raise FieldProblem("overlap_trace", "needs overlap: true and overlap_ratio 'current' (it cuts "
                                                 "the traces by the importance weights π_θk / π_θk−1)")
+        if self.policy_lag != 1 and not self.overlap:
+            raise FieldProblem("policy_lag", f"needs overlap: true (got {self.policy_lag})")
         if self.min_std > self.init_std:
             raise FieldProblem("min_std",
                                f"must not exceed init_std ({self.init_std:g}) (got {self.min_std:g})")

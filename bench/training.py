@@ -12,7 +12,8 @@ for bit.
 
 :class:`OverlapTrainer` (``ppo.overlap``) collects rollout k+1 with θ_k in worker processes while
 the learner updates θ_k → θ_{k+1} on rollout k: a policy lag of exactly one update, whatever the
-timing, so the same suite and seed give the same numbers. Each worker owns a block of the arms,
+timing, so the same suite and seed give the same numbers (``ppo.policy_lag: 0`` keeps the workers but
+launches rollout k+1 after the update, as a control). Each worker owns a block of the arms,
 a whole :class:`jailer.env.ReachingEnv` of them and a copy of the actor, and runs its rollout
 without talking to the learner; the learner's process simulates nothing. Threads would not do:
 pybullet and the small torch operations hold the GIL (``shared/notes/overlap-facts.md``). What
@@ -523,10 +524,12 @@ class OverlapTrainer:
 
     def update(self) -> dict[str, float]:
         """Start rollout k+1 with θ_k, then log rollout k and update θ_k → θ_{k+1} on it (see
-        the module docstring for what the lag changes)."""
+        the module docstring for what the lag changes). With ``ppo.policy_lag: 0`` rollout k+1 is
+        left for :meth:`collect` to launch with θ_{k+1}: the same pipeline without the overlap."""
         blocks = [block for _, block in self._ready]
         self._ready = None
-        self._launch()
+        if self.ppo.policy_lag == 1:
+            self._launch()
         rollout = self._assemble(blocks)
         alg = self.learner.alg
         alg.train_mode()

@@ -100,6 +100,25 @@ def test_update_k_learns_from_a_batch_collected_by_the_policy_before(tmp_path):
         run.close()
 
 
+def test_policy_lag_zero_collects_each_rollout_with_the_policy_updated_on_it(tmp_path):
+    """``ppo.policy_lag: 0``, the control: the same workers, but rollout k is launched after update
+    k−1, so θ_k both collects and is updated on it and every importance weight is 1."""
+    text = OVERLAP_TEXT.replace("overlap: true}", "overlap: true, policy_lag: 0}")
+    run = Trainer(parse_suite(text), text, tmp_path / "run", echo=lambda _: None)
+    try:
+        trainer = run.iterations
+        for _ in range(3):
+            current = {key: v.clone() for key, v in run.learner.alg.get_policy().state_dict().items()}
+            trainer.collect()
+            assert all(torch.equal(trainer.last_behaviour_state[key], current[key]) for key in current)
+            trainer.update()
+            assert trainer._in_flight is None
+            torch.testing.assert_close(trainer.last_weights, torch.ones_like(trainer.last_weights),
+                                       rtol=1e-4, atol=1e-4)
+    finally:
+        run.close()
+
+
 def test_behaviour_ratio_learns_from_the_collected_log_probabilities(tmp_path):
     """``ppo.overlap_ratio: behaviour``: the update's ratio is taken against the log-probabilities
     θ_{k−1} stored at collection, with unit weights, while the KL of the adaptive rate is still taken

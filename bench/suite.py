@@ -125,7 +125,8 @@ class PPOConfig(_Frozen):
     overlap_trace: bool = Field(
         False, description="with overlap_ratio 'current': cut GAE's trace at each later action by "
         "min(1, π_θk / π_θk−1) and take the value targets V + min(1, π_θk / π_θk−1)·A (V-trace's "
-        "truncated traces, Espeholt et al. 2018), so that the advantages are θ_k's and not θ_k−1's")
+        "truncated traces, Espeholt et al. 2018), so that the advantages are θ_k's and not θ_k−1's (with "
+        "weight clip 1: R3 within 1.3 × the synchronous steps on 3 of 6 seeds, clip 1 alone on 4: README)")
     policy_lag: Literal[0, 1] = Field(
         1, description="with overlap: updates between the policy that collects a rollout and the policy "
         "updated on it; 1 overlaps collection with the update; 0 runs the same worker pipeline without "

@@ -148,24 +148,30 @@ def test_behaviour_ratio_learns_from_the_collected_log_probabilities(tmp_path):
         run.close()
 
 
+def _storages(folder, setting: str, iterations: int = 3):
+    """The learner's storage after each of ``iterations`` overlapped updates of the smoke suite with
+    one more ``ppo`` setting (the run is closed once the last is taken)."""
+    text = OVERLAP_TEXT.replace("overlap: true}", f"overlap: true, {setting}}}")
+    run = Trainer(parse_suite(text), text, folder, echo=lambda _: None)
+    try:
+        for _ in range(iterations):
+            run.iterations.collect()
+            run.iterations.update()
+            yield run.learner.alg.storage
+    finally:
+        run.close()
+
+
 def test_renormalized_weighted_advantages_have_the_synchronous_scale(tmp_path):
     """``ppo.overlap_renormalize``: the weighted advantages the update sees have mean 0 and std 1
     again (without it the weights change their spread)."""
     spreads = {}
     for renormalize in (False, True):
-        text = OVERLAP_TEXT.replace("overlap: true}", f"overlap: true, overlap_renormalize: {str(renormalize).lower()}}}")
-        run = Trainer(parse_suite(text), text, tmp_path / str(renormalize), echo=lambda _: None)
-        try:
-            trainer = run.iterations
-            for _ in range(3):
-                trainer.collect()
-                trainer.update()
-            advantages = run.learner.alg.storage.advantages.squeeze(-1)
-            spreads[renormalize] = float(advantages.std())
-            if renormalize:
-                assert abs(float(advantages.mean())) < 1e-5 and abs(spreads[True] - 1.0) < 1e-5
-        finally:
-            run.close()
+        *_, storage = _storages(tmp_path / str(renormalize), f"overlap_renormalize: {str(renormalize).lower()}")
+        advantages = storage.advantages.squeeze(-1)
+        spreads[renormalize] = float(advantages.std())
+        if renormalize:
+            assert abs(float(advantages.mean())) < 1e-5 and abs(spreads[True] - 1.0) < 1e-5
     assert abs(spreads[False] - 1.0) > 1e-3
 
 
@@ -236,19 +242,9 @@ def test_a_weight_below_one_cuts_the_trace_in_proportion():
 def test_overlap_trace_changes_the_returns_only_once_the_policies_differ(tmp_path):
     """``ppo.overlap_trace``: the first update, whose samples θ_0 collected for θ_0, has GAE's returns;
     the later ones, whose samples θ_k−1 collected for θ_k, have the cut traces' returns."""
-    returns = {}
-    for trace in (False, True):
-        text = OVERLAP_TEXT.replace("overlap: true}", f"overlap: true, overlap_trace: {str(trace).lower()}}}")
-        run = Trainer(parse_suite(text), text, tmp_path / str(trace), echo=lambda _: None)
-        try:
-            trainer = run.iterations
-            returns[trace] = []
-            for _ in range(3):
-                trainer.collect()
-                trainer.update()
-                returns[trace].append(run.learner.alg.storage.returns.clone())
-        finally:
-            run.close()
+    returns = {trace: [storage.returns.clone()
+                       for storage in _storages(tmp_path / str(trace), f"overlap_trace: {str(trace).lower()}")]
+               for trace in (False, True)}
     assert torch.equal(returns[False][0], returns[True][0])
     assert (returns[False][2] - returns[True][2]).abs().max() > 1e-4
 

@@ -550,7 +550,6 @@ class OverlapTrainer:
             st.distribution_params = tuple(p.clone() for p in params)
             st.step = steps
             last_obs = TensorDict({"policy": rollout.observations[steps]}, batch_size=[n])
-            alg.compute_returns(last_obs)
             weights = torch.exp(log_prob - rollout.behaviour_log_prob)
             if self.ppo.overlap_trace:
                 traced = truncated_trace_advantages(st.rewards, st.values, alg.critic(last_obs), st.dones,
@@ -558,6 +557,8 @@ class OverlapTrainer:
                 st.returns = st.values + weights.clamp(max=1.0).unsqueeze(-1) * traced
                 st.advantages = traced if alg.normalize_advantage_per_mini_batch else \
                     (traced - traced.mean()) / (traced.std() + 1e-8)
+            else:
+                alg.compute_returns(last_obs)
             if self.ppo.overlap_ratio == "behaviour":
                 st.actions_log_prob.copy_(rollout.behaviour_log_prob.unsqueeze(-1))
                 self.last_weights = torch.ones_like(log_prob)

@@ -132,11 +132,16 @@ class PPOConfig(_Frozen):
         "updated on it; 1 overlaps collection with the update; 0 runs the same worker pipeline without "
         "overlap (rollout k+1 launched after the update), the control that tells the lag's cost from the "
         "pipeline's")
+    overlap_launch_epoch: int = Field(
+        0, ge=0, description="with overlap and policy_lag 1: the epochs of update k run before rollout k+1 is "
+        "launched, with the policy after them (0: at the start of the update, a lag of one whole update; "
+        "e: a lag of the last num_learning_epochs − e epochs, and e epochs of the update not overlapped)")
     noise_correlation: float = Field(0.0, ge=0, lt=1, description="ρ per control step of the AR(1) process "
                                      "that drives the exploration noise (overlap only; 0: independent noise)")
 
     later_defaults: ClassVar[dict[str, object]] = {"overlap_ratio": "current", "overlap_renormalize": False,
-                                                   "overlap_trace": False, "policy_lag": 1}
+                                                   "overlap_trace": False, "policy_lag": 1,
+                                                   "overlap_launch_epoch": 0}
 
     @model_validator(mode="after")
     def _layers(self) -> PPOConfig:
@@ -155,6 +160,12 @@ class PPOConfig(_Frozen):
                                                 "the traces by the importance weights π_θk / π_θk−1)")
         if self.policy_lag != 1 and not self.overlap:
             raise FieldProblem("policy_lag", f"needs overlap: true (got {self.policy_lag})")
+        if self.overlap_launch_epoch and (not self.overlap or self.policy_lag != 1):
+            raise FieldProblem("overlap_launch_epoch", "needs overlap: true and policy_lag 1 "
+                                                       f"(got {self.overlap_launch_epoch})")
+        if self.overlap_launch_epoch >= self.num_learning_epochs:
+            raise FieldProblem("overlap_launch_epoch", "must be below num_learning_epochs "
+                                                       f"({self.num_learning_epochs}) (got {self.overlap_launch_epoch})")
         if self.min_std > self.init_std:
             raise FieldProblem("min_std",
                                f"must not exceed init_std ({self.init_std:g}) (got {self.min_std:g})")

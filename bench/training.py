@@ -13,7 +13,9 @@ for bit.
 :class:`OverlapTrainer` (``ppo.overlap``) collects rollout k+1 with θ_k in worker processes while
 the learner updates θ_k → θ_{k+1} on rollout k: a policy lag of exactly one update, whatever the
 timing, so the same suite and seed give the same numbers (``ppo.policy_lag: 0`` keeps the workers but
-launches rollout k+1 after the update, as a control). Each worker owns a block of the arms,
+launches rollout k+1 after the update, as a control; ``ppo.overlap_launch_epoch: e`` launches it
+after the first e epochs of the update, with the policy after them, so that the lag is the update's
+last epochs only). Each worker owns a block of the arms,
 a whole :class:`jailer.env.ReachingEnv` of them and a copy of the actor, and runs its rollout
 without talking to the learner; the learner's process simulates nothing. Threads would not do:
 pybullet and the small torch operations hold the GIL (``shared/notes/overlap-facts.md``). What
@@ -45,7 +47,7 @@ import itertools
 import multiprocessing as mp
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -412,6 +414,21 @@ def _in_step_order(blocks: list[tuple[int, CollectedBlock]], values: list[np.nda
     return np.concatenate(values)[order]
 
 
+def _standardised(advantages: torch.Tensor) -> torch.Tensor:
+    """Advantages at mean 0 and std 1, as rsl-rl's ``PPO.compute_returns`` leaves them."""
+    return (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+
+
+def _launching_after(batches: Iterator, count: int, launch: Callable[[], None]) -> Iterator:
+    """The mini-batches of ``batches``, with ``launch()`` called once when the consumer asks for the
+    one after the first ``count``: in rsl-rl's ``PPO.update`` loop, after the optimiser has stepped on
+    those ``count`` (``ppo.overlap_launch_epoch`` epochs of mini-batches)."""
+    for index, batch in enumerate(batches):
+        if index == count:
+            launch()
+        yield batch
+
+
 @dataclass
 class _Rollout:
     """The blocks of one rollout put together along the arm axis (torch, float32)."""
@@ -525,10 +542,12 @@ class OverlapTrainer:
     def update(self) -> dict[str, float]:
         """Start rollout k+1 with θ_k, then log rollout k and update θ_k → θ_{k+1} on it (see
         the module docstring for what the lag changes). With ``ppo.policy_lag: 0`` rollout k+1 is
-        left for :meth:`collect` to launch with θ_{k+1}: the same pipeline without the overlap."""
+        left for :meth:`collect` to launch with θ_{k+1}: the same pipeline without the overlap. With
+        ``ppo.overlap_launch_epoch: e`` it is launched inside rsl-rl's update, once e epochs of
+        mini-batches have stepped the optimiser (the normaliser still θ_k's: it moves at the end)."""
         blocks = [block for _, block in self._ready]
         self._ready = None
-        if self.ppo.policy_lag == 1:
+        if self.ppo.policy_lag == 1 and not self.ppo.overlap_launch_epoch:
             self._launch()
         rollout = self._assemble(blocks)
         alg = self.learner.alg
@@ -555,8 +574,7 @@ class OverlapTrainer:
                 traced = truncated_trace_advantages(st.rewards, st.values, alg.critic(last_obs), st.dones,
                                                     weights, alg.gamma, alg.lam)
                 st.returns = st.values + weights.clamp(max=1.0).unsqueeze(-1) * traced
-                st.advantages = traced if alg.normalize_advantage_per_mini_batch else \
-                    (traced - traced.mean()) / (traced.std() + 1e-8)
+                st.advantages = traced if alg.normalize_advantage_per_mini_batch else _standardised(traced)
             else:
                 alg.compute_returns(last_obs)
             if self.ppo.overlap_ratio == "behaviour":
@@ -567,8 +585,16 @@ class OverlapTrainer:
                 self.last_weights = weights.clamp(max=self.ppo.overlap_weight_clip)
                 st.advantages = st.advantages * self.last_weights.unsqueeze(-1)
                 if self.ppo.overlap_renormalize:
-                    st.advantages = (st.advantages - st.advantages.mean()) / (st.advantages.std() + 1e-8)
-        return alg.update()
+                    st.advantages = _standardised(st.advantages)
+        if not self.ppo.overlap_launch_epoch:
+            return alg.update()
+        batches = st.mini_batch_generator
+        st.mini_batch_generator = lambda count, epochs: _launching_after(
+            batches(count, epochs), self.ppo.overlap_launch_epoch * count, self._launch)
+        try:
+            return alg.update()
+        finally:
+            del st.mini_batch_generator
 
     # --- what the run controls ------------------------------------------------------------
     def set_region(self, region: Region) -> None:

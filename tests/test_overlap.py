@@ -3,6 +3,7 @@ the synchronous path still reproducing the committed run."""
 
 from __future__ import annotations
 
+import copy
 import shutil
 
 import numpy as np
@@ -115,6 +116,51 @@ def test_policy_lag_zero_collects_each_rollout_with_the_policy_updated_on_it(tmp
             assert trainer._in_flight is None
             torch.testing.assert_close(trainer.last_weights, torch.ones_like(trainer.last_weights),
                                        rtol=1e-4, atol=1e-4)
+    finally:
+        run.close()
+
+
+def test_a_later_launch_collects_with_the_policy_after_those_epochs(tmp_path):
+    """``ppo.overlap_launch_epoch: 1`` (of 2 epochs): rollout k+1 is launched inside update k, with
+    the actor one epoch of mini-batches from θ_k has (a copy of the learner updated for one epoch on
+    the same storage and random state) and θ_k's normaliser, so neither θ_k nor θ_{k+1}."""
+    text = OVERLAP_TEXT.replace("overlap: true}", "overlap: true, overlap_launch_epoch: 1}")
+    run = Trainer(parse_suite(text), text, tmp_path / "run", echo=lambda _: None)
+    alg = run.learner.alg
+    full_update, after_one_epoch = alg.update, []
+
+    def update_after_one_epoch_of_it():
+        """One epoch first (too few mini-batches to launch), its actor kept, then all put back."""
+        saved = [copy.deepcopy(part.state_dict()) for part in (alg.actor, alg.critic, alg.optimizer)]
+        rate, random_state = alg.learning_rate, torch.get_rng_state()
+        alg.num_learning_epochs = 1
+        full_update()
+        after_one_epoch.append(policy())
+        for part, state in zip((alg.actor, alg.critic, alg.optimizer), saved):
+            part.load_state_dict(state)
+        alg.num_learning_epochs, alg.learning_rate, alg.storage.step = 2, rate, run.iterations.ppo.num_steps_per_env
+        for group in alg.optimizer.param_groups:
+            group["lr"] = rate
+        torch.set_rng_state(random_state)
+        return full_update()
+
+    def policy() -> dict:
+        return {key: v.clone() for key, v in alg.get_policy().state_dict().items()}
+
+    alg.update = update_after_one_epoch_of_it
+    try:
+        trainer = run.iterations
+        for _ in range(3):
+            before = policy()
+            trainer.collect()
+            trainer.update()
+            after, in_flight = policy(), trainer._in_flight
+            for key, value in in_flight.items():
+                expected = before[key] if "normalizer" in key else after_one_epoch[-1][key]
+                assert torch.equal(value, expected), key
+            moved = [key for key in in_flight if "normalizer" not in key]
+            assert not all(torch.equal(in_flight[key], before[key]) for key in moved)
+            assert not all(torch.equal(in_flight[key], after[key]) for key in moved)
     finally:
         run.close()
 

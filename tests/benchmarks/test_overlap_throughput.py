@@ -4,7 +4,8 @@ All four run in one process on the ``jaco_reach`` settings (128 Jaco arms, 2 sim
 32 steps per rollout, rsl-rl PPO with 5 epochs × 4 mini-batches), logging off. Times on this
 machine are noisy, so the figures that matter are ratios measured in the same run:
 
-* overlapped / synchronous;
+* overlapped / synchronous, and the same with rollout k+1 launched after the first of the update's
+  five epochs (``ppo.overlap_launch_epoch: 1``, a lag of four epochs instead of five);
 * overlapped / balanced limit, the limit being ``cores / (c + u)``: c the collection's CPU time per
   env-step (summed over the simulation workers' ``process_time``) and u the update's CPU time per
   env-step (the learner's ``process_time``), both measured here;
@@ -34,7 +35,7 @@ import torch
 from conftest import ROOT
 from tensordict import TensorDict
 
-from bench.suite import load_suite
+from bench.suite import PPOConfig, load_suite
 from bench.trainer import ppo_train_cfg
 from bench.training import EnvShape, EnvSpec, Learner, OverlapTrainer, SyncTrainer
 from jailer.env import ReachingEnv, observation_size
@@ -171,6 +172,15 @@ def _rates(iterations: int) -> dict[str, float]:
         collection_cpu_overlapped /= iterations * per_iteration
         after = _cpu_times()
         steal, idle = _steal_share(before, after), _idle_share(before, after)
+        # overlapped with rollout k+1 launched after the first epoch of update k
+        overlap.ppo = PPOConfig.model_validate({**suite.ppo.model_dump(), "overlap_launch_epoch": 1})
+        overlap.collect()
+        overlap.update()
+        start = time.perf_counter()
+        for _ in range(iterations):
+            overlap.collect()
+            overlap.update()
+        launched_after_one_epoch = iterations * per_iteration / (time.perf_counter() - start)
     finally:
         overlap.close()
     env = ReachingEnv(robot, suite.env, suite.reward, suite.regions[0], seed=suite.seed)
@@ -199,6 +209,8 @@ def _rates(iterations: int) -> dict[str, float]:
         "overlapped_steps_per_s": overlapped,
         "balanced_limit_steps_per_s": limit,
         "overlapped_over_synchronous": overlapped / synchronous,
+        "launch_epoch_1_steps_per_s": launched_after_one_epoch,
+        "launch_epoch_1_over_synchronous": launched_after_one_epoch / synchronous,
         "overlapped_over_limit": overlapped / limit,
         "stolen_cpu_share": steal,
         "idle_cpu_share_overlapped": idle,

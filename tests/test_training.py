@@ -329,7 +329,7 @@ def test_a_stop_that_hangs_is_aborted_after_the_grace_period(tmp_path):
     suite = tmp_path / "slow.yaml"
     suite.write_text(SMOKE.read_text().replace("substeps: 1", "substeps: 100").replace(
         "evaluation: {num_robots: 4, rollouts_per_robot: 1, rollout_s: 0.5",
-        "evaluation: {num_robots: 16, rollouts_per_robot: 1, rollout_s: 60.0"))
+        "evaluation: {num_robots: 16, rollouts_per_robot: 1, rollout_s: 15.0"))
     env = {**os.environ, "JAILER_BENCH_STOP_GRACE_S": "2"}
     proc = subprocess.Popen([sys.executable, "-m", "bench", "run", str(suite), "--out", str(tmp_path / "run")],
                             cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
@@ -350,7 +350,8 @@ def test_a_stop_that_hangs_is_aborted_after_the_grace_period(tmp_path):
 @pytest.mark.slow
 def test_the_work_after_a_stopped_loop_is_not_cut_by_the_grace_period(tmp_path):
     """The grace period times only the end of the training loop: a final evaluation of best.pt that
-    takes longer than it (16 arms, 60 s rollouts) still runs to the end, and the run exits 0."""
+    takes longer than it (16 arms, 15 s rollouts: several times the 2 s grace) still runs to the end,
+    and the run exits 0."""
     import os
     import signal
     import subprocess
@@ -361,7 +362,7 @@ def test_the_work_after_a_stopped_loop_is_not_cut_by_the_grace_period(tmp_path):
     suite.write_text(SMOKE.read_text().replace("max_env_steps: 1280", "max_env_steps: 100000000").replace(
         "eval_interval: 5", "eval_interval: 100000").replace(
         "evaluation: {num_robots: 4, rollouts_per_robot: 1, rollout_s: 0.5",
-        "evaluation: {num_robots: 16, rollouts_per_robot: 1, rollout_s: 60.0"))
+        "evaluation: {num_robots: 16, rollouts_per_robot: 1, rollout_s: 15.0"))
     out = tmp_path / "run"
     env = {**os.environ, "JAILER_BENCH_STOP_GRACE_S": "2"}
     proc = subprocess.Popen([sys.executable, "-m", "bench", "run", str(suite), "--out", str(out)], cwd=ROOT,

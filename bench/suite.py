@@ -135,7 +135,9 @@ class PPOConfig(_Frozen):
     overlap_launch_epoch: int = Field(
         0, ge=0, description="with overlap and policy_lag 1: the epochs of update k run before rollout k+1 is "
         "launched, with the policy after them (0: at the start of the update, a lag of one whole update; "
-        "e: a lag of the last num_learning_epochs − e epochs, and e epochs of the update not overlapped)")
+        "e: a lag of the last num_learning_epochs − e epochs, and e epochs of the update not overlapped; 1 of 5 "
+        "with weight clip 1: R3 within 1.3 × the synchronous steps on 3 of 6 seeds at 1.25 × the synchronous "
+        "speed: README)")
     noise_correlation: float = Field(0.0, ge=0, lt=1, description="ρ per control step of the AR(1) process "
                                      "that drives the exploration noise (overlap only; 0: independent noise)")
 

@@ -132,6 +132,11 @@ class PPOConfig(_Frozen):
         "updated on it; 1 overlaps collection with the update; 0 runs the same worker pipeline without "
         "overlap (rollout k+1 launched after the update), the control that tells the lag's cost from the "
         "pipeline's")
+    overlap_from: Literal["start", "final_region"] = Field(
+        "start", description="with overlap and policy_lag 1: when the lag begins; 'final_region': rollouts are "
+        "launched after the update (policy_lag 0's pipeline, at parity with the synchronous loop through the "
+        "curriculum) until the curriculum reaches its final region, where the lag cost nothing (README), and "
+        "overlapped from then on")
     overlap_launch_epoch: int = Field(
         0, ge=0, description="with overlap and policy_lag 1: the epochs of update k run before rollout k+1 is "
         "launched, with the policy after them (0: at the start of the update, a lag of one whole update; "
@@ -143,7 +148,7 @@ class PPOConfig(_Frozen):
 
     later_defaults: ClassVar[dict[str, object]] = {"overlap_ratio": "current", "overlap_renormalize": False,
                                                    "overlap_trace": False, "policy_lag": 1,
-                                                   "overlap_launch_epoch": 0}
+                                                   "overlap_launch_epoch": 0, "overlap_from": "start"}
 
     @model_validator(mode="after")
     def _layers(self) -> PPOConfig:
@@ -165,6 +170,8 @@ class PPOConfig(_Frozen):
         if self.overlap_launch_epoch and (not self.overlap or self.policy_lag != 1):
             raise FieldProblem("overlap_launch_epoch", "needs overlap: true and policy_lag 1 "
                                                        f"(got {self.overlap_launch_epoch})")
+        if self.overlap_from != "start" and (not self.overlap or self.policy_lag != 1):
+            raise FieldProblem("overlap_from", f"needs overlap: true and policy_lag 1 (got {self.overlap_from!r})")
         if self.overlap_launch_epoch >= self.num_learning_epochs:
             raise FieldProblem("overlap_launch_epoch", "must be below num_learning_epochs "
                                                        f"({self.num_learning_epochs}) (got {self.overlap_launch_epoch})")

@@ -190,7 +190,7 @@ class Trainer:
             obs = TensorDict({"policy": torch.zeros(n, size)}, batch_size=[n])
             self.learner = Learner(obs, EnvShape(n, self.robot.num_joints), ppo_train_cfg(suite))
             self.iterations: SyncTrainer | OverlapTrainer = OverlapTrainer(
-                self.learner, spec, suite.ppo, suite.env.workers, suite.seed)
+                self.learner, spec, suite.ppo, suite.env.workers, suite.seed, final_region=suite.regions[-1])
         else:
             env = ReachingEnv(self.robot, suite.env, suite.reward, suite.regions[0], seed=suite.seed,
                               obstacles=suite.obstacles, obstacle_region=suite.obstacle_region, pose=suite.pose)

@@ -13,7 +13,8 @@ for bit.
 :class:`OverlapTrainer` (``ppo.overlap``) collects rollout k+1 with θ_k in worker processes while
 the learner updates θ_k → θ_{k+1} on rollout k: a policy lag of exactly one update, whatever the
 timing, so the same suite and seed give the same numbers (``ppo.policy_lag: 0`` keeps the workers but
-launches rollout k+1 after the update, as a control; ``ppo.overlap_launch_epoch: e`` launches it
+launches rollout k+1 after the update, as a control, and ``ppo.overlap_from: final_region`` does so
+until the curriculum reaches its final region; ``ppo.overlap_launch_epoch: e`` launches it
 after the first e epochs of the update, with the policy after them, so that the lag is the update's
 last epochs only). Each worker owns a block of the arms,
 a whole :class:`jailer.env.ReachingEnv` of them and a copy of the actor, and runs its rollout
@@ -444,10 +445,12 @@ class _Rollout:
 class OverlapTrainer:
     """Rollout k+1 collected by θ_k in ``workers`` processes while the learner updates on rollout k."""
 
-    def __init__(self, learner: Learner, spec: EnvSpec, ppo: PPOConfig, workers: int, seed: int) -> None:
+    def __init__(self, learner: Learner, spec: EnvSpec, ppo: PPOConfig, workers: int, seed: int,
+                 final_region: Region | None = None) -> None:
         """``ppo`` gives the rollout length and how the lag is taken (``overlap_weight_clip``,
-        ``overlap_ratio``, ``overlap_renormalize``, ``noise_correlation``); ``learner`` was built from
-        the same settings."""
+        ``overlap_ratio``, ``overlap_renormalize``, ``noise_correlation``, ``overlap_from``);
+        ``learner`` was built from the same settings. ``final_region`` is the curriculum's last
+        region (``ppo.overlap_from: final_region`` overlaps from there on; None: the first region)."""
         num_robots = spec.env.num_robots
         workers = max(1, min(workers, num_robots))
         bounds = np.linspace(0, num_robots, workers + 1).round().astype(int)
@@ -456,7 +459,9 @@ class OverlapTrainer:
         self.spec = spec
         self.seed = seed
         self.ppo = ppo
+        self.final_region = spec.region if final_region is None else final_region
         self.region = spec.region
+        self.lagged = self._lagged_in(spec.region)
         self.num_envs = num_robots
         self._listeners: list[Callable[[Transition], None]] = []
         self._in_flight: dict | None = None
@@ -487,6 +492,11 @@ class OverlapTrainer:
         except BaseException:
             self.close()        # the others ignore SIGTERM: left running, they would hang the exit
             raise
+
+    def _lagged_in(self, region: Region) -> bool:
+        """Whether rollouts with goals in ``region`` are launched before the update (``ppo.policy_lag``
+        1, and with ``ppo.overlap_from: final_region`` only in the curriculum's final region)."""
+        return self.ppo.policy_lag == 1 and (self.ppo.overlap_from == "start" or region == self.final_region)
 
     # --- the pipeline -----------------------------------------------------------------------
     def _receive(self, conn: Connection):
@@ -542,12 +552,13 @@ class OverlapTrainer:
     def update(self) -> dict[str, float]:
         """Start rollout k+1 with θ_k, then log rollout k and update θ_k → θ_{k+1} on it (see
         the module docstring for what the lag changes). With ``ppo.policy_lag: 0`` rollout k+1 is
-        left for :meth:`collect` to launch with θ_{k+1}: the same pipeline without the overlap. With
+        left for :meth:`collect` to launch with θ_{k+1}: the same pipeline without the overlap (so too
+        before the final region with ``ppo.overlap_from: final_region``). With
         ``ppo.overlap_launch_epoch: e`` it is launched inside rsl-rl's update, once e epochs of
         mini-batches have stepped the optimiser (the normaliser still θ_k's: it moves at the end)."""
         blocks = [block for _, block in self._ready]
         self._ready = None
-        if self.ppo.policy_lag == 1 and not self.ppo.overlap_launch_epoch:
+        if self.lagged and not self.ppo.overlap_launch_epoch:
             self._launch()
         rollout = self._assemble(blocks)
         alg = self.learner.alg
@@ -586,7 +597,7 @@ class OverlapTrainer:
                 st.advantages = st.advantages * self.last_weights.unsqueeze(-1)
                 if self.ppo.overlap_renormalize:
                     st.advantages = _standardised(st.advantages)
-        if not self.ppo.overlap_launch_epoch:
+        if not (self.lagged and self.ppo.overlap_launch_epoch):
             return alg.update()
         batches = st.mini_batch_generator
         st.mini_batch_generator = lambda count, epochs: _launching_after(
@@ -598,8 +609,10 @@ class OverlapTrainer:
 
     # --- what the run controls ------------------------------------------------------------
     def set_region(self, region: Region) -> None:
-        """Draw the goals of the rollouts launched from now on from ``region``."""
+        """Draw the goals of the rollouts launched from now on from ``region`` (and overlap them
+        from now on if ``ppo.overlap_from`` waited for it)."""
         self.region = region
+        self.lagged = self._lagged_in(region)
 
     def add_listener(self, listener: Callable[[Transition], None]) -> None:
         self._listeners.append(listener)

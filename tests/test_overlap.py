@@ -120,6 +120,31 @@ def test_policy_lag_zero_collects_each_rollout_with_the_policy_updated_on_it(tmp
         run.close()
 
 
+def test_overlap_from_the_final_region_lags_only_there(tmp_path):
+    """``ppo.overlap_from: final_region``: before the curriculum's final region, rollout k+1 is
+    launched after update k (nothing in flight after it, weights 1); from the final region on, before
+    it, with θ_k; and a switch back to an earlier region ends the lag again."""
+    text = OVERLAP_TEXT.replace("overlap: true}", "overlap: true, overlap_from: final_region}")
+    suite = parse_suite(text)
+    run = Trainer(suite, text, tmp_path / "run", echo=lambda _: None)
+    try:
+        trainer = run.iterations
+        for k, region in enumerate([0, 0, -1, -1, 0]):
+            trainer.set_region(suite.regions[region])
+            before = {key: v.clone() for key, v in run.learner.alg.get_policy().state_dict().items()}
+            trainer.collect()
+            if k == 1:
+                torch.testing.assert_close(trainer.last_weights, torch.ones_like(trainer.last_weights),
+                                           rtol=1e-4, atol=1e-4)
+            trainer.update()
+            if region == 0:
+                assert trainer._in_flight is None
+            else:
+                assert all(torch.equal(trainer._in_flight[key], before[key]) for key in before)
+    finally:
+        run.close()
+
+
 def test_a_later_launch_collects_with_the_policy_after_those_epochs(tmp_path):
     """``ppo.overlap_launch_epoch: 1`` (of 2 epochs): rollout k+1 is launched inside update k, with
     the actor one epoch of mini-batches from θ_k has (a copy of the learner updated for one epoch on

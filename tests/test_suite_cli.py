@@ -103,6 +103,9 @@ BROKEN = {
                             "field 'ppo.policy_lag': needs overlap: true (got 0)"),
     "launch-epoch-without-overlap": (_broken(lambda d: d["ppo"].update(overlap_launch_epoch=1)),
                                      "field 'ppo.overlap_launch_epoch': needs overlap: true and policy_lag 1 (got 1)"),
+    "overlap-from-without-the-lag": (
+        _broken(lambda d: d["ppo"].update(overlap=True, policy_lag=0, overlap_from="final_region")),
+        "field 'ppo.overlap_from': needs overlap: true and policy_lag 1 (got 'final_region')"),
     "launch-after-the-last-epoch": (
         _broken(lambda d: d["ppo"].update(overlap=True, overlap_launch_epoch=5, num_learning_epochs=5)),
         "field 'ppo.overlap_launch_epoch': must be below num_learning_epochs (5) (got 5)"),
@@ -336,7 +339,7 @@ def test_a_new_member_setting_left_unset_keeps_the_committed_table2_keys():
 
 
 def test_the_later_overlap_settings_change_the_parsed_hash_only_when_set():
-    """``ppo.overlap_ratio``, ``ppo.overlap_renormalize``, ``ppo.overlap_trace``, ``ppo.policy_lag`` and ``ppo.overlap_launch_epoch`` at their defaults leave the parsed hash
+    """``ppo.overlap_ratio``, ``ppo.overlap_renormalize``, ``ppo.overlap_trace``, ``ppo.policy_lag``, ``ppo.overlap_launch_epoch`` and ``ppo.overlap_from`` at their defaults leave the parsed hash
     of suites/jaco_obstacles.yaml as its committed Table II rows have it; set, they change it."""
     from bench.suite import parsed_suite_hash
 
@@ -345,10 +348,10 @@ def test_the_later_overlap_settings_change_the_parsed_hash_only_when_set():
     assert parsed_suite_hash(suite) in set(table2["suite_config_hash"])
     spelled = text.replace("  overlap: true\n", "  overlap: true\n  overlap_ratio: current\n  overlap_renormalize: false\n"
                                                   "  overlap_trace: false\n  policy_lag: 1\n"
-                                                  "  overlap_launch_epoch: 0\n")
+                                                  "  overlap_launch_epoch: 0\n  overlap_from: start\n")
     assert spelled != text and parsed_suite_hash(parse_suite(spelled)) == parsed_suite_hash(suite)
     for setting in ("overlap_ratio: behaviour", "overlap_renormalize: true", "overlap_trace: true",
-                    "policy_lag: 0", "overlap_launch_epoch: 2"):
+                    "policy_lag: 0", "overlap_launch_epoch: 2", "overlap_from: final_region"):
         changed = text.replace("  overlap: true\n", f"  overlap: true\n  {setting}\n")
         assert parsed_suite_hash(parse_suite(changed)) != parsed_suite_hash(suite)
 

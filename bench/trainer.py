@@ -434,7 +434,9 @@ class Trainer:
         started = time.time() - st.wall_time_s
         recent = time.time()
         recent_steps = 0
-        mode = "overlapped with the update" if suite.ppo.overlap else "then the update"
+        ppo = suite.ppo
+        mode = ("then the update" if not ppo.overlap or ppo.policy_lag == 0 else
+                "overlapped with the update" + (" from the final region on" if ppo.overlap_from == "final_region" else ""))
         regions = f"{len(suite.regions)} curriculum region" + ("s" if len(suite.regions) > 1 else "")
         self.echo(
             f"{suite.name}: {suite.env.num_robots} {self.robot.name} arms in {max(1, suite.env.workers)} simulation "

@@ -461,7 +461,6 @@ class OverlapTrainer:
         self.ppo = ppo
         self.final_region = spec.region if final_region is None else final_region
         self.region = spec.region
-        self.lagged = self._lagged_in(spec.region)
         self.num_envs = num_robots
         self._listeners: list[Callable[[Transition], None]] = []
         self._in_flight: dict | None = None
@@ -493,10 +492,11 @@ class OverlapTrainer:
             self.close()        # the others ignore SIGTERM: left running, they would hang the exit
             raise
 
-    def _lagged_in(self, region: Region) -> bool:
-        """Whether rollouts with goals in ``region`` are launched before the update (``ppo.policy_lag``
-        1, and with ``ppo.overlap_from: final_region`` only in the curriculum's final region)."""
-        return self.ppo.policy_lag == 1 and (self.ppo.overlap_from == "start" or region == self.final_region)
+    @property
+    def lagged(self) -> bool:
+        """Whether the next rollout is launched before the update (``ppo.policy_lag`` 1, and with
+        ``ppo.overlap_from: final_region`` only once the current region is the curriculum's final one)."""
+        return self.ppo.policy_lag == 1 and (self.ppo.overlap_from == "start" or self.region == self.final_region)
 
     # --- the pipeline -----------------------------------------------------------------------
     def _receive(self, conn: Connection):
@@ -612,7 +612,6 @@ class OverlapTrainer:
         """Draw the goals of the rollouts launched from now on from ``region`` (and overlap them
         from now on if ``ppo.overlap_from`` waited for it)."""
         self.region = region
-        self.lagged = self._lagged_in(region)
 
     def add_listener(self, listener: Callable[[Transition], None]) -> None:
         self._listeners.append(listener)

@@ -110,6 +110,17 @@ def _bare_update_cpu_s(learner: Learner, samples: int, iterations: int) -> float
     return (time.process_time() - start) / (iterations * samples)
 
 
+def _loop_rate(trainer: SyncTrainer | OverlapTrainer, iterations: int, per_iteration: int) -> float:
+    """Env-steps/s of ``iterations`` collect-then-update iterations, after one to warm up."""
+    trainer.collect()
+    trainer.update()
+    start = time.perf_counter()
+    for _ in range(iterations):
+        trainer.collect()
+        trainer.update()
+    return iterations * per_iteration / (time.perf_counter() - start)
+
+
 def _rates(iterations: int) -> dict[str, float]:
     torch.set_num_threads(1)
     suite, _ = load_suite(ROOT / "suites" / "jaco_reach.yaml")
@@ -174,25 +185,13 @@ def _rates(iterations: int) -> dict[str, float]:
         steal, idle = _steal_share(before, after), _idle_share(before, after)
         # overlapped with rollout k+1 launched after the first epoch of update k
         overlap.ppo = PPOConfig.model_validate({**suite.ppo.model_dump(), "overlap_launch_epoch": 1})
-        overlap.collect()
-        overlap.update()
-        start = time.perf_counter()
-        for _ in range(iterations):
-            overlap.collect()
-            overlap.update()
-        launched_after_one_epoch = iterations * per_iteration / (time.perf_counter() - start)
+        launched_after_one_epoch = _loop_rate(overlap, iterations, per_iteration)
     finally:
         overlap.close()
     env = ReachingEnv(robot, suite.env, suite.reward, suite.regions[0], seed=suite.seed)
     try:
         sync = SyncTrainer(Learner(env.get_observations(), env, ppo_train_cfg(suite)), env, steps)
-        sync.collect()
-        sync.update()
-        start = time.perf_counter()
-        for _ in range(iterations):
-            sync.collect()
-            sync.update()
-        synchronous = iterations * per_iteration / (time.perf_counter() - start)
+        synchronous = _loop_rate(sync, iterations, per_iteration)
     finally:
         env.close()
     cores = min(os.cpu_count() or 1, suite.env.workers + 1)

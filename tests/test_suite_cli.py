@@ -27,6 +27,29 @@ def test_every_shipped_suite_validates(path, capsys):
     assert "valid suite" in capsys.readouterr().out
 
 
+RESULT_SUITES = sorted((ROOT / "results").rglob("*.yaml"))
+RESULT_TABLES = sorted((ROOT / "results").rglob("*.csv"))
+
+
+@pytest.mark.parametrize("path", RESULT_SUITES, ids=[str(p.relative_to(ROOT / "results")) for p in RESULT_SUITES])
+def test_every_committed_run_suite_still_validates(path):
+    """The suites of committed runs (``results/``) are the record of what was run: each must still
+    parse, so that ``bench run`` reproduces it."""
+    load_suite(path)
+
+
+def test_every_committed_table_has_one_field_per_column_on_every_row():
+    """A committed CSV that pandas cannot read (an unquoted comma in a label) is a broken record."""
+    import csv
+
+    assert RESULT_TABLES
+    for path in RESULT_TABLES:
+        with path.open(newline="") as f:
+            header, *rows = list(csv.reader(f))
+        assert all(len(row) == len(header) for row in rows), path
+        assert pd.read_csv(path).shape == (len(rows), len(header)), path
+
+
 def _smoke() -> dict:
     return yaml.safe_load((ROOT / "suites" / "smoke.yaml").read_text())
 

@@ -135,8 +135,9 @@ class PPOConfig(_Frozen):
     overlap_from: Literal["start", "final_region"] = Field(
         "start", description="with overlap and policy_lag 1: when the lag begins; 'final_region': rollouts are "
         "launched after the update (policy_lag 0's pipeline, at parity with the synchronous loop through the "
-        "curriculum) until the curriculum reaches its final region, and overlapped from then on (seeds 0 and 1 "
-        "to 4.9 M: 1.27 × the synchronous speed, validation 89.5 and 97.0 % against 96.5 and 96.5 %: README)")
+        "curriculum) until the curriculum reaches its final region, and overlapped from then on (seeds 0-3 "
+        "to 4.9 M: 1.25 × the synchronous speed, 90/96/99/96 % on the regression trials against 98/94/99/99 %: "
+        "README)")
     overlap_launch_epoch: int = Field(
         0, ge=0, description="with overlap and policy_lag 1: the epochs of update k run before rollout k+1 is "
         "launched, with the policy after them (0: at the start of the update, a lag of one whole update; "

@@ -118,9 +118,9 @@ def shared_trials(project: Project, n: int, full_turn: bool = False) -> tuple[Su
     return suite, text, make_trials(get_robot(suite.robot), region, n, suite.protocol.seed, turned_starts=full_turn)
 
 
-def evaluate_entry(project: Project, entry: Entry, trials: Trials, protocol_suite: Suite) -> tuple[pd.DataFrame, dict]:
-    """``entry`` on the shared ``trials`` under the protocol of ``protocol_suite``: the per-trial
-    frame and its Table I row."""
+def entry_job(project: Project, entry: Entry, trials: Trials, protocol_suite: Suite) -> tuple[TrialJob, dict]:
+    """``entry`` on the shared ``trials`` under the protocol of ``protocol_suite`` as a
+    :class:`bench.evaluate.TrialJob`, and the row's columns that name what ran (suite, hashes)."""
     suite, text = load_suite(project.path(entry.suite_file))
     policy = project.path(entry.policy_file) if entry.policy_file else None
     if policy is not None and not policy.exists():
@@ -128,11 +128,20 @@ def evaluate_entry(project: Project, entry: Entry, trials: Trials, protocol_suit
     params = controller_params(suite, entry.kind, policy)
     if entry.azimuth_offset:
         params["azimuth_offset"] = True
+    job = TrialJob(get_robot(suite.robot), entry.kind, params, trials, protocol_suite.protocol, suite.env.dt)
+    names = {"suite": entry.suite_file, "suite_hash": suite_hash(text),
+             "policy_hash": _file_hash(policy) if policy is not None else ""}
+    return job, names
+
+
+def evaluate_entry(project: Project, entry: Entry, trials: Trials, protocol_suite: Suite) -> tuple[pd.DataFrame, dict]:
+    """``entry`` on the shared ``trials`` under the protocol of ``protocol_suite``: the per-trial
+    frame and its Table I row."""
+    job, names = entry_job(project, entry, trials, protocol_suite)
     start = time.time()
-    frame = run_trials(get_robot(suite.robot), entry.kind, params, trials, protocol_suite.protocol, suite.env.dt).frame
+    frame = run_jobs([job], job.protocol.workers)[0].frame
     row = {"controller": entry.controller, **table_row(frame), "eval_wall_time_s": round(time.time() - start, 1),
-           "suite": entry.suite_file, "suite_hash": suite_hash(text),
-           "policy_hash": _file_hash(policy) if policy is not None else ""}
+           **names}
     return frame, row
 
 
@@ -325,11 +334,13 @@ def write_added_section(out: Path, table: str) -> None:
 def regression_figures(project: Project, trials: int = REGRESSION_TRIALS) -> dict:
     """The fixed-seed figures CI compares with ``results/regression/table1.json``."""
     suite, _, shared = shared_trials(project, trials)
+    entries = [entry for entry in TABLE1 if entry.controller in REGRESSION_CONTROLLERS]
+    jobs = [entry_job(project, entry, shared, suite)[0] for entry in entries]
+    results = run_jobs(jobs, suite.protocol.workers)  # one pool for all rows: the numbers of one run_trials each
     figures = {}
-    for entry in TABLE1:
-        if entry.controller in REGRESSION_CONTROLLERS:
-            _, row = evaluate_entry(project, entry, shared, suite)
-            figures[entry.controller] = {k: row[k] for k in REGRESSION_TOLERANCES}
+    for entry, result in zip(entries, results):
+        row = table_row(result.frame)
+        figures[entry.controller] = {k: row[k] for k in REGRESSION_TOLERANCES}
     return {"trials": trials, "seed": suite.protocol.seed, "tolerances": REGRESSION_TOLERANCES, "figures": figures}
 
 

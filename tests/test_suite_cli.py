@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import math
 import os
 import shutil
@@ -40,8 +41,6 @@ def test_every_committed_run_suite_still_validates(path):
 
 def test_every_committed_table_has_one_field_per_column_on_every_row():
     """A committed CSV that pandas cannot read (an unquoted comma in a label) is a broken record."""
-    import csv
-
     assert RESULT_TABLES
     for path in RESULT_TABLES:
         with path.open(newline="") as f:

@@ -22,21 +22,16 @@ from bench.suite import SuiteError, load_suite, parse_suite
 POLICIES = ROOT / "results" / "policies"
 
 
-@pytest.mark.parametrize("path", SUITES, ids=[p.stem for p in SUITES])
-def test_every_shipped_suite_validates(path, capsys):
-    assert main(["validate", str(path)]) == 0
-    assert "valid suite" in capsys.readouterr().out
-
-
 RESULT_SUITES = sorted((ROOT / "results").rglob("*.yaml"))
 RESULT_TABLES = sorted((ROOT / "results").rglob("*.csv"))
 
 
-@pytest.mark.parametrize("path", RESULT_SUITES, ids=[str(p.relative_to(ROOT / "results")) for p in RESULT_SUITES])
-def test_every_committed_run_suite_still_validates(path):
-    """The suites of committed runs (``results/``) are the record of what was run: each must still
-    parse, so that ``bench run`` reproduces it."""
-    load_suite(path)
+@pytest.mark.parametrize("path", SUITES + RESULT_SUITES, ids=[str(p.relative_to(ROOT)) for p in SUITES + RESULT_SUITES])
+def test_every_shipped_suite_validates(path, capsys):
+    """The shipped suites, and the suites of committed runs (``results/``: the record of what was
+    run, which ``bench run`` must still reproduce)."""
+    assert main(["validate", str(path)]) == 0
+    assert "valid suite" in capsys.readouterr().out
 
 
 def test_every_committed_table_has_one_field_per_column_on_every_row():

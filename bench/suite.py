@@ -129,12 +129,13 @@ class PPOConfig(_Frozen):
         "weight clip 1: R3 within 1.3 × the synchronous steps on 3 of 6 seeds, clip 1 alone on 4: README)")
     policy_lag: Literal[0, 1] = Field(
         1, description="with overlap: updates between the policy that collects a rollout and the policy "
-        "updated on it; 1 overlaps collection with the update; 0 runs the same worker pipeline without "
-        "overlap (rollout k+1 launched after the update), the control that tells the lag's cost from the "
-        "pipeline's")
+        "updated on it; 1 overlaps collection with the update; 0 launches rollout k+1 once the actor's part of "
+        "update k is done, with θ_{k+1}'s actor, and runs the critic's part beside it: no lag, the numbers of "
+        "rsl-rl's update in one piece (the control that tells the lag's cost from the pipeline's, about 1.1 × "
+        "the synchronous speed: README)")
     overlap_from: Literal["start", "final_region"] = Field(
         "start", description="with overlap and policy_lag 1: when the lag begins; 'final_region': rollouts are "
-        "launched after the update (policy_lag 0's pipeline, at parity with the synchronous loop through the "
+        "collected without lag (policy_lag 0's pipeline, at parity with the synchronous loop through the "
         "curriculum) until the curriculum reaches its final region, and overlapped from then on (seeds 0-3 "
         "to 4.9 M: 1.25 × the synchronous speed, 90/96/99/96 % on the regression trials against 98/94/99/99 %: "
         "README)")
@@ -144,12 +145,19 @@ class PPOConfig(_Frozen):
         "e: a lag of the last num_learning_epochs − e epochs, and e epochs of the update not overlapped; 1 of 5 "
         "with weight clip 1: R3 within 1.3 × the synchronous steps on 3 of 6 seeds at 1.25 × the synchronous "
         "speed: README)")
+    actor_update_threads: int = Field(
+        1, ge=1, le=256, description="with overlap: torch threads for the actor's part of an update that is not "
+        "lagged (policy_lag 0, or before the final region with overlap_from 'final_region'), while the collection "
+        "workers wait for the new actor; the critic's part then runs on training.torch_threads beside the next "
+        "rollout. 1: the numbers of rsl-rl's update in one piece, to the last bit; 2 on two cores: about 1.1 × "
+        "faster again, other last digits (README)")
     noise_correlation: float = Field(0.0, ge=0, lt=1, description="ρ per control step of the AR(1) process "
                                      "that drives the exploration noise (overlap only; 0: independent noise)")
 
     later_defaults: ClassVar[dict[str, object]] = {"overlap_ratio": "current", "overlap_renormalize": False,
                                                    "overlap_trace": False, "policy_lag": 1,
-                                                   "overlap_launch_epoch": 0, "overlap_from": "start"}
+                                                   "overlap_launch_epoch": 0, "overlap_from": "start",
+                                                   "actor_update_threads": 1}
 
     @model_validator(mode="after")
     def _layers(self) -> PPOConfig:
@@ -171,6 +179,8 @@ class PPOConfig(_Frozen):
         if self.overlap_launch_epoch and (not self.overlap or self.policy_lag != 1):
             raise FieldProblem("overlap_launch_epoch", "needs overlap: true and policy_lag 1 "
                                                        f"(got {self.overlap_launch_epoch})")
+        if self.actor_update_threads != 1 and not self.overlap:
+            raise FieldProblem("actor_update_threads", f"needs overlap: true (got {self.actor_update_threads})")
         if self.overlap_from != "start" and (not self.overlap or self.policy_lag != 1):
             raise FieldProblem("overlap_from", f"needs overlap: true and policy_lag 1 (got {self.overlap_from!r})")
         if self.overlap_launch_epoch >= self.num_learning_epochs:

@@ -435,7 +435,8 @@ class Trainer:
         recent = time.time()
         recent_steps = 0
         ppo = suite.ppo
-        mode = ("then the update" if not ppo.overlap or ppo.policy_lag == 0 else
+        mode = ("then the update" if not ppo.overlap else
+                "beside the critic's update" if ppo.policy_lag == 0 else
                 "overlapped with the update" + (" from the final region on" if ppo.overlap_from == "final_region" else ""))
         regions = f"{len(suite.regions)} curriculum region" + ("s" if len(suite.regions) > 1 else "")
         self.echo(

@@ -12,9 +12,10 @@ for bit.
 
 :class:`OverlapTrainer` (``ppo.overlap``) collects rollout k+1 with θ_k in worker processes while
 the learner updates θ_k → θ_{k+1} on rollout k: a policy lag of exactly one update, whatever the
-timing, so the same suite and seed give the same numbers (``ppo.policy_lag: 0`` keeps the workers but
-launches rollout k+1 after the update, as a control, and ``ppo.overlap_from: final_region`` does so
-until the curriculum reaches its final region; ``ppo.overlap_launch_epoch: e`` launches it
+timing, so the same suite and seed give the same numbers (``ppo.policy_lag: 0`` has no lag: it
+launches rollout k+1 with θ_{k+1}'s actor once the actor's part of the update is done, and the
+critic's part runs beside it, :func:`update_actor_then_critic`; ``ppo.overlap_from: final_region`` does
+so until the curriculum reaches its final region; ``ppo.overlap_launch_epoch: e`` launches it
 after the first e epochs of the update, with the policy after them, so that the lag is the update's
 last epochs only). Each worker owns a block of the arms,
 a whole :class:`jailer.env.ReachingEnv` of them and a copy of the actor, and runs its rollout
@@ -430,6 +431,102 @@ def _launching_after(batches: Iterator, count: int, launch: Callable[[], None]) 
         yield batch
 
 
+def _actor_epochs(alg: PPO) -> tuple[list, list[list[float]], float, float]:
+    """The actor's part of rsl-rl's ``PPO.update``: its mini-batches, the learning rates they were
+    stepped at, and the summed surrogate loss and entropy."""
+    batches, rates = [], []
+    surrogate_sum = entropy_sum = 0.0
+    for batch in alg.storage.mini_batch_generator(alg.num_mini_batches, alg.num_learning_epochs):
+        size = batch.observations.batch_size[0]
+        if alg.normalize_advantage_per_mini_batch:
+            with torch.no_grad():
+                batch.advantages = (batch.advantages - batch.advantages.mean()) / (batch.advantages.std() + 1e-8)
+        alg.actor(batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[0], stochastic_output=True)
+        log_prob = alg.actor.get_output_log_prob(batch.actions)
+        params = tuple(p[:size] for p in alg.actor.output_distribution_params)
+        entropy = alg.actor.output_entropy[:size]
+        if alg.desired_kl is not None and alg.schedule == "adaptive":
+            with torch.inference_mode():
+                kl_mean = torch.mean(alg.actor.get_kl_divergence(batch.old_distribution_params, params))
+                if kl_mean > alg.desired_kl * 2.0:
+                    alg.learning_rate = max(1e-5, alg.learning_rate / 1.5)
+                elif kl_mean < alg.desired_kl / 2.0 and kl_mean > 0.0:
+                    alg.learning_rate = min(1e-2, alg.learning_rate * 1.5)
+                for group in alg.optimizer.param_groups:
+                    group["lr"] = alg.learning_rate
+        rates.append([group["lr"] for group in alg.optimizer.param_groups])
+        ratio = torch.exp(log_prob - torch.squeeze(batch.old_actions_log_prob))
+        surrogate = -torch.squeeze(batch.advantages) * ratio
+        surrogate_clipped = -torch.squeeze(batch.advantages) * torch.clamp(ratio, 1.0 - alg.clip_param,
+                                                                           1.0 + alg.clip_param)
+        surrogate_loss = torch.max(surrogate, surrogate_clipped).mean()
+        loss = surrogate_loss - alg.entropy_coef * entropy.mean()
+        alg.optimizer.zero_grad()
+        if loss.requires_grad:      # not while training.critic_warmup holds the actor
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(alg.actor.parameters(), alg.max_grad_norm)
+            alg.optimizer.step()
+        surrogate_sum += surrogate_loss.item()
+        entropy_sum += entropy.mean().item()
+        batches.append(batch)
+    return batches, rates, surrogate_sum, entropy_sum
+
+
+def _critic_epochs(alg: PPO, batches: list, rates: list[list[float]]) -> float:
+    """The critic's part of rsl-rl's ``PPO.update`` on the actor's mini-batches, each stepped at the
+    rate the actor's was; returns the summed value loss."""
+    value_sum = 0.0
+    for batch, rate in zip(batches, rates):
+        values = alg.critic(batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[1])
+        if alg.use_clipped_value_loss:
+            value_clipped = batch.values + (values - batch.values).clamp(-alg.clip_param, alg.clip_param)
+            value_loss = torch.max((values - batch.returns).pow(2), (value_clipped - batch.returns).pow(2)).mean()
+        else:
+            value_loss = (batch.returns - values).pow(2).mean()
+        for group, lr in zip(alg.optimizer.param_groups, rate):
+            group["lr"] = lr
+        alg.optimizer.zero_grad()
+        (alg.value_loss_coef * value_loss).backward()
+        torch.nn.utils.clip_grad_norm_(alg.critic.parameters(), alg.max_grad_norm)
+        alg.optimizer.step()
+        value_sum += value_loss.item()
+    return value_sum
+
+
+def update_actor_then_critic(alg: PPO, between: Callable[[], None], actor_threads: int | None = None
+                             ) -> dict[str, float]:
+    """rsl-rl's ``PPO.update`` in two parts, with ``between()`` called when the actor is θ_{k+1}.
+
+    The parts touch disjoint parameters: rsl-rl clips the actor's and the critic's gradients each on
+    its own norm, Adam is elementwise, the value loss reaches only the critic and the surrogate and
+    entropy only the actor. What joins them is the mini-batch order and the learning rate that the
+    adaptive-KL rule sets from the actor's KL before each step. So the actor's epochs run first,
+    recording both; its normaliser moves as at the end of ``PPO.update``; ``between()`` runs (the next
+    rollout is launched with the new actor); then the critic's epochs replay the same mini-batches at
+    the same rates, and its normaliser moves. The parameters, optimiser state and losses are
+    ``PPO.update``'s to the last bit (``tests/test_overlap.py``); only feed-forward models without RND,
+    symmetry, mixed precision or several GPUs, as the suites build them. ``actor_threads``: torch
+    threads for the actor's part (None: as set; other than the critic's, the last digits differ)."""
+    if alg.rnd or alg.symmetry or alg.use_mixed_precision or alg.is_multi_gpu \
+            or alg.actor.is_recurrent or alg.critic.is_recurrent:
+        raise ValueError("the two-part update needs feed-forward models without RND, symmetry, "
+                         "mixed precision or several GPUs")
+    threads = torch.get_num_threads()
+    torch.set_num_threads(actor_threads or threads)
+    try:
+        batches, rates, surrogate_sum, entropy_sum = _actor_epochs(alg)
+    finally:
+        torch.set_num_threads(threads)
+    obs = alg.storage.observations.flatten(0, 1)
+    alg.actor.update_normalization(obs)
+    between()
+    value_sum = _critic_epochs(alg, batches, rates)
+    alg.critic.update_normalization(obs)
+    alg.storage.clear()
+    count = max(1, len(batches))
+    return {"value": value_sum / count, "surrogate": surrogate_sum / count, "entropy": entropy_sum / count}
+
+
 @dataclass
 class _Rollout:
     """The blocks of one rollout put together along the arm axis (torch, float32)."""
@@ -552,8 +649,9 @@ class OverlapTrainer:
     def update(self) -> dict[str, float]:
         """Start rollout k+1 with θ_k, then log rollout k and update θ_k → θ_{k+1} on it (see
         the module docstring for what the lag changes). With ``ppo.policy_lag: 0`` rollout k+1 is
-        left for :meth:`collect` to launch with θ_{k+1}: the same pipeline without the overlap (so too
-        before the final region with ``ppo.overlap_from: final_region``). With
+        launched with θ_{k+1}'s actor once the actor's part of the update is done, and collected while the
+        critic's part runs (:func:`update_actor_then_critic`: no lag, the numbers of the update in one
+        piece); so too before the final region with ``ppo.overlap_from: final_region``. With
         ``ppo.overlap_launch_epoch: e`` it is launched inside rsl-rl's update, once e epochs of
         mini-batches have stepped the optimiser (the normaliser still θ_k's: it moves at the end)."""
         blocks = [block for _, block in self._ready]
@@ -597,7 +695,9 @@ class OverlapTrainer:
                 st.advantages = st.advantages * self.last_weights.unsqueeze(-1)
                 if self.ppo.overlap_renormalize:
                     st.advantages = _standardised(st.advantages)
-        if not (self.lagged and self.ppo.overlap_launch_epoch):
+        if not self.lagged:
+            return update_actor_then_critic(alg, self._launch, self.ppo.actor_update_threads)
+        if not self.ppo.overlap_launch_epoch:
             return alg.update()
         batches = st.mini_batch_generator
         st.mini_batch_generator = lambda count, epochs: _launching_after(

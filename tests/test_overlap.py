@@ -13,6 +13,7 @@ import torch
 from conftest import ROOT
 from tensordict import TensorDict
 
+from bench import training
 from bench.cli import main
 from bench.suite import load_suite, parse_suite
 from bench.trainer import Trainer
@@ -102,8 +103,8 @@ def test_update_k_learns_from_a_batch_collected_by_the_policy_before(tmp_path):
 
 
 def test_policy_lag_zero_collects_each_rollout_with_the_policy_updated_on_it(tmp_path):
-    """``ppo.policy_lag: 0``, the control: the same workers, but rollout k is launched after update
-    k−1, so θ_k both collects and is updated on it and every importance weight is 1."""
+    """``ppo.policy_lag: 0``: rollout k+1 is launched inside update k once the actor is θ_{k+1}, so
+    θ_k both collects rollout k and is updated on it, and every importance weight is 1."""
     text = OVERLAP_TEXT.replace("overlap: true}", "overlap: true, policy_lag: 0}")
     run = Trainer(parse_suite(text), text, tmp_path / "run", echo=lambda _: None)
     try:
@@ -113,17 +114,71 @@ def test_policy_lag_zero_collects_each_rollout_with_the_policy_updated_on_it(tmp
             trainer.collect()
             assert all(torch.equal(trainer.last_behaviour_state[key], current[key]) for key in current)
             trainer.update()
-            assert trainer._in_flight is None
+            updated = run.learner.alg.get_policy().state_dict()
+            assert all(torch.equal(trainer._in_flight[key], updated[key]) for key in updated)
+            assert not all(torch.equal(updated[key], current[key]) for key in current)
             torch.testing.assert_close(trainer.last_weights, torch.ones_like(trainer.last_weights),
                                        rtol=1e-4, atol=1e-4)
     finally:
         run.close()
 
 
+def _learner_state(alg) -> dict[str, torch.Tensor]:
+    """Every tensor an update moves: both models (with their normalisers) and Adam's moments."""
+    state = {f"actor.{k}": v for k, v in alg.actor.state_dict().items()}
+    state |= {f"critic.{k}": v for k, v in alg.critic.state_dict().items()}
+    for index, moments in alg.optimizer.state_dict()["state"].items():
+        state |= {f"adam.{index}.{k}": v for k, v in moments.items()}
+    return state
+
+
+@pytest.mark.parametrize("actor_threads", [1, 2])
+def test_the_update_in_two_parts_is_rsl_rls_update(tmp_path, monkeypatch, actor_threads):
+    """The unlagged pipeline's update (the actor's epochs, the launch of the next rollout, then the
+    critic's beside it) leaves the models, normalisers, Adam's moments, learning rate and losses of
+    rsl-rl's ``PPO.update`` on the same storage: to the last bit with the actor's part on the
+    critic's one thread, to float32 rounding with two; and the rollout is launched with the actor
+    the update ends with."""
+    text = OVERLAP_TEXT.replace("overlap: true}", f"overlap: true, policy_lag: 0, actor_update_threads: {actor_threads}}}")
+    run = Trainer(parse_suite(text), text, tmp_path / "run", echo=lambda _: None)
+    two_parts = training.update_actor_then_critic
+    compared = []
+
+    def against_rsl_rl(alg, between, threads):
+        reference = copy.deepcopy(alg)
+        rng = torch.get_rng_state()
+        launched = {}
+        losses = two_parts(alg, lambda: (launched.update(alg.actor.state_dict()), between()), threads)
+        torch.set_rng_state(rng)
+        expected = reference.update()
+        got, want = _learner_state(alg), _learner_state(reference)
+        assert got.keys() == want.keys()
+        for key in want:
+            if actor_threads == 1:
+                assert torch.equal(got[key], want[key]), key
+            else:
+                torch.testing.assert_close(got[key], want[key], rtol=1e-4, atol=1e-6, msg=key)
+        assert all(torch.equal(launched[k], v) for k, v in alg.actor.state_dict().items())
+        assert alg.learning_rate == reference.learning_rate
+        if actor_threads == 1:
+            assert losses == expected
+        compared.append(alg.learning_rate)
+        return losses
+
+    monkeypatch.setattr(training, "update_actor_then_critic", against_rsl_rl)
+    try:
+        for _ in range(4):
+            run.iterations.collect()
+            run.iterations.update()
+    finally:
+        run.close()
+    assert len(compared) == 4 and len(set(compared)) > 1      # the adaptive rate moved in between
+
+
 def test_overlap_from_the_final_region_lags_only_there(tmp_path):
     """``ppo.overlap_from: final_region``: before the curriculum's final region, rollout k+1 is
-    launched after update k (nothing in flight after it, weights 1); from the final region on, before
-    it, with θ_k; and a switch back to an earlier region ends the lag again."""
+    launched inside update k with θ_{k+1}'s actor (weights 1); from the final region on, before it,
+    with θ_k; and a switch back to an earlier region ends the lag again."""
     text = OVERLAP_TEXT.replace("overlap: true}", "overlap: true, overlap_from: final_region}")
     suite = parse_suite(text)
     run = Trainer(suite, text, tmp_path / "run", echo=lambda _: None)
@@ -137,10 +192,8 @@ def test_overlap_from_the_final_region_lags_only_there(tmp_path):
                 torch.testing.assert_close(trainer.last_weights, torch.ones_like(trainer.last_weights),
                                            rtol=1e-4, atol=1e-4)
             trainer.update()
-            if region == 0:
-                assert trainer._in_flight is None
-            else:
-                assert all(torch.equal(trainer._in_flight[key], before[key]) for key in before)
+            launched_with = before if region == -1 else run.learner.alg.get_policy().state_dict()
+            assert all(torch.equal(trainer._in_flight[key], launched_with[key]) for key in launched_with)
     finally:
         run.close()
 

@@ -120,6 +120,8 @@ BROKEN = {
                             "field 'ppo.policy_lag': needs overlap: true (got 0)"),
     "launch-epoch-without-overlap": (_broken(lambda d: d["ppo"].update(overlap_launch_epoch=1)),
                                      "field 'ppo.overlap_launch_epoch': needs overlap: true and policy_lag 1 (got 1)"),
+    "actor-threads-without-overlap": (_broken(lambda d: d["ppo"].update(actor_update_threads=2)),
+                                      "field 'ppo.actor_update_threads': needs overlap: true (got 2)"),
     "overlap-from-without-the-lag": (
         _broken(lambda d: d["ppo"].update(overlap=True, policy_lag=0, overlap_from="final_region")),
         "field 'ppo.overlap_from': needs overlap: true and policy_lag 1 (got 'final_region')"),
@@ -356,8 +358,9 @@ def test_a_new_member_setting_left_unset_keeps_the_committed_table2_keys():
 
 
 def test_the_later_overlap_settings_change_the_parsed_hash_only_when_set():
-    """``ppo.overlap_ratio``, ``ppo.overlap_renormalize``, ``ppo.overlap_trace``, ``ppo.policy_lag``, ``ppo.overlap_launch_epoch`` and ``ppo.overlap_from`` at their defaults leave the parsed hash
-    of suites/jaco_obstacles.yaml as its committed Table II rows have it; set, they change it."""
+    """``ppo.overlap_ratio``, ``ppo.overlap_renormalize``, ``ppo.overlap_trace``, ``ppo.policy_lag``,
+    ``ppo.overlap_launch_epoch``, ``ppo.overlap_from`` and ``ppo.actor_update_threads`` at their defaults
+    leave the parsed hash of suites/jaco_obstacles.yaml as its committed Table II rows have it; set, they change it."""
     from bench.suite import parsed_suite_hash
 
     table2 = pd.read_csv(ROOT / "results" / "table2.csv")
@@ -365,10 +368,12 @@ def test_the_later_overlap_settings_change_the_parsed_hash_only_when_set():
     assert parsed_suite_hash(suite) in set(table2["suite_config_hash"])
     spelled = text.replace("  overlap: true\n", "  overlap: true\n  overlap_ratio: current\n  overlap_renormalize: false\n"
                                                   "  overlap_trace: false\n  policy_lag: 1\n"
-                                                  "  overlap_launch_epoch: 0\n  overlap_from: start\n")
+                                                  "  overlap_launch_epoch: 0\n  overlap_from: start\n"
+                                                  "  actor_update_threads: 1\n")
     assert spelled != text and parsed_suite_hash(parse_suite(spelled)) == parsed_suite_hash(suite)
     for setting in ("overlap_ratio: behaviour", "overlap_renormalize: true", "overlap_trace: true",
-                    "policy_lag: 0", "overlap_launch_epoch: 2", "overlap_from: final_region"):
+                    "policy_lag: 0", "overlap_launch_epoch: 2", "overlap_from: final_region",
+                    "actor_update_threads: 2"):
         changed = text.replace("  overlap: true\n", f"  overlap: true\n  {setting}\n")
         assert parsed_suite_hash(parse_suite(changed)) != parsed_suite_hash(suite)
 

@@ -5,7 +5,10 @@ All four run in one process on the ``jaco_reach`` settings (128 Jaco arms, 2 sim
 machine are noisy, so the figures that matter are ratios measured in the same run:
 
 * overlapped / synchronous, and the same with rollout k+1 launched after the first of the update's
-  five epochs (``ppo.overlap_launch_epoch: 1``, a lag of four epochs instead of five);
+  five epochs (``ppo.overlap_launch_epoch: 1``, a lag of four epochs instead of five), and without
+  any lag (``ppo.policy_lag: 0``: rollout k+1 launched once the actor's part of update k is done,
+  beside the critic's part), with the actor's part on one torch thread or two
+  (``ppo.actor_update_threads``);
 * overlapped / balanced limit, the limit being ``cores / (c + u)``: c the collection's CPU time per
   env-step (summed over the simulation workers' ``process_time``) and u the update's CPU time per
   env-step (the learner's ``process_time``), both measured here;
@@ -186,6 +189,12 @@ def _rates(iterations: int) -> dict[str, float]:
         # overlapped with rollout k+1 launched after the first epoch of update k
         overlap.ppo = PPOConfig.model_validate({**suite.ppo.model_dump(), "overlap_launch_epoch": 1})
         launched_after_one_epoch = _loop_rate(overlap, iterations, per_iteration)
+        # no lag: rollout k+1 launched once the actor is θ_{k+1}, beside the critic's part of update k
+        unlagged = {}
+        for threads in (1, 2):
+            overlap.ppo = PPOConfig.model_validate({**suite.ppo.model_dump(), "policy_lag": 0,
+                                                    "actor_update_threads": threads})
+            unlagged[threads] = _loop_rate(overlap, iterations, per_iteration)
     finally:
         overlap.close()
     env = ReachingEnv(robot, suite.env, suite.reward, suite.regions[0], seed=suite.seed)
@@ -210,6 +219,10 @@ def _rates(iterations: int) -> dict[str, float]:
         "overlapped_over_synchronous": overlapped / synchronous,
         "launch_epoch_1_steps_per_s": launched_after_one_epoch,
         "launch_epoch_1_over_synchronous": launched_after_one_epoch / synchronous,
+        "unlagged_steps_per_s": unlagged[1],
+        "unlagged_over_synchronous": unlagged[1] / synchronous,
+        "unlagged_two_actor_threads_steps_per_s": unlagged[2],
+        "unlagged_two_actor_threads_over_synchronous": unlagged[2] / synchronous,
         "overlapped_over_limit": overlapped / limit,
         "stolen_cpu_share": steal,
         "idle_cpu_share_overlapped": idle,

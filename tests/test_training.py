@@ -462,14 +462,20 @@ def test_a_stop_while_the_run_starts_is_held_and_still_exports(tmp_path):
     assert summary["stopped_early"] is True and (out / "policy.pt").exists()
 
 
-def test_critic_warmup_trains_only_the_critic_then_ppo_goes_on(tmp_path):
+@pytest.mark.parametrize("loop", ["synchronous", "unlagged"])
+def test_critic_warmup_trains_only_the_critic_then_ppo_goes_on(tmp_path, loop):
     """training.critic_warmup: in the first iterations the actor (mean and std) stays exactly as it
     started and the critic moves, at the warm-up's fixed learning rate; after them the actor trains
-    and the rate restarts at ppo.learning_rate."""
+    and the rate restarts at ppo.learning_rate. So too in the unlagged overlapped loop, whose update
+    runs the actor's and the critic's epochs apart (``ppo.policy_lag: 0``)."""
     from bench.suite import parse_suite
 
     text = SMOKE.read_text().replace("  max_env_steps: 1280\n", "  max_env_steps: 1280\n"
                                      "  critic_warmup: {iterations: 4, learning_rate: 0.002}\n")
+    if loop == "unlagged":
+        text = text.replace("num_learning_epochs: 2}", "num_learning_epochs: 2, overlap: true, policy_lag: 0}"
+                            ).replace("workers: 0", "workers: 2")
+        assert "policy_lag: 0" in text
     suite = parse_suite(text)
     assert suite.training.critic_warmup.iterations == 4
     seen: list[tuple[int, dict, dict, float]] = []

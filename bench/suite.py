@@ -131,8 +131,9 @@ class PPOConfig(_Frozen):
         1, description="with overlap: updates between the policy that collects a rollout and the policy "
         "updated on it; 1 overlaps collection with the update; 0 launches rollout k+1 once the actor's part of "
         "update k is done, with θ_{k+1}'s actor, and runs the critic's part beside it: no lag, the numbers of "
-        "rsl-rl's update in one piece (the control that tells the lag's cost from the pipeline's, about 1.1 × "
-        "the synchronous speed: README)")
+        "rsl-rl's update in one piece (the control that tells the lag's cost from the pipeline's; with "
+        "actor_update_threads 2 about 1.17 × the synchronous speed and 100/99/96/96 % on the regression trials "
+        "against 98/94/99/99 % for seeds 0-3 to 4.9 M: README)")
     overlap_from: Literal["start", "final_region"] = Field(
         "start", description="with overlap and policy_lag 1: when the lag begins; 'final_region': rollouts are "
         "collected without lag (policy_lag 0's pipeline, at parity with the synchronous loop through the "
@@ -149,8 +150,8 @@ class PPOConfig(_Frozen):
         1, ge=1, le=256, description="with overlap: torch threads for the actor's part of an update that is not "
         "lagged (policy_lag 0, or before the final region with overlap_from 'final_region'), while the collection "
         "workers wait for the new actor; the critic's part then runs on training.torch_threads beside the next "
-        "rollout. 1: the numbers of rsl-rl's update in one piece, to the last bit; 2 on two cores: about 1.1 × "
-        "faster again, other last digits (README)")
+        "rollout. 1: the numbers of rsl-rl's update in one piece, to the last bit; 2 on two cores: 1.12 × faster "
+        "again in one benchmark run, other last digits (README)")
     noise_correlation: float = Field(0.0, ge=0, lt=1, description="ρ per control step of the AR(1) process "
                                      "that drives the exploration noise (overlap only; 0: independent noise)")
 

@@ -440,7 +440,7 @@ def _actor_epochs(alg: PPO) -> tuple[list, list[list[float]], float, float]:
         size = batch.observations.batch_size[0]
         if alg.normalize_advantage_per_mini_batch:
             with torch.no_grad():
-                batch.advantages = (batch.advantages - batch.advantages.mean()) / (batch.advantages.std() + 1e-8)
+                batch.advantages = _standardised(batch.advantages)
         alg.actor(batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[0], stochastic_output=True)
         log_prob = alg.actor.get_output_log_prob(batch.actions)
         params = tuple(p[:size] for p in alg.actor.output_distribution_params)

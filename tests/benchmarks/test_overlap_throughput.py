@@ -1,6 +1,6 @@
 """Training throughput: collection alone, update alone, synchronous and overlapped (``tox -e bench``).
 
-All four run in one process on the ``jaco_reach`` settings (128 Jaco arms, 2 simulation processes,
+All of them run in one process on the ``jaco_reach`` settings (128 Jaco arms, 2 simulation processes,
 32 steps per rollout, rsl-rl PPO with 5 epochs × 4 mini-batches), logging off. Times on this
 machine are noisy, so the figures that matter are ratios measured in the same run:
 

@@ -133,7 +133,8 @@ class PPOConfig(_Frozen):
         "update k is done, with θ_{k+1}'s actor, and runs the critic's part beside it: no lag, the numbers of "
         "rsl-rl's update in one piece (the control that tells the lag's cost from the pipeline's; with "
         "actor_update_threads 2 about 1.17 × the synchronous speed and 100/99/96/96 % on the regression trials "
-        "against 98/94/99/99 % for seeds 0-3 to 4.9 M: README)")
+        "against 98/94/99/99 % for seeds 0-3 to 4.9 M, where the synchronous loop on two update threads scored "
+        "99/99/100/100 %: README)")
     overlap_from: Literal["start", "final_region"] = Field(
         "start", description="with overlap and policy_lag 1: when the lag begins; 'final_region': rollouts are "
         "collected without lag (policy_lag 0's pipeline, at parity with the synchronous loop through the "

@@ -19,7 +19,15 @@ from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_serializer, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializationInfo,
+    ValidationError,
+    model_serializer,
+    model_validator,
+)
 
 from jailer.controllers import AvoidanceGains, OSCGains
 from jailer.env import EnvConfig, RewardConfig
@@ -42,6 +50,10 @@ MIN_ROLLOUT_STEPS = 10
 """A rollout (training or evaluation) must span at least this many control periods."""
 
 
+HASH_DUMP = "parsed_suite_hash"
+"""The serialisation context key of :func:`canonical_suite_json`'s dump."""
+
+
 class FieldProblem(ValueError):
     """A model validator's complaint about one field (``field``, relative to the validated model),
     so that the message names that field rather than the model."""
@@ -55,16 +67,19 @@ class FieldProblem(ValueError):
 class _Frozen(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
     later_defaults: ClassVar[dict[str, object]] = {}
-    """Fields that came after committed runs, with their defaults: at those values they are not
-    dumped, so the parsed hash of a suite written before them (:func:`parsed_suite_hash`, the key
-    of its kept table rows and of ``--resume``) stays what it was."""
+    """Fields that came after committed runs, with the values those runs had (a field's default, or
+    the value it takes when not given): at those values the hash's dump (:func:`canonical_suite_json`)
+    leaves them out, so the parsed hash of a suite written before them (:func:`parsed_suite_hash`, the
+    key of its kept table rows and of ``--resume``) stays what it was. Other dumps keep every field, so
+    that a dump validates back to the same model."""
 
     @model_serializer(mode="wrap")
-    def _without_later_defaults(self, handler):
+    def _without_later_defaults(self, handler, info: SerializationInfo):
         dumped = handler(self)
-        for name, default in self.later_defaults.items():
-            if getattr(self, name) == default:
-                dumped.pop(name, None)
+        if (info.context or {}).get(HASH_DUMP):
+            for name, default in self.later_defaults.items():
+                if getattr(self, name) == default:
+                    dumped.pop(name, None)
         return dumped
 
 
@@ -106,8 +121,11 @@ class PPOConfig(_Frozen):
     hidden_dims: tuple[Annotated[int, Field(ge=1, le=MAX_WIDTH)], ...] = Field((128, 128, 128), min_length=1)
     activations: tuple[Literal["tanh", "elu", "relu", "selu", "identity"], ...] = ("tanh", "tanh", "elu")
     obs_normalization: bool = True
-    overlap: bool = Field(False, description="collect rollout k+1 with θ_k in worker processes while the learner "
-                                             "updates θ_k → θ_{k+1} (bench.training.OverlapTrainer)")
+    overlap: bool = Field(True, description="collect the rollouts in worker processes beside the learner's update "
+                                            "(bench.training.OverlapTrainer), without a lag unless policy_lag 1 "
+                                            "says so; false: rsl-rl's loop, collect then update, in this process "
+                                            "(the default until 2026-12-25: suites written before then say which "
+                                            "they ran)")
     overlap_weight_clip: float = Field(2.0, gt=0, description="truncation of the importance weight "
                                                               "π_θk / π_θk−1 of overlapped updates (2: the "
                                                               "committed policies, R3 within 1.3 × the "
@@ -128,13 +146,13 @@ class PPOConfig(_Frozen):
         "truncated traces, Espeholt et al. 2018), so that the advantages are θ_k's and not θ_k−1's (with "
         "weight clip 1: R3 within 1.3 × the synchronous steps on 3 of 6 seeds, clip 1 alone on 4: README)")
     policy_lag: Literal[0, 1] = Field(
-        1, description="with overlap: updates between the policy that collects a rollout and the policy "
-        "updated on it; 1 overlaps collection with the update; 0 launches rollout k+1 once the actor's part of "
-        "update k is done, with θ_{k+1}'s actor, and runs the critic's part beside it: no lag, the numbers of "
-        "rsl-rl's update in one piece (the control that tells the lag's cost from the pipeline's; with "
-        "actor_update_threads 2 about 1.17 × the synchronous speed and 100/99/96/96 % on the regression trials "
-        "against 98/94/99/99 % for seeds 0-3 to 4.9 M, where the synchronous loop on two update threads scored "
-        "99/99/100/100 %: README)")
+        0, description="with overlap: updates between the policy that collects a rollout and the policy "
+        "updated on it; 0 (the default with overlap) launches rollout k+1 once the actor's part of update k is "
+        "done, with θ_{k+1}'s actor, and runs the critic's part beside it: no lag, the numbers of rsl-rl's "
+        "update in one piece, about 1.17 × the synchronous speed with actor_update_threads 2 and at the "
+        "synchronous loop's success@1cm over seeds 0-6 to 4.9 M (README); 1 overlaps the whole update with "
+        "the collection by θ_k (1.28 ×, but R3 passed later: README), as the shipped curriculum suites' "
+        "committed policies were trained; without overlap it is 1 and may not be set")
     overlap_from: Literal["start", "final_region"] = Field(
         "start", description="with overlap and policy_lag 1: when the lag begins; 'final_region': rollouts are "
         "collected without lag (policy_lag 0's pipeline, at parity with the synchronous loop through the "
@@ -148,11 +166,11 @@ class PPOConfig(_Frozen):
         "with weight clip 1: R3 within 1.3 × the synchronous steps on 3 of 6 seeds at 1.25 × the synchronous "
         "speed: README)")
     actor_update_threads: int = Field(
-        1, ge=1, le=256, description="with overlap: torch threads for the actor's part of an update that is not "
+        2, ge=1, le=256, description="with overlap: torch threads for the actor's part of an update that is not "
         "lagged (policy_lag 0, or before the final region with overlap_from 'final_region'), while the collection "
         "workers wait for the new actor; the critic's part then runs on training.torch_threads beside the next "
-        "rollout. 1: the numbers of rsl-rl's update in one piece, to the last bit; 2 on two cores: 1.12 × faster "
-        "again in one benchmark run, other last digits (README)")
+        "rollout. 1: the numbers of rsl-rl's update in one piece, to the last bit; 2 (the default with policy_lag "
+        "0; else 1) on two cores: 1.12 × faster again in one benchmark run, other last digits (README)")
     noise_correlation: float = Field(0.0, ge=0, lt=1, description="ρ per control step of the AR(1) process "
                                      "that drives the exploration noise (overlap only; 0: independent noise)")
 
@@ -160,6 +178,18 @@ class PPOConfig(_Frozen):
                                                    "overlap_trace": False, "policy_lag": 1,
                                                    "overlap_launch_epoch": 0, "overlap_from": "start",
                                                    "actor_update_threads": 1}
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _lag_defaults(cls, data, handler) -> PPOConfig:
+        """The defaults that depend on the loop: ``policy_lag`` is 0 with overlap and 1 without (where it
+        has no use), ``actor_update_threads`` 2 with overlap and policy_lag 0 and 1 otherwise."""
+        if not isinstance(data, dict) or ("policy_lag" in data and "actor_update_threads" in data):
+            return handler(data)
+        probe = handler({"policy_lag": 1, "actor_update_threads": 1, **data})
+        lag = probe.policy_lag if "policy_lag" in data else 0 if probe.overlap else 1
+        threads = data.get("actor_update_threads", 2 if probe.overlap and lag == 0 else 1)
+        return handler({**data, "policy_lag": lag, "actor_update_threads": threads})
 
     @model_validator(mode="after")
     def _layers(self) -> PPOConfig:
@@ -551,9 +581,10 @@ def suite_hash(text: str) -> str:
 
 
 def canonical_suite_json(suite: Suite) -> str:
-    """The parsed suite as canonical JSON: every field with its value (defaults filled in), keys
-    sorted, no whitespace. Comments, layout, key order and spelled-out defaults do not change it."""
-    return json.dumps(suite.model_dump(mode="json"), sort_keys=True, separators=(",", ":"), allow_nan=False)
+    """The parsed suite as canonical JSON: every field with its value (defaults filled in) but the
+    later fields at the values the runs before them had (``later_defaults``), keys sorted, no
+    whitespace. Comments, layout, key order and spelled-out defaults do not change it."""
+    return json.dumps(suite.model_dump(mode="json", context={HASH_DUMP: True}), sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
 def parsed_suite_hash(suite: Suite) -> str:

@@ -10,15 +10,17 @@ is collected by θ_k in the learner's process (its simulation spread over ``env.
 processes), then the update runs while the simulation waits. It reproduces the committed runs bit
 for bit.
 
-:class:`OverlapTrainer` (``ppo.overlap``) collects rollout k+1 with θ_k in worker processes while
-the learner updates θ_k → θ_{k+1} on rollout k: a policy lag of exactly one update, whatever the
-timing, so the same suite and seed give the same numbers (``ppo.policy_lag: 0`` has no lag: it
-launches rollout k+1 with θ_{k+1}'s actor once the actor's part of the update is done, and the
-critic's part runs beside it, :func:`update_actor_then_critic`; ``ppo.overlap_from: final_region`` does
-so until the curriculum reaches its final region; ``ppo.overlap_launch_epoch: e`` launches it
-after the first e epochs of the update, with the policy after them, so that the lag is the update's
-last epochs only). Each worker owns a block of the arms,
-a whole :class:`jailer.env.ReachingEnv` of them and a copy of the actor, and runs its rollout
+:class:`OverlapTrainer` (``ppo.overlap``, the default) collects the rollouts in worker processes
+beside the learner's update. With ``ppo.policy_lag: 0`` (the default) it launches rollout k+1 with
+θ_{k+1}'s actor once the actor's part of update k is done, and the critic's part runs beside it
+(:func:`update_actor_then_critic`): no lag, rsl-rl's update to the bit. With ``policy_lag: 1`` (the
+shipped curriculum suites' committed policies) rollout k+1 is collected with θ_k while the learner
+updates θ_k → θ_{k+1} on rollout k: a policy lag of exactly one update. Either way the pipeline is the
+same whatever the timing, so the same suite and seed give the same numbers
+(``ppo.overlap_from: final_region`` runs without the lag until the curriculum reaches its final
+region; ``ppo.overlap_launch_epoch: e`` launches rollout k+1 after the first e epochs of the update,
+with the policy after them, so that the lag is the update's last epochs only). Each worker owns a
+block of the arms, a whole :class:`jailer.env.ReachingEnv` of them and a copy of the actor, and runs its rollout
 without talking to the learner; the learner's process simulates nothing. Threads would not do:
 pybullet and the small torch operations hold the GIL (``shared/notes/overlap-facts.md``). What
 sees the lag, and how each is made right (all of it in :meth:`OverlapTrainer.update`):

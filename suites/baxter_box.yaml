@@ -56,6 +56,7 @@ ppo:
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
   overlap: true
+  policy_lag: 1  # the lagged overlap its committed policy was trained with (policy_lag 0 is the default)
 # 4 M robot-steps (about 20 min here), all of them spent: a first run that stopped as soon as the full
 # box passed the 1 cm rule (1.14 M steps, every region passed) left best.pt chosen from two evaluations,
 # and that policy drove 9 of 32 arms from home into the s1 and e0 joint limits, where they stayed

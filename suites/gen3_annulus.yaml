@@ -54,6 +54,7 @@ ppo:
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
   overlap: true
+  policy_lag: 1  # the lagged overlap its committed policy was trained with (policy_lag 0 is the default)
 training:
   max_env_steps: 20000000
   checkpoint_interval: 100

@@ -74,6 +74,7 @@ ppo:
   hidden_dims: [256, 256, 256]
   activations: [tanh, tanh, elu]
   overlap: true
+  policy_lag: 1  # the lagged overlap its committed policy was trained with (policy_lag 0 is the default)
 # Unlike the reaching suite the run does not stop when R4 passes (the transferred policy passes the
 # regions quickly); it trains for the whole budget and keeps the checkpoint whose R4 evaluation has the
 # highest success@1cm minus the fraction of rollouts in which a link sphere entered an obstacle.

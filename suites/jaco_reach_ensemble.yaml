@@ -73,6 +73,7 @@ ppo:
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
   overlap: true
+  policy_lag: 1  # the lagged overlap its committed policy was trained with (policy_lag 0 is the default)
 # No PPO after the distillation; best.pt is the distilled policy, validated on 500 protocol trials of
 # the validation seed (never Table I's).
 training:

@@ -20,6 +20,7 @@ curriculum:
 env: {num_robots: 128, workers: 2, dt: 0.01, substeps: 1, rollout_s: 8.0, reset_distance: 0.8}
 reward: {lambda_err: 20.0, lambda_eff: 0.005}
 ppo:
+  overlap: false  # collect then update, as its committed runs did (the default is the overlapped loop)
   num_steps_per_env: 32
   learning_rate: 0.001
   schedule: adaptive

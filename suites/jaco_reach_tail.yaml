@@ -55,6 +55,7 @@ ppo:
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
   overlap: true
+  policy_lag: 1  # the lagged overlap its committed policy was trained with (policy_lag 0 is the default)
 # 10 M steps of the stage; best.pt is the checkpoint that does best on 500 protocol trials of a
 # validation seed of their own (never Table I's).
 training:

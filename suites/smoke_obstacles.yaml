@@ -13,7 +13,7 @@ curriculum:
     - {shape: partial_torus, major_radius: 0.45, minor_radius: 0.30, angle_deg: 180, center: [0, 0, 0.2755]}
 env: {num_robots: 8, workers: 0, dt: 0.01, substeps: 1, rollout_s: 0.5, reset_distance: 0.8}
 reward: {lambda_err: 20.0, lambda_eff: 0.0005, precision_weight: 1.0, distance_weight: 0.2, velocity_weight: 0.005}
-ppo: {num_steps_per_env: 16, num_mini_batches: 2, num_learning_epochs: 2}
+ppo: {num_steps_per_env: 16, num_mini_batches: 2, num_learning_epochs: 2, overlap: false}
 training:
   max_env_steps: 640
   checkpoint_interval: 5

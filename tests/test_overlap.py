@@ -22,9 +22,11 @@ from jailer.curriculum import CurriculumRule, CurriculumState, counted_errors
 
 SMOKE = ROOT / "suites" / "smoke.yaml"
 OVERLAP_TEXT = SMOKE.read_text().replace(
-    "ppo: {num_steps_per_env: 16, num_mini_batches: 2, num_learning_epochs: 2}",
-    "ppo: {num_steps_per_env: 16, num_mini_batches: 2, num_learning_epochs: 2, overlap: true}",
+    "ppo: {num_steps_per_env: 16, num_mini_batches: 2, num_learning_epochs: 2, overlap: false}",
+    "ppo: {num_steps_per_env: 16, num_mini_batches: 2, num_learning_epochs: 2, policy_lag: 1, overlap: true}",
 ).replace("workers: 0", "workers: 2")
+"""The smoke suite with the lagged overlap (``policy_lag: 1``, not the default); the tests below add
+settings before the closing brace or replace the lag."""
 
 pytestmark = pytest.mark.slow
 
@@ -105,7 +107,7 @@ def test_update_k_learns_from_a_batch_collected_by_the_policy_before(tmp_path):
 def test_policy_lag_zero_collects_each_rollout_with_the_policy_updated_on_it(tmp_path):
     """``ppo.policy_lag: 0``: rollout k+1 is launched inside update k once the actor is θ_{k+1}, so
     θ_k both collects rollout k and is updated on it, and every importance weight is 1."""
-    text = OVERLAP_TEXT.replace("overlap: true}", "overlap: true, policy_lag: 0}")
+    text = OVERLAP_TEXT.replace("policy_lag: 1, overlap: true}", "policy_lag: 0, overlap: true, actor_update_threads: 1}")
     run = Trainer(parse_suite(text), text, tmp_path / "run", echo=lambda _: None)
     try:
         trainer = run.iterations
@@ -139,7 +141,8 @@ def test_the_update_in_two_parts_is_rsl_rls_update(tmp_path, monkeypatch, actor_
     rsl-rl's ``PPO.update`` on the same storage: to the last bit with the actor's part on the
     critic's one thread, to float32 rounding with two; and the rollout is launched with the actor
     the update ends with."""
-    text = OVERLAP_TEXT.replace("overlap: true}", f"overlap: true, policy_lag: 0, actor_update_threads: {actor_threads}}}")
+    text = OVERLAP_TEXT.replace("policy_lag: 1, overlap: true}",
+                                f"policy_lag: 0, overlap: true, actor_update_threads: {actor_threads}}}")
     run = Trainer(parse_suite(text), text, tmp_path / "run", echo=lambda _: None)
     two_parts = training.update_actor_then_critic
     compared = []

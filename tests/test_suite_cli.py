@@ -34,6 +34,37 @@ def test_every_shipped_suite_validates(path, capsys):
     assert "valid suite" in capsys.readouterr().out
 
 
+def test_every_committed_suite_still_describes_the_run_it_recorded():
+    """A changed default must not change what a committed suite runs: each shipped, committed-run and
+    test suite parses to the parsed hash it had when its runs were made (tests/data/
+    committed_suite_hashes.csv, a suite added later gets its row there), e.g. the synchronous suites
+    written before ``ppo.overlap`` defaulted to true, and the lagged ones before ``policy_lag`` 0."""
+    from bench.suite import parsed_suite_hash
+
+    recorded = pd.read_csv(ROOT / "tests" / "data" / "committed_suite_hashes.csv")
+    on_disk = {str(p.relative_to(ROOT)) for p in [*SUITES, *RESULT_SUITES]}
+    assert on_disk <= set(recorded["suite"])
+    for name, digest in zip(recorded["suite"], recorded["parsed_suite_hash"]):
+        assert parsed_suite_hash(load_suite(ROOT / name)[0]) == digest, name
+
+
+@pytest.mark.parametrize(("ppo", "loop"), [
+    ("{}", (True, 0, 2)),
+    ("{overlap: true}", (True, 0, 2)),
+    ("{overlap: true, policy_lag: 1}", (True, 1, 1)),
+    ("{overlap: true, policy_lag: 0, actor_update_threads: 1}", (True, 0, 1)),
+    ("{overlap: true, actor_update_threads: 3}", (True, 0, 3)),
+    ("{overlap: false}", (False, 1, 1)),
+])
+def test_the_default_loop_is_the_unlagged_overlap(ppo, loop):
+    """Left unset, ``ppo.overlap`` is true, ``policy_lag`` 0 and the actor's half on two threads;
+    with the lag or without overlap the actor's threads default to one (rsl-rl's update to the bit)."""
+    text = (ROOT / "suites" / "smoke.yaml").read_text()
+    line = next(line for line in text.splitlines() if line.startswith("ppo: "))
+    suite = parse_suite(text.replace(line, f"ppo: {ppo}"))
+    assert (suite.ppo.overlap, suite.ppo.policy_lag, suite.ppo.actor_update_threads) == loop
+
+
 def test_every_committed_table_has_one_field_per_column_on_every_row():
     """A committed CSV that pandas cannot read (an unquoted comma in a label) is a broken record."""
     assert RESULT_TABLES
@@ -126,7 +157,7 @@ BROKEN = {
         _broken(lambda d: d["ppo"].update(overlap=True, policy_lag=0, overlap_from="final_region")),
         "field 'ppo.overlap_from': needs overlap: true and policy_lag 1 (got 'final_region')"),
     "launch-after-the-last-epoch": (
-        _broken(lambda d: d["ppo"].update(overlap=True, overlap_launch_epoch=5, num_learning_epochs=5)),
+        _broken(lambda d: d["ppo"].update(overlap=True, policy_lag=1, overlap_launch_epoch=5, num_learning_epochs=5)),
         "field 'ppo.overlap_launch_epoch': must be below num_learning_epochs (5) (got 5)"),
     "negative-seed": (_broken(lambda d: d.update(seed=-1)),
                       "field 'seed': Input should be greater than or equal to 0"),
@@ -366,15 +397,18 @@ def test_the_later_overlap_settings_change_the_parsed_hash_only_when_set():
     table2 = pd.read_csv(ROOT / "results" / "table2.csv")
     suite, text = load_suite(ROOT / "suites" / "jaco_obstacles.yaml")
     assert parsed_suite_hash(suite) in set(table2["suite_config_hash"])
-    spelled = text.replace("  overlap: true\n", "  overlap: true\n  overlap_ratio: current\n  overlap_renormalize: false\n"
-                                                  "  overlap_trace: false\n  policy_lag: 1\n"
-                                                  "  overlap_launch_epoch: 0\n  overlap_from: start\n"
-                                                  "  actor_update_threads: 1\n")
+    lag_line = next(line for line in text.splitlines(keepends=True) if line.startswith("  policy_lag: 1"))
+    spelled = text.replace(lag_line, "  policy_lag: 1\n  overlap_ratio: current\n  overlap_renormalize: false\n"
+                                     "  overlap_trace: false\n  overlap_launch_epoch: 0\n  overlap_from: start\n"
+                                     "  actor_update_threads: 1\n")
     assert spelled != text and parsed_suite_hash(parse_suite(spelled)) == parsed_suite_hash(suite)
     for setting in ("overlap_ratio: behaviour", "overlap_renormalize: true", "overlap_trace: true",
-                    "policy_lag: 0", "overlap_launch_epoch: 2", "overlap_from: final_region",
-                    "actor_update_threads: 2"):
-        changed = text.replace("  overlap: true\n", f"  overlap: true\n  {setting}\n")
+                    "overlap_launch_epoch: 2", "overlap_from: final_region", "actor_update_threads: 2"):
+        changed = text.replace(lag_line, f"  policy_lag: 1\n  {setting}\n")
+        assert parsed_suite_hash(parse_suite(changed)) != parsed_suite_hash(suite)
+    for lag in ("  policy_lag: 0\n", ""):   # spelled out, or left to the default: the unlagged overlap
+        changed = text.replace(lag_line, lag)
+        assert parse_suite(changed).ppo.policy_lag == 0
         assert parsed_suite_hash(parse_suite(changed)) != parsed_suite_hash(suite)
 
 

@@ -224,7 +224,7 @@ def test_our_obstacle_options_train_overlapped_and_fill_table2(tmp_path):
 
     ours = yaml.safe_load((ROOT / "suites" / "jaco_obstacles.yaml").read_text())
     text = SMOKE_OBSTACLES.read_text().replace("workers: 0, dt", "workers: 2, dt")
-    text = text.replace("num_learning_epochs: 2}", "num_learning_epochs: 2, overlap: true}")
+    text = text.replace("overlap: false}", "overlap: true, policy_lag: 1}")
     text = text.replace("obstacle_trials: 4, obstacle_counts: [1, 3]}",
                         "obstacle_trials: 2, obstacle_counts: [1], blocking_trials: 2}")
     names = ("blocking_share", "penetration_penalty", "end_rollout_on_penetration", "observe_centers")
@@ -293,7 +293,7 @@ def test_a_stop_signal_to_the_process_group_ends_after_the_iteration_and_still_e
     text = SMOKE.read_text().replace("max_env_steps: 1280", "max_env_steps: 100000000").replace(
         "workers: 0", "workers: 2")
     if overlap:
-        text = text.replace("num_learning_epochs: 2}", "num_learning_epochs: 2, overlap: true}")
+        text = text.replace("overlap: false}", "overlap: true, policy_lag: 1}")
     suite = tmp_path / "long.yaml"
     suite.write_text(text)
     out = tmp_path / "run"
@@ -473,7 +473,7 @@ def test_critic_warmup_trains_only_the_critic_then_ppo_goes_on(tmp_path, loop):
     text = SMOKE.read_text().replace("  max_env_steps: 1280\n", "  max_env_steps: 1280\n"
                                      "  critic_warmup: {iterations: 4, learning_rate: 0.002}\n")
     if loop == "unlagged":
-        text = text.replace("num_learning_epochs: 2}", "num_learning_epochs: 2, overlap: true, policy_lag: 0}"
+        text = text.replace("overlap: false}", "overlap: true, policy_lag: 0, actor_update_threads: 1}"
                             ).replace("workers: 0", "workers: 2")
         assert "policy_lag: 0" in text
     suite = parse_suite(text)

@@ -51,6 +51,7 @@ ppo:
   activations: [tanh, tanh, elu]
   overlap: true
   policy_lag: 0
+  actor_update_threads: 1
   overlap_ratio: current
 # Train to the budget (about 50 min here), not to the first pass of R4; best.pt is the checkpoint
 # that does best on 200 protocol trials of a validation seed of their own (never Table I's).

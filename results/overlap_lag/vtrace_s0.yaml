@@ -50,6 +50,7 @@ ppo:
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
   overlap: true
+  policy_lag: 1
   overlap_ratio: current
   overlap_weight_clip: 1.0
   overlap_trace: true

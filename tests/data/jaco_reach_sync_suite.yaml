@@ -29,6 +29,7 @@ reward:
   velocity_weight: 0.005
   action_excess_weight: 0.0
 ppo:
+  overlap: false  # collect then update, as its committed runs did (the default is the overlapped loop)
   num_steps_per_env: 32
   learning_rate: 0.001
   schedule: adaptive

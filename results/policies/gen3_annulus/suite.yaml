@@ -54,6 +54,7 @@ ppo:
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
   overlap: true
+  policy_lag: 1
 training:
   max_env_steps: 20000000
   checkpoint_interval: 100

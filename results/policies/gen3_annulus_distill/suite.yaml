@@ -58,6 +58,7 @@ ppo:
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
   overlap: true
+  policy_lag: 1
 training:
   max_env_steps: 0
   distill: {env_steps: 2000000, rounds: 4, batch_size: 2048, epochs: 8, fit_threads: 2, goal_margin: 0.05, limit_margin: 0.3, far_margin: 0.05}

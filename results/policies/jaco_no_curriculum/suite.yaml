@@ -49,6 +49,7 @@ ppo:
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
   overlap: true
+  policy_lag: 1
 # Train to the budget (about 50 min here), not to the first pass of R4; best.pt is the checkpoint
 # that does best on 200 protocol trials of a validation seed of their own (never Table I's).
 training:

@@ -82,6 +82,7 @@ ppo:
   hidden_dims: [128, 128, 128]
   activations: [tanh, tanh, elu]
   overlap: true
+  policy_lag: 1
 # No PPO after the distillation; best.pt is the distilled policy, validated on 500 protocol trials of
 # the validation seed (never Table I's).
 training:

@@ -86,6 +86,7 @@ ppo:
   - tanh
   - elu
   overlap: true
+  policy_lag: 1
 training:
   max_env_steps: 0
   distill:

@@ -390,8 +390,10 @@ def test_a_new_member_setting_left_unset_keeps_the_committed_table2_keys():
 
 def test_the_later_overlap_settings_change_the_parsed_hash_only_when_set():
     """``ppo.overlap_ratio``, ``ppo.overlap_renormalize``, ``ppo.overlap_trace``, ``ppo.policy_lag``,
-    ``ppo.overlap_launch_epoch``, ``ppo.overlap_from`` and ``ppo.actor_update_threads`` at their defaults
-    leave the parsed hash of suites/jaco_obstacles.yaml as its committed Table II rows have it; set, they change it."""
+    ``ppo.overlap_launch_epoch``, ``ppo.overlap_from`` and ``ppo.actor_update_threads`` at the values its
+    committed run had (``policy_lag: 1`` spelled out, the rest their defaults) leave the parsed hash of
+    suites/jaco_obstacles.yaml as its committed Table II rows have it; set otherwise, or the lag left to its
+    default of 0, they change it."""
     from bench.suite import parsed_suite_hash
 
     table2 = pd.read_csv(ROOT / "results" / "table2.csv")
